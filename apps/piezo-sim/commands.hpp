@@ -1,0 +1,8 @@
+#pragma once
+// Subcommands of piezo-sim; each registers its options and returns the callback's exit code.
+#include <CLI/CLI.hpp>
+
+namespace piezo::app {
+/// `piezo-sim run CONFIG [--out DIR] [--set path=value ...] [--json] [--plot]`
+void add_run_command(CLI::App& app, int& exit_code);
+}  // namespace piezo::app

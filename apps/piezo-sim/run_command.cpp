@@ -1,0 +1,66 @@
+// `piezo-sim run`: load a scenario, simulate, write trace.csv + metrics.json, print metrics.
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "commands.hpp"
+#include "io/atomic_file.hpp"
+#include "io/config_loader.hpp"
+#include "io/sim_output.hpp"
+#include "sim/simulator.hpp"
+
+namespace piezo::app {
+
+namespace {
+struct RunArgs {
+  std::string config;
+  std::string out = "out";
+  std::vector<std::string> sets;
+  bool json = false;
+  bool plot = false;
+};
+
+int run(const RunArgs& a) {
+  try {
+    const Scenario sc = io::load_scenario(a.config, a.sets);
+    const sim::SimResult r = sim::simulate(sc);
+    const auto j = io::to_json(r, sc);
+    std::filesystem::create_directories(a.out);
+    const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
+    io::write_trace_csv(trace, r.trace);
+    io::write_atomically((std::filesystem::path(a.out) / "metrics.json").string(),
+                         [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+    if (a.json) std::fputs((j.dump() + "\n").c_str(), stdout);
+    else std::fputs((io::metrics_table(r, sc) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
+    if (a.plot) {
+      const std::string png = (std::filesystem::path(a.out) / "travel.png").string();
+      io::plot_travel(trace, png, sc.name);
+      if (!a.json) std::printf("wrote %s\n", png.c_str());
+    }
+    if (r.status == sim::Status::diverged) {
+      std::fprintf(stderr, "piezo-sim: %s: %s\n", a.config.c_str(), r.message.c_str());
+      return 2;
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "piezo-sim: %s\n", e.what());
+    return 1;
+  }
+}
+}  // namespace
+
+void add_run_command(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<RunArgs>();
+  auto* cmd = app.add_subcommand("run", "simulate a scenario: CVODE plant + 50 kHz ZOH controller");
+  cmd->add_option("config", args->config, "scenario JSON (see configs/schema.json)")->required();
+  cmd->add_option("--out", args->out, "output folder for trace.csv and metrics.json")->capture_default_str();
+  cmd->add_option("--set", args->sets, "override a config value, e.g. --set reference.t_tail=140us");
+  cmd->add_flag("--json", args->json, "print the result as one JSON object");
+  cmd->add_flag("--plot", args->plot, "draw the travel curve to travel.png (gnuplot)");
+  cmd->callback([args, &exit_code] { exit_code = run(*args); });
+}
+
+}  // namespace piezo::app

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Installs the Debian packages piezo-fms needs to build and test, skipping what is present.
+# Runs as root, or through sudo when the user is not root. Safe to run repeatedly.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config git ca-certificates   # toolchain
+  libsundials-dev                                        # CVODE: integrates the actuator model
+  libeigen3-dev                                          # fixed-size linear algebra, matrix exponential
+  libnlopt-cxx-dev                                       # optimisation (fit, tune)
+  libcli11-dev                                           # command-line parsing
+  nlohmann-json3-dev                                     # configs, results
+  libfmt-dev                                             # formatting
+  googletest libgtest-dev libgmock-dev                   # unit tests
+  libbenchmark-dev                                       # benchmarks
+  gnuplot-nox                                            # --plot
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+if [ "$(id -u)" -eq 0 ]; then
+  as_root=()
+elif command -v sudo >/dev/null 2>&1; then
+  as_root=(sudo)
+else
+  echo "setup: missing packages (${missing[*]}) and not root; install them or run as root" >&2
+  exit 1
+fi
+
+echo "setup: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+"${as_root[@]}" apt-get update -qq
+"${as_root[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "setup: done"

@@ -1,0 +1,32 @@
+# The piezo library: one folder per domain module, public headers beside their sources.
+set(SCHEMA_JSON ${PROJECT_SOURCE_DIR}/configs/schema.json)
+set(SCHEMA_CPP ${CMAKE_CURRENT_BINARY_DIR}/scenario_schema.cpp)
+add_custom_command(
+  OUTPUT ${SCHEMA_CPP}
+  COMMAND ${CMAKE_COMMAND} -DIN=${SCHEMA_JSON} -DOUT=${SCHEMA_CPP} -P ${PROJECT_SOURCE_DIR}/cmake/embed_schema.cmake
+  DEPENDS ${SCHEMA_JSON} ${PROJECT_SOURCE_DIR}/cmake/embed_schema.cmake
+  COMMENT "Embedding configs/schema.json")
+
+add_library(piezo
+  units/quantity.cpp
+  model/actuator.cpp
+  chain/signal_chain.cpp
+  control/controller.cpp
+  control/tf_expression.cpp
+  reference/trajectory.cpp
+  disturbance/disturbance.cpp
+  metrics/move_metrics.cpp
+  sim/plant.cpp
+  sim/trace.cpp
+  sim/cvode_integrator.cpp
+  sim/exact_zoh.cpp
+  sim/simulator.cpp
+  io/schema_validator.cpp
+  io/config_loader.cpp
+  io/atomic_file.cpp
+  io/sim_output.cpp
+  ${SCHEMA_CPP})
+target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(piezo PUBLIC
+  Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
+  SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)

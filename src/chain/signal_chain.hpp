@@ -1,0 +1,91 @@
+#pragma once
+/// @file signal_chain.hpp
+/// The analog and converter stages around the actuator (dissertation ch. 5.2, 6.1; Fig. 5.4):
+/// DAC -> optional level shift -> amplifier -> R_damp -> actuator -> sensor -> divider -> ADC.
+/// Every stage can be switched off (then it passes its input through unchanged).
+
+#include <cstdint>
+
+namespace piezo::chain {
+
+/// Power amplifier: V_amp = gain * V_in through a first-order low-pass, output clipped to
+/// [v_out_min, v_out_max], current clipped to [-i_sink_max, i_source_max] (ch. 7).
+struct Amplifier {
+  double gain = 20.0;            ///< [V/V] (AE Techron 7224 at max gain)
+  double bandwidth_hz = 300e3;   ///< first-order bandwidth; 0 = ideal
+  double v_out_min = -20.0;      ///< [V]
+  double v_out_max = 150.0;      ///< [V]
+  double i_source_max = 40.0;    ///< [A], > 0; 0 = unlimited
+  double i_sink_max = 25.0;      ///< [A], magnitude of the sink limit; 0 = unlimited
+};
+
+/// Displacement sensor: V = offset + gain * x_measured, first-order bandwidth, optional noise.
+struct Sensor {
+  bool enabled = true;
+  double gain = 8000.0;          ///< [V/m] (8 mV/um); negative for an inverted probe
+  double offset = 0.0;           ///< [V]
+  double bandwidth_hz = 10e3;    ///< 0 = ideal
+  double noise_rms = 0.0;        ///< [V] white noise added at each ADC sample
+  std::uint64_t seed = 1;        ///< noise seed (runs are reproducible)
+};
+
+/// Resistive divider in front of the ADC (Fig. 6.5: 1/3 with ~35 kHz low-pass).
+struct Divider {
+  bool enabled = true;
+  double ratio = 1.0 / 3.0;
+  double bandwidth_hz = 35e3;    ///< 0 = ideal
+};
+
+/// Uniform quantiser with clipping; bits = 0 means ideal (no quantisation, no clipping).
+struct Converter {
+  double v_min = 0.0;
+  double v_max = 3.3;
+  int bits = 12;
+  /// Clip to [v_min, v_max] and round to the nearest of 2^bits levels.
+  double convert(double v) const;
+};
+
+/// DAC: a Converter plus the range in which its output is linear (0.3-3.0 V on the F28379D).
+/// Outputs outside the linear range are counted, not altered.
+struct Dac {
+  Converter conv{0.0, 3.3, 12};
+  double linear_min = 0.0;
+  double linear_max = 3.3;
+};
+
+/// Optional op-amp stage after the DAC (Fig. 6.3: 0.3..3 V -> -1..10 V): V = gain*V_dac + offset.
+struct LevelShift {
+  bool enabled = false;
+  double gain = 1.0;
+  double offset = 0.0;
+};
+
+/// Complete chain. The controller works in displacement units; `x_max` maps its output to the
+/// DAC as V_DAC = u / x_max * v_span (ch. 5.2.2), and the ADC reading back to a position.
+struct SignalChain {
+  Amplifier amp;
+  Sensor sensor;
+  Divider divider;
+  Converter adc{0.0, 3.3, 16};
+  Dac dac;
+  LevelShift shift;
+  double x_max = 0.0;   ///< [m]; set by the loader ("auto" = DC gain from u to x of 1)
+  double v_span = 3.3;  ///< [V] (V_max - V_min) of the mapping; default DAC span
+
+  /// Controller output (m) -> DAC command voltage.
+  double dac_command(double u) const { return u / x_max * v_span; }
+  /// DAC output -> amplifier input (level shift applied when enabled).
+  double amp_input(double v_dac) const { return shift.enabled ? shift.gain * v_dac + shift.offset : v_dac; }
+  /// Amplifier target voltage for a given amplifier input, clipped to its output range.
+  double amp_target(double v_in) const;
+  /// Position the controller computes from an ADC voltage, inverting the nominal chain
+  /// (ch. 6.2.1: x = (V_base - V_ADC)/8000/K_divider for the inverted probe).
+  double position_from_adc(double v_adc) const;
+  /// Voltage that the sensor+divider produce at DC for a position (for ideal stages).
+  double sensor_voltage(double x) const { return sensor.enabled ? sensor.offset + sensor.gain * x : x; }
+  double divider_voltage(double v_sensor) const { return divider.enabled ? divider.ratio * v_sensor : v_sensor; }
+  /// DC gain from controller output u to actuator displacement for a given T/k [m/V].
+  double loop_dc_gain(double x_per_volt) const;
+};
+
+}  // namespace piezo::chain

@@ -1,0 +1,38 @@
+#include "disturbance/disturbance.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace piezo::disturbance {
+
+double BaseVibration::at(double t, double t0) const {
+  if (t0 < 0.0 || t < t0) return 0.0;
+  const double dt = t - t0;
+  double a = 0.5 * amplitude_pp * std::sin(2.0 * M_PI * frequency * dt + phase_rad);
+  if (decay > 0.0) a *= std::exp(-dt / decay);
+  return a;
+}
+
+double Force::at(double tq) const {
+  switch (kind) {
+    case Kind::constant: return value;
+    case Kind::step: return tq >= t ? value : 0.0;
+    case Kind::pwl: {
+      if (times.empty()) return 0.0;
+      if (tq <= times.front()) return values.front();
+      if (tq >= times.back()) return values.back();
+      const auto i = static_cast<size_t>(std::upper_bound(times.begin(), times.end(), tq) - times.begin());
+      const double a = (tq - times[i - 1]) / (times[i] - times[i - 1]);
+      return values[i - 1] + a * (values[i] - values[i - 1]);
+    }
+  }
+  return 0.0;
+}
+
+std::vector<double> Force::breakpoints() const {
+  if (kind == Kind::step) return {t};
+  if (kind == Kind::pwl) return times;
+  return {};
+}
+
+}  // namespace piezo::disturbance

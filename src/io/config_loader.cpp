@@ -1,0 +1,393 @@
+#include "io/config_loader.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "io/schema_validator.hpp"
+
+namespace piezo::io {
+
+using nlohmann::json;
+
+namespace {
+
+double num(const json& o, const char* key, double def) { return o.contains(key) ? o[key].get<double>() : def; }
+
+reference::TriggerSignal trigger(const json& j) {
+  using K = reference::TriggerSignal::Kind;
+  reference::TriggerSignal s;
+  const auto type = j["type"].get<std::string>();
+  s.kind = type == "high" ? K::high : type == "low" ? K::low : type == "step" ? K::step : type == "square" ? K::square : K::edges;
+  s.t = num(j, "t", 0.0);
+  s.period = num(j, "period", 1e-3);
+  s.duty = num(j, "duty", 0.5);
+  s.until = num(j, "until", 1e300);
+  if (j.contains("times"))
+    for (const auto& x : j["times"]) s.times.push_back(x.get<double>());
+  if (s.kind == K::edges && !std::is_sorted(s.times.begin(), s.times.end()))
+    throw ConfigError("triggers", "edges: times must be increasing");
+  return s;
+}
+
+control::Section section(const json& j, double Ts, size_t i, double& gain) {
+  const auto type = j["type"].get<std::string>();
+  const auto path = fmt::format("controller.sections[{}]", i);
+  auto need = [&](const char* key) {
+    if (!j.contains(key)) throw ConfigError(path + "." + key, fmt::format("required for a {} section", type));
+    return j[key].get<double>();
+  };
+  gain *= num(j, "gain", 1.0);
+  try {
+    if (type == "pi") return control::pi(need("zero"));
+    if (type == "lead" || type == "lag") return control::lead_lag(need("zero"), need("pole"), type == "lead");
+    if (type == "notch") {
+      const double f = need("frequency");
+      return control::notch(f, need("zeta_z"), num(j, "pole_frequency", f), need("zeta_p"), Ts);
+    }
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(path, e.what());
+  }
+  // first_order / second_order: raw coefficients in descending powers of z
+  const int order = type == "first_order" ? 1 : 2;
+  if (!j.contains("num") || !j.contains("den")) throw ConfigError(path, "num and den are required");
+  std::vector<double> b = j["num"].get<std::vector<double>>(), a = j["den"].get<std::vector<double>>();
+  if (static_cast<int>(a.size()) != order + 1)
+    throw ConfigError(path + ".den", fmt::format("expected {} coefficients for a {} section", order + 1, type));
+  if (static_cast<int>(b.size()) > order + 1) throw ConfigError(path + ".num", "improper section (numerator degree > denominator)");
+  if (a[0] == 0.0) throw ConfigError(path + ".den", "leading coefficient must not be 0");
+  control::Section s;
+  s.order = order;
+  s.label = "section";
+  const size_t off = static_cast<size_t>(order + 1) - b.size();
+  for (int k = 0; k <= order; ++k) {
+    s.a[k] = a[k] / a[0];
+    s.b[k] = static_cast<size_t>(k) >= off ? b[k - off] / a[0] : 0.0;
+  }
+  return s;
+}
+
+}  // namespace
+
+void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
+  std::string line;
+  size_t row = 0;
+  while (std::getline(f, line)) {
+    ++row;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    for (char& c : line)
+      if (c == ';' || c == '\t') c = ',';
+    const auto comma = line.find(',');
+    if (comma == std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: expected two columns", path, row));
+    const std::string s0 = line.substr(0, comma), s1 = line.substr(comma + 1);
+    char* e0 = nullptr;
+    char* e1 = nullptr;
+    const double v0 = std::strtod(s0.c_str(), &e0), v1 = std::strtod(s1.c_str(), &e1);
+    const bool ok0 = e0 != s0.c_str(), ok1 = e1 != s1.c_str();
+    if (!ok0 && !ok1 && a.empty()) continue;  // header
+    if (!ok0 || !ok1 || !std::isfinite(v0) || !std::isfinite(v1))
+      throw std::runtime_error(fmt::format("{}: row {}: expected two finite numbers, got '{}'", path, row, line));
+    if (!a.empty() && !(v0 > a.back()))
+      throw std::runtime_error(fmt::format("{}: row {}: time must increase", path, row));
+    a.push_back(v0);
+    b.push_back(v1);
+  }
+  if (a.size() < 2) throw std::runtime_error(fmt::format("{}: expected at least two rows", path));
+}
+
+void apply_overrides(json& doc, const std::vector<std::string>& sets) {
+  for (const auto& s : sets) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw ConfigError(s, "--set expects path=value, e.g. reference.t_tail=150us");
+    const std::string path = s.substr(0, eq), text = s.substr(eq + 1);
+    json value;
+    try {
+      value = json::parse(text);
+    } catch (const json::parse_error&) {
+      value = text;
+    }
+    json* node = &doc;
+    std::stringstream ss(path);
+    std::string key;
+    std::vector<std::string> keys;
+    while (std::getline(ss, key, '.')) keys.push_back(key);
+    for (size_t i = 0; i < keys.size(); ++i) {
+      const auto& k = keys[i];
+      if (node->is_array()) {
+        char* end = nullptr;
+        const long idx = std::strtol(k.c_str(), &end, 10);
+        if (*end != '\0' || idx < 0 || static_cast<size_t>(idx) >= node->size())
+          throw ConfigError(path, fmt::format("'{}' is not an index of the array", k));
+        node = &(*node)[static_cast<size_t>(idx)];
+      } else {
+        if (!node->is_object()) *node = json::object();
+        node = &(*node)[k];
+      }
+    }
+    *node = value;
+  }
+}
+
+Scenario scenario_from_json(const json& raw, const std::string& base_dir, const std::string& source) {
+  const json d = validate_and_normalise(raw, scenario_schema());
+  Scenario sc;
+  sc.source = source;
+  sc.name = d.value("name", std::filesystem::path(source).stem().string());
+  auto resolve = [&](const std::string& f) {
+    std::filesystem::path p(f);
+    return p.is_absolute() ? p.string() : (std::filesystem::path(base_dir) / p).string();
+  };
+
+  // --- actuator
+  const json& a = d["actuator"];
+  {
+    std::optional<double> load;
+    if (a.contains("load")) load = a["load"].get<double>();
+    try {
+      sc.actuator = model::preset(a.value("preset", "PPA40L"), a.contains("m") ? std::nullopt : load);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError("", e.what());
+    }
+    auto& p = sc.actuator;
+    p.R = num(a, "R", p.R);
+    p.C = num(a, "C", p.C);
+    p.T = num(a, "T", p.T);
+    p.m = num(a, "m", p.m);
+    p.k = num(a, "k", p.k);
+    p.b = num(a, "b", p.b);
+    p.stroke = num(a, "stroke", p.stroke);
+    p.v_min = num(a, "v_min", p.v_min);
+    p.v_max = num(a, "v_max", p.v_max);
+    try {
+      p.validate();
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError("", e.what());
+    }
+  }
+
+  // --- signal chain
+  const json ch = d.value("chain", json::object());
+  auto& c = sc.chain;
+  if (ch.contains("amplifier")) {
+    const json& j = ch["amplifier"];
+    c.amp.gain = num(j, "gain", c.amp.gain);
+    c.amp.bandwidth_hz = num(j, "bandwidth", c.amp.bandwidth_hz);
+    c.amp.v_out_min = num(j, "v_out_min", c.amp.v_out_min);
+    c.amp.v_out_max = num(j, "v_out_max", c.amp.v_out_max);
+    c.amp.i_source_max = num(j, "i_source_max", c.amp.i_source_max);
+    c.amp.i_sink_max = num(j, "i_sink_max", c.amp.i_sink_max);
+  }
+  if (!(c.amp.v_out_max > c.amp.v_out_min)) throw ConfigError("chain.amplifier.v_out_max", "must exceed v_out_min");
+  if (ch.contains("sensor")) {
+    const json& j = ch["sensor"];
+    c.sensor.enabled = j.value("enabled", true);
+    c.sensor.gain = num(j, "gain", c.sensor.gain);
+    c.sensor.offset = num(j, "offset", c.sensor.offset);
+    c.sensor.bandwidth_hz = num(j, "bandwidth", c.sensor.bandwidth_hz);
+    c.sensor.noise_rms = num(j, "noise_rms", c.sensor.noise_rms);
+    c.sensor.seed = j.value("seed", std::uint64_t{1});
+  }
+  if (c.sensor.enabled && c.sensor.gain == 0.0) throw ConfigError("chain.sensor.gain", "must not be 0");
+  if (ch.contains("divider")) {
+    const json& j = ch["divider"];
+    c.divider.enabled = j.value("enabled", true);
+    c.divider.ratio = num(j, "ratio", c.divider.ratio);
+    c.divider.bandwidth_hz = num(j, "bandwidth", c.divider.bandwidth_hz);
+  }
+  if (ch.contains("adc")) {
+    const json& j = ch["adc"];
+    c.adc.v_min = num(j, "v_min", c.adc.v_min);
+    c.adc.v_max = num(j, "v_max", c.adc.v_max);
+    c.adc.bits = j.value("bits", c.adc.bits);
+  }
+  if (!(c.adc.v_max > c.adc.v_min)) throw ConfigError("chain.adc.v_max", "must exceed v_min");
+  if (ch.contains("dac")) {
+    const json& j = ch["dac"];
+    c.dac.conv.v_min = num(j, "v_min", c.dac.conv.v_min);
+    c.dac.conv.v_max = num(j, "v_max", c.dac.conv.v_max);
+    c.dac.conv.bits = j.value("bits", c.dac.conv.bits);
+    c.dac.linear_min = num(j, "linear_min", c.dac.conv.v_min);
+    c.dac.linear_max = num(j, "linear_max", c.dac.conv.v_max);
+  } else {
+    c.dac.linear_min = c.dac.conv.v_min;
+    c.dac.linear_max = c.dac.conv.v_max;
+  }
+  if (!(c.dac.conv.v_max > c.dac.conv.v_min)) throw ConfigError("chain.dac.v_max", "must exceed v_min");
+  if (ch.contains("level_shift")) {
+    const json& j = ch["level_shift"];
+    c.shift.enabled = j.value("enabled", true);
+    c.shift.gain = num(j, "gain", 1.0);
+    c.shift.offset = num(j, "offset", 0.0);
+  }
+  const json mp = ch.value("mapping", json::object());
+  c.v_span = num(mp, "v_span", c.dac.conv.v_max - c.dac.conv.v_min);
+  if (mp.contains("x_max") && mp["x_max"].is_number()) {
+    c.x_max = mp["x_max"].get<double>();
+  } else {
+    // 'auto': full mapping span gives, at DC, the displacement x_max -> loop DC gain 1 (Table A.1).
+    c.x_max = 1.0;
+    c.x_max = c.loop_dc_gain(sc.actuator.dc_gain());
+  }
+
+  // --- controller
+  const json& cj = d["controller"];
+  const double fs = num(cj, "sample_rate", 50e3);
+  const double Ts = 1.0 / fs;
+  control::Saturation sat;
+  if (cj.contains("saturation")) {
+    const json& s = cj["saturation"];
+    if (s.contains("min")) sat.min = s["min"].get<double>();
+    if (s.contains("max")) sat.max = s["max"].get<double>();
+    sat.anti_windup = s.value("anti_windup", true);
+  }
+  const int delay = cj.value("delay_samples", 0);
+  try {
+    if (cj["type"] == "open_loop") {
+      if (cj.contains("tf") || cj.contains("sections")) throw ConfigError("controller.tf", "an open_loop controller takes no transfer function");
+      sc.controller = control::Controller(num(cj, "gain", 1.0), {}, Ts, control::Structure::feedforward, sat, delay);
+    } else {
+      if (cj.contains("tf") == cj.contains("sections"))
+        throw ConfigError("controller", "a feedback controller needs exactly one of 'tf' or 'sections'");
+      double gain = num(cj, "gain", 1.0);
+      std::vector<control::Section> secs;
+      if (cj.contains("tf")) {
+        try {
+          auto p = control::parse_tf(cj["tf"].get<std::string>());
+          gain *= p.gain;
+          secs = std::move(p.sections);
+        } catch (const std::invalid_argument& e) {
+          throw ConfigError("controller.tf", e.what());
+        }
+      } else {
+        for (size_t i = 0; i < cj["sections"].size(); ++i) secs.push_back(section(cj["sections"][i], Ts, i, gain));
+      }
+      sc.controller = control::Controller(gain, std::move(secs), Ts, control::Structure::feedback, sat, delay);
+    }
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("controller", e.what());
+  }
+
+  // --- reference and triggers
+  const json& r = d["reference"];
+  const auto rtype = r["type"].get<std::string>();
+  if (rtype == "trapezoid") {
+    reference::Trapezoid tz;
+    tz.x_start = num(r, "x_start", tz.x_start);
+    tz.x_high = num(r, "x_high", tz.x_high);
+    tz.x_low = num(r, "x_low", tz.x_low);
+    tz.t_charge = num(r, "t_charge", tz.t_charge);
+    tz.t_lead = num(r, "t_lead", tz.t_lead);
+    tz.t_hold = num(r, "t_hold", tz.t_hold);
+    tz.t_tail = num(r, "t_tail", tz.t_tail);
+    sc.reference = tz;
+    sc.triggers = reference::Generator::default_triggers(tz);
+  } else if (rtype == "step") {
+    reference::Step st;
+    st.t = num(r, "t", 0.0);
+    st.x0 = num(r, "x0", 0.0);
+    if (!r.contains("x1")) throw ConfigError("reference.x1", "required for a step");
+    st.x1 = r["x1"].get<double>();
+    sc.reference = st;
+  } else {
+    if (!r.contains("file")) throw ConfigError("reference.file", "required for a pwl reference");
+    reference::Pwl pw;
+    read_two_columns(resolve(r["file"].get<std::string>()), pw.t, pw.x);
+    sc.reference = pw;
+  }
+  if (d.contains("triggers")) {
+    if (rtype != "trapezoid") throw ConfigError("triggers", "triggers drive a trapezoid reference only");
+    const json& t = d["triggers"];
+    sc.triggers.qualification_samples = t.value("qualification_samples", 1);
+    if (t.contains("safety")) sc.triggers.safety = trigger(t["safety"]);
+    if (t.contains("charge")) sc.triggers.charge = trigger(t["charge"]);
+    if (t.contains("release")) sc.triggers.release = trigger(t["release"]);
+  }
+
+  // --- disturbances
+  if (d.contains("disturbance")) {
+    const json& dj = d["disturbance"];
+    if (dj.contains("base_vibration")) {
+      const json& b = dj["base_vibration"];
+      disturbance::BaseVibration bv;
+      bv.frequency = b["frequency"].get<double>();
+      bv.amplitude_pp = b["amplitude_pp"].get<double>();
+      bv.start_at_release = !b.contains("start") || b["start"].is_string();
+      if (b.contains("start") && b["start"].is_number()) bv.start = b["start"].get<double>();
+      bv.decay = num(b, "decay", 0.0);
+      bv.phase_rad = num(b, "phase_deg", 0.0) * M_PI / 180.0;
+      sc.disturbance.base = bv;
+    }
+    if (dj.contains("force")) {
+      const json& f = dj["force"];
+      disturbance::Force fo;
+      const auto ft = f["type"].get<std::string>();
+      fo.kind = ft == "constant" ? disturbance::Force::Kind::constant
+                : ft == "step"   ? disturbance::Force::Kind::step
+                                 : disturbance::Force::Kind::pwl;
+      fo.value = num(f, "value", 0.0);
+      fo.t = num(f, "t", 0.0);
+      if (fo.kind == disturbance::Force::Kind::pwl) {
+        if (!f.contains("file")) throw ConfigError("disturbance.force.file", "required for a pwl force");
+        read_two_columns(resolve(f["file"].get<std::string>()), fo.times, fo.values);
+      }
+      sc.disturbance.force = fo;
+    }
+  }
+  if (d.contains("hcb")) {
+    const json& h = d["hcb"];
+    sc.hcb = metrics::Hcb{h["v_dc"].get<double>(), h["l_s"].get<double>(), num(h, "i_0", 0.0)};
+  }
+  if (d.contains("metrics")) sc.metrics.settling_band = num(d["metrics"], "settling_band", 0.02);
+
+  // --- simulation options
+  if (d.contains("simulation")) {
+    const json& s = d["simulation"];
+    sc.sim.t_end = num(s, "t_end", sc.sim.t_end);
+    sc.sim.output_dt = num(s, "output_dt", sc.sim.output_dt);
+    sc.sim.integrator = s.value("integrator", "cvode") == "exact" ? IntegratorKind::exact : IntegratorKind::cvode;
+    sc.sim.rtol = num(s, "rtol", sc.sim.rtol);
+    sc.sim.atol = num(s, "atol", sc.sim.atol);
+    sc.sim.max_steps = s.value("max_steps", sc.sim.max_steps);
+    sc.sim.divergence_factor = num(s, "divergence_factor", sc.sim.divergence_factor);
+  }
+  try {
+    sc.sim.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("", e.what());
+  }
+  return sc;
+}
+
+Scenario load_scenario(const std::string& path, const std::vector<std::string>& sets) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
+  json doc;
+  try {
+    doc = json::parse(f);
+  } catch (const json::parse_error& e) {
+    // e.what() looks like "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
+    std::string w = e.what();
+    const auto p = w.find("parse error");
+    throw std::runtime_error(fmt::format("{}: invalid JSON: {}", path, p == std::string::npos ? w : w.substr(p)));
+  }
+  try {
+    apply_overrides(doc, sets);
+    return scenario_from_json(doc, std::filesystem::path(path).parent_path().string(), path);
+  } catch (const ConfigError& e) {
+    throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
+  } catch (const std::runtime_error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
+  }
+}
+
+}  // namespace piezo::io

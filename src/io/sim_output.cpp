@@ -1,0 +1,126 @@
+#include "io/sim_output.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "io/atomic_file.hpp"
+#include "units/quantity.hpp"
+
+namespace piezo::io {
+
+using nlohmann::json;
+
+namespace {
+json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+}  // namespace
+
+json to_json(const sim::SimResult& r, const Scenario& sc) {
+  json j;
+  j["scenario"] = sc.name;
+  j["status"] = r.status == sim::Status::ok ? "ok" : "diverged";
+  j["message"] = r.message;
+  j["warnings"] = r.warnings;
+  j["moves"] = json::array();
+  for (const auto& m : r.metrics) {
+    json o{{"t_start_s", m.t_start},
+           {"x_start_m", m.x_start},
+           {"x_end_m", m.x_end},
+           {"t_sw_s", num_or_null(m.t_sw)},
+           {"t_sw_from_ref_s", num_or_null(m.t_sw_from_ref)},
+           {"rise_s", num_or_null(m.rise)},
+           {"overshoot_pct", m.overshoot_pct},
+           {"undershoot_pct", m.undershoot_pct},
+           {"t_peak_s", num_or_null(m.t_peak)},
+           {"settling_s", num_or_null(m.settling)},
+           {"steady_state_error_m", num_or_null(m.ss_error)},
+           {"i_peak_a", num_or_null(m.i_peak)},
+           {"p_peak_w", num_or_null(m.p_peak)},
+           {"energy_j", num_or_null(m.energy)},
+           {"r_damp_loss_j", num_or_null(m.r_loss)}};
+    if (m.hcb_i_peak) o["hcb"] = {{"i_peak_a", *m.hcb_i_peak}, {"energy_j", *m.hcb_energy}};
+    j["moves"].push_back(o);
+  }
+  const auto& s = r.stats;
+  j["stats"] = {{"samples", s.samples},
+                {"integrator", sc.sim.integrator == IntegratorKind::exact ? "exact" : "cvode"},
+                {"steps", s.integrator.steps},
+                {"rhs_evals", s.integrator.rhs_evals},
+                {"jac_evals", s.integrator.jac_evals},
+                {"restarts", s.integrator.restarts},
+                {"dac_clipped_samples", s.dac_clipped},
+                {"dac_nonlinear_samples", s.dac_nonlinear},
+                {"current_limited_rows", s.current_limited},
+                {"t_end_s", r.t_end_reached},
+                {"wall_s", s.wall_s}};
+  j["settings"] = {{"sample_rate_hz", 1.0 / sc.controller.sample_time()},
+                   {"x_max_m", sc.chain.x_max},
+                   {"settling_band", sc.metrics.settling_band},
+                   {"t_sw_definition", "from departure (2 % travel) to the first 100 % travel (Fig. 3.8); t_sw_from_ref_s counts from the start of the reference move"}};
+  return j;
+}
+
+void write_trace_csv(const std::string& path, const sim::Trace& tr) {
+  write_atomically(path, [&](std::ostream& o) {
+    const auto& names = sim::Trace::names();
+    for (size_t i = 0; i < names.size(); ++i) o << (i ? "," : "") << names[i];
+    o << '\n';
+    const auto cols = tr.columns();
+    std::string line;
+    for (size_t r = 0; r < tr.size(); ++r) {
+      line.clear();
+      for (size_t c = 0; c < cols.size(); ++c) {
+        if (c) line += ',';
+        line += fmt::format("{:.9g}", (*cols[c])[r]);
+      }
+      line += '\n';
+      o << line;
+    }
+  });
+}
+
+std::string metrics_table(const sim::SimResult& r, const Scenario& sc) {
+  std::string s = fmt::format("{}: {}{}\n", sc.name, r.status == sim::Status::ok ? "ok" : "DIVERGED",
+                              r.message.empty() ? "" : " - " + r.message);
+  auto f = [](double v, const char* unit) { return std::isfinite(v) ? units::format(v, unit, 3) : std::string("-"); };
+  s += fmt::format("{:>4} {:>10} {:>16} {:>10} {:>10} {:>8} {:>8} {:>10} {:>9} {:>9}\n", "move", "t_start", "from -> to",
+                   "t_sw", "rise", "over", "under", "settling", "I_peak", "energy");
+  for (size_t k = 0; k < r.metrics.size(); ++k) {
+    const auto& m = r.metrics[k];
+    s += fmt::format("{:>4} {:>10} {:>16} {:>10} {:>10} {:>7.1f}% {:>7.1f}% {:>10} {:>9} {:>9}\n", k + 1,
+                     f(m.t_start, "s"), fmt::format("{:.3g}->{:.3g} um", m.x_start * 1e6, m.x_end * 1e6), f(m.t_sw, "s"),
+                     f(m.rise, "s"), m.overshoot_pct, m.undershoot_pct, f(m.settling, "s"), f(m.i_peak, "A"),
+                     f(m.energy, "J"));
+    if (m.hcb_i_peak)
+      s += fmt::format("     HCB: fault current at separation {}, inductor energy {}\n", f(*m.hcb_i_peak, "A"),
+                       f(*m.hcb_energy, "J"));
+  }
+  for (const auto& w : r.warnings) s += "note: " + w + "\n";
+  return s;
+}
+
+void plot_travel(const std::string& csv, const std::string& png, const std::string& title) {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0)
+    throw std::runtime_error("--plot needs gnuplot (Debian: apt-get install gnuplot-nox); the other outputs were written");
+  const std::string script = png + ".gp";
+  write_atomically(script, [&](std::ostream& o) {
+    o << "set terminal pngcairo size 1200,800 noenhanced\n"
+      << "set output '" << png << ".tmp'\n"
+      << "set datafile separator ','\n"
+      << "set multiplot layout 2,1 title '" << title << "'\n"
+      << "set grid\nset ylabel 'displacement [um]'\nset key top right\n"
+      << "plot '" << csv << "' every ::1 using ($1*1e3):($2*1e6) with lines lw 2 title 'x_ref', "
+      << "'' every ::1 using ($1*1e3):($4*1e6) with lines lw 2 title 'x (travel)'\n"
+      << "set xlabel 'time [ms]'\nset ylabel 'voltage [V]'\n"
+      << "plot '' every ::1 using ($1*1e3):10 with lines title 'V_DAC', '' every ::1 using ($1*1e3):($11/20) with lines title 'V_amp / 20'\n"
+      << "unset multiplot\n";
+  });
+  const int rc = std::system(fmt::format("gnuplot '{}' 2>/dev/null && mv '{}.tmp' '{}'", script, png, png).c_str());
+  std::remove(script.c_str());
+  if (rc != 0) throw std::runtime_error(fmt::format("{}: gnuplot failed", png));
+}
+
+}  // namespace piezo::io

@@ -1,0 +1,23 @@
+#pragma once
+/// @file sim_output.hpp
+/// Writers for simulation results: trace.csv, metrics JSON, a human table, and gnuplot plots.
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "sim/simulator.hpp"
+
+namespace piezo::io {
+
+/// The result as one JSON object: status, message, moves (metrics per move), stats.
+nlohmann::json to_json(const sim::SimResult& r, const Scenario& sc);
+/// Trace as CSV with a header of names with units.
+void write_trace_csv(const std::string& path, const sim::Trace& tr);
+/// Human-readable metrics table with units.
+std::string metrics_table(const sim::SimResult& r, const Scenario& sc);
+/// Travel curve (x_ref, x) and DAC voltage as PNG through gnuplot. Throws std::runtime_error
+/// with an install hint when gnuplot is missing.
+void plot_travel(const std::string& trace_csv, const std::string& png, const std::string& title);
+
+}  // namespace piezo::io

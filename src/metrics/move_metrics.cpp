@@ -1,0 +1,83 @@
+#include "metrics/move_metrics.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace piezo::metrics {
+
+MoveMetrics evaluate(const CurveView& c, double t0, double t_end, double y0, double y1, const Options& opt,
+                     const std::optional<Hcb>& hcb) {
+  MoveMetrics m;
+  m.t_start = t0;
+  m.x_start = y0;
+  m.x_end = y1;
+  const double span = y1 - y0;
+  if (c.n == 0 || span == 0.0) return m;
+  const auto first = static_cast<std::size_t>(std::lower_bound(c.t, c.t + c.n, t0) - c.t);
+  const auto last = static_cast<std::size_t>(std::upper_bound(c.t, c.t + c.n, t_end) - c.t);  // exclusive
+  if (first >= last) return m;
+  auto p = [&](std::size_t i) { return (c.y[i] - y0) / span; };
+  // First crossing of level L, interpolated; NaN if never.
+  auto crossing = [&](double L) {
+    for (std::size_t i = first; i < last; ++i) {
+      if (p(i) >= L) {
+        if (i == first) return c.t[i];
+        const double a = (L - p(i - 1)) / (p(i) - p(i - 1));
+        return c.t[i - 1] + a * (c.t[i] - c.t[i - 1]);
+      }
+    }
+    return static_cast<double>(NAN);
+  };
+  const double t10 = crossing(0.1), t90 = crossing(0.9), t100 = crossing(1.0), t02 = crossing(0.02);
+  m.rise = t90 - t10;
+  m.t_sw = t100 - t02;
+  m.t_sw_from_ref = t100 - t0;
+
+  std::size_t ipk = first;
+  for (std::size_t i = first; i < last; ++i)
+    if (p(i) > p(ipk)) ipk = i;
+  m.overshoot_pct = std::max(0.0, p(ipk) - 1.0) * 100.0;
+  m.t_peak = c.t[ipk] - t0;
+  double pmin = p(ipk);
+  for (std::size_t i = ipk; i < last; ++i) pmin = std::min(pmin, p(i));
+  m.undershoot_pct = std::max(0.0, 1.0 - pmin) * 100.0;
+
+  std::size_t ilast = last;  // last sample outside the band
+  for (std::size_t i = last; i-- > first;)
+    if (std::fabs(p(i) - 1.0) > opt.settling_band) {
+      ilast = i;
+      break;
+    }
+  if (ilast == last) m.settling = 0.0;
+  else if (ilast + 1 < last) m.settling = c.t[ilast] - t0;
+
+  const std::size_t ntail = std::max<std::size_t>(1, (last - first) / 20);
+  double sum = 0.0;
+  for (std::size_t i = last - ntail; i < last; ++i) sum += c.y[i];
+  m.ss_error = y1 - sum / static_cast<double>(ntail);
+
+  if (c.current) {
+    double ipk_abs = -1.0, ppk = 0.0, e = 0.0, loss = 0.0;
+    for (std::size_t i = first; i < last; ++i) {
+      const double I = c.current[i];
+      if (std::fabs(I) > ipk_abs) ipk_abs = std::fabs(I), m.i_peak = I;
+      if (c.voltage) ppk = std::max(ppk, std::fabs(c.voltage[i] * I));
+      if (i > first) {
+        const double dt = c.t[i] - c.t[i - 1];
+        const double Ia = c.current[i - 1];
+        loss += 0.5 * dt * (Ia * Ia + I * I) * c.r_damp;
+        if (c.voltage) e += 0.5 * dt * (std::fabs(c.voltage[i - 1] * Ia) + std::fabs(c.voltage[i] * I));
+      }
+    }
+    m.r_loss = loss;
+    if (c.voltage) m.p_peak = ppk, m.energy = e;
+  }
+  if (hcb && std::isfinite(m.t_sw)) {
+    const double ip = hcb->v_dc / hcb->l_s * m.t_sw + hcb->i_0;
+    m.hcb_i_peak = ip;
+    m.hcb_energy = 0.5 * hcb->l_s * ip * ip;
+  }
+  return m;
+}
+
+}  // namespace piezo::metrics

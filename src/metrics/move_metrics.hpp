@@ -1,0 +1,60 @@
+#pragma once
+/// @file move_metrics.hpp
+/// Switching metrics (GUIDE §5), one module for simulated and measured curves. For a move from
+/// y0 to y1 starting at t0, p(t) = (y(t) - y0)/(y1 - y0):
+///  - rise: first p >= 0.1 to first p >= 0.9 (linear interpolation between samples)
+///  - t_sw: from departure (first p >= 0.02) to the first p >= 1, interpolated: the dissertation's
+///    Fig. 3.8 definition (100 % -> 0 % travel); t_sw_from_ref counts from t0 instead
+///  - overshoot: max(p) - 1 after t0 (travel beyond target)
+///  - undershoot: 1 - min(p) after the overshoot peak (the rebound that narrows the gap)
+///  - settling: time after t0 of the last sample with |p - 1| > band
+///  - steady-state error: y1 - mean(y) over the last 5 % of the window
+///  - electrical: peak |I|, peak |P|, energy = integral |V I| dt, resistor loss = integral I^2 R dt
+///  - HCB (eq. 2.1-2.2): I_peak = V_DC/L_s * t_sw + I_0, E = 1/2 L_s I_peak^2
+
+#include <cmath>
+#include <cstddef>
+#include <optional>
+
+namespace piezo::metrics {
+
+struct Options {
+  double settling_band = 0.02;
+};
+
+struct Hcb {
+  double v_dc = 0.0, l_s = 0.0, i_0 = 0.0;
+};
+
+/// Samples of one curve; current/voltage may be null (measured position only).
+struct CurveView {
+  const double* t = nullptr;
+  const double* y = nullptr;
+  const double* current = nullptr;  ///< actuator current [A]
+  const double* voltage = nullptr;  ///< amplifier output voltage [V]
+  std::size_t n = 0;
+  double r_damp = 0.0;              ///< for the resistor loss
+};
+
+struct MoveMetrics {
+  double t_start = 0.0, x_start = 0.0, x_end = 0.0;
+  double t_sw = NAN;          ///< [s] first p >= 0.02 to first p >= 1; NaN if never reached
+  double t_sw_from_ref = NAN; ///< [s] from t0 (start of the reference move) to first p >= 1
+  double rise = NAN;          ///< [s]
+  double overshoot_pct = 0.0;
+  double undershoot_pct = 0.0;
+  double t_peak = NAN;        ///< [s] after t0
+  double settling = NAN;      ///< [s] NaN if not settled within the window
+  double ss_error = NAN;      ///< [m]
+  double i_peak = NAN;        ///< [A] signed value with the largest magnitude
+  double p_peak = NAN;        ///< [W] largest |V I|
+  double energy = NAN;        ///< [J] integral |V I| dt
+  double r_loss = NAN;        ///< [J] integral I^2 R dt
+  std::optional<double> hcb_i_peak, hcb_energy;  ///< eq. 2.1-2.2
+};
+
+/// Metrics of the move (t0, y0 -> y1) evaluated on samples with t in [t0, t_end].
+MoveMetrics evaluate(const CurveView& c, double t0, double t_end, double y0, double y1, const Options& opt,
+                     const std::optional<Hcb>& hcb = std::nullopt);
+
+}  // namespace piezo::metrics

@@ -1,0 +1,26 @@
+#include "sim/trace.hpp"
+
+namespace piezo::sim {
+
+void Trace::reserve(std::size_t n) {
+  for (auto* c : {&t, &x_ref, &x, &x_travel, &v, &x_sensed, &v_sensor, &v_adc, &u, &v_dac, &v_amp, &vc, &i, &p, &f_ext})
+    c->reserve(n);
+}
+
+void Trace::clear() {
+  for (auto* c : {&t, &x_ref, &x, &x_travel, &v, &x_sensed, &v_sensor, &v_adc, &u, &v_dac, &v_amp, &vc, &i, &p, &f_ext})
+    c->clear();
+}
+
+const std::vector<std::string>& Trace::names() {
+  static const std::vector<std::string> n = {"t_s",     "x_ref_m", "x_m",     "x_travel_m", "v_m_per_s",
+                                             "x_sensed_m", "v_sensor_V", "v_adc_V", "u_m",    "v_dac_V",
+                                             "v_amp_V", "vc_V",    "i_A",     "p_W",        "f_ext_N"};
+  return n;
+}
+
+std::vector<const std::vector<double>*> Trace::columns() const {
+  return {&t, &x_ref, &x, &x_travel, &v, &x_sensed, &v_sensor, &v_adc, &u, &v_dac, &v_amp, &vc, &i, &p, &f_ext};
+}
+
+}  // namespace piezo::sim

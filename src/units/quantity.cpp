@@ -1,0 +1,223 @@
+#include "units/quantity.hpp"
+
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+namespace piezo::units {
+namespace {
+
+constexpr Dimension D(int kg, int m, int s, int a) { return Dimension{{kg, m, s, a}}; }
+
+struct Symbol {
+  std::string_view text;
+  double scale;
+  Dimension dim;
+};
+
+// Base symbols. "g" carries the kg scale; "%" and "ppm" are dimensionless ratios.
+const std::vector<Symbol>& symbols() {
+  static const std::vector<Symbol> s = {
+      {"Ohm", 1.0, D(1, 2, -3, -2)}, {"ohm", 1.0, D(1, 2, -3, -2)}, {"Ω", 1.0, D(1, 2, -3, -2)},
+      {"Hz", 1.0, D(0, 0, -1, 0)},   {"N", 1.0, D(1, 1, -2, 0)},    {"V", 1.0, D(1, 2, -3, -1)},
+      {"A", 1.0, D(0, 0, 0, 1)},     {"F", 1.0, D(-1, -2, 4, 2)},   {"H", 1.0, D(1, 2, -2, -2)},
+      {"W", 1.0, D(1, 2, -3, 0)},    {"J", 1.0, D(1, 2, -2, 0)},    {"C", 1.0, D(0, 0, 1, 1)},
+      {"g", 1e-3, D(1, 0, 0, 0)},    {"m", 1.0, D(0, 1, 0, 0)},     {"s", 1.0, D(0, 0, 1, 0)},
+  };
+  return s;
+}
+
+struct Prefix {
+  std::string_view text;
+  double scale;
+};
+const std::vector<Prefix>& prefixes() {
+  static const std::vector<Prefix> p = {{"G", 1e9}, {"M", 1e6}, {"k", 1e3},  {"m", 1e-3},
+                                        {"u", 1e-6}, {"µ", 1e-6}, {"μ", 1e-6}, {"n", 1e-9},
+                                        {"p", 1e-12}};
+  return p;
+}
+
+struct Factor {
+  double scale = 1.0;
+  Dimension dim;
+};
+
+Factor mul(Factor a, const Factor& b, int sign) {
+  a.scale *= std::pow(b.scale, sign);
+  for (int i = 0; i < 4; ++i) a.dim.exp[i] += sign * b.dim.exp[i];
+  return a;
+}
+
+bool parse_symbol(std::string_view t, Factor& out) {
+  for (const auto& s : symbols())
+    if (t == s.text) {
+      out = {s.scale, s.dim};
+      return true;
+    }
+  for (const auto& p : prefixes()) {
+    if (t.size() <= p.text.size() || t.substr(0, p.text.size()) != p.text) continue;
+    auto rest = t.substr(p.text.size());
+    for (const auto& s : symbols())
+      if (rest == s.text) {
+        out = {p.scale * s.scale, s.dim};
+        return true;
+      }
+  }
+  return false;
+}
+
+// One token may be a run of symbols without separator ("Ns"): split it where both parts parse.
+bool parse_token(std::string_view t, Factor& out) {
+  int power = 1;
+  if (auto caret = t.find('^'); caret != std::string_view::npos) {
+    std::string e(t.substr(caret + 1));
+    char* end = nullptr;
+    long v = std::strtol(e.c_str(), &end, 10);
+    if (e.empty() || *end != '\0') return false;
+    power = static_cast<int>(v);
+    t = t.substr(0, caret);
+  } else if (!t.empty() && (t.back() == '2' || t.back() == '3')) {
+    power = t.back() - '0';
+    t = t.substr(0, t.size() - 1);
+  }
+  Factor f;
+  bool ok = parse_symbol(t, f);
+  if (!ok) {
+    for (size_t cut = 1; cut < t.size() && !ok; ++cut) {
+      Factor a, b;
+      if (parse_symbol(t.substr(0, cut), a) && parse_token(t.substr(cut), b)) {
+        f = mul(a, b, 1);
+        ok = true;
+      }
+    }
+  }
+  if (!ok) return false;
+  out = Factor{};
+  for (int i = 0; i < std::abs(power); ++i) out = mul(out, f, power > 0 ? 1 : -1);
+  return true;
+}
+
+Factor parse_unit(std::string_view u) {
+  Factor total;
+  if (u.empty()) return total;
+  if (u == "%") return {1e-2, {}};
+  if (u == "ppm") return {1e-6, {}};
+  int sign = 1;
+  std::string tok;
+  auto flush = [&] {
+    if (tok.empty()) throw std::invalid_argument("empty unit factor");
+    Factor f;
+    if (!parse_token(tok, f)) throw std::invalid_argument("unknown unit '" + tok + "'");
+    total = mul(total, f, sign);
+    tok.clear();
+  };
+  for (size_t i = 0; i < u.size(); ++i) {
+    char c = u[i];
+    if (c == '/') {
+      flush();
+      if (sign < 0) throw std::invalid_argument("more than one '/' in unit");
+      sign = -1;
+    } else if (c == '*' || c == '.' || c == ' ') {
+      flush();
+    } else if (static_cast<unsigned char>(c) == 0xC2 && i + 1 < u.size() &&
+               static_cast<unsigned char>(u[i + 1]) == 0xB7) {  // '·'
+      flush();
+      ++i;
+    } else {
+      tok.push_back(c);
+    }
+  }
+  flush();
+  return total;
+}
+
+std::string trim(std::string_view s) {
+  size_t a = 0, b = s.size();
+  while (a < b && std::isspace(static_cast<unsigned char>(s[a]))) ++a;
+  while (b > a && std::isspace(static_cast<unsigned char>(s[b - 1]))) --b;
+  return std::string(s.substr(a, b - a));
+}
+
+std::string unit_text(const Dimension& d) {
+  for (const auto& s : symbols())
+    if (s.dim == d && s.scale == 1.0) return std::string(s.text);
+  return "SI";
+}
+
+}  // namespace
+
+const Kind& kind(std::string_view name) {
+  static const std::vector<Kind> kinds = {
+      {"dimensionless", "", D(0, 0, 0, 0)},
+      {"time", "s", D(0, 0, 1, 0)},
+      {"frequency", "Hz", D(0, 0, -1, 0)},
+      {"length", "m", D(0, 1, 0, 0)},
+      {"mass", "kg", D(1, 0, 0, 0)},
+      {"voltage", "V", D(1, 2, -3, -1)},
+      {"current", "A", D(0, 0, 0, 1)},
+      {"resistance", "Ohm", D(1, 2, -3, -2)},
+      {"capacitance", "F", D(-1, -2, 4, 2)},
+      {"inductance", "H", D(1, 2, -2, -2)},
+      {"force", "N", D(1, 1, -2, 0)},
+      {"force_per_voltage", "N/V", D(0, -1, 1, 1)},
+      {"stiffness", "N/m", D(1, 0, -2, 0)},
+      {"damping", "N*s/m", D(1, 0, -1, 0)},
+      {"voltage_per_length", "V/m", D(1, 1, -3, -1)},
+      {"power", "W", D(1, 2, -3, 0)},
+      {"energy", "J", D(1, 2, -2, 0)},
+  };
+  for (const auto& k : kinds)
+    if (k.name == name) return k;
+  throw std::invalid_argument("unknown quantity kind '" + std::string(name) + "'");
+}
+
+Quantity parse(std::string_view text) {
+  std::string s = trim(text);
+  if (s.empty()) throw std::invalid_argument("empty value");
+  const char* begin = s.c_str();
+  char* end = nullptr;
+  double v = std::strtod(begin, &end);
+  if (end == begin) throw std::invalid_argument("'" + s + "' does not start with a number");
+  if (!std::isfinite(v)) throw std::invalid_argument("'" + s + "' is not a finite number");
+  std::string unit = trim(std::string_view(end));
+  Factor f = parse_unit(unit);
+  return {v * f.scale, f.dim, unit.empty()};
+}
+
+double parse_as(std::string_view text, const Kind& k) {
+  Quantity q;
+  try {
+    q = parse(text);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("expected a {} in {}, got '{}' ({})", k.name,
+                                            k.si_unit.empty() ? "plain numbers" : k.si_unit,
+                                            std::string(text), e.what()));
+  }
+  // A bare number is SI; "%" and "ppm" pass only where the kind is dimensionless.
+  if (!q.bare && !(q.dim == k.dim)) {
+    throw std::invalid_argument(fmt::format("expected a {} in {}, got '{}' (a quantity in {})", k.name,
+                                            k.si_unit.empty() ? "plain numbers" : k.si_unit,
+                                            std::string(text), unit_text(q.dim)));
+  }
+  return q.si;
+}
+
+std::string format(double si, std::string_view unit, int significant) {
+  if (!std::isfinite(si)) return fmt::format("{} {}", si, unit);
+  if (unit == "%") return fmt::format("{:.{}g} %", si * 100.0, significant);
+  if (si == 0.0) return fmt::format("0 {}", unit);
+  static const std::vector<std::pair<double, const char*>> p = {
+      {1e9, "G"}, {1e6, "M"}, {1e3, "k"}, {1.0, ""}, {1e-3, "m"}, {1e-6, "u"}, {1e-9, "n"}, {1e-12, "p"}};
+  double a = std::fabs(si);
+  for (const auto& [scale, name] : p) {
+    if (a >= scale * 0.99995) return fmt::format("{:.{}g} {}{}", si / scale, significant, name, unit);
+  }
+  return fmt::format("{:.{}g} {}", si, significant, unit);
+}
+
+}  // namespace piezo::units

@@ -1,0 +1,91 @@
+// Metrics on analytic curves: the underdamped second-order step y = 1 - e^{-zw t}(cos wd t +
+// zeta/sqrt(1-zeta^2) sin wd t), whose overshoot, peak time and rebound are known in closed form.
+#include <cmath>
+#include <functional>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "metrics/move_metrics.hpp"
+
+namespace {
+struct SecondOrder {
+  double zeta, wn;
+  double wd() const { return wn * std::sqrt(1 - zeta * zeta); }
+  double y(double t) const {
+    if (t <= 0) return 0.0;
+    const double s = zeta / std::sqrt(1 - zeta * zeta);
+    return 1.0 - std::exp(-zeta * wn * t) * (std::cos(wd() * t) + s * std::sin(wd() * t));
+  }
+};
+
+double bisect(const std::function<double(double)>& f, double a, double b) {
+  for (int i = 0; i < 200; ++i) {
+    const double m = 0.5 * (a + b);
+    ((f(a) < 0) == (f(m) < 0) ? a : b) = m;
+  }
+  return 0.5 * (a + b);
+}
+}  // namespace
+
+TEST(Metrics, SecondOrderStepToTheSample) {
+  const SecondOrder so{0.3, 2 * M_PI * 1000.0};
+  const double dt = 1e-6, t0 = 1e-3, y0 = 44e-6, y1 = 4e-6;  // an opening move, downwards
+  std::vector<double> t, y;
+  for (int i = 0; i <= 20000; ++i) {
+    t.push_back(i * dt);
+    y.push_back(y0 + (y1 - y0) * so.y(i * dt - t0));
+  }
+  piezo::metrics::CurveView c{t.data(), y.data(), nullptr, nullptr, t.size(), 0.0};
+  const auto m = piezo::metrics::evaluate(c, t0, t.back(), y0, y1, {});
+
+  const double r = so.zeta / std::sqrt(1 - so.zeta * so.zeta);
+  EXPECT_NEAR(m.overshoot_pct, 100 * std::exp(-M_PI * r), 0.02);            // peak sampled within 1 us
+  EXPECT_NEAR(m.undershoot_pct, 100 * std::exp(-2 * M_PI * r), 0.02);       // minimum at 2 pi / wd
+  EXPECT_NEAR(m.t_peak, M_PI / so.wd(), dt);
+  const double t10 = bisect([&](double s) { return so.y(s) - 0.1; }, 0, M_PI / so.wd());
+  const double t90 = bisect([&](double s) { return so.y(s) - 0.9; }, 0, M_PI / so.wd());
+  const double t02 = bisect([&](double s) { return so.y(s) - 0.02; }, 0, M_PI / so.wd());
+  const double t100 = M_PI / so.wd() - std::atan(1.0 / r) / so.wd();     // first y = 1
+  // Linear interpolation between 1 us samples: error <= dt^2/8 * |p''|/|p'| ~ a few ns here;
+  // 1 % of a sample is the bound.
+  EXPECT_NEAR(m.rise, t90 - t10, 0.01 * dt);
+  EXPECT_NEAR(m.t_sw_from_ref, t100, 0.01 * dt);
+  EXPECT_NEAR(m.t_sw, t100 - t02, 0.01 * dt);
+  // Settling (2 %): last time |y - 1| > 0.02; found on a fine grid, reported to the sample.
+  double last = 0;
+  for (double s = 0; s < 0.019; s += 1e-8)
+    if (std::fabs(so.y(s) - 1) > 0.02) last = s;
+  EXPECT_NEAR(m.settling, last, dt);
+  EXPECT_NEAR(m.ss_error, 0.0, 1e-12);
+}
+
+TEST(Metrics, ElectricalAndHcb) {
+  // I = 2 A for 1 ms at 10 V: energy 20 mJ, R loss I^2 R t = 4 mJ with R = 1 Ohm.
+  std::vector<double> t, y, i, v;
+  for (int k = 0; k <= 1000; ++k) {
+    t.push_back(k * 1e-6);
+    y.push_back(k >= 500 ? 1.0 : 0.0);
+    i.push_back(2.0);
+    v.push_back(10.0);
+  }
+  piezo::metrics::CurveView c{t.data(), y.data(), i.data(), v.data(), t.size(), 1.0};
+  const auto m = piezo::metrics::evaluate(c, 0.0, 1e-3, 0.0, 1.0, {}, piezo::metrics::Hcb{10e3, 1e-3, 100.0});
+  EXPECT_NEAR(m.energy, 20e-3, 1e-12);
+  EXPECT_NEAR(m.r_loss, 4e-3, 1e-12);
+  EXPECT_DOUBLE_EQ(m.i_peak, 2.0);
+  EXPECT_DOUBLE_EQ(m.p_peak, 20.0);
+  // eq. 2.1-2.2: the step reaches 100 % at 499 us..500 us (interpolated 500 us) from t0 = 0.
+  ASSERT_TRUE(m.hcb_i_peak.has_value());
+  EXPECT_NEAR(*m.hcb_i_peak, 10e3 / 1e-3 * m.t_sw + 100.0, 1e-9);
+  EXPECT_NEAR(*m.hcb_energy, 0.5 * 1e-3 * (*m.hcb_i_peak) * (*m.hcb_i_peak), 1e-9);
+}
+
+TEST(Metrics, NeverReachedGivesNaN) {
+  std::vector<double> t{0, 1, 2, 3}, y{0, 0.3, 0.5, 0.5};
+  piezo::metrics::CurveView c{t.data(), y.data(), nullptr, nullptr, t.size(), 0.0};
+  const auto m = piezo::metrics::evaluate(c, 0, 3, 0, 1, {});
+  EXPECT_TRUE(std::isnan(m.t_sw));
+  EXPECT_TRUE(std::isnan(m.settling));
+  EXPECT_NEAR(m.ss_error, 0.5, 1e-12);
+}

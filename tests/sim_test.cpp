@@ -1,0 +1,142 @@
+// Closed-loop simulation: CVODE against the exact ZOH propagation, convergence in the tolerances,
+// the dissertation's ch. 5 case-2 figures, triggers, disturbances, limits and divergence.
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "io/config_loader.hpp"
+#include "sim/simulator.hpp"
+
+using piezo::io::load_scenario;
+using piezo::sim::simulate;
+
+namespace {
+std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/" + name; }
+
+// The default chain with ideal converters: a linear loop for which the exact ZOH path is exact.
+const std::vector<std::string> kLinear = {"chain.adc.bits=0", "chain.dac.bits=0", "simulation.t_end=24ms"};
+
+std::vector<std::string> with(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+
+double max_sample_diff(const piezo::sim::Trace& a, const piezo::sim::Trace& b, int every) {
+  double d = 0;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); i += every) d = std::max(d, std::fabs(a.x[i] - b.x[i]));
+  return d;
+}
+}  // namespace
+
+TEST(Sim, CvodeMatchesExactZohAtEverySample) {
+  const auto tight = with(kLinear, {"simulation.rtol=1e-10", "simulation.atol=1e-12"});
+  const auto sc_cv = load_scenario(cfg("default.json"), tight);
+  const auto sc_ex = load_scenario(cfg("default.json"), with(tight, {"simulation.integrator=exact"}));
+  const auto cv = simulate(sc_cv), ex = simulate(sc_ex);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(cv.trace.size(), ex.trace.size());
+  ASSERT_EQ(cv.stats.current_limited, 0);  // the chain stays linear
+  // Rows every 20 us are the sample instants (1 us grid, 50 kHz controller).
+  const double stroke = sc_cv.actuator.stroke;
+  EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 20), 1e-6 * stroke);
+  EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 1), 1e-6 * stroke);  // and between samples
+  EXPECT_NEAR(cv.metrics[1].t_sw, ex.metrics[1].t_sw, 1e-8);
+}
+
+TEST(Sim, HalvingTolerancesChangesTheTraceByLessThan1e5OfTheStroke) {
+  const auto a = load_scenario(cfg("default.json"), kLinear);
+  const auto b = load_scenario(cfg("default.json"), with(kLinear, {"simulation.rtol=5e-7", "simulation.atol=5e-9"}));
+  const auto ra = simulate(a), rb = simulate(b);
+  EXPECT_LT(max_sample_diff(ra.trace, rb.trace, 1), 1e-5 * a.actuator.stroke);
+}
+
+// Dissertation ch. 5.3 case 2 (Fig. 5.9), tolerances from the issue: open loop ~75 % / ~62 %
+// (+-15 points); PI + notch t_sw 273 us +-25 %, 23 % +-8, 11 % +-6; PI + lag 367 us +-30 %,
+// ~10 % +-8 each. The independent exact-discretisation model of GUIDE §6 gives notch 305 us,
+// 23 % / 8.5 %, which we reproduce closely (docs/reproduction.md).
+TEST(Sim, Chapter5Case2OpenLoop) {
+  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-open.json")));
+  ASSERT_EQ(r.metrics.size(), 2u);
+  const auto& m = r.metrics[1];
+  EXPECT_NEAR(m.overshoot_pct, 75, 15);
+  EXPECT_NEAR(m.undershoot_pct, 62, 15);
+}
+
+TEST(Sim, Chapter5Case2Notch) {
+  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-notch.json")));
+  const auto& m = r.metrics.at(1);
+  EXPECT_NEAR(m.t_sw, 273e-6, 0.25 * 273e-6);
+  EXPECT_NEAR(m.overshoot_pct, 23, 8);
+  EXPECT_NEAR(m.undershoot_pct, 11, 6);
+  EXPECT_NEAR(m.t_sw, 305e-6, 10e-6);  // independent model
+  EXPECT_EQ(r.stats.dac_clipped, 0);   // Fig. 5.9: V_DAC stays above 0 V with the notch
+}
+
+TEST(Sim, Chapter5Case2Lag) {
+  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-lag.json")));
+  const auto& m = r.metrics.at(1);
+  EXPECT_NEAR(m.t_sw, 367e-6, 0.30 * 367e-6);
+  EXPECT_NEAR(m.overshoot_pct, 10, 8);
+  EXPECT_NEAR(m.undershoot_pct, 10, 8);
+  EXPECT_GT(r.stats.dac_clipped, 0);  // Fig. 5.9: the lag's V_DAC is trimmed at 0 V
+}
+
+TEST(Sim, BouncingChargeStartsOneChargeUpAfterQualification) {
+  // Fig. 5.8: SAFETY at 0.5 ms, CHARGE a 2 ms square wave from 1 ms, RELEASE at 21 ms,
+  // 3-sample input qualification: the charge-up starts once, at 1 ms + 2 samples.
+  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case1-notch.json")));
+  ASSERT_EQ(r.moves.size(), 2u);
+  EXPECT_NEAR(r.moves[0].t_start, 1.04e-3, 1e-9);
+  EXPECT_NEAR(r.moves[1].t_start, 21.04e-3, 1e-9);
+  // Held at x_high during the bouncing CHARGE input (15..20 ms), within 0.5 % of 44 um.
+  for (size_t i = 0; i < r.trace.size(); ++i)
+    if (r.trace.t[i] > 15e-3 && r.trace.t[i] < 20e-3) {
+      ASSERT_NEAR(r.trace.x[i], 44e-6, 0.22e-6) << r.trace.t[i];
+    }
+}
+
+TEST(Sim, BaseVibrationIsRejectedByThePiLoop) {
+  // Fig. 5.10: 200 Hz, 5 um p-p from release; the open-loop travel moves with the base, the
+  // closed loop attenuates it by |S(j 2pi 200 Hz)|. By hand: below resonance G ~ 1 and the notch
+  // ~ 1, so L ~ 0.296 |z-0.7|/|z-1| at wT = 0.0251 rad = 3.55 at -85 deg, |S| = 1/|1+L| = 0.27.
+  // (The dissertation calls the residual "negligible"; see docs/reproduction.md.)
+  auto pp = [](const piezo::sim::SimResult& r, double t0, double t1) {
+    double lo = 1, hi = -1;
+    for (size_t i = 0; i < r.trace.size(); ++i)
+      if (r.trace.t[i] >= t0 && r.trace.t[i] <= t1) lo = std::min(lo, r.trace.x_travel[i]), hi = std::max(hi, r.trace.x_travel[i]);
+    return hi - lo;
+  };
+  const auto open = simulate(load_scenario(cfg("dissertation/ch5-case3-open.json")));
+  const auto notch = simulate(load_scenario(cfg("dissertation/ch5-case3-notch.json")));
+  const double t_rel = notch.moves.at(1).t_start;
+  EXPECT_NEAR(pp(open, t_rel + 15e-3, t_rel + 20e-3), 5e-6, 0.5e-6);
+  EXPECT_NEAR(pp(notch, t_rel + 5e-3, t_rel + 20e-3) / 5e-6, 0.27, 0.06);
+}
+
+TEST(Sim, AmplifierSinkCurrentLimitHolds) {
+  // A 20 us open-loop release would need > 60 A; the amplifier sinks at most 25 A (ch. 7).
+  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-open.json"), {"reference.t_tail=20us"}));
+  const double i_min = *std::min_element(r.trace.i.begin(), r.trace.i.end());
+  EXPECT_NEAR(i_min, -25.0, 1e-9);
+  EXPECT_GT(r.stats.current_limited, 0);
+}
+
+TEST(Sim, UnstableLoopStopsEarlyAsDiverged) {
+  const auto sc = load_scenario(cfg("default.json"),
+                                {"controller.tf=\"5 (z-0.7)/(z-1)\"", "chain.dac.bits=0", "chain.adc.bits=0",
+                                 "chain.amplifier.v_out_min=-1e4", "chain.amplifier.v_out_max=1e4",
+                                 "chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0"});
+  const auto r = simulate(sc);
+  EXPECT_EQ(r.status, piezo::sim::Status::diverged);
+  EXPECT_LT(r.t_end_reached, 5e-3) << r.message;
+  EXPECT_NE(r.message.find("diverged at t ="), std::string::npos);
+}
+
+TEST(Sim, OutputGridIsUniformAndIndependentOfSteps) {
+  const auto r = simulate(load_scenario(cfg("default.json"), {"simulation.output_dt=7us", "simulation.t_end=1ms"}));
+  ASSERT_EQ(r.trace.size(), 143u);  // 0, 7, ..., 994 us
+  for (size_t i = 0; i < r.trace.size(); ++i) ASSERT_NEAR(r.trace.t[i], 7e-6 * static_cast<double>(i), 1e-15);
+}
