@@ -1,6 +1,7 @@
 // Closed-loop simulation: CVODE against the exact ZOH propagation, convergence in the tolerances,
 // the dissertation's ch. 5 case-2 figures, triggers, disturbances, limits and divergence.
 #include <algorithm>
+#include <fstream>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -139,4 +140,19 @@ TEST(Sim, OutputGridIsUniformAndIndependentOfSteps) {
   const auto r = simulate(load_scenario(cfg("default.json"), {"simulation.output_dt=7us", "simulation.t_end=1ms"}));
   ASSERT_EQ(r.trace.size(), 143u);  // 0, 7, ..., 994 us
   for (size_t i = 0; i < r.trace.size(); ++i) ASSERT_NEAR(r.trace.t[i], 7e-6 * static_cast<double>(i), 1e-15);
+}
+
+TEST(Sim, ExternalForceDeflectsByFOverK) {
+  // At 0 V and rest, m x'' = -k x + F: a 90 N load on k = 90 N/um gives exactly 1 um (eq. 5.2).
+  // Ramped in over 1 ms (pwl force, integrator restarted at each breakpoint) and also as a step.
+  const std::string dir = ::testing::TempDir();
+  { std::ofstream(dir + "/force.csv") << "t,F\n0,0\n1e-3,90\n"; }
+  for (const std::string& force : {"{\"type\":\"pwl\",\"file\":\"" + dir + "/force.csv\"}",
+                                  std::string("{\"type\":\"step\",\"t\":\"0.5ms\",\"value\":\"90N\"}")}) {
+    const auto sc = load_scenario(cfg("default.json"), {"reference={\"type\":\"step\",\"x1\":0}",
+                                                        "controller={\"type\":\"open_loop\"}",
+                                                        "disturbance.force=" + force, "simulation.t_end=30ms"});
+    const auto r = simulate(sc);
+    EXPECT_NEAR(r.trace.x.back(), 1e-6, 1e-9) << force;  // b = 550 N s/m: decayed by e^-10 at 30 ms
+  }
 }

@@ -1,6 +1,5 @@
 #include "disturbance/disturbance.hpp"
 
-#include <algorithm>
 #include <cmath>
 
 namespace piezo::disturbance {
@@ -17,21 +16,14 @@ double Force::at(double tq) const {
   switch (kind) {
     case Kind::constant: return value;
     case Kind::step: return tq >= t ? value : 0.0;
-    case Kind::pwl: {
-      if (times.empty()) return 0.0;
-      if (tq <= times.front()) return values.front();
-      if (tq >= times.back()) return values.back();
-      const auto i = static_cast<size_t>(std::upper_bound(times.begin(), times.end(), tq) - times.begin());
-      const double a = (tq - times[i - 1]) / (times[i] - times[i - 1]);
-      return values[i - 1] + a * (values[i] - values[i - 1]);
-    }
+    case Kind::pwl: return curve.at(tq);
   }
   return 0.0;
 }
 
 std::vector<double> Force::breakpoints() const {
   if (kind == Kind::step) return {t};
-  if (kind == Kind::pwl) return times;
+  if (kind == Kind::pwl) return curve.t;
   return {};
 }
 

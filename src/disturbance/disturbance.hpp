@@ -6,6 +6,8 @@
 #include <optional>
 #include <vector>
 
+#include "reference/trajectory.hpp"
+
 namespace piezo::disturbance {
 
 /// x_base(t) = A_pp/2 * sin(2 pi f (t - t0) + phase) * exp(-(t - t0)/decay) for t >= t0.
@@ -25,7 +27,7 @@ struct Force {
   Kind kind = Kind::constant;
   double value = 0.0;
   double t = 0.0;
-  std::vector<double> times, values;
+  reference::Pwl curve;  ///< pwl: t [s] -> F [N]
   double at(double t) const;
   /// Times where F_ext or its slope jumps; the integrator stops there.
   std::vector<double> breakpoints() const;

@@ -336,7 +336,7 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
       fo.t = num(f, "t", 0.0);
       if (fo.kind == disturbance::Force::Kind::pwl) {
         if (!f.contains("file")) throw ConfigError("disturbance.force.file", "required for a pwl force");
-        read_two_columns(resolve(f["file"].get<std::string>()), fo.times, fo.values);
+        read_two_columns(resolve(f["file"].get<std::string>()), fo.curve.t, fo.curve.x);
       }
       sc.disturbance.force = fo;
     }

@@ -5,6 +5,7 @@
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
+#include <array>
 #include <cmath>
 #include <stdexcept>
 
@@ -110,20 +111,20 @@ class Cvode final : public Integrator {
 
  private:
   void accumulate() {
-    long v = 0;
-    // Counters restart at each CVodeReInit; fold them in at every call.
-    CVodeGetNumSteps(mem_, &v);
-    total_.steps += v - last_.steps;
-    last_.steps = v;
-    CVodeGetNumRhsEvals(mem_, &v);
-    total_.rhs_evals += v - last_.rhs_evals;
-    last_.rhs_evals = v;
-    CVodeGetNumJacEvals(mem_, &v);
-    total_.jac_evals += v - last_.jac_evals;
-    last_.jac_evals = v;
-    CVodeGetNumErrTestFails(mem_, &v);
-    total_.error_test_fails += v - last_.error_test_fails;
-    last_.error_test_fails = v;
+    // Counters restart at each CVodeReInit; fold their increments into the totals.
+    using Getter = int (*)(void*, long*);
+    const std::array<std::pair<Getter, long IntegratorStats::*>, 4> counters = {{
+        {CVodeGetNumSteps, &IntegratorStats::steps},
+        {CVodeGetNumRhsEvals, &IntegratorStats::rhs_evals},
+        {CVodeGetNumJacEvals, &IntegratorStats::jac_evals},
+        {CVodeGetNumErrTestFails, &IntegratorStats::error_test_fails},
+    }};
+    for (const auto& [get, field] : counters) {
+      long v = 0;
+      get(mem_, &v);
+      total_.*field += v - last_.*field;
+      last_.*field = v;
+    }
   }
   static void check(int flag, const char* what) {
     if (flag < 0) throw std::runtime_error(fmt::format("{} failed ({})", what, flag));
