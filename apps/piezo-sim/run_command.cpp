@@ -1,4 +1,5 @@
 // `piezo-sim run`: load a scenario, simulate, write trace.csv + metrics.json, print metrics.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -37,7 +38,9 @@ int run(const RunArgs& a) {
     else std::fputs((io::metrics_table(r, sc) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
     if (a.plot) {
       const std::string png = (std::filesystem::path(a.out) / "travel.png").string();
-      io::plot_travel(trace, png, sc.name);
+      const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
+      const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
+      io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached);
       if (!a.json) std::printf("wrote %s\n", png.c_str());
     }
     if (r.status == sim::Status::diverged) {

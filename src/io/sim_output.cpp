@@ -102,18 +102,20 @@ std::string metrics_table(const sim::SimResult& r, const Scenario& sc) {
   return s;
 }
 
-void plot_travel(const std::string& csv, const std::string& png, const std::string& title) {
+void plot_travel(const std::string& csv, const std::string& png, const std::string& title, double z0, double z1) {
   if (std::system("command -v gnuplot >/dev/null 2>&1") != 0)
     throw std::runtime_error("--plot needs gnuplot (Debian: apt-get install gnuplot-nox); the other outputs were written");
   const std::string script = png + ".gp";
+  const std::string zoom = fmt::format("set xrange [{:.6f}:{:.6f}]\n", z0 * 1e3, z1 * 1e3);
   write_atomically(script, [&](std::ostream& o) {
-    o << "set terminal pngcairo size 1200,800 noenhanced\n"
+    o << "set terminal pngcairo size 1200,1100 noenhanced\n"
       << "set output '" << png << ".tmp'\n"
       << "set datafile separator ','\n"
-      << "set multiplot layout 2,1 title '" << title << "'\n"
-      << "set grid\nset ylabel 'displacement [um]'\nset key top right\n"
+      << "set multiplot layout 3,1 title '" << title << "'\n"
+      << "set grid\nset key top right\nset ylabel 'displacement [um]'\n"
       << "plot '" << csv << "' every ::1 using ($1*1e3):($2*1e6) with lines lw 2 title 'x_ref', "
       << "'' every ::1 using ($1*1e3):($4*1e6) with lines lw 2 title 'x (travel)'\n"
+      << zoom << "replot\n"
       << "set xlabel 'time [ms]'\nset ylabel 'voltage [V]'\n"
       << "plot '' every ::1 using ($1*1e3):10 with lines title 'V_DAC', '' every ::1 using ($1*1e3):($11/20) with lines title 'V_amp / 20'\n"
       << "unset multiplot\n";

@@ -16,8 +16,10 @@ nlohmann::json to_json(const sim::SimResult& r, const Scenario& sc);
 void write_trace_csv(const std::string& path, const sim::Trace& tr);
 /// Human-readable metrics table with units.
 std::string metrics_table(const sim::SimResult& r, const Scenario& sc);
-/// Travel curve (x_ref, x) and DAC voltage as PNG through gnuplot. Throws std::runtime_error
-/// with an install hint when gnuplot is missing.
-void plot_travel(const std::string& trace_csv, const std::string& png, const std::string& title);
+/// Travel curve (x_ref, x) over the whole run, then travel and DAC / amplifier voltage zoomed on
+/// [zoom_t0, zoom_t1] (the last move), as PNG through gnuplot. Throws std::runtime_error with an
+/// install hint when gnuplot is missing.
+void plot_travel(const std::string& trace_csv, const std::string& png, const std::string& title, double zoom_t0,
+                 double zoom_t1);
 
 }  // namespace piezo::io
