@@ -40,7 +40,7 @@ int run(const RunArgs& a) {
       const std::string png = (std::filesystem::path(a.out) / "travel.png").string();
       const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
       const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
-      io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached);
+      io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
       if (!a.json) std::printf("wrote %s\n", png.c_str());
     }
     if (r.status == sim::Status::diverged) {

@@ -24,9 +24,9 @@ double SignalChain::position_from_adc(double v_adc) const {
   return v;
 }
 
-double SignalChain::loop_dc_gain(double x_per_volt) const {
+double SignalChain::span_displacement(double x_per_volt) const {
   const double shift_gain = shift.enabled ? shift.gain : 1.0;
-  return v_span / x_max * shift_gain * amp.gain * x_per_volt;
+  return v_span * shift_gain * amp.gain * x_per_volt;
 }
 
 }  // namespace piezo::chain

@@ -84,8 +84,9 @@ struct SignalChain {
   /// Voltage that the sensor+divider produce at DC for a position (for ideal stages).
   double sensor_voltage(double x) const { return sensor.enabled ? sensor.offset + sensor.gain * x : x; }
   double divider_voltage(double v_sensor) const { return divider.enabled ? divider.ratio * v_sensor : v_sensor; }
-  /// DC gain from controller output u to actuator displacement for a given T/k [m/V].
-  double loop_dc_gain(double x_per_volt) const;
+  /// DC displacement produced by the full mapping span v_span for a given T/k [m/V]; x_max 'auto'
+  /// takes this value, so the normalised loop (Table A.1) has a DC gain of 1.
+  double span_displacement(double x_per_volt) const;
 };
 
 }  // namespace piezo::chain

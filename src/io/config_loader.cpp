@@ -232,9 +232,9 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
   if (mp.contains("x_max") && mp["x_max"].is_number()) {
     c.x_max = mp["x_max"].get<double>();
   } else {
-    // 'auto': full mapping span gives, at DC, the displacement x_max -> loop DC gain 1 (Table A.1).
-    c.x_max = 1.0;
-    c.x_max = c.loop_dc_gain(sc.actuator.dc_gain());
+    c.x_max = c.span_displacement(sc.actuator.dc_gain());  // 'auto'
+    if (!(c.x_max > 0.0))
+      throw ConfigError("chain.mapping.x_max", "'auto' needs a positive span, amplifier gain and level-shift gain");
   }
 
   // --- controller

@@ -102,7 +102,8 @@ std::string metrics_table(const sim::SimResult& r, const Scenario& sc) {
   return s;
 }
 
-void plot_travel(const std::string& csv, const std::string& png, const std::string& title, double z0, double z1) {
+void plot_travel(const std::string& csv, const std::string& png, const std::string& title, double z0, double z1,
+                 double amp_gain) {
   if (std::system("command -v gnuplot >/dev/null 2>&1") != 0)
     throw std::runtime_error("--plot needs gnuplot (Debian: apt-get install gnuplot-nox); the other outputs were written");
   const std::string script = png + ".gp";
@@ -117,7 +118,8 @@ void plot_travel(const std::string& csv, const std::string& png, const std::stri
       << "'' every ::1 using ($1*1e3):($4*1e6) with lines lw 2 title 'x (travel)'\n"
       << zoom << "replot\n"
       << "set xlabel 'time [ms]'\nset ylabel 'voltage [V]'\n"
-      << "plot '' every ::1 using ($1*1e3):10 with lines title 'V_DAC', '' every ::1 using ($1*1e3):($11/20) with lines title 'V_amp / 20'\n"
+      << fmt::format("plot '' every ::1 using ($1*1e3):10 with lines title 'V_DAC', '' every ::1 using "
+                     "($1*1e3):($11/{0:g}) with lines title 'V_amp / {0:g}'\n", amp_gain)
       << "unset multiplot\n";
   });
   const int rc = std::system(fmt::format("gnuplot '{}' 2>/dev/null && mv '{}.tmp' '{}'", script, png, png).c_str());

@@ -20,6 +20,6 @@ std::string metrics_table(const sim::SimResult& r, const Scenario& sc);
 /// [zoom_t0, zoom_t1] (the last move), as PNG through gnuplot. Throws std::runtime_error with an
 /// install hint when gnuplot is missing.
 void plot_travel(const std::string& trace_csv, const std::string& png, const std::string& title, double zoom_t0,
-                 double zoom_t1);
+                 double zoom_t1, double amp_gain);
 
 }  // namespace piezo::io

@@ -25,28 +25,6 @@ bool TriggerSignal::value(double tn) const {
   return false;
 }
 
-std::vector<double> TriggerSignal::edges_until(double t_end) const {
-  std::vector<double> e;
-  switch (kind) {
-    case Kind::high:
-    case Kind::low: break;
-    case Kind::step:
-      if (t <= t_end) e.push_back(t);
-      break;
-    case Kind::square:
-      for (double s = t; s <= t_end && s < until; s += period) {
-        e.push_back(s);
-        if (s + duty * period <= t_end && s + duty * period < until) e.push_back(s + duty * period);
-      }
-      break;
-    case Kind::edges:
-      for (double x : times)
-        if (x <= t_end) e.push_back(x);
-      break;
-  }
-  return e;
-}
-
 bool Qualifier::update(bool raw) {
   if (raw == q_) {
     count_ = 0;

@@ -21,8 +21,6 @@ struct TriggerSignal {
   double until = 1e300;  ///< square: stays high after this time
   std::vector<double> times;  ///< edges: toggle times, starting low
   bool value(double t_now) const;
-  /// Times at which the value changes up to t_end (for documentation and tests).
-  std::vector<double> edges_until(double t_end) const;
 };
 
 /// GPIO input qualification: the pin value seen by the program changes only after the raw input

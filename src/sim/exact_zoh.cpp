@@ -14,7 +14,7 @@ namespace {
 
 class ExactZoh final : public Integrator {
  public:
-  ExactZoh(const Plant& plant, const Scenario& sc) : plant_(plant), force_(sc.disturbance.force) {
+  ExactZoh(const Plant& plant, const Scenario& sc) : force_(sc.disturbance.force) {
     plant.linear(A_, B_);
   }
 
@@ -57,7 +57,6 @@ class ExactZoh final : public Integrator {
     return {cache_.back().phi, cache_.back().gam};
   }
 
-  const Plant& plant_;
   std::optional<disturbance::Force> force_;
   StateMatrix A_;
   InputMatrix B_;

@@ -51,8 +51,6 @@ class Plant {
   /// Puts an ideal amplifier's output on its target (called at each sample).
   void settle_ideal_states(State& y, const Held& h) const;
 
-  bool amp_ideal() const { return wa_ == 0.0; }
-
  private:
   model::ActuatorParams p_;
   chain::SignalChain c_;

@@ -3,13 +3,11 @@
 namespace piezo::sim {
 
 void Trace::reserve(std::size_t n) {
-  for (auto* c : {&t, &x_ref, &x, &x_travel, &v, &x_sensed, &v_sensor, &v_adc, &u, &v_dac, &v_amp, &vc, &i, &p, &f_ext})
-    c->reserve(n);
+  for (auto* c : columns()) c->reserve(n);
 }
 
 void Trace::clear() {
-  for (auto* c : {&t, &x_ref, &x, &x_travel, &v, &x_sensed, &v_sensor, &v_adc, &u, &v_dac, &v_amp, &vc, &i, &p, &f_ext})
-    c->clear();
+  for (auto* c : columns()) c->clear();
 }
 
 const std::vector<std::string>& Trace::names() {
@@ -19,8 +17,13 @@ const std::vector<std::string>& Trace::names() {
   return n;
 }
 
-std::vector<const std::vector<double>*> Trace::columns() const {
+std::vector<std::vector<double>*> Trace::columns() {
   return {&t, &x_ref, &x, &x_travel, &v, &x_sensed, &v_sensor, &v_adc, &u, &v_dac, &v_amp, &vc, &i, &p, &f_ext};
+}
+
+std::vector<const std::vector<double>*> Trace::columns() const {
+  const auto cols = const_cast<Trace*>(this)->columns();
+  return {cols.begin(), cols.end()};
 }
 
 }  // namespace piezo::sim

@@ -31,6 +31,7 @@ struct Trace {
   /// Column names with units, in the order columns() returns them.
   static const std::vector<std::string>& names();
   std::vector<const std::vector<double>*> columns() const;
+  std::vector<std::vector<double>*> columns();
 };
 
 }  // namespace piezo::sim
