@@ -16,6 +16,12 @@ add_library(piezo
   reference/trajectory.cpp
   disturbance/disturbance.cpp
   metrics/move_metrics.cpp
+  lti/polynomial.cpp
+  lti/system.cpp
+  lti/discretize.cpp
+  lti/margins.cpp
+  lti/plant_model.cpp
+  lti/loop_analysis.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp

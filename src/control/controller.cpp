@@ -7,19 +7,13 @@
 
 #include <fmt/format.h>
 
+#include "lti/polynomial.hpp"
+
 namespace piezo::control {
 
 bool Section::integrating() const {
   const double at_one = 1.0 + a[1] + (order == 2 ? a[2] : 0.0);
   return std::fabs(at_one) < 1e-12;
-}
-
-std::vector<double> poly_mul(const std::vector<double>& p, const std::vector<double>& q) {
-  if (p.empty() || q.empty()) return {};
-  std::vector<double> r(p.size() + q.size() - 1, 0.0);
-  for (size_t i = 0; i < p.size(); ++i)
-    for (size_t j = 0; j < q.size(); ++j) r[i + j] += p[i] * q[j];
-  return r;
 }
 
 Controller::Controller(double gain, std::vector<Section> sections, double Ts, Structure structure, Saturation sat,
@@ -61,8 +55,8 @@ ZTransferFunction Controller::transfer_function() const {
   for (const auto& s : sections_) {
     std::vector<double> b(s.b.begin(), s.b.begin() + s.order + 1);
     std::vector<double> a(s.a.begin(), s.a.begin() + s.order + 1);
-    tf.num = poly_mul(tf.num, b);
-    tf.den = poly_mul(tf.den, a);
+    tf.num = lti::poly_mul(tf.num, b);
+    tf.den = lti::poly_mul(tf.den, a);
   }
   for (int i = 0; i < delay_; ++i) tf.den.push_back(0.0);  // z^-d
   return tf;

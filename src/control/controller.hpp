@@ -108,7 +108,4 @@ Section pi(double zero);
 /// is NOT applied (the dissertation prints the raw factor); throws if the ordering is wrong.
 Section lead_lag(double zero, double pole, bool lead);
 
-/// Polynomial product helpers (descending coefficients).
-std::vector<double> poly_mul(const std::vector<double>& p, const std::vector<double>& q);
-
 }  // namespace piezo::control

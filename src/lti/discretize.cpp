@@ -1,0 +1,135 @@
+#include "lti/discretize.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <Eigen/LU>
+#include <unsupported/Eigen/MatrixFunctions>
+#include <fmt/format.h>
+
+namespace piezo::lti {
+
+Method parse_method(const std::string& name) {
+  if (name == "tustin" || name == "bilinear") return Method::tustin;
+  if (name == "zoh") return Method::zoh;
+  if (name == "matched") return Method::matched;
+  throw std::invalid_argument(
+      fmt::format("unknown discretisation method '{}' (expected tustin, zoh or matched)", name));
+}
+
+std::string to_string(Method m) {
+  switch (m) {
+    case Method::tustin: return "tustin";
+    case Method::zoh: return "zoh";
+    case Method::matched: return "matched";
+  }
+  return "?";
+}
+
+namespace {
+void check_args(Domain d, double w0, double Ts, const C2dOptions& opt) {
+  if (d != Domain::continuous) throw std::invalid_argument("c2d: the system is already discrete");
+  if (!(Ts > 0.0) || !std::isfinite(Ts))
+    throw std::invalid_argument(fmt::format("c2d: sample time must be > 0 s, got {} s", Ts));
+  if (!(w0 > 0.0)) throw std::invalid_argument("c2d: frequency scale must be > 0");
+  if (opt.prewarp_hz < 0.0 || !std::isfinite(opt.prewarp_hz) || opt.prewarp_hz >= 0.5 / Ts)
+    throw std::invalid_argument(
+        fmt::format("c2d: prewarp frequency must be in [0, {} Hz) (below Nyquist), got {} Hz", 0.5 / Ts, opt.prewarp_hz));
+}
+}  // namespace
+
+StateSpace c2d(const StateSpace& c, double Ts, const C2dOptions& opt) {
+  check_args(c.domain, c.w0, Ts, opt);
+  const long n = c.A.rows();
+  const double h = c.w0 * Ts;  // step in scaled time
+  StateSpace d;
+  d.domain = Domain::discrete;
+  d.Ts = Ts;
+  d.w0 = 1.0;
+  if (opt.method == Method::zoh) {
+    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n + 1, n + 1);
+    M.topLeftCorner(n, n) = c.A * h;
+    M.topRightCorner(n, 1) = c.B * h;
+    const Eigen::MatrixXd E = M.exp();
+    d.A = E.topLeftCorner(n, n);
+    d.B = E.topRightCorner(n, 1);
+    d.C = c.C;
+    d.D = c.D;
+    return d;
+  }
+  if (opt.method != Method::tustin) throw std::invalid_argument("c2d: state-space path supports tustin and zoh");
+  // Trapezoidal rule with half-step alpha; prewarping replaces h/2 by tan(wp Ts/2)/(wp/w0).
+  double alpha = h / 2.0;
+  if (opt.prewarp_hz > 0.0) {
+    const double wp = 2.0 * M_PI * opt.prewarp_hz;
+    alpha = std::tan(wp * Ts / 2.0) / (wp / c.w0);
+  }
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(n, n);
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(I - alpha * c.A);
+  d.A = lu.solve(I + alpha * c.A);
+  const Eigen::VectorXd MB = lu.solve(c.B);
+  d.B = 2.0 * alpha * MB;
+  d.C = c.C * lu.inverse();
+  d.D = c.D + alpha * (c.C * MB)(0);
+  return d;
+}
+
+Rational c2d_tf(const StateSpace& c, double Ts, const C2dOptions& opt) {
+  if (opt.method == Method::matched) return c2d(to_rational(c), Ts, opt);
+  return to_rational(c2d(c, Ts, opt));
+}
+
+Rational c2d(const Rational& c, double Ts, const C2dOptions& opt) {
+  check_args(c.domain, c.w0, Ts, opt);
+  c.validate("c2d");
+  if (opt.method != Method::matched) return to_rational(c2d(to_state_space(c), Ts, opt));
+
+  const Poly num = poly_trim(c.num, 0.0), den = poly_trim(c.den, 0.0);
+  const auto zs = poly_roots(num);
+  const auto ps = poly_roots(den);
+  const double h = c.w0 * Ts;
+  std::vector<Complex> zz, pz;
+  for (const auto& z : zs) zz.push_back(std::exp(z * h));
+  for (const auto& p : ps) pz.push_back(std::exp(p * h));
+  const int rel = static_cast<int>(ps.size()) - static_cast<int>(zs.size());
+  for (int i = 0; i + 1 < rel; ++i) zz.emplace_back(-1.0, 0.0);
+  Rational d;
+  d.domain = Domain::discrete;
+  d.Ts = Ts;
+  d.num = poly_from_roots(zz);
+  d.den = poly_from_roots(pz);
+  if (poly_degree(num) < 0) {
+    d.num = {0.0};
+    return d;
+  }
+  // Low-frequency gain: lim s^k G(s) = lim ((z-1)/Ts)^k G(z), k = integrators (poles at s = 0)
+  // minus differentiators. Evaluate both without the factors at DC.
+  auto strip = [](std::vector<Complex> r, Complex at, double tol, int& count) {
+    std::vector<Complex> kept;
+    for (const auto& x : r) {
+      if (std::abs(x - at) <= tol) ++count;
+      else kept.push_back(x);
+    }
+    return kept;
+  };
+  int kc = 0, kz = 0, kd = 0, kzd = 0;
+  const auto ps_rest = strip(ps, 0.0, 1e-12, kc);
+  const auto zs_rest = strip(zs, 0.0, 1e-12, kz);
+  const auto pz_rest = strip(pz, 1.0, 1e-12 * h + 1e-15, kd);
+  const auto zz_rest = strip(zz, 1.0, 1e-12 * h + 1e-15, kzd);
+  auto prod_minus = [](const std::vector<Complex>& r, Complex x) {
+    Complex v = 1.0;
+    for (const auto& q : r) v *= (x - q);
+    return v;
+  };
+  // Continuous: G(sigma) = (num[0]/den[0]) prod(sigma - z)/prod(sigma - p); s = w0 sigma.
+  const int k = kc - kz;
+  const Complex gc = (num[0] / den[0]) * prod_minus(zs_rest, 0.0) / prod_minus(ps_rest, 0.0) * std::pow(c.w0, k);
+  // Discrete: prod(z - zz)/prod(z - pz) with (z-1)^k removed, times Ts^-k for the same asymptote.
+  const Complex gd = prod_minus(zz_rest, 1.0) / prod_minus(pz_rest, 1.0) * std::pow(Ts, -k);
+  const double K = (gc / gd).real();
+  for (auto& x : d.num) x *= K;
+  return d;
+}
+
+}  // namespace piezo::lti

@@ -1,0 +1,194 @@
+#include "lti/margins.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace piezo::lti {
+
+namespace {
+
+// The frequency variable theta is w*Ts (discrete, z = e^{j theta}) or w/w0 (continuous,
+// sigma = j theta).
+struct Curve {
+  const Rational& r;
+  bool discrete() const { return r.domain == Domain::discrete; }
+  Complex point(double th) const { return discrete() ? std::polar(1.0, th) : Complex(0.0, th); }
+  Complex dpoint(double th) const { return discrete() ? Complex(0.0, 1.0) * std::polar(1.0, th) : Complex(0.0, 1.0); }
+  double theta_max() const { return discrete() ? M_PI : std::numeric_limits<double>::infinity(); }
+  double to_w(double th) const { return discrete() ? th / r.Ts : th * r.w0; }
+  double from_w(double w) const { return discrete() ? w * r.Ts : w / r.w0; }
+  // N and D and their derivatives with respect to theta.
+  void eval(double th, Complex& n, Complex& dn, Complex& d, Complex& dd) const {
+    const Complex x = point(th), dx = dpoint(th);
+    poly_eval_d(r.num, x, n, dn);
+    poly_eval_d(r.den, x, d, dd);
+    dn *= dx;
+    dd *= dx;
+  }
+};
+
+Poly pad(const Poly& p, std::size_t n) {
+  Poly q(n, 0.0);
+  for (std::size_t i = 0; i < p.size() && i < n; ++i) q[n - p.size() + i] = p[i];
+  return q;
+}
+Poly reversed(Poly p) {
+  std::reverse(p.begin(), p.end());
+  return p;
+}
+
+// Polynomial whose roots on the frequency curve are the magnitude (phase=false) or phase crossings.
+Poly crossing_poly(const Rational& r, bool phase, double level) {
+  const std::size_t n = std::max(r.num.size(), r.den.size());
+  const Poly N = pad(r.num, n), D = pad(r.den, n);
+  if (r.domain == Domain::discrete) {
+    // z^(n-1) p(1/z) has the reversed coefficients.
+    if (!phase) return poly_axpby(1.0, poly_mul(N, reversed(N)), -level * level, poly_mul(D, reversed(D)));
+    return poly_axpby(1.0, poly_mul(N, reversed(D)), -1.0, poly_mul(D, reversed(N)));
+  }
+  const Poly Nm = poly_reflect_sign(N), Dm = poly_reflect_sign(D);
+  if (!phase) return poly_axpby(1.0, poly_mul(N, Nm), -level * level, poly_mul(D, Dm));
+  return poly_axpby(1.0, poly_mul(N, Dm), -1.0, poly_mul(D, Nm));
+}
+
+// Candidate thetas from the polynomial roots near the curve.
+std::vector<double> candidates(const Curve& c, const Poly& p) {
+  std::vector<double> th;
+  const Poly q = poly_trim(p, 1e-14);
+  if (poly_degree(q) <= 0) return th;
+  for (const Complex& z : poly_roots(q)) {
+    if (c.discrete()) {
+      const double a = std::arg(z);
+      if (std::abs(std::abs(z) - 1.0) < 1e-3 && a > 0.0) th.push_back(a);
+      if (std::abs(z + 1.0) < 1e-3) th.push_back(M_PI);
+    } else {
+      if (z.imag() > 0.0 && std::abs(z.real()) < 1e-3 * std::abs(z)) th.push_back(z.imag());
+    }
+  }
+  return th;
+}
+
+// Newton's method on f(theta) (magnitude: |N|^2 - l^2 |D|^2; phase: Im(N conj D)), then a check
+// of the residual against the size of its terms. Returns NaN if it does not converge.
+double refine(const Curve& c, double th, bool phase, double level) {
+  auto f = [&](double t, double& val, double& der, double& size) {
+    Complex n, dn, d, dd;
+    c.eval(t, n, dn, d, dd);
+    if (!phase) {
+      val = std::norm(n) - level * level * std::norm(d);
+      der = 2.0 * (std::conj(n) * dn).real() - level * level * 2.0 * (std::conj(d) * dd).real();
+      size = std::norm(n) + level * level * std::norm(d);
+    } else {
+      val = (n * std::conj(d)).imag();
+      der = (dn * std::conj(d) + n * std::conj(dd)).imag();
+      size = std::abs(n) * std::abs(d);
+    }
+  };
+  const double tmax = c.theta_max();
+  double val = 0, der = 0, size = 0;
+  for (int it = 0; it < 50; ++it) {
+    f(th, val, der, size);
+    if (val == 0.0 || der == 0.0) break;
+    double step = val / der;
+    double next = th - step;
+    if (next <= 0.0) next = th / 2.0;
+    if (next > tmax) next = (th + tmax) / 2.0;
+    const double moved = std::abs(next - th);
+    th = next;
+    if (moved <= 1e-15 * std::max(th, 1e-300)) break;
+  }
+  f(th, val, der, size);
+  if (!(size > 0.0) || std::abs(val) > 1e-8 * size) return NAN;
+  return th;
+}
+
+// True when |p(x)| is at the rounding level of its terms (a root of p lies on the curve there).
+bool vanishes(const Poly& p, Complex x) {
+  double terms = 0.0, r = 1.0;
+  for (auto it = p.rbegin(); it != p.rend(); ++it, r *= std::abs(x)) terms += std::abs(*it) * r;
+  return std::abs(poly_eval(p, x)) <= 1e-10 * terms;
+}
+
+// Crossings strictly inside (0, theta_max]: DC is handled by the caller (every phase polynomial
+// vanishes there, and a loop with |L(0)| = 1 touches the level without crossing it). Points where
+// N or D vanish (zeros or poles on the curve, e.g. Tustin's zeros at z = -1) are not crossings.
+std::vector<double> roots_on_curve(const Curve& c, bool phase, double level) {
+  std::vector<double> out;
+  const double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
+  for (double th : candidates(c, crossing_poly(c.r, phase, level))) {
+    const double t = refine(c, th, phase, level);
+    if (!std::isfinite(t) || t <= th_min) continue;
+    const Complex x = c.point(t);
+    if (vanishes(c.r.num, x) || vanishes(c.r.den, x)) continue;
+    out.push_back(t);
+  }
+  std::sort(out.begin(), out.end());
+  std::vector<double> uniq;
+  for (double t : out)
+    if (uniq.empty() || t - uniq.back() > 1e-9 * t) uniq.push_back(t);
+  return uniq;
+}
+
+double wrap_deg(double a) {
+  while (a > 180.0) a -= 360.0;
+  while (a <= -180.0) a += 360.0;
+  return a;
+}
+
+MarginPoint nearest_zero(const std::vector<MarginPoint>& v) {
+  MarginPoint best{std::numeric_limits<double>::infinity(), NAN};
+  for (const auto& m : v)
+    if (std::abs(m.value) < std::abs(best.value)) best = m;
+  return best;
+}
+
+}  // namespace
+
+std::vector<double> magnitude_crossings(const Rational& H, double level) {
+  const Curve c{H};
+  std::vector<double> w;
+  for (double t : roots_on_curve(c, false, level)) w.push_back(c.to_w(t));
+  return w;
+}
+
+Margins all_margins(const Rational& L) {
+  L.validate("loop transfer function");
+  const Curve c{L};
+  Margins m;
+  const double hz = 1.0 / (2.0 * M_PI);
+  auto add_gain = [&](double th) {
+    const Complex v = L.at(c.to_w(th));
+    if (v.real() < 0.0) m.gain.push_back({-20.0 * std::log10(std::abs(v)), c.to_w(th) * hz});
+  };
+  // DC: a finite real negative L(0) is a -180 deg point too.
+  if (!vanishes(L.den, c.point(0.0)) && !vanishes(L.num, c.point(0.0))) {
+    const Complex v = poly_eval(L.num, c.point(0.0)) / poly_eval(L.den, c.point(0.0));
+    if (v.real() < 0.0) m.gain.push_back({-20.0 * std::log10(std::abs(v)), 0.0});
+  }
+  for (double th : roots_on_curve(c, true, 1.0)) add_gain(th);
+  for (double th : roots_on_curve(c, false, 1.0)) {
+    const double w = c.to_w(th);
+    const Complex v = L.at(w);
+    const double pm = wrap_deg(180.0 + std::arg(v) * 180.0 / M_PI);
+    m.phase.push_back({pm, w * hz});
+    const double pm_pos = pm < 0.0 ? pm + 360.0 : pm;
+    m.delay.push_back({pm_pos * M_PI / 180.0 / w, w * hz});
+  }
+  m.gm = nearest_zero(m.gain);
+  m.pm = nearest_zero(m.phase);
+  m.dm = MarginPoint{std::numeric_limits<double>::infinity(), NAN};
+  for (const auto& d : m.delay)
+    if (d.value < m.dm.value) m.dm = d;
+  return m;
+}
+
+double bandwidth(const Rational& H, double drop_db) {
+  const double dc = H.dc_gain();
+  if (!std::isfinite(dc) || dc == 0.0) return NAN;
+  const double level = std::abs(dc) * std::pow(10.0, -drop_db / 20.0);
+  const auto w = magnitude_crossings(H, level);
+  return w.empty() ? NAN : w.front();
+}
+
+}  // namespace piezo::lti

@@ -1,0 +1,44 @@
+#pragma once
+/// @file margins.hpp
+/// Every gain, phase and delay margin of a loop L (like MATLAB allmargin or python-control
+/// stability_margins(returnall=True)), found so that no crossing can be missed: the crossings are
+/// the roots on the unit circle (discrete) or the imaginary axis (continuous) of
+///   |N|^2 - l^2 |D|^2          (magnitude crossing |L| = l),
+///   Im(N conj D)               (phase crossing, L real),
+/// written as polynomials (z^n N(z) N(1/z) ..., or N(sigma) N(-sigma) ...). Each root is then
+/// refined by Newton's method on the frequency and checked on L itself.
+
+#include <cmath>
+#include <vector>
+
+#include "lti/system.hpp"
+
+namespace piezo::lti {
+
+/// One margin and the frequency where it is measured.
+struct MarginPoint {
+  double value = NAN;   ///< dB (gain), degrees (phase) or seconds (delay)
+  double freq_hz = NAN;
+};
+
+struct Margins {
+  std::vector<MarginPoint> gain;   ///< GM = -20 log10 |L| at each crossing of -180 deg
+  std::vector<MarginPoint> phase;  ///< PM = 180 + angle(L), in (-180, 180], at each |L| = 1
+  std::vector<MarginPoint> delay;  ///< DM = PM/w (PM taken in [0, 360)) at each |L| = 1
+  MarginPoint gm;  ///< the gain margin nearest 0 dB (value +inf when L never crosses -180 deg)
+  MarginPoint pm;  ///< the phase margin nearest 0 deg (value +inf when |L| never crosses 1)
+  MarginPoint dm;  ///< the smallest delay margin
+};
+
+/// All margins of L. Frequencies strictly between 0 and Nyquist, plus DC / Nyquist when L is
+/// real and negative there.
+Margins all_margins(const Rational& L);
+
+/// Sorted frequencies [rad/s] in (0, nyquist] where |H(jw)| = level.
+std::vector<double> magnitude_crossings(const Rational& H, double level);
+
+/// First frequency [rad/s] where |H| falls `drop_db` below its DC value (bandwidth at 3 dB);
+/// NaN when it never does below Nyquist or H has a pole or zero at DC.
+double bandwidth(const Rational& H, double drop_db = 3.0);
+
+}  // namespace piezo::lti

@@ -1,0 +1,23 @@
+#pragma once
+/// @file plant_model.hpp
+/// The continuous plant seen by the controller, from its output u [m] to the position it reads
+/// back [m]: u -> DAC mapping V = u/x_max * v_span (5.2.2) -> level shift -> amplifier (gain,
+/// first-order pole) -> R_damp + actuator (eq. 3.4, G(s) of eq. 4.2) -> sensor pole -> divider
+/// pole -> ADC -> inverse of the nominal sensor gain. With x_max 'auto' its DC gain is 1: this is
+/// the normalised V_max/x_max * G(s) of Table A.1. Converter limits, quantisation, current
+/// limits and hysteresis are not part of the linear model.
+
+#include "lti/system.hpp"
+#include "scenario/scenario.hpp"
+
+namespace piezo::lti {
+
+/// State-space model in scaled units: states Vc/V_ref, v/(w0 x_ref), x/x_ref (+ amplifier,
+/// sensor, divider states when `chain_dynamics` and their bandwidths are finite), time scaled by
+/// w0 = sqrt(k/m), with V_ref the amplifier span and x_ref = T V_ref / k.
+StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics);
+
+/// G(s) of eq. 4.2 alone, X/V_in [m/V], as a rational function in sigma = s/w0.
+Rational actuator_tf(const model::ActuatorParams& p);
+
+}  // namespace piezo::lti

@@ -1,0 +1,130 @@
+#include "lti/polynomial.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+
+namespace piezo::lti {
+
+Poly poly_mul(const Poly& p, const Poly& q) {
+  if (p.empty() || q.empty()) return {};
+  Poly r(p.size() + q.size() - 1, 0.0);
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t j = 0; j < q.size(); ++j) r[i + j] += p[i] * q[j];
+  return r;
+}
+
+Poly poly_axpby(double a, const Poly& p, double b, const Poly& q) {
+  const std::size_t n = std::max(p.size(), q.size());
+  Poly r(n, 0.0);
+  for (std::size_t i = 0; i < p.size(); ++i) r[n - p.size() + i] += a * p[i];
+  for (std::size_t i = 0; i < q.size(); ++i) r[n - q.size() + i] += b * q[i];
+  return r;
+}
+
+Poly poly_trim(const Poly& p, double tol) {
+  double mx = 0.0;
+  for (double c : p) mx = std::max(mx, std::abs(c));
+  std::size_t i = 0;
+  while (i + 1 < p.size() && std::abs(p[i]) <= tol * mx) ++i;
+  if (p.empty()) return {0.0};
+  return Poly(p.begin() + static_cast<long>(i), p.end());
+}
+
+int poly_degree(const Poly& p) {
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (p[i] != 0.0) return static_cast<int>(p.size() - 1 - i);
+  return -1;
+}
+
+Complex poly_eval(const Poly& p, Complex x) {
+  Complex v = 0.0;
+  for (double c : p) v = v * x + c;
+  return v;
+}
+
+void poly_eval_d(const Poly& p, Complex x, Complex& value, Complex& derivative) {
+  Complex v = 0.0, d = 0.0;
+  for (double c : p) {
+    d = d * x + v;
+    v = v * x + c;
+  }
+  value = v;
+  derivative = d;
+}
+
+namespace {
+// Diagonal similarity by powers of two so that row and column norms match (Parlett-Reinsch), which
+// keeps the eigenvalues of companion matrices accurate when coefficients span many decades.
+void balance(Eigen::MatrixXd& A) {
+  const long n = A.rows();
+  bool converged = false;
+  for (int iter = 0; iter < 100 && !converged; ++iter) {
+    converged = true;
+    for (long i = 0; i < n; ++i) {
+      double c = 0.0, r = 0.0;
+      for (long j = 0; j < n; ++j)
+        if (j != i) {
+          c += std::abs(A(j, i));
+          r += std::abs(A(i, j));
+        }
+      if (c == 0.0 || r == 0.0) continue;
+      double f = 1.0;
+      const double s = c + r;
+      while (c < r / 2.0) { c *= 2.0; r /= 2.0; f *= 2.0; }
+      while (c >= r * 2.0) { c /= 2.0; r *= 2.0; f /= 2.0; }
+      if ((c + r) < 0.95 * s) {
+        converged = false;
+        A.row(i) /= f;
+        A.col(i) *= f;
+      }
+    }
+  }
+}
+}  // namespace
+
+std::vector<Complex> poly_roots(const Poly& p_in) {
+  Poly p = poly_trim(p_in, 0.0);
+  std::vector<Complex> roots;
+  if (poly_degree(p) <= 0) return roots;
+  std::size_t zeros = 0;
+  while (p.size() > 1 && p.back() == 0.0) {
+    p.pop_back();
+    ++zeros;
+  }
+  const long n = static_cast<long>(p.size()) - 1;
+  if (n >= 1) {
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
+    for (long j = 0; j < n; ++j) A(0, j) = -p[static_cast<std::size_t>(j + 1)] / p[0];
+    for (long i = 1; i < n; ++i) A(i, i - 1) = 1.0;
+    balance(A);
+    Eigen::EigenSolver<Eigen::MatrixXd> es(A, false);
+    if (es.info() != Eigen::Success) throw std::runtime_error("polynomial roots: eigenvalue iteration did not converge");
+    for (long i = 0; i < n; ++i) roots.push_back(es.eigenvalues()[i]);
+  }
+  for (std::size_t i = 0; i < zeros; ++i) roots.emplace_back(0.0, 0.0);
+  return roots;
+}
+
+Poly poly_from_roots(const std::vector<Complex>& roots) {
+  std::vector<Complex> c{1.0};
+  for (const auto& r : roots) {
+    c.push_back(0.0);
+    for (std::size_t i = c.size() - 1; i > 0; --i) c[i] -= r * c[i - 1];
+  }
+  Poly p(c.size());
+  for (std::size_t i = 0; i < c.size(); ++i) p[i] = c[i].real();
+  return p;
+}
+
+Poly poly_reflect_sign(const Poly& p) {
+  Poly q = p;
+  const std::size_t n = p.size();
+  for (std::size_t i = 0; i < n; ++i)
+    if ((n - 1 - i) % 2 == 1) q[i] = -q[i];
+  return q;
+}
+
+}  // namespace piezo::lti

@@ -1,0 +1,161 @@
+#include "lti/system.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+#include <fmt/format.h>
+
+namespace piezo::lti {
+
+namespace {
+std::vector<Complex> eigenvalues(const Eigen::MatrixXd& A) {
+  std::vector<Complex> ev;
+  if (A.rows() == 0) return ev;
+  Eigen::EigenSolver<Eigen::MatrixXd> es(A, false);
+  if (es.info() != Eigen::Success) throw std::runtime_error("eigenvalue iteration did not converge");
+  for (long i = 0; i < A.rows(); ++i) ev.push_back(es.eigenvalues()[i]);
+  return ev;
+}
+void check_same(const Rational& a, const Rational& b) {
+  if (a.domain != b.domain) throw std::invalid_argument("cannot connect a continuous and a discrete system");
+  if (a.domain == Domain::discrete && std::abs(a.Ts - b.Ts) > 1e-12 * std::max(a.Ts, b.Ts))
+    throw std::invalid_argument(fmt::format("sample times differ ({} s and {} s)", a.Ts, b.Ts));
+  if (a.domain == Domain::continuous && a.w0 != b.w0)
+    throw std::invalid_argument("continuous systems with different frequency scales");
+}
+}  // namespace
+
+Complex Rational::variable(double w) const {
+  if (domain == Domain::discrete) return std::polar(1.0, w * Ts);
+  return {0.0, w / w0};
+}
+
+Complex Rational::at(double w) const {
+  const Complex v = variable(w);
+  return poly_eval(num, v) / poly_eval(den, v);
+}
+
+double Rational::nyquist() const {
+  return domain == Domain::discrete ? M_PI / Ts : std::numeric_limits<double>::infinity();
+}
+
+double Rational::dc_gain() const {
+  const double v = domain == Domain::discrete ? 1.0 : 0.0;
+  const double d = poly_eval(den, v).real();
+  if (d == 0.0) return NAN;
+  return poly_eval(num, v).real() / d;
+}
+
+void Rational::validate(const std::string& what) const {
+  for (double c : num)
+    if (!std::isfinite(c)) throw std::invalid_argument(what + ": non-finite numerator coefficient");
+  for (double c : den)
+    if (!std::isfinite(c)) throw std::invalid_argument(what + ": non-finite denominator coefficient");
+  const int dn = poly_degree(num), dd = poly_degree(den);
+  if (dd < 0) throw std::invalid_argument(what + ": denominator is zero");
+  if (dn > dd)
+    throw std::invalid_argument(
+        fmt::format("{}: improper transfer function (numerator degree {} > denominator degree {})", what, dn, dd));
+  if (domain == Domain::discrete && !(Ts > 0.0 && std::isfinite(Ts)))
+    throw std::invalid_argument(fmt::format("{}: sample time must be > 0 s, got {} s", what, Ts));
+  if (domain == Domain::continuous && !(w0 > 0.0 && std::isfinite(w0)))
+    throw std::invalid_argument(what + ": frequency scale must be > 0");
+}
+
+Complex to_s_plane(const Rational& r, Complex root) {
+  if (r.domain == Domain::continuous) return root * r.w0;
+  if (std::abs(root) == 0.0) return {-std::numeric_limits<double>::infinity(), 0.0};
+  return std::log(root) / r.Ts;
+}
+
+Rational series(const Rational& a, const Rational& b) {
+  check_same(a, b);
+  Rational r = a;
+  r.num = poly_mul(a.num, b.num);
+  r.den = poly_mul(a.den, b.den);
+  return r;
+}
+
+Rational closed_loop(const Rational& L) {
+  Rational r = L;
+  r.den = poly_axpby(1.0, L.den, 1.0, L.num);
+  return r;
+}
+
+Rational sensitivity(const Rational& L) {
+  Rational r = L;
+  r.num = L.den;
+  r.den = poly_axpby(1.0, L.den, 1.0, L.num);
+  return r;
+}
+
+Rational with_delay(const Rational& r, int samples) {
+  if (samples < 0) throw std::invalid_argument("delay must be >= 0 samples");
+  if (samples > 0 && r.domain != Domain::discrete)
+    throw std::invalid_argument("a sample delay needs a discrete system");
+  Rational d = r;
+  for (int i = 0; i < samples; ++i) d.den.push_back(0.0);
+  return d;
+}
+
+Rational to_rational(const StateSpace& ss) {
+  Rational r;
+  r.domain = ss.domain;
+  r.Ts = ss.Ts;
+  r.w0 = ss.w0;
+  const long n = ss.A.rows();
+  if (n == 0) {
+    r.num = {ss.D};
+    r.den = {1.0};
+    return r;
+  }
+  const Poly den = poly_from_roots(eigenvalues(ss.A));
+  const Eigen::MatrixXd ABC = ss.A - ss.B * ss.C;
+  const Poly p = poly_from_roots(eigenvalues(ABC));
+  Poly num(den.size(), 0.0);
+  double scale = 0.0;
+  for (std::size_t i = 0; i < den.size(); ++i) {
+    num[i] = p[i] - den[i] + ss.D * den[i];
+    scale = std::max({scale, std::abs(p[i]), std::abs(den[i])});
+  }
+  // The subtraction cancels the leading terms; what is left below its rounding error is zero.
+  const double tol = 64.0 * std::numeric_limits<double>::epsilon() * scale;
+  for (std::size_t i = 0; i < num.size(); ++i) {
+    if (std::abs(num[i]) > tol) break;
+    num[i] = 0.0;
+  }
+  r.num = poly_trim(num, 0.0);
+  r.den = den;
+  return r;
+}
+
+StateSpace to_state_space(const Rational& r_in) {
+  r_in.validate("transfer function");
+  const Poly den = poly_trim(r_in.den, 0.0);
+  const long n = static_cast<long>(den.size()) - 1;
+  Poly num(den.size(), 0.0);
+  const Poly nt = poly_trim(r_in.num, 0.0);
+  for (std::size_t i = 0; i < nt.size(); ++i) num[num.size() - nt.size() + i] = nt[i];
+  StateSpace ss;
+  ss.domain = r_in.domain;
+  ss.Ts = r_in.Ts;
+  ss.w0 = r_in.w0;
+  const double a0 = den[0];
+  ss.D = num[0] / a0;
+  ss.A = Eigen::MatrixXd::Zero(n, n);
+  ss.B = Eigen::VectorXd::Zero(n);
+  ss.C = Eigen::RowVectorXd::Zero(n);
+  if (n == 0) return ss;
+  for (long j = 0; j < n; ++j) ss.A(0, j) = -den[static_cast<std::size_t>(j + 1)] / a0;
+  for (long i = 1; i < n; ++i) ss.A(i, i - 1) = 1.0;
+  ss.B(0) = 1.0;
+  for (long j = 0; j < n; ++j) {
+    const auto k = static_cast<std::size_t>(j + 1);
+    ss.C(j) = num[k] / a0 - ss.D * den[k] / a0;
+  }
+  return ss;
+}
+
+}  // namespace piezo::lti

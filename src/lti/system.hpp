@@ -1,0 +1,71 @@
+#pragma once
+/// @file system.hpp
+/// SISO linear systems as rational functions and state-space models, continuous or discrete.
+///
+/// Continuous systems are stored in scaled frequency sigma = s / w0 (and scaled time tau = w0 t):
+/// the PPA40L plant of eq. 4.2 has s-coefficients spanning ~14 decades, in sigma they stay near 1.
+
+#include <complex>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "lti/polynomial.hpp"
+
+namespace piezo::lti {
+
+enum class Domain { continuous, discrete };
+
+/// num/den in descending powers of sigma = s/w0 (continuous) or z (discrete, sample time Ts).
+struct Rational {
+  Poly num{0.0};
+  Poly den{1.0};
+  Domain domain = Domain::discrete;
+  double Ts = 0.0;  ///< [s], discrete only
+  double w0 = 1.0;  ///< [rad/s], continuous frequency scale
+
+  /// Value at the angular frequency w [rad/s] (s = jw, or z = exp(jw Ts)).
+  Complex at(double w) const;
+  /// The complex variable (sigma or z) that corresponds to w.
+  Complex variable(double w) const;
+  /// Highest meaningful frequency [rad/s]: pi/Ts for discrete systems, +inf otherwise.
+  double nyquist() const;
+  /// Value at DC (NaN if there is a pole at DC).
+  double dc_gain() const;
+  /// Throws std::invalid_argument for an improper function, an empty or zero denominator, a
+  /// non-finite coefficient, or a non-positive Ts / w0.
+  void validate(const std::string& what) const;
+};
+
+/// Map of a root of the variable (sigma or z) to the s-plane [rad/s].
+Complex to_s_plane(const Rational& r, Complex root);
+
+/// Series connection a*b (same domain, same Ts).
+Rational series(const Rational& a, const Rational& b);
+/// Unity negative feedback: T = L / (1 + L).
+Rational closed_loop(const Rational& L);
+/// Sensitivity S = 1 / (1 + L).
+Rational sensitivity(const Rational& L);
+/// Adds `samples` of pure delay z^-samples (discrete only).
+Rational with_delay(const Rational& r, int samples);
+
+/// SISO state space x' = A x + B u, y = C x + D u. Continuous models are in scaled time
+/// tau = w0 t (so A and B are divided by w0); discrete models step once per Ts.
+struct StateSpace {
+  Eigen::MatrixXd A;
+  Eigen::VectorXd B;
+  Eigen::RowVectorXd C;
+  double D = 0.0;
+  Domain domain = Domain::continuous;
+  double Ts = 0.0;
+  double w0 = 1.0;
+};
+
+/// Transfer function of a state-space model: den = det(vI - A), num = det(vI - A + BC) - den
+/// + D den (v = sigma or z).
+Rational to_rational(const StateSpace& ss);
+/// Controllable canonical realisation of a proper rational function.
+StateSpace to_state_space(const Rational& r);
+
+}  // namespace piezo::lti
