@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Writes configs/default.json and configs/dissertation/*.json (ch. 5 cases, ch. 6 hardware).
+"""Writes configs/default.json and configs/dissertation/*.json (ch. 4 / appendix A linear analysis,
+ch. 5 cases, ch. 6 hardware).
 
 The configs are committed; this script records where every number comes from. Run it after
 changing a shared setting:  python3 scripts/gen_dissertation_configs.py
@@ -103,6 +104,68 @@ def ch6(kind):
     }
 
 
+# Ch. 4 / appendix A: the loop of Fig. 4.2 with the normalised plant V_max/x_max G(s) (Table A.1),
+# eq. 4.2 alone (no amplifier, sensor or divider dynamics, no computation delay), 50 kHz, Tustin.
+CH4_CHAIN = {
+    "amplifier": {"gain": 20, "bandwidth": "0Hz", "v_out_min": "-20V", "v_out_max": "150V",
+                  "i_source_max": "0A", "i_sink_max": "0A"},
+    "sensor": {"gain": "8mV/um", "offset": "0V", "bandwidth": "0Hz"},
+    "divider": {"enabled": False},
+    "adc": {"v_min": "0V", "v_max": "3.3V", "bits": 16},
+    "dac": {"v_min": "0V", "v_max": "7.5V", "bits": 12},
+    "mapping": {"x_max": "auto"},
+}
+# A 10 um step for `piezo-sim run` on the same files (the analysis normalises it to 1).
+CH4_STEP = {"type": "step", "x0": "0um", "x1": "10um", "t": "1ms"}
+
+
+def table41(load):
+    # Table 4.1: open-loop normalised G(s), no controller; the margins are those of G under unity
+    # feedback. T = 25.5 N/V (the value the ch. 3 text quotes) reproduces the printed margins;
+    # Table 3.2's 27 N/V gives 3.5 dB / 4.1 deg for 415 g. The bandwidth is |G|'s -3 dB point.
+    return {
+        "$schema": "../schema.json",
+        "name": f"table4.1-{load}",
+        "description": f"Dissertation Table 4.1: open-loop PPA40L, {load} load, T = 25.5 N/V, continuous G(s) "
+                       "with unity feedback and no controller.",
+        "actuator": {"preset": "PPA40L", "load": load, "T": "25.5N/V"},
+        "chain": copy.deepcopy(CH4_CHAIN),
+        "controller": {"type": "feedback", "sample_rate": "50kHz", "tf": "1"},
+        "reference": CH4_STEP,
+        "simulation": {"t_end": "40ms", "output_dt": "20us", "integrator": "exact"},
+        "analysis": {"domain": "continuous", "chain_dynamics": False, "step_duration": "40ms"},
+    }
+
+
+TABLE43 = {  # Table 4.3 rows: (C(z), step window long enough to settle)
+    "none": ("1", "40ms", "no PI or filter (unity feedback)"),
+    "pi": (TF["ch5"]["pi"], "20ms", "PI only"),
+    "notch": (TF["ch5"]["notch"], "10ms", "PI + notch"),
+    "lead": (TF["ch5"]["lead"], "40ms", "PI + lead"),
+    "lag": (TF["ch5"]["lag"], "20ms", "PI + lag"),
+    "integrator": ("1/(z-1)", "10ms", "integrator only (unstable)"),
+}
+
+
+def table43(kind, method="tustin"):
+    tf, window, what = TABLE43[kind]
+    name = f"table4.3-{kind}" if method == "tustin" else "figA.3-zoh"
+    desc = (f"Dissertation Table 4.3: Tustin-discretised closed loop at 50 kHz, 415 g, Fig. 4.7 coefficients; {what}."
+            if method == "tustin" else
+            "Dissertation Fig. A.3: the unity loop with G(s) discretised by ZOH instead of Tustin (unstable).")
+    return {
+        "$schema": "../schema.json",
+        "name": name,
+        "description": desc,
+        "actuator": ACT,
+        "chain": copy.deepcopy(CH4_CHAIN),
+        "controller": {"type": "feedback", "sample_rate": "50kHz", "tf": tf},
+        "reference": CH4_STEP,
+        "simulation": {"t_end": "40ms", "output_dt": "20us", "integrator": "exact"},
+        "analysis": {"domain": "discrete", "discretize": method, "chain_dynamics": False, "step_duration": window},
+    }
+
+
 def write(path, obj):
     with open(path, "w") as f:
         json.dump(obj, f, indent=2, ensure_ascii=False)
@@ -112,6 +175,11 @@ def write(path, obj):
 def main():
     d = os.path.join(OUT, "dissertation")
     os.makedirs(d, exist_ok=True)
+    for load in ("415g", "230g", "3g"):
+        write(os.path.join(d, f"table4.1-{load}.json"), table41(load))
+    for kind in TABLE43:
+        write(os.path.join(d, f"table4.3-{kind}.json"), table43(kind))
+    write(os.path.join(d, "figA.3-zoh.json"), table43("none", "zoh"))
     for case in "123":
         for kind in ("open", "lag", "notch"):
             write(os.path.join(d, f"ch5-case{case}-{kind}.json"), ch5(case, kind))

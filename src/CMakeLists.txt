@@ -31,6 +31,8 @@ add_library(piezo
   io/config_loader.cpp
   io/atomic_file.cpp
   io/sim_output.cpp
+  io/analysis_output.cpp
+  io/gnuplot.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(piezo PUBLIC

@@ -5,4 +5,6 @@
 namespace piezo::app {
 /// `piezo-sim run CONFIG [--out DIR] [--set path=value ...] [--json] [--plot]`
 void add_run_command(CLI::App& app, int& exit_code);
+/// `piezo-sim analyze CONFIG [--discretize M] [--bode F] [--pz F] [--json] [--plot] ...`
+void add_analyze_command(CLI::App& app, int& exit_code);
 }  // namespace piezo::app

@@ -1,4 +1,4 @@
-// piezo-sim: closed-loop simulation (run) of a PA-FMS scenario.
+// piezo-sim: closed-loop simulation (run) and linear analysis (analyze) of a PA-FMS scenario.
 #include <cstdio>
 #include <exception>
 
@@ -11,6 +11,11 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   int exit_code = 0;
   piezo::app::add_run_command(app, exit_code);
+  piezo::app::add_analyze_command(app, exit_code);
+  // Usage errors as one line, like every other error of the tool.
+  app.failure_message([](const CLI::App* a, const CLI::Error& e) {
+    return std::string("piezo-sim: ") + e.what() + " (see " + a->get_name() + " --help)\n";
+  });
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

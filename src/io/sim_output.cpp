@@ -2,12 +2,12 @@
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
 #include "io/atomic_file.hpp"
+#include "io/gnuplot.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::io {
@@ -104,27 +104,19 @@ std::string metrics_table(const sim::SimResult& r, const Scenario& sc) {
 
 void plot_travel(const std::string& csv, const std::string& png, const std::string& title, double z0, double z1,
                  double amp_gain) {
-  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0)
-    throw std::runtime_error("--plot needs gnuplot (Debian: apt-get install gnuplot-nox); the other outputs were written");
-  const std::string script = png + ".gp";
   const std::string zoom = fmt::format("set xrange [{:.6f}:{:.6f}]\n", z0 * 1e3, z1 * 1e3);
-  write_atomically(script, [&](std::ostream& o) {
-    o << "set terminal pngcairo size 1200,1100 noenhanced\n"
-      << "set output '" << png << ".tmp'\n"
-      << "set datafile separator ','\n"
-      << "set multiplot layout 3,1 title '" << title << "'\n"
-      << "set grid\nset key top right\nset ylabel 'displacement [um]'\n"
-      << "plot '" << csv << "' every ::1 using ($1*1e3):($2*1e6) with lines lw 2 title 'x_ref', "
-      << "'' every ::1 using ($1*1e3):($4*1e6) with lines lw 2 title 'x (travel)'\n"
-      << zoom << "replot\n"
-      << "set xlabel 'time [ms]'\nset ylabel 'voltage [V]'\n"
-      << fmt::format("plot '' every ::1 using ($1*1e3):10 with lines title 'V_DAC', '' every ::1 using "
-                     "($1*1e3):($11/{0:g}) with lines title 'V_amp / {0:g}'\n", amp_gain)
-      << "unset multiplot\n";
-  });
-  const int rc = std::system(fmt::format("gnuplot '{}' 2>/dev/null && mv '{}.tmp' '{}'", script, png, png).c_str());
-  std::remove(script.c_str());
-  if (rc != 0) throw std::runtime_error(fmt::format("{}: gnuplot failed", png));
+  const std::string body =
+      "set datafile separator ','\n"
+      "set multiplot layout 3,1 title '" + title + "'\n"
+      "set grid\nset key top right\nset ylabel 'displacement [um]'\n"
+      "plot '" + csv + "' every ::1 using ($1*1e3):($2*1e6) with lines lw 2 title 'x_ref', "
+      "'' every ::1 using ($1*1e3):($4*1e6) with lines lw 2 title 'x (travel)'\n" +
+      zoom + "replot\n"
+      "set xlabel 'time [ms]'\nset ylabel 'voltage [V]'\n" +
+      fmt::format("plot '' every ::1 using ($1*1e3):10 with lines title 'V_DAC', '' every ::1 using "
+                  "($1*1e3):($11/{0:g}) with lines title 'V_amp / {0:g}'\n", amp_gain) +
+      "unset multiplot\n";
+  draw_png(png, 1200, 1100, body);
 }
 
 }  // namespace piezo::io

@@ -1,0 +1,142 @@
+// `piezo-sim analyze`: linear analysis of a scenario's loop (ch. 4, appendix A).
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "commands.hpp"
+#include "io/analysis_output.hpp"
+#include "io/atomic_file.hpp"
+#include "io/config_loader.hpp"
+#include "lti/loop_analysis.hpp"
+#include "units/quantity.hpp"
+
+namespace piezo::app {
+
+namespace {
+struct AnalyzeArgs {
+  std::string config;
+  std::vector<std::string> sets;
+  std::string method, prewarp, step_time;
+  bool continuous = false, no_chain = false, json = false, plot = false;
+  int delay = -1, points = 0;
+  std::string bode, pz, step, rlocus, out;
+};
+
+// Applies the flags on top of the config's "analysis" section.
+lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
+  lti::AnalysisOptions o = sc.analysis;
+  if (!a.method.empty()) {
+    try {
+      o.method = lti::parse_method(a.method);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("--discretize: ") + e.what());
+    }
+  }
+  auto quantity = [](const std::string& flag, const std::string& text, const char* kind) {
+    try {
+      return units::parse_as(text, units::kind(kind));
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(fmt::format("{}: {}", flag, e.what()));
+    }
+  };
+  if (!a.prewarp.empty()) o.prewarp_hz = quantity("--prewarp", a.prewarp, "frequency");
+  if (!a.step_time.empty()) o.step_duration = quantity("--step-time", a.step_time, "time");
+  if (a.continuous) o.domain = lti::Domain::continuous;
+  if (a.no_chain) o.chain_dynamics = false;
+  if (a.delay >= 0) o.plant_delay_samples = a.delay;
+  const bool want_bode = !a.bode.empty() || !a.out.empty() || a.plot;
+  if (a.points > 0) o.bode_points = a.points;
+  else if (want_bode && o.bode_points == 0) o.bode_points = 1000;
+  if (!a.rlocus.empty()) o.root_locus = true;
+  return o;
+}
+
+int analyze(const AnalyzeArgs& a) {
+  try {
+    const Scenario sc = io::load_scenario(a.config, a.sets);
+    lti::AnalysisOptions opt;
+    try {
+      opt = options_from(a, sc);
+      opt.validate();
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(e.what());
+    }
+    lti::AnalysisResult r;
+    try {
+      r = lti::analyze(sc, opt);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+    }
+    namespace fs = std::filesystem;
+    std::vector<std::string> wrote;
+    const std::string out = a.out.empty() && a.plot ? (fs::path("out") / sc.name).string() : a.out;
+    if (!out.empty()) fs::create_directories(out);
+    auto in_out = [&](const std::string& explicit_path, const char* name) {
+      if (!explicit_path.empty()) return explicit_path;
+      return out.empty() ? std::string() : (fs::path(out) / name).string();
+    };
+    const std::string bode = in_out(a.bode, "bode.csv"), pz = in_out(a.pz, "pz.csv"),
+                      step = in_out(a.step, "step.csv"), rl = in_out(a.rlocus, "root_locus.csv");
+    if (!bode.empty()) io::write_bode_csv(bode, r), wrote.push_back(bode);
+    if (!pz.empty()) io::write_pz_csv(pz, r), wrote.push_back(pz);
+    if (!step.empty()) io::write_step_csv(step, r), wrote.push_back(step);
+    if (!rl.empty() && opt.root_locus) io::write_root_locus_csv(rl, r), wrote.push_back(rl);
+    const auto j = io::to_json(r, sc);
+    if (!out.empty()) {
+      const std::string js = (fs::path(out) / "analysis.json").string();
+      io::write_atomically(js, [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+      wrote.push_back(js);
+    }
+    if (a.plot) {
+      // The plots read the CSVs of the output folder.
+      if (!a.bode.empty()) io::write_bode_csv((fs::path(out) / "bode.csv").string(), r);
+      if (!a.pz.empty()) io::write_pz_csv((fs::path(out) / "pz.csv").string(), r);
+      if (!a.step.empty()) io::write_step_csv((fs::path(out) / "step.csv").string(), r);
+      io::plot_analysis(out, r, sc.name);
+      for (const char* png : {"bode.png", "pz.png", "step.png"}) wrote.push_back((fs::path(out) / png).string());
+    }
+    if (a.json) {
+      std::fputs((j.dump() + "\n").c_str(), stdout);
+    } else {
+      std::string s = io::analysis_table(r, sc);
+      if (!wrote.empty()) {
+        s += "wrote";
+        for (const auto& w : wrote) s += " " + w;
+        s += "\n";
+      }
+      std::fputs(s.c_str(), stdout);
+    }
+    return r.stable ? 0 : 3;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "piezo-sim: %s\n", e.what());
+    return 1;
+  }
+}
+}  // namespace
+
+void add_analyze_command(CLI::App& app, int& exit_code) {
+  auto a = std::make_shared<AnalyzeArgs>();
+  auto* cmd = app.add_subcommand("analyze", "linear analysis: G(s), c2d, C(z), all margins, bandwidth, poles, step");
+  cmd->add_option("config", a->config, "scenario JSON (see configs/schema.json)")->required();
+  cmd->add_option("--discretize", a->method, "G(s) -> G_d(z): tustin | zoh | matched (default: config, else tustin)");
+  cmd->add_option("--prewarp", a->prewarp, "Tustin prewarp frequency, e.g. 1.68kHz");
+  cmd->add_flag("--continuous", a->continuous, "analyse K G(s) in continuous time (static controller only)");
+  cmd->add_flag("--no-chain", a->no_chain, "leave out the amplifier, sensor and divider poles (eq. 4.2 alone)");
+  cmd->add_option("--delay", a->delay, "extra plant delay in samples (beyond the controller's delay_samples)");
+  cmd->add_option("--bode", a->bode, "write the frequency responses of G, C, L, T, S to this CSV");
+  cmd->add_option("--pz", a->pz, "write poles and zeros to this CSV");
+  cmd->add_option("--step", a->step, "write the closed-loop step response to this CSV");
+  cmd->add_option("--rlocus", a->rlocus, "write the root locus (closed-loop poles of k C G) to this CSV");
+  cmd->add_option("--points", a->points, "Bode grid points (default 1000)");
+  cmd->add_option("--step-time", a->step_time, "step response window, e.g. 20ms (default: config, else 10ms)");
+  cmd->add_option("--out", a->out, "folder for analysis.json, bode.csv, pz.csv, step.csv (and plots)");
+  cmd->add_option("--set", a->sets, "override a config value, e.g. --set actuator.m=1.2kg");
+  cmd->add_flag("--json", a->json, "print the result as one JSON object");
+  cmd->add_flag("--plot", a->plot, "draw bode.png, pz.png and step.png (gnuplot) into --out (default out/<name>)");
+  cmd->callback([a, &exit_code] { exit_code = analyze(*a); });
+}
+
+}  // namespace piezo::app

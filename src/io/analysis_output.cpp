@@ -1,0 +1,258 @@
+#include "io/analysis_output.hpp"
+
+#include <array>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+
+#include <fmt/format.h>
+
+#include "io/atomic_file.hpp"
+#include "io/gnuplot.hpp"
+#include "units/quantity.hpp"
+
+namespace piezo::io {
+
+using nlohmann::json;
+
+namespace {
+json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json tf_json(const lti::Rational& r) {
+  json j{{"num", r.num}, {"den", r.den}};
+  if (r.domain == lti::Domain::discrete) {
+    j["variable"] = "z";
+    j["sample_time_s"] = r.Ts;
+  } else {
+    j["variable"] = "s/w0";
+    j["w0_rad_s"] = r.w0;
+  }
+  return j;
+}
+
+json root_json(const lti::Root& q, bool discrete) {
+  json j;
+  if (discrete) j = {{"z_re", q.v.real()}, {"z_im", q.v.imag()}, {"radius", q.radius}};
+  j["s_re"] = num_or_null(q.s.real());
+  j["s_im"] = num_or_null(q.s.imag());
+  j["wn_hz"] = num_or_null(q.wn_hz);
+  j["zeta"] = num_or_null(q.zeta);
+  return j;
+}
+
+json roots_json(const std::vector<lti::Root>& v, bool discrete) {
+  json a = json::array();
+  for (const auto& q : v) a.push_back(root_json(q, discrete));
+  return a;
+}
+
+std::string fq(double hz) { return std::isfinite(hz) ? units::format(hz, "Hz", 4) : std::string("-"); }
+std::string ft(double s) { return std::isfinite(s) ? units::format(s, "s", 4) : std::string("-"); }
+
+double db(lti::Complex v) { return 20.0 * std::log10(std::abs(v)); }
+}  // namespace
+
+json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
+  const bool disc = r.options.domain == lti::Domain::discrete;
+  json j;
+  j["scenario"] = sc.name;
+  j["domain"] = disc ? "discrete" : "continuous";
+  if (disc) {
+    j["discretize"] = lti::to_string(r.options.method);
+    j["sample_time_s"] = r.plant.Ts;
+    j["prewarp_hz"] = r.options.prewarp_hz;
+    j["plant_delay_samples"] = r.options.plant_delay_samples;
+    j["controller_delay_samples"] = sc.controller.delay_samples();
+  }
+  j["chain_dynamics"] = r.options.chain_dynamics;
+  j["margins"] = json::array();
+  for (const auto& m : r.margins.gain)
+    j["margins"].push_back({{"type", "gain"}, {"value", num_or_null(m.value)}, {"unit", "dB"}, {"freq_hz", m.freq_hz}});
+  for (const auto& m : r.margins.phase)
+    j["margins"].push_back({{"type", "phase"}, {"value", m.value}, {"unit", "deg"}, {"freq_hz", m.freq_hz}});
+  for (const auto& m : r.margins.delay) {
+    json d{{"type", "delay"}, {"value", m.value}, {"unit", "s"}, {"freq_hz", m.freq_hz}};
+    if (disc) d["samples"] = m.value / r.plant.Ts;
+    j["margins"].push_back(d);
+  }
+  j["gm_db"] = num_or_null(r.margins.gm.value);
+  j["gm_freq_hz"] = num_or_null(r.margins.gm.freq_hz);
+  j["pm_deg"] = num_or_null(r.margins.pm.value);
+  j["pm_freq_hz"] = num_or_null(r.margins.pm.freq_hz);
+  j["dm_s"] = num_or_null(r.margins.dm.value);
+  j["dm_freq_hz"] = num_or_null(r.margins.dm.freq_hz);
+  j["bandwidth_hz"] = num_or_null(r.bandwidth_hz);
+  j["plant_bandwidth_hz"] = num_or_null(r.plant_bandwidth_hz);
+  j["stable"] = r.stable;
+  if (disc) j["max_pole_radius"] = num_or_null(r.max_pole_radius);
+  else j["max_pole_real_rad_s"] = num_or_null(r.max_pole_real);
+  j["poles"] = roots_json(r.poles, disc);
+  j["zeros"] = roots_json(r.zeros, disc);
+  j["dominant_pole"] = r.dominant >= 0 ? root_json(r.poles[static_cast<std::size_t>(r.dominant)], disc) : json(nullptr);
+  j["plant_poles"] = roots_json(r.plant_poles, disc);
+  j["plant_zeros"] = roots_json(r.plant_zeros, disc);
+  j["controller_poles"] = roots_json(r.controller_poles, disc);
+  j["controller_zeros"] = roots_json(r.controller_zeros, disc);
+  const auto& m = r.step.m;
+  j["step"] = {{"duration_s", r.options.step_duration},
+               {"bounded", r.step.bounded},
+               {"final_value", num_or_null(r.step.final_value)},
+               {"rise_s", num_or_null(m.rise)},
+               {"overshoot_pct", r.step.bounded ? json(m.overshoot_pct) : json(nullptr)},
+               {"undershoot_pct", r.step.bounded ? json(m.undershoot_pct) : json(nullptr)},
+               {"t_peak_s", num_or_null(m.t_peak)},
+               {"settling_s", num_or_null(m.settling)},
+               {"settling_band", r.options.settling_band}};
+  j["transfer_functions"] = {{"plant_continuous", tf_json(r.plant_continuous)},
+                             {"plant", tf_json(r.plant)},
+                             {"controller", tf_json(r.controller)},
+                             {"loop", tf_json(r.loop)},
+                             {"closed_loop", tf_json(r.closed)}};
+  j["notes"] = r.notes;
+  return j;
+}
+
+std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
+  const bool disc = r.options.domain == lti::Domain::discrete;
+  std::string s;
+  if (disc)
+    s += fmt::format("{}: discrete loop C(z) G_d(z), G(s) -> {} at {} (Ts {}), chain dynamics {}\n", sc.name,
+                     lti::to_string(r.options.method), fq(1.0 / r.plant.Ts), ft(r.plant.Ts),
+                     r.options.chain_dynamics ? "on" : "off");
+  else
+    s += fmt::format("{}: continuous loop K G(s), chain dynamics {}\n", sc.name, r.options.chain_dynamics ? "on" : "off");
+  s += fmt::format("  plant      |G| -3 dB at {} (G(s), DC gain {:.4g})\n", fq(r.plant_bandwidth_hz),
+                   r.plant_continuous.dc_gain());
+  s += "  margins   ";
+  if (r.margins.gain.empty() && r.margins.phase.empty()) s += " none (no crossing)\n";
+  else s += "\n";
+  for (const auto& m : r.margins.gain) s += fmt::format("    gain   {:>9.3f} dB  at {}\n", m.value, fq(m.freq_hz));
+  for (std::size_t i = 0; i < r.margins.phase.size(); ++i) {
+    const auto& m = r.margins.phase[i];
+    const auto& d = r.margins.delay[i];
+    s += fmt::format("    phase  {:>9.3f} deg at {}   delay margin {}{}\n", m.value, fq(m.freq_hz), ft(d.value),
+                     disc ? fmt::format(" ({:.2f} samples)", d.value / r.plant.Ts) : "");
+  }
+  auto mg = [](const lti::MarginPoint& m, const char* unit) {
+    return std::isfinite(m.value) ? fmt::format("{:.3f} {} at {}", m.value, unit, fq(m.freq_hz)) : std::string("inf");
+  };
+  s += fmt::format("  minimum    GM {}, PM {}, DM {}\n", mg(r.margins.gm, "dB"), mg(r.margins.pm, "deg"),
+                   ft(r.margins.dm.value));
+  s += fmt::format("  closed loop {}, {}, bandwidth {}\n", r.stable ? "stable" : "UNSTABLE",
+                   disc ? fmt::format("max |z| = {:.6f}", r.max_pole_radius)
+                        : fmt::format("max Re(s) = {:.4g} rad/s", r.max_pole_real),
+                   fq(r.bandwidth_hz));
+  if (r.dominant >= 0) {
+    const auto& p = r.poles[static_cast<std::size_t>(r.dominant)];
+    s += fmt::format("  dominant   {} = {:.6f} {} {:.6f}j   wn {}, zeta {:.4f}\n", disc ? "z" : "s",
+                     p.v.real(), p.v.imag() < 0 ? "-" : "+", std::abs(p.v.imag()), fq(p.wn_hz), p.zeta);
+  }
+  const auto& m = r.step.m;
+  if (r.step.bounded)
+    s += fmt::format("  step       rise {}, overshoot {:.2f} %, undershoot {:.2f} %, settling {} ({:g} %), final {:.4g}\n",
+                     ft(m.rise), m.overshoot_pct, m.undershoot_pct, ft(m.settling), r.options.settling_band * 100,
+                     r.step.final_value);
+  else
+    s += "  step       unbounded (unstable loop)\n";
+  for (const auto& n : r.notes) s += "  note: " + n + "\n";
+  return s;
+}
+
+void write_bode_csv(const std::string& path, const lti::AnalysisResult& r) {
+  write_atomically(path, [&](std::ostream& o) {
+    o << "f_hz,Gc_db,Gc_deg,G_db,G_deg,C_db,C_deg,L_db,L_deg,T_db,T_deg,S_db,S_deg\n";
+    // Phases are unwrapped along the grid, starting from the principal value at f_min.
+    std::array<double, 6> prev{}, off{};
+    for (std::size_t i = 0; i < r.bode.size(); ++i) {
+      const auto& b = r.bode[i];
+      const std::array<lti::Complex, 6> v{b.Gc, b.G, b.C, b.L, b.T, b.S};
+      std::string line = fmt::format("{:.8g}", b.f_hz);
+      for (std::size_t k = 0; k < 6; ++k) {
+        double ph = std::arg(v[k]) * 180.0 / M_PI;
+        if (i > 0) {
+          while (ph + off[k] - prev[k] > 180.0) off[k] -= 360.0;
+          while (ph + off[k] - prev[k] < -180.0) off[k] += 360.0;
+        }
+        ph += off[k];
+        prev[k] = ph;
+        line += fmt::format(",{:.8g},{:.8g}", db(v[k]), ph);
+      }
+      o << line << '\n';
+    }
+  });
+}
+
+void write_pz_csv(const std::string& path, const lti::AnalysisResult& r) {
+  write_atomically(path, [&](std::ostream& o) {
+    o << "system,kind,re,im,radius,s_re,s_im,wn_hz,zeta\n";
+    auto rows = [&](const char* sys, const char* kind, const std::vector<lti::Root>& v) {
+      for (const auto& q : v)
+        o << fmt::format("{},{},{:.12g},{:.12g},{:.12g},{:.10g},{:.10g},{:.10g},{:.10g}\n", sys, kind, q.v.real(),
+                         q.v.imag(), q.radius, q.s.real(), q.s.imag(), q.wn_hz, q.zeta);
+    };
+    rows("plant", "pole", r.plant_poles);
+    rows("plant", "zero", r.plant_zeros);
+    rows("controller", "pole", r.controller_poles);
+    rows("controller", "zero", r.controller_zeros);
+    rows("closed_loop", "pole", r.poles);
+    rows("closed_loop", "zero", r.zeros);
+  });
+}
+
+void write_step_csv(const std::string& path, const lti::AnalysisResult& r) {
+  write_atomically(path, [&](std::ostream& o) {
+    o << "t_s,y\n";
+    for (std::size_t i = 0; i < r.step.t.size(); ++i) o << fmt::format("{:.9g},{:.10g}\n", r.step.t[i], r.step.y[i]);
+  });
+}
+
+void write_root_locus_csv(const std::string& path, const lti::AnalysisResult& r) {
+  write_atomically(path, [&](std::ostream& o) {
+    o << "gain,re,im\n";
+    for (const auto& p : r.root_locus)
+      for (const auto& z : p.poles) o << fmt::format("{:.8g},{:.12g},{:.12g}\n", p.gain, z.real(), z.imag());
+  });
+}
+
+void plot_analysis(const std::string& dir, const lti::AnalysisResult& r, const std::string& title) {
+  namespace fs = std::filesystem;
+  const bool disc = r.options.domain == lti::Domain::discrete;
+  const std::string bode = (fs::path(dir) / "bode.csv").string();
+  const std::string pz = (fs::path(dir) / "pz.csv").string();
+  const std::string step = (fs::path(dir) / "step.csv").string();
+  std::string b =
+      "set datafile separator ','\nset logscale x\nset grid\nset key outside right\n"
+      "set multiplot layout 2,1 title '" + title + " - Bode'\n"
+      "set ylabel 'magnitude [dB]'\nset yrange [-60:40]\n"
+      "plot '" + bode + "' every ::1 using 1:2 with lines dt 2 title 'G(s)', '' every ::1 using 1:4 with lines title 'G', "
+      "'' every ::1 using 1:6 with lines title 'C', '' every ::1 using 1:8 with lines lw 2 title 'L', "
+      "'' every ::1 using 1:10 with lines title 'T', '' every ::1 using 1:12 with lines title 'S', 0 with lines lc 'black' notitle\n"
+      "set xlabel 'frequency [Hz]'\nset ylabel 'phase [deg]'\nset autoscale y\n"
+      "plot '' every ::1 using 1:3 with lines dt 2 title 'G(s)', '' every ::1 using 1:5 with lines title 'G', "
+      "'' every ::1 using 1:9 with lines lw 2 title 'L', '' every ::1 using 1:11 with lines title 'T', -180 with lines lc 'black' notitle\n"
+      "unset multiplot\n";
+  draw_png((fs::path(dir) / "bode.png").string(), 1200, 900, b);
+  std::string p = "set datafile separator ','\nset grid\nset size ratio -1\nset key outside right\n"
+                  "set title '" + title + " - poles (x) and zeros (o)'\n";
+  if (disc) p += "set parametric\nset trange [0:2*pi]\nset xlabel 'Re z'\nset ylabel 'Im z'\n";
+  else p += "set xlabel 'Re s [rad/s]'\nset ylabel 'Im s [rad/s]'\n";
+  const int re = disc ? 3 : 6, im = disc ? 4 : 7;
+  auto sel = [&](const char* sys, const char* kind) {
+    return fmt::format("'{}' every ::1 using (strcol(1) eq '{}' && strcol(2) eq '{}' ? ${} : NaN):{}", pz, sys, kind, re, im);
+  };
+  p += "plot ";
+  if (disc) p += "cos(t),sin(t) with lines lc 'gray' title 'unit circle', ";
+  p += sel("closed_loop", "pole") + " with points pt 2 ps 2 lw 2 title 'closed-loop poles', " +
+       sel("closed_loop", "zero") + " with points pt 6 ps 2 title 'closed-loop zeros', " + sel("plant", "pole") +
+       " with points pt 1 ps 1.5 title 'plant poles', " + sel("controller", "pole") +
+       " with points pt 12 ps 1.5 title 'controller poles'\n";
+  draw_png((fs::path(dir) / "pz.png").string(), 1000, 800, p);
+  std::string s = "set datafile separator ','\nset grid\nset xlabel 'time [ms]'\nset ylabel 'y / r'\n"
+                  "set title '" + title + " - closed-loop step response'\n"
+                  "plot '" + step + "' every ::1 using ($1*1e3):2 with " + (disc ? "steps" : "lines") + " lw 2 title 'y', " +
+                  fmt::format("{:.6g}", std::isfinite(r.step.final_value) ? r.step.final_value : 1.0) +
+                  " with lines dt 2 title 'final value'\n";
+  draw_png((fs::path(dir) / "step.png").string(), 1000, 600, s);
+}
+
+}  // namespace piezo::io

@@ -1,0 +1,31 @@
+#pragma once
+/// @file analysis_output.hpp
+/// Writers for linear-analysis results (piezo-sim analyze): JSON, a human table, CSV files for
+/// the Bode data, poles and zeros, step response and root locus, and gnuplot pictures.
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "lti/loop_analysis.hpp"
+
+namespace piezo::io {
+
+/// One object with margins [{type, value, unit, freq_hz}], gm_db, pm_deg, dm_s, bandwidth_hz,
+/// stable, poles, zeros, step {rise_s, overshoot_pct, undershoot_pct, settling_s, final_value},
+/// and the transfer functions that were analysed.
+nlohmann::json to_json(const lti::AnalysisResult& r, const Scenario& sc);
+/// Human-readable summary with units.
+std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc);
+/// f_hz then |.| dB and phase deg (unwrapped along the grid) for Gc (continuous plant), G, C, L, T, S.
+void write_bode_csv(const std::string& path, const lti::AnalysisResult& r);
+/// One row per pole/zero of the plant, controller and closed loop: z (or s), s, wn, zeta.
+void write_pz_csv(const std::string& path, const lti::AnalysisResult& r);
+/// t_s, y of the closed-loop step response.
+void write_step_csv(const std::string& path, const lti::AnalysisResult& r);
+/// gain, re, im per closed-loop pole and gain.
+void write_root_locus_csv(const std::string& path, const lti::AnalysisResult& r);
+/// bode.png, pz.png and step.png in `dir` from the CSVs written there (needs Bode data).
+void plot_analysis(const std::string& dir, const lti::AnalysisResult& r, const std::string& title);
+
+}  // namespace piezo::io

@@ -1,0 +1,14 @@
+#pragma once
+/// @file gnuplot.hpp
+/// Runs a gnuplot script that draws one PNG; the picture appears under its name only when
+/// gnuplot succeeded (drawn to a temporary, then renamed).
+
+#include <string>
+
+namespace piezo::io {
+
+/// `body` is the gnuplot script after "set terminal"/"set output", which this function adds.
+/// Throws std::runtime_error with an install hint when gnuplot is missing, or when it fails.
+void draw_png(const std::string& png, int width, int height, const std::string& body);
+
+}  // namespace piezo::io
