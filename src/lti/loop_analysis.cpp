@@ -26,7 +26,7 @@ void AnalysisOptions::validate() const {
 
 std::vector<Root> describe_roots(const Rational& r, const Poly& p) {
   std::vector<Root> out;
-  for (const Complex& x : poly_roots(p)) {
+  for (const Complex& x : r.domain == Domain::discrete ? poly_roots_z(p) : poly_roots(p)) {
     Root q;
     q.v = r.domain == Domain::continuous ? x * r.w0 : x;
     q.s = to_s_plane(r, x);
@@ -192,7 +192,9 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       RootLocusPoint pt;
       pt.gain = opt.rl_gain_min * std::pow(opt.rl_gain_max / opt.rl_gain_min, double(i) / (opt.rl_points - 1));
       const Poly ch = poly_axpby(1.0, res.loop.den, pt.gain, res.loop.num);
-      for (const Complex& r : poly_roots(ch)) pt.poles.push_back(opt.domain == Domain::continuous ? r * res.loop.w0 : r);
+      if (opt.domain == Domain::discrete) pt.poles = poly_roots_z(ch);
+      else
+        for (const Complex& r : poly_roots(ch)) pt.poles.push_back(r * res.loop.w0);
       res.root_locus.push_back(std::move(pt));
     }
   }

@@ -14,6 +14,10 @@ struct Curve {
   const Rational& r;
   bool discrete() const { return r.domain == Domain::discrete; }
   Complex point(double th) const { return discrete() ? std::polar(1.0, th) : Complex(0.0, th); }
+  Complex value(double th) const {
+    const Complex x = point(th);
+    return poly_eval_accurate(r.num, x) / poly_eval_accurate(r.den, x);
+  }
   Complex dpoint(double th) const { return discrete() ? Complex(0.0, 1.0) * std::polar(1.0, th) : Complex(0.0, 1.0); }
   double theta_max() const { return discrete() ? M_PI : std::numeric_limits<double>::infinity(); }
   double to_w(double th) const { return discrete() ? th / r.Ts : th * r.w0; }
@@ -23,6 +27,8 @@ struct Curve {
     const Complex x = point(th), dx = dpoint(th);
     poly_eval_d(r.num, x, n, dn);
     poly_eval_d(r.den, x, d, dd);
+    n = poly_eval_accurate(r.num, x);  // the value needs the precision, the slope does not
+    d = poly_eval_accurate(r.den, x);
     dn *= dx;
     dd *= dx;
   }
@@ -52,46 +58,64 @@ Poly crossing_poly(const Rational& r, bool phase, double level) {
   return poly_axpby(1.0, poly_mul(N, Dm), -1.0, poly_mul(D, Nm));
 }
 
-// Candidate thetas from the polynomial roots near the curve.
-std::vector<double> candidates(const Curve& c, const Poly& p) {
+// Candidate thetas: roots of the crossing polynomial near the imaginary axis (continuous) or,
+// for discrete loops, of the same polynomial in the w-plane.
+std::vector<double> candidates(const Curve& c, bool phase, double level) {
   std::vector<double> th;
-  const Poly q = poly_trim(p, 1e-14);
+  Poly q;
+  if (c.discrete()) {
+    const std::size_t n = std::max(c.r.num.size(), c.r.den.size()) - 1;
+    Rational w = c.r;
+    w.domain = Domain::continuous;
+    w.num = poly_bilinear(c.r.num, n);
+    w.den = poly_bilinear(c.r.den, n);
+    q = crossing_poly(w, phase, level);
+  } else {
+    q = crossing_poly(c.r, phase, level);
+  }
+  q = poly_trim(q, 1e-14);
   if (poly_degree(q) <= 0) return th;
   for (const Complex& z : poly_roots(q)) {
-    if (c.discrete()) {
-      const double a = std::arg(z);
-      if (std::abs(std::abs(z) - 1.0) < 1e-3 && a > 0.0) th.push_back(a);
-      if (std::abs(z + 1.0) < 1e-3) th.push_back(M_PI);
-    } else {
-      if (z.imag() > 0.0 && std::abs(z.real()) < 1e-3 * std::abs(z)) th.push_back(z.imag());
-    }
+    if (!(z.imag() > 0.0) || std::abs(z.real()) > 1e-2 * std::abs(z)) continue;
+    th.push_back(c.discrete() ? 2.0 * std::atan(z.imag()) : z.imag());
   }
   return th;
 }
 
+// Sum of |coefficients| * |x|^k: bounds |p(x)| and its rounding error.
+double abs_sum(const Poly& p, double ax) {
+  double s = 0.0, r = 1.0;
+  for (auto it = p.rbegin(); it != p.rend(); ++it, r *= ax) s += std::abs(*it) * r;
+  return s;
+}
+
 // Newton's method on f(theta) (magnitude: |N|^2 - l^2 |D|^2; phase: Im(N conj D)), then a check
-// of the residual against the size of its terms. Returns NaN if it does not converge.
+// of the residual against the size of its terms and their rounding error. NaN if it fails.
 double refine(const Curve& c, double th, bool phase, double level) {
   auto f = [&](double t, double& val, double& der, double& size) {
     Complex n, dn, d, dd;
     c.eval(t, n, dn, d, dd);
+    const double ax = std::abs(c.point(t));
+    // Error bounds of the double-double evaluation: eps |p| + n eps^2 sum|p_k x^k|.
+    constexpr double eps = std::numeric_limits<double>::epsilon();
+    const double en = 4.0 * eps * std::abs(n) + 16.0 * eps * eps * abs_sum(c.r.num, ax) * c.r.num.size();
+    const double ed = 4.0 * eps * std::abs(d) + 16.0 * eps * eps * abs_sum(c.r.den, ax) * c.r.den.size();
     if (!phase) {
       val = std::norm(n) - level * level * std::norm(d);
       der = 2.0 * (std::conj(n) * dn).real() - level * level * 2.0 * (std::conj(d) * dd).real();
-      size = std::norm(n) + level * level * std::norm(d);
+      size = 1e-8 * (std::norm(n) + level * level * std::norm(d)) + 2.0 * (std::abs(n) * en + level * level * std::abs(d) * ed);
     } else {
       val = (n * std::conj(d)).imag();
       der = (dn * std::conj(d) + n * std::conj(dd)).imag();
-      size = std::abs(n) * std::abs(d);
+      size = 1e-8 * std::abs(n) * std::abs(d) + std::abs(n) * ed + std::abs(d) * en;
     }
   };
   const double tmax = c.theta_max();
   double val = 0, der = 0, size = 0;
-  for (int it = 0; it < 50; ++it) {
+  for (int it = 0; it < 60; ++it) {
     f(th, val, der, size);
     if (val == 0.0 || der == 0.0) break;
-    double step = val / der;
-    double next = th - step;
+    double next = th - val / der;
     if (next <= 0.0) next = th / 2.0;
     if (next > tmax) next = (th + tmax) / 2.0;
     const double moved = std::abs(next - th);
@@ -99,15 +123,15 @@ double refine(const Curve& c, double th, bool phase, double level) {
     if (moved <= 1e-15 * std::max(th, 1e-300)) break;
   }
   f(th, val, der, size);
-  if (!(size > 0.0) || std::abs(val) > 1e-8 * size) return NAN;
+  if (!(size > 0.0) || std::abs(val) > size) return NAN;
   return th;
 }
 
-// True when |p(x)| is at the rounding level of its terms (a root of p lies on the curve there).
+// True when |p(x)| is at the rounding level of its own evaluation (a root of p lies on the curve
+// there, like Tustin's zeros at z = -1 or an integrator's pole at z = 1).
 bool vanishes(const Poly& p, Complex x) {
-  double terms = 0.0, r = 1.0;
-  for (auto it = p.rbegin(); it != p.rend(); ++it, r *= std::abs(x)) terms += std::abs(*it) * r;
-  return std::abs(poly_eval(p, x)) <= 1e-10 * terms;
+  return std::abs(poly_eval_accurate(p, x)) <=
+         16.0 * std::numeric_limits<double>::epsilon() * static_cast<double>(p.size()) * abs_sum(p, std::abs(x));
 }
 
 // Crossings strictly inside (0, theta_max]: DC is handled by the caller (every phase polynomial
@@ -115,8 +139,15 @@ bool vanishes(const Poly& p, Complex x) {
 // N or D vanish (zeros or poles on the curve, e.g. Tustin's zeros at z = -1) are not crossings.
 std::vector<double> roots_on_curve(const Curve& c, bool phase, double level) {
   std::vector<double> out;
-  const double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
-  for (double th : candidates(c, crossing_poly(c.r, phase, level))) {
+  double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
+  if (!phase) {
+    // |L(0)| at the level (a normalised plant under unity feedback) is a touch, not a crossing; its
+    // rounding error alone makes a spurious root near theta0 = sqrt(|f(0)| / f''(0)).
+    const Complex n0 = poly_eval_accurate(c.r.num, c.point(0.0)), d0 = poly_eval_accurate(c.r.den, c.point(0.0));
+    const double f0 = std::norm(n0) - level * level * std::norm(d0), s0 = std::norm(n0) + level * level * std::norm(d0);
+    if (s0 > 0.0 && std::abs(f0) <= 1e-9 * s0) th_min = std::max(th_min, 1e3 * std::sqrt(std::abs(f0) / s0));
+  }
+  for (double th : candidates(c, phase, level)) {
     const double t = refine(c, th, phase, level);
     if (!std::isfinite(t) || t <= th_min) continue;
     const Complex x = c.point(t);
@@ -126,7 +157,7 @@ std::vector<double> roots_on_curve(const Curve& c, bool phase, double level) {
   std::sort(out.begin(), out.end());
   std::vector<double> uniq;
   for (double t : out)
-    if (uniq.empty() || t - uniq.back() > 1e-9 * t) uniq.push_back(t);
+    if (uniq.empty() || t - uniq.back() > 1e-7 * t) uniq.push_back(t);
   return uniq;
 }
 
@@ -157,23 +188,27 @@ Margins all_margins(const Rational& L) {
   const Curve c{L};
   Margins m;
   const double hz = 1.0 / (2.0 * M_PI);
-  auto add_gain = [&](double th) {
-    const Complex v = L.at(c.to_w(th));
-    if (v.real() < 0.0) m.gain.push_back({-20.0 * std::log10(std::abs(v)), c.to_w(th) * hz});
+  // A phase crossing more than 150 dB from 0 dB is not reported: |L| is then below the rounding
+  // level of its own evaluation (typically at Nyquist after a ZOH, where |L| -> 0).
+  auto add_gain = [&](double w, Complex v) {
+    const double gm = -20.0 * std::log10(std::abs(v));
+    if (v.real() < 0.0 && std::abs(gm) <= 150.0) m.gain.push_back({gm, w * hz});
   };
-  // DC: a finite real negative L(0) is a -180 deg point too.
-  if (!vanishes(L.den, c.point(0.0)) && !vanishes(L.num, c.point(0.0))) {
-    const Complex v = poly_eval(L.num, c.point(0.0)) / poly_eval(L.den, c.point(0.0));
-    if (v.real() < 0.0) m.gain.push_back({-20.0 * std::log10(std::abs(v)), 0.0});
+  // DC and Nyquist: a finite, non-zero, real negative L there is a -180 deg point too.
+  for (double th : {0.0, c.discrete() ? M_PI : -1.0}) {
+    if (th < 0.0) continue;
+    const Complex x = c.point(th);
+    if (vanishes(L.den, x) || vanishes(L.num, x)) continue;
+    add_gain(c.to_w(th), c.value(th));
   }
-  for (double th : roots_on_curve(c, true, 1.0)) add_gain(th);
+  for (double th : roots_on_curve(c, true, 1.0)) add_gain(c.to_w(th), c.value(th));
+  std::sort(m.gain.begin(), m.gain.end(), [](const MarginPoint& a, const MarginPoint& b) { return a.freq_hz < b.freq_hz; });
   for (double th : roots_on_curve(c, false, 1.0)) {
     const double w = c.to_w(th);
-    const Complex v = L.at(w);
+    const Complex v = c.value(th);
     const double pm = wrap_deg(180.0 + std::arg(v) * 180.0 / M_PI);
     m.phase.push_back({pm, w * hz});
-    const double pm_pos = pm < 0.0 ? pm + 360.0 : pm;
-    m.delay.push_back({pm_pos * M_PI / 180.0 / w, w * hz});
+    m.delay.push_back({pm * M_PI / 180.0 / w, w * hz});
   }
   m.gm = nearest_zero(m.gain);
   m.pm = nearest_zero(m.phase);

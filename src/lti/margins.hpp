@@ -6,7 +6,9 @@
 ///   |N|^2 - l^2 |D|^2          (magnitude crossing |L| = l),
 ///   Im(N conj D)               (phase crossing, L real),
 /// written as polynomials (z^n N(z) N(1/z) ..., or N(sigma) N(-sigma) ...). Each root is then
-/// refined by Newton's method on the frequency and checked on L itself.
+/// refined by Newton's method on the frequency and checked on L itself. Discrete polynomials are
+/// solved in the w-plane (z = (1+w)/(1-w)), where fast sampling does not crowd the roots at z = 1.
+/// Crossings below 1e-7 of Nyquist (or of w0) and gain margins beyond +-150 dB are not reported.
 
 #include <cmath>
 #include <vector>
@@ -24,7 +26,7 @@ struct MarginPoint {
 struct Margins {
   std::vector<MarginPoint> gain;   ///< GM = -20 log10 |L| at each crossing of -180 deg
   std::vector<MarginPoint> phase;  ///< PM = 180 + angle(L), in (-180, 180], at each |L| = 1
-  std::vector<MarginPoint> delay;  ///< DM = PM/w (PM taken in [0, 360)) at each |L| = 1
+  std::vector<MarginPoint> delay;  ///< DM = PM/w at each |L| = 1 (negative when PM is)
   MarginPoint gm;  ///< the gain margin nearest 0 dB (value +inf when L never crosses -180 deg)
   MarginPoint pm;  ///< the phase margin nearest 0 deg (value +inf when |L| never crosses 1)
   MarginPoint dm;  ///< the smallest delay margin

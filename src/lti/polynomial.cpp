@@ -45,6 +45,41 @@ Complex poly_eval(const Poly& p, Complex x) {
   return v;
 }
 
+namespace {
+// Double-double numbers hi + lo with |lo| <= ulp(hi)/2 (Dekker, Knuth; FMA for the product).
+struct DD {
+  double hi = 0.0, lo = 0.0;
+};
+inline DD two_sum(double a, double b) {
+  const double s = a + b, bb = s - a;
+  return {s, (a - (s - bb)) + (b - bb)};
+}
+inline DD add(DD a, DD b) {
+  DD s = two_sum(a.hi, b.hi);
+  s.lo += a.lo + b.lo;
+  return two_sum(s.hi, s.lo);
+}
+inline DD mul(DD a, double b) {
+  const double p = a.hi * b;
+  const double e = std::fma(a.hi, b, -p) + a.lo * b;
+  return two_sum(p, e);
+}
+inline DD neg(DD a) { return {-a.hi, -a.lo}; }
+}  // namespace
+
+Complex poly_eval_accurate(const Poly& p, Complex x) {
+  DD vr, vi;
+  const double xr = x.real(), xi = x.imag();
+  for (double c : p) {
+    // v = v * x + c
+    const DD r = add(add(mul(vr, xr), neg(mul(vi, xi))), DD{c, 0.0});
+    const DD i = add(mul(vr, xi), mul(vi, xr));
+    vr = r;
+    vi = i;
+  }
+  return {vr.hi + vr.lo, vi.hi + vi.lo};
+}
+
 void poly_eval_d(const Poly& p, Complex x, Complex& value, Complex& derivative) {
   Complex v = 0.0, d = 0.0;
   for (double c : p) {
@@ -117,6 +152,52 @@ Poly poly_from_roots(const std::vector<Complex>& roots) {
   Poly p(c.size());
   for (std::size_t i = 0; i < c.size(); ++i) p[i] = c[i].real();
   return p;
+}
+
+Poly poly_bilinear(const Poly& p, std::size_t n) {
+  Poly q(n + 1, 0.0);  // q[k] multiplies z^(n-k)
+  for (std::size_t i = 0; i < p.size() && i <= n; ++i) q[n + 1 - p.size() + i] = p[i];
+  Poly out(n + 1, 0.0);
+  for (std::size_t k = 0; k <= n; ++k) {
+    if (q[k] == 0.0) continue;
+    Poly term{q[k]};
+    for (std::size_t i = 0; i < n - k; ++i) term = poly_mul(term, {1.0, 1.0});  // (1+w)^(n-k)
+    for (std::size_t i = 0; i < k; ++i) term = poly_mul(term, {-1.0, 1.0});     // (1-w)^k
+    out = poly_axpby(1.0, out, 1.0, term);
+  }
+  return out;
+}
+
+std::vector<Complex> poly_roots_z(const Poly& p_in) {
+  const Poly p = poly_trim(p_in, 0.0);
+  const int n = poly_degree(p);
+  std::vector<Complex> z;
+  if (n <= 0) return z;
+  const Poly w = poly_bilinear(p, static_cast<std::size_t>(n));
+  // p(-1) = 0 exactly lowers the degree in w; a leading coefficient at rounding level is the same.
+  const Poly wt = poly_trim(w, 1e-14);
+  for (const Complex& r : poly_roots(wt)) z.push_back((1.0 + r) / (1.0 - r));
+  for (int i = poly_degree(wt); i < n; ++i) z.emplace_back(-1.0, 0.0);
+  // Polish each root by Newton's method on p itself, evaluated in double-double, taking a step
+  // only while it shrinks |p| and stays well inside the distance to the nearest other root.
+  for (std::size_t i = 0; i < z.size(); ++i) {
+    double sep = HUGE_VAL;
+    for (std::size_t j = 0; j < z.size(); ++j)
+      if (j != i) sep = std::min(sep, std::abs(z[i] - z[j]));
+    for (int it = 0; it < 3; ++it) {
+      Complex v, d;
+      poly_eval_d(p, z[i], v, d);
+      v = poly_eval_accurate(p, z[i]);
+      if (d == 0.0) break;
+      const Complex step = v / d;
+      if (!(std::abs(step) < 0.1 * sep)) break;
+      const Complex next = z[i] - step;
+      if (!(std::abs(poly_eval_accurate(p, next)) < std::abs(v))) break;
+      z[i] = next;
+    }
+    if (std::abs(z[i].imag()) <= 1e-14 * std::abs(z[i])) z[i].imag(0.0);
+  }
+  return z;
 }
 
 Poly poly_reflect_sign(const Poly& p) {

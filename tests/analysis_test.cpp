@@ -1,0 +1,243 @@
+// piezo-sim analyze on the dissertation's ch. 4 / appendix A scenarios (Tables 4.1, 4.3,
+// Fig. A.3), against the independently computed values of the project guide (section 6), and
+// consistency with the simulator.
+#include <cctype>
+#include <cmath>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "io/config_loader.hpp"
+#include "lti/loop_analysis.hpp"
+#include "sim/simulator.hpp"
+
+using piezo::io::load_scenario;
+using namespace piezo::lti;
+
+namespace {
+std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name; }
+// "table4.3-notch.json" -> "table4_3_notch" (test names allow letters, digits and '_').
+std::string test_name(std::string cfg) {
+  cfg = cfg.substr(0, cfg.size() - 5);
+  for (char& ch : cfg)
+    if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+  return cfg;
+}
+AnalysisResult run(const std::string& name, const std::vector<std::string>& sets = {}) {
+  const auto sc = load_scenario(cfg(name), sets);
+  return analyze(sc, sc.analysis);
+}
+}  // namespace
+
+// Table 4.1: open-loop normalised G(s), T = 25.5 N/V. Bandwidth within 1 % of the dissertation;
+// GM within 0.3 dB, PM within 0.5 deg, frequencies within 2 % of the independent values.
+struct T41 {
+  const char* cfg;
+  double bw, gm, f_gm, pm, f_pm;
+};
+void PrintTo(const T41& t, std::ostream* os) { *os << t.cfg; }
+class Table41 : public ::testing::TestWithParam<T41> {};
+TEST_P(Table41, BandwidthAndMargins) {
+  const T41 t = GetParam();
+  const auto r = run(t.cfg);
+  EXPECT_NEAR(r.plant_bandwidth_hz, t.bw, 0.01 * t.bw);
+  EXPECT_NEAR(r.margins.gm.value, t.gm, 0.3);
+  EXPECT_NEAR(r.margins.gm.freq_hz, t.f_gm, 0.02 * t.f_gm);
+  EXPECT_NEAR(r.margins.pm.value, t.pm, 0.5);
+  EXPECT_NEAR(r.margins.pm.freq_hz, t.f_pm, 0.02 * t.f_pm);
+  EXPECT_TRUE(r.stable);
+  EXPECT_EQ(r.margins.gain.size(), 1u);
+  EXPECT_EQ(r.margins.phase.size(), 1u);
+}
+INSTANTIATE_TEST_SUITE_P(Dissertation, Table41,
+                         ::testing::Values(T41{"table4.1-415g.json", 2613, 2.95, 2609, 3.32, 2378},
+                                           T41{"table4.1-230g.json", 3298, 3.01, 3301, 4.29, 3002},
+                                           T41{"table4.1-3g.json", 5173, 3.24, 5219, 7.31, 4703}),
+                         [](const auto& i) { return test_name(i.param.cfg); });
+
+TEST(Table41, Tem27GivesTheLargerMargins) {
+  // Guide section 6: with Table 3.2's T = 27 N/V, GM 3.5 dB and PM 4.1 deg for 415 g.
+  const auto r = run("table4.1-415g.json", {"actuator.T=27N/V"});
+  EXPECT_NEAR(r.margins.gm.value, 3.5, 0.05);
+  EXPECT_NEAR(r.margins.pm.value, 4.1, 0.05);
+}
+
+// Table 4.3 (Tustin, 50 kHz, 415 g, T = 27): rise within 15 %, over/undershoot within 3 points,
+// settling within 20 % of the independent values; margins at the guide's values.
+struct T43 {
+  const char* cfg;
+  double rise, over, under, settle, gm, f_gm, pm, f_pm;
+};
+void PrintTo(const T43& t, std::ostream* os) { *os << t.cfg; }
+class Table43 : public ::testing::TestWithParam<T43> {};
+TEST_P(Table43, StepAndMargins) {
+  const T43 t = GetParam();
+  const auto r = run(t.cfg);
+  ASSERT_TRUE(r.stable);
+  EXPECT_LT(r.max_pole_radius, 1.0);
+  EXPECT_NEAR(r.step.final_value, 1.0, 1e-9);  // integral action
+  EXPECT_NEAR(r.step.m.rise, t.rise, 0.15 * t.rise);
+  EXPECT_NEAR(r.step.m.overshoot_pct, t.over, 3.0);
+  EXPECT_NEAR(r.step.m.undershoot_pct, t.under, 3.0);
+  EXPECT_NEAR(r.step.m.settling, t.settle, 0.2 * t.settle);
+  // Margins: the guide's independent values to their printed digits.
+  EXPECT_NEAR(r.margins.gm.value, t.gm, 0.06);
+  EXPECT_NEAR(r.margins.gm.freq_hz, t.f_gm, 0.01 * t.f_gm);
+  EXPECT_NEAR(r.margins.pm.value, t.pm, 0.1);
+  EXPECT_NEAR(r.margins.pm.freq_hz, t.f_pm, 0.01 * t.f_pm);
+}
+INSTANTIATE_TEST_SUITE_P(
+    Dissertation, Table43,
+    ::testing::Values(T43{"table4.3-notch.json", 240e-6, 8, 3.5, 0.9e-3, 14.7, 2484, 61.8, 848},
+                      T43{"table4.3-lag.json", 320e-6, 34, 11, 6.1e-3, 3.5, 1601, 43.8, 436},
+                      T43{"table4.3-lead.json", 1.36e-3, 5, 6, 10e-3, 2.3, 1739, 91.9, 183},
+                      T43{"table4.3-pi.json", 1.92e-3, 1.5, 2, 5.6e-3, 4.06, 1676, 88.6, 161}),
+    [](const auto& i) { return test_name(i.param.cfg); });
+
+TEST(Table43, PiMarginsNearTheDissertation) {
+  // Dissertation: GM 4.1 dB at 1680 Hz, PM 88 deg at 159 Hz.
+  const auto r = run("table4.3-pi.json");
+  EXPECT_NEAR(r.margins.gm.value, 4.1, 0.1);
+  EXPECT_NEAR(r.margins.gm.freq_hz, 1680, 0.01 * 1680);
+  EXPECT_NEAR(r.margins.pm.value, 88.0, 1.0);
+  EXPECT_NEAR(r.margins.pm.freq_hz, 159, 0.02 * 159);
+}
+
+TEST(Table43, NoControllerSettlesAtHalfWith92PercentOvershoot) {
+  const auto r = run("table4.3-none.json");
+  ASSERT_TRUE(r.stable);
+  EXPECT_NEAR(r.step.final_value, 0.5, 1e-9);  // unity feedback around a DC gain of 1
+  EXPECT_NEAR(r.step.m.overshoot_pct, 92.0, 3.0);
+}
+
+TEST(Table43, IntegratorOnlyIsUnstable) {
+  // Dissertation: GM -30 dB at 1660 Hz, PM -106 deg at 3150 Hz, unstable (Fig. A.4(b)).
+  const auto r = run("table4.3-integrator.json");
+  EXPECT_FALSE(r.stable);
+  EXPECT_GT(r.max_pole_radius, 1.0);
+  EXPECT_NEAR(r.margins.gm.value, -30.0, 0.5);
+  EXPECT_NEAR(r.margins.gm.freq_hz, 1660, 0.02 * 1660);
+  EXPECT_NEAR(r.margins.pm.value, -106.0, 1.0);
+  EXPECT_NEAR(r.margins.pm.freq_hz, 3150, 0.02 * 3150);
+  EXPECT_FALSE(r.step.bounded);
+}
+
+TEST(FigA3, ZohUnityLoopIsUnstableAndTustinStable) {
+  const auto z = run("figA.3-zoh.json");
+  EXPECT_FALSE(z.stable);
+  EXPECT_LT(z.margins.gm.value, 0.0);  // -2.64 dB here (SciPy gives the same); the guide quotes -2.8
+  EXPECT_NEAR(z.margins.gm.value, -2.64, 0.05);
+  const auto t = run("table4.3-none.json");
+  EXPECT_TRUE(t.stable);
+  EXPECT_GT(t.margins.gm.value, 0.0);
+}
+
+TEST(Analysis, MarginsAgreeWithADenseGridOnEveryDissertationLoop) {
+  // An independent check inside the test: sign changes of |L| - 1 and Im L on 400k points,
+  // bisected. Every crossing found there must be in the analysis and vice versa.
+  for (const char* c : {"table4.3-notch.json", "table4.3-lag.json", "table4.3-lead.json", "table4.3-pi.json",
+                        "table4.3-none.json", "table4.3-integrator.json", "figA.3-zoh.json"}) {
+    const auto r = run(c);
+    const Rational& L = r.loop;
+    auto mag = [&](double w) { return std::abs(L.at(w)) - 1.0; };
+    auto im = [&](double w) { return L.at(w).imag(); };
+    std::vector<double> wg, wp;
+    const int n = 400000;
+    const double w_lo = 2 * M_PI * 1.0, w_hi = L.nyquist() * (1 - 1e-9);
+    double prev_w = w_lo;
+    double pm = mag(prev_w), pi = im(prev_w);
+    for (int i = 1; i <= n; ++i) {
+      const double w = w_lo * std::pow(w_hi / w_lo, double(i) / n);
+      const double m = mag(w), q = im(w);
+      auto bisect = [&](auto f, double a, double b) {
+        for (int k = 0; k < 100; ++k) {
+          const double c = 0.5 * (a + b);
+          (f(a) * f(c) <= 0 ? b : a) = c;
+        }
+        return 0.5 * (a + b);
+      };
+      if (pm * m < 0) wg.push_back(bisect(mag, prev_w, w));
+      if (pi * q < 0) {
+        const double x = bisect(im, prev_w, w);
+        if (L.at(x).real() < 0 && std::abs(L.at(x)) < 1e8) wp.push_back(x);
+      }
+      prev_w = w, pm = m, pi = q;
+    }
+    ASSERT_EQ(r.margins.phase.size(), wg.size()) << c;
+    ASSERT_EQ(r.margins.gain.size(), wp.size()) << c;
+    for (size_t i = 0; i < wg.size(); ++i) EXPECT_NEAR(r.margins.phase[i].freq_hz * 2 * M_PI, wg[i], 1e-7 * wg[i]) << c;
+    for (size_t i = 0; i < wp.size(); ++i) EXPECT_NEAR(r.margins.gain[i].freq_hz * 2 * M_PI, wp[i], 1e-7 * wp[i]) << c;
+  }
+}
+
+TEST(Analysis, ZohStepEqualsTheSimulatorAtEverySample) {
+  // One controller object, one plant: the ZOH-discretised analysis must reproduce the simulator
+  // (exact propagation, ideal converters) sample for sample. The step of 10 um starts at 1 ms.
+  const std::vector<std::string> sets = {"chain.adc.bits=0", "chain.dac.bits=0", "chain.dac.v_min=-7.5V",
+                                         "chain.dac.v_max=7.5V", "simulation.output_dt=20us", "simulation.t_end=9ms"};
+  for (const char* c : {"table4.3-notch.json", "table4.3-lag.json"}) {
+    const auto sc = load_scenario(cfg(c), sets);
+    AnalysisOptions o = sc.analysis;
+    o.method = Method::zoh;
+    o.step_duration = 8e-3;
+    const auto r = analyze(sc, o);
+    const auto s = piezo::sim::simulate(sc);
+    ASSERT_EQ(s.status, piezo::sim::Status::ok) << s.message;
+    double worst = 0;
+    int n = 0;
+    for (size_t i = 0; i < s.trace.size(); ++i) {
+      const double k = std::round((s.trace.t[i] - 1e-3) / 20e-6);
+      if (k < 0 || k >= r.step.y.size() || std::abs(s.trace.t[i] - 1e-3 - k * 20e-6) > 1e-9) continue;
+      worst = std::max(worst, std::abs(s.trace.x[i] / 10e-6 - r.step.y[static_cast<size_t>(k)]));
+      ++n;
+    }
+    EXPECT_GT(n, 390) << c;
+    EXPECT_LT(worst, 1e-6) << c;  // 1e-6 of the step, i.e. 10 pm
+  }
+}
+
+TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
+  // The ch. 5 chain adds first-order poles (10 kHz sensor, 300 kHz amplifier): at the ~845 Hz
+  // crossover they cost atan(f/10k) + atan(f/300k) = 5.0 deg. PSIM's sample of delay costs
+  // 360 f Ts = 6.1 deg. (The crossover moves by < 1 %, hence the 0.3 deg tolerance.)
+  const auto sc = load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
+  AnalysisOptions bare = sc.analysis;
+  bare.chain_dynamics = false;
+  const auto chain = analyze(sc, sc.analysis);
+  const auto none = analyze(sc, bare);
+  ASSERT_TRUE(chain.stable);
+  const double fc = none.margins.pm.freq_hz;
+  EXPECT_NEAR(none.margins.pm.value - chain.margins.pm.value,
+              (std::atan(fc / 10e3) + std::atan(fc / 300e3)) * 180 / M_PI, 0.3);
+  auto sc0 = sc;
+  sc0.controller = piezo::control::Controller(sc.controller.gain(), sc.controller.sections(), 20e-6);
+  const auto nodelay = analyze(sc0, bare);
+  EXPECT_NEAR(nodelay.margins.pm.value - none.margins.pm.value, 360.0 * fc * 20e-6, 0.3);
+}
+
+TEST(Analysis, ContinuousDomainNeedsAStaticController) {
+  auto sc = load_scenario(cfg("table4.3-notch.json"));
+  AnalysisOptions o = sc.analysis;
+  o.domain = Domain::continuous;
+  EXPECT_THROW(analyze(sc, o), std::invalid_argument);
+}
+
+TEST(Analysis, RootLocusStartsAtTheLoopPoles) {
+  auto sc = load_scenario(cfg("table4.3-none.json"));
+  AnalysisOptions o = sc.analysis;
+  o.root_locus = true;
+  o.rl_gain_min = 1e-9;
+  o.rl_points = 3;
+  const auto r = analyze(sc, o);
+  ASSERT_EQ(r.root_locus.size(), 3u);
+  // At k -> 0 the closed-loop poles are the plant's; k = 1 (middle of 1e-9..1e9? no: last) check radius.
+  double far = 0;
+  for (const auto& p : r.root_locus.front().poles) {
+    double best = 1e9;
+    for (const auto& q : r.plant_poles) best = std::min(best, std::abs(p - q.v));
+    far = std::max(far, best);
+  }
+  EXPECT_LT(far, 1e-6);
+}
