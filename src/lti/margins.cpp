@@ -39,23 +39,28 @@ Poly pad(const Poly& p, std::size_t n) {
   for (std::size_t i = 0; i < p.size() && i < n; ++i) q[n - p.size() + i] = p[i];
   return q;
 }
-Poly reversed(Poly p) {
-  std::reverse(p.begin(), p.end());
-  return p;
-}
-
-// Polynomial whose roots on the frequency curve are the magnitude (phase=false) or phase crossings.
+// Crossing polynomial in u = nu^2 for a rational function of sigma (sigma = j nu on the curve):
+// magnitude: N(s)N(-s) - l^2 D(s)D(-s), even in sigma; phase: N(s)D(-s) - D(s)N(-s), odd in
+// sigma, divided by sigma. Substituting sigma^2 = -u halves the degree, and the crossings are the
+// positive real roots u.
 Poly crossing_poly(const Rational& r, bool phase, double level) {
   const std::size_t n = std::max(r.num.size(), r.den.size());
   const Poly N = pad(r.num, n), D = pad(r.den, n);
-  if (r.domain == Domain::discrete) {
-    // z^(n-1) p(1/z) has the reversed coefficients.
-    if (!phase) return poly_axpby(1.0, poly_mul(N, reversed(N)), -level * level, poly_mul(D, reversed(D)));
-    return poly_axpby(1.0, poly_mul(N, reversed(D)), -1.0, poly_mul(D, reversed(N)));
-  }
   const Poly Nm = poly_reflect_sign(N), Dm = poly_reflect_sign(D);
-  if (!phase) return poly_axpby(1.0, poly_mul(N, Nm), -level * level, poly_mul(D, Dm));
-  return poly_axpby(1.0, poly_mul(N, Dm), -1.0, poly_mul(D, Nm));
+  const Poly q = phase ? poly_axpby(1.0, poly_mul(N, Dm), -1.0, poly_mul(D, Nm))
+                       : poly_axpby(1.0, poly_mul(N, Nm), -level * level, poly_mul(D, Dm));
+  // q[i] multiplies sigma^(deg - i); keep the powers of the right parity.
+  const std::size_t deg = q.size() - 1;
+  const std::size_t shift = phase ? 1 : 0;  // odd: sigma^(2m+1) -> u^m
+  std::vector<double> by_power((deg + 2) / 2 + 1, 0.0);
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    const std::size_t pw = deg - i;
+    if (pw < shift || (pw - shift) % 2 != 0) continue;
+    const std::size_t m = (pw - shift) / 2;
+    by_power[m] = q[i] * (m % 2 == 0 ? 1.0 : -1.0);  // sigma^(2m) = (-u)^m
+  }
+  Poly u(by_power.rbegin(), by_power.rend());
+  return u;
 }
 
 // Candidate thetas: roots of the crossing polynomial near the imaginary axis (continuous) or,
@@ -75,9 +80,10 @@ std::vector<double> candidates(const Curve& c, bool phase, double level) {
   }
   q = poly_trim(q, 1e-14);
   if (poly_degree(q) <= 0) return th;
-  for (const Complex& z : poly_roots(q)) {
-    if (!(z.imag() > 0.0) || std::abs(z.real()) > 1e-2 * std::abs(z)) continue;
-    th.push_back(c.discrete() ? 2.0 * std::atan(z.imag()) : z.imag());
+  for (const Complex& u : poly_roots(q)) {
+    if (!(u.real() > 0.0) || std::abs(u.imag()) > 1e-3 * std::abs(u)) continue;
+    const double nu = std::sqrt(u.real());
+    th.push_back(c.discrete() ? 2.0 * std::atan(nu) : nu);
   }
   return th;
 }

@@ -157,15 +157,17 @@ Poly poly_from_roots(const std::vector<Complex>& roots) {
 Poly poly_bilinear(const Poly& p, std::size_t n) {
   Poly q(n + 1, 0.0);  // q[k] multiplies z^(n-k)
   for (std::size_t i = 0; i < p.size() && i <= n; ++i) q[n + 1 - p.size() + i] = p[i];
-  Poly out(n + 1, 0.0);
-  for (std::size_t k = 0; k <= n; ++k) {
-    if (q[k] == 0.0) continue;
-    Poly term{q[k]};
-    for (std::size_t i = 0; i < n - k; ++i) term = poly_mul(term, {1.0, 1.0});  // (1+w)^(n-k)
-    for (std::size_t i = 0; i < k; ++i) term = poly_mul(term, {-1.0, 1.0});     // (1-w)^k
-    out = poly_axpby(1.0, out, 1.0, term);
+  // Horner in the map: S_0 = q_0, S_k = S_{k-1} (1+w) + q_k (1-w)^k, so that
+  // S_n = sum_k q_k (1+w)^(n-k) (1-w)^k. Coefficients stored ascending in w while building.
+  std::vector<double> S(n + 1, 0.0), P(n + 1, 0.0);
+  S[0] = q[0];
+  P[0] = 1.0;  // (1-w)^0
+  for (std::size_t k = 1; k <= n; ++k) {
+    for (std::size_t i = k; i > 0; --i) S[i] += S[i - 1];  // S *= (1 + w)
+    for (std::size_t i = k; i > 0; --i) P[i] -= P[i - 1];  // P *= (1 - w)
+    for (std::size_t i = 0; i <= k; ++i) S[i] += q[k] * P[i];
   }
-  return out;
+  return Poly(S.rbegin(), S.rend());
 }
 
 std::vector<Complex> poly_roots_z(const Poly& p_in) {

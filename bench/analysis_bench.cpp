@@ -1,0 +1,64 @@
+// One full linear analysis of the Table 4.3 PI + notch loop (Tustin plant, 50 kHz): c2d, every
+// margin, bandwidth, closed-loop poles and zeros, 10 ms step response with its metrics; no Bode
+// grid, no output. The parts are timed separately too. Run: build/bin/analysis_bench
+#include <benchmark/benchmark.h>
+
+#include "io/config_loader.hpp"
+#include "lti/loop_analysis.hpp"
+#include "lti/plant_model.hpp"
+
+namespace {
+const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/table4.3-notch.json";
+
+piezo::lti::AnalysisOptions options(const piezo::Scenario& sc) {
+  auto o = sc.analysis;
+  o.step_duration = 10e-3;
+  o.bode_points = 0;
+  return o;
+}
+
+void FullAnalysisPiNotch(benchmark::State& state) {
+  const auto sc = piezo::io::load_scenario(kConfig);
+  const auto o = options(sc);
+  piezo::lti::AnalysisResult r;
+  for (auto _ : state) {
+    r = piezo::lti::analyze(sc, o);
+    benchmark::DoNotOptimize(r.poles.data());  // a pointer: DoNotOptimize(double&) may clobber the value
+  }
+  state.counters["pm_deg"] = r.margins.pm.value;
+  state.counters["gm_db"] = r.margins.gm.value;
+  state.counters["rise_us"] = r.step.m.rise * 1e6;
+}
+
+void FullAnalysisPiNotchChainZoh(benchmark::State& state) {  // ch. 5 loop: 5 plant states, delay, ZOH
+  const auto sc = piezo::io::load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
+  auto o = options(sc);
+  o.method = piezo::lti::Method::zoh;
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::analyze(sc, o).margins.pm.value);
+}
+
+void MarginsOnly(benchmark::State& state) {
+  const auto sc = piezo::io::load_scenario(kConfig);
+  const auto r = piezo::lti::analyze(sc, options(sc));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::all_margins(r.loop).pm.value);
+}
+
+void StepOnly(benchmark::State& state) {
+  const auto sc = piezo::io::load_scenario(kConfig);
+  const auto r = piezo::lti::analyze(sc, options(sc));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::step_response(r.closed, 10e-3, 0.02).m.rise);
+}
+
+void C2dTustin(benchmark::State& state) {
+  const auto sc = piezo::io::load_scenario(kConfig);
+  const auto ss = piezo::lti::plant_state_space(sc, false);
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::c2d_tf(ss, 20e-6, {}).den[1]);
+}
+}  // namespace
+
+BENCHMARK(FullAnalysisPiNotch)->Unit(benchmark::kMicrosecond);
+BENCHMARK(FullAnalysisPiNotchChainZoh)->Unit(benchmark::kMicrosecond);
+BENCHMARK(MarginsOnly)->Unit(benchmark::kMicrosecond);
+BENCHMARK(StepOnly)->Unit(benchmark::kMicrosecond);
+BENCHMARK(C2dTustin)->Unit(benchmark::kMicrosecond);
+BENCHMARK_MAIN();
