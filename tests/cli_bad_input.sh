@@ -31,5 +31,33 @@ if [ $rc -ne 2 ] || ! grep -q '"status":"diverged"' "$tmp/div.json"; then
 else
   echo "ok   diverged: $(cat "$tmp/div.err")"
 fi
+
+# piezo-sim analyze: the same contract (one line, non-zero exit, no analysis.json left behind).
+check_analyze() {  # name, expected substring, args...
+  local name=$1 want=$2; shift 2
+  "$bin" analyze "$@" --out "$tmp/an-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+  lines=$(wc -l <"$tmp/stderr")
+  if [ $rc -eq 0 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/an-$name/analysis.json" ]; then
+    echo "FAIL analyze $name: rc=$rc lines=$lines stderr=$(cat "$tmp/stderr")"; fail=1
+  else
+    echo "ok   analyze $name: $(cat "$tmp/stderr")"
+  fi
+}
+d=$src/configs/dissertation
+check_analyze unknown-method "unknown discretisation method 'euler' (expected tustin, zoh or matched)" "$d/table4.3-notch.json" --discretize euler
+check_analyze improper-tf "improper" "$d/table4.3-notch.json" --set 'controller.tf="(z^2-1)/(z-1)"'
+check_analyze zero-sample-rate "controller.sample_rate" "$d/table4.3-notch.json" --set controller.sample_rate=0
+check_analyze bad-prewarp "prewarp frequency must be in" "$d/table4.3-notch.json" --prewarp 30kHz
+check_analyze prewarp-unit "--prewarp" "$d/table4.3-notch.json" --prewarp 3us
+check_analyze continuous-dynamic "needs a static controller" "$d/table4.3-notch.json" --continuous
+check_analyze bad-config-method "analysis.discretize" "$d/table4.3-notch.json" --set analysis.discretize=euler
+check_analyze unknown-flag "--bogus" "$d/table4.3-notch.json" --bogus
+# An unstable loop is analysed (all outputs written) and reported with exit code 3.
+"$bin" analyze "$d/table4.3-integrator.json" --out "$tmp/unstable" --json >"$tmp/u.json" 2>"$tmp/u.err"; rc=$?
+if [ $rc -ne 3 ] || ! grep -q '"stable":false' "$tmp/u.json" || [ ! -s "$tmp/unstable/analysis.json" ]; then
+  echo "FAIL analyze unstable: rc=$rc $(cat "$tmp/u.err")"; fail=1
+else
+  echo "ok   analyze unstable: exit 3, stable=false"
+fi
 rm -rf "$tmp"
 exit $fail

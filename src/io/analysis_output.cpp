@@ -234,7 +234,7 @@ void plot_analysis(const std::string& dir, const lti::AnalysisResult& r, const s
   draw_png((fs::path(dir) / "bode.png").string(), 1200, 900, b);
   std::string p = "set datafile separator ','\nset grid\nset size ratio -1\nset key outside right\n"
                   "set title '" + title + " - poles (x) and zeros (o)'\n";
-  if (disc) p += "set parametric\nset trange [0:2*pi]\nset xlabel 'Re z'\nset ylabel 'Im z'\n";
+  if (disc) p += "set parametric\nset trange [0:2*pi]\nset xrange [-1.1:1.1]\nset yrange [-1.1:1.1]\nset xlabel 'Re z'\nset ylabel 'Im z'\n";
   else p += "set xlabel 'Re s [rad/s]'\nset ylabel 'Im s [rad/s]'\n";
   const int re = disc ? 3 : 6, im = disc ? 4 : 7;
   auto sel = [&](const char* sys, const char* kind) {

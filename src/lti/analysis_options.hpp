@@ -15,7 +15,7 @@ struct AnalysisOptions {
   bool chain_dynamics = true;       ///< include amplifier / sensor / divider poles
   int plant_delay_samples = 0;      ///< extra delay on the plant, beyond the controller's own
   double f_min_hz = 1.0;            ///< Bode grid
-  double f_max_hz = 0.0;            ///< 0: Nyquist (discrete) or 100 kHz (continuous)
+  double f_max_hz = 0.0;            ///< 0: just below Nyquist (discrete) or 100 kHz (continuous)
   int bode_points = 0;              ///< 0: no Bode data
   double step_duration = 10e-3;     ///< [s] closed-loop step response window
   double settling_band = 0.02;

@@ -34,7 +34,7 @@ void check_args(Domain d, double w0, double Ts, const C2dOptions& opt) {
   if (!(w0 > 0.0)) throw std::invalid_argument("c2d: frequency scale must be > 0");
   if (opt.prewarp_hz < 0.0 || !std::isfinite(opt.prewarp_hz) || opt.prewarp_hz >= 0.5 / Ts)
     throw std::invalid_argument(
-        fmt::format("c2d: prewarp frequency must be in [0, {} Hz) (below Nyquist), got {} Hz", 0.5 / Ts, opt.prewarp_hz));
+        fmt::format("c2d: prewarp frequency must be in [0 Hz, {:g} Hz) (below Nyquist), got {:g} Hz", 0.5 / Ts, opt.prewarp_hz));
 }
 }  // namespace
 

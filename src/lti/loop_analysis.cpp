@@ -172,7 +172,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
 
   if (opt.bode_points > 0) {
     const double fmax = opt.f_max_hz > 0.0 ? opt.f_max_hz
-                        : opt.domain == Domain::discrete ? 0.5 / res.plant.Ts : 100e3;
+                        : opt.domain == Domain::discrete ? 0.999 * 0.5 / res.plant.Ts : 100e3;  // z = -1 excluded
     const double l0 = std::log10(opt.f_min_hz), l1 = std::log10(fmax);
     res.bode.resize(static_cast<std::size_t>(opt.bode_points));
     for (int i = 0; i < opt.bode_points; ++i) {
