@@ -217,10 +217,23 @@ TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
   EXPECT_NEAR(nodelay.margins.pm.value - none.margins.pm.value, 360.0 * fc * 20e-6, 0.3);
 }
 
-TEST(Analysis, ContinuousDomainNeedsAStaticController) {
+TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
+  // C(s) = C(z) at z = (1 + s Ts/2)/(1 - s Ts/2) and the Tustin plant are the same loop seen
+  // through the same bilinear map, with frequencies warped by w_d = (2/Ts) atan(w_c Ts/2): the
+  // margins are identical and the crossover frequencies map onto each other.
   auto sc = load_scenario(cfg("table4.3-notch.json"));
   AnalysisOptions o = sc.analysis;
+  const auto d = analyze(sc, o);
   o.domain = Domain::continuous;
+  const auto c = analyze(sc, o);
+  ASSERT_TRUE(c.stable);
+  EXPECT_NEAR(c.margins.pm.value, d.margins.pm.value, 1e-6);
+  EXPECT_NEAR(c.margins.gm.value, d.margins.gm.value, 1e-6);
+  const double Ts = 20e-6, wc = 2 * M_PI * c.margins.pm.freq_hz;
+  EXPECT_NEAR(2 / Ts * std::atan(wc * Ts / 2), 2 * M_PI * d.margins.pm.freq_hz, 1e-6 * wc);
+  // A controller delay has no rational continuous equivalent: refused.
+  sc.controller = piezo::control::Controller(sc.controller.gain(), sc.controller.sections(), 20e-6,
+                                             piezo::control::Structure::feedback, {}, 1);
   EXPECT_THROW(analyze(sc, o), std::invalid_argument);
 }
 

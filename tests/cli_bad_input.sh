@@ -49,7 +49,7 @@ check_analyze improper-tf "improper" "$d/table4.3-notch.json" --set 'controller.
 check_analyze zero-sample-rate "controller.sample_rate" "$d/table4.3-notch.json" --set controller.sample_rate=0
 check_analyze bad-prewarp "prewarp frequency must be in" "$d/table4.3-notch.json" --prewarp 30kHz
 check_analyze prewarp-unit "--prewarp" "$d/table4.3-notch.json" --prewarp 3us
-check_analyze continuous-dynamic "needs a static controller" "$d/table4.3-notch.json" --continuous
+check_analyze continuous-delay "no rational continuous equivalent" "$src/configs/dissertation/ch5-case2-notch.json" --continuous
 check_analyze bad-config-method "analysis.discretize" "$d/table4.3-notch.json" --set analysis.discretize=euler
 check_analyze unknown-flag "--bogus" "$d/table4.3-notch.json" --bogus
 # An unstable loop is analysed (all outputs written) and reported with exit code 3.

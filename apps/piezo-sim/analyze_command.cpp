@@ -123,7 +123,7 @@ void add_analyze_command(CLI::App& app, int& exit_code) {
   cmd->add_option("config", a->config, "scenario JSON (see configs/schema.json)")->required();
   cmd->add_option("--discretize", a->method, "G(s) -> G_d(z): tustin | zoh | matched (default: config, else tustin)");
   cmd->add_option("--prewarp", a->prewarp, "Tustin prewarp frequency, e.g. 1.68kHz");
-  cmd->add_flag("--continuous", a->continuous, "analyse K G(s) in continuous time (static controller only)");
+  cmd->add_flag("--continuous", a->continuous, "analyse C(s) G(s) in continuous time (C(s): inverse Tustin of C(z))");
   cmd->add_flag("--no-chain", a->no_chain, "leave out the amplifier, sensor and divider poles (eq. 4.2 alone)");
   cmd->add_option("--delay", a->delay, "extra plant delay in samples (beyond the controller's delay_samples)");
   cmd->add_option("--bode", a->bode, "write the frequency responses of G, C, L, T, S to this CSV");

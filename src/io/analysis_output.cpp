@@ -120,7 +120,7 @@ std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
                      lti::to_string(r.options.method), fq(1.0 / r.plant.Ts), ft(r.plant.Ts),
                      r.options.chain_dynamics ? "on" : "off");
   else
-    s += fmt::format("{}: continuous loop K G(s), chain dynamics {}\n", sc.name, r.options.chain_dynamics ? "on" : "off");
+    s += fmt::format("{}: continuous loop C(s) G(s), chain dynamics {}\n", sc.name, r.options.chain_dynamics ? "on" : "off");
   s += fmt::format("  plant      |G| -3 dB at {} (G(s), DC gain {:.4g})\n", fq(r.plant_bandwidth_hz),
                    r.plant_continuous.dc_gain());
   s += "  margins   ";

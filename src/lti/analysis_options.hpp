@@ -8,7 +8,8 @@
 namespace piezo::lti {
 
 struct AnalysisOptions {
-  /// discrete: C(z) G_d(z) at the controller rate; continuous: K G(s) (static controller only).
+  /// discrete: C(z) G_d(z) at the controller rate; continuous: C(s) G(s) with C(s) the
+  /// inverse-Tustin equivalent of C(z) (no controller delay allowed).
   Domain domain = Domain::discrete;
   Method method = Method::tustin;   ///< how G(s) becomes G_d(z) (Table A.1 uses Tustin)
   double prewarp_hz = 0.0;          ///< Tustin prewarp frequency, 0 = none

@@ -132,4 +132,28 @@ Rational c2d(const Rational& c, double Ts, const C2dOptions& opt) {
   return d;
 }
 
+Rational d2c_tustin(const Rational& d, double w0) {
+  if (d.domain != Domain::discrete) throw std::invalid_argument("d2c: the system is already continuous");
+  d.validate("d2c");
+  if (!(w0 > 0.0)) throw std::invalid_argument("d2c: frequency scale must be > 0");
+  const Poly num = poly_trim(d.num, 0.0), den = poly_trim(d.den, 0.0);
+  const std::size_t n = den.size() - 1;
+  // (1-w)^n p((1+w)/(1-w)) with w = s Ts/2 = c sigma, c = w0 Ts/2.
+  Poly nw = poly_bilinear(num, n), dw = poly_bilinear(den, n);
+  if (poly_degree(poly_trim(dw, 1e-14)) < static_cast<int>(n))
+    throw std::invalid_argument("d2c: a pole at z = -1 has no continuous (Tustin) equivalent");
+  const double c = w0 * d.Ts / 2.0;
+  double ck = 1.0;
+  for (std::size_t k = 0; k <= n; ++k, ck *= c) {  // coefficient of w^k sits at index n - k
+    nw[n - k] *= ck;
+    dw[n - k] *= ck;
+  }
+  Rational r;
+  r.domain = Domain::continuous;
+  r.w0 = w0;
+  r.num = poly_trim(nw, 0.0);
+  r.den = dw;
+  return r;
+}
+
 }  // namespace piezo::lti

@@ -31,4 +31,9 @@ Rational c2d(const Rational& continuous, double Ts, const C2dOptions& opt);
 /// Same, from a state-space model (keeps the better-conditioned state-space path for ZOH/Tustin).
 Rational c2d_tf(const StateSpace& continuous, double Ts, const C2dOptions& opt);
 
+/// Continuous equivalent of a discrete transfer function by the inverse Tustin map
+/// z = (1 + s Ts/2)/(1 - s Ts/2), as a rational function in sigma = s/w0. Throws
+/// std::invalid_argument for a continuous input or a pole at z = -1 (no equivalent).
+Rational d2c_tustin(const Rational& discrete, double w0);
+
 }  // namespace piezo::lti

@@ -126,15 +126,27 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       res.controller.den = c.den;
     }
   } else {
-    if (!feedforward && (!ctl.sections().empty() || ctl.delay_samples() != 0))
+    if (!feedforward && ctl.delay_samples() != 0)
       throw std::invalid_argument(fmt::format(
-          "analysis.domain continuous: needs a static controller (a gain), the scenario's has {} section(s) and {} "
-          "delay sample(s); use the discrete domain",
-          ctl.sections().size(), ctl.delay_samples()));
+          "analysis.domain continuous: the controller's {} sample(s) of delay have no rational continuous "
+          "equivalent; use the discrete domain",
+          ctl.delay_samples()));
     if (opt.plant_delay_samples != 0)
       throw std::invalid_argument("analysis.delay_samples: a sample delay needs the discrete domain");
     res.plant = res.plant_continuous;
-    res.controller = gain_tf(feedforward ? 1.0 : ctl.gain(), res.plant);
+    if (feedforward || ctl.sections().empty()) {
+      res.controller = gain_tf(feedforward ? 1.0 : ctl.gain(), res.plant);
+    } else {
+      // The continuous analogue of the digital controller (Table 4.2 analyses s-domain ones).
+      const control::ZTransferFunction c = ctl.transfer_function();
+      Rational cz;
+      cz.domain = Domain::discrete;
+      cz.Ts = c.Ts;
+      cz.num = c.num;
+      cz.den = c.den;
+      res.controller = d2c_tustin(cz, res.plant.w0);
+      res.notes.push_back("continuous domain: C(s) is the inverse-Tustin equivalent of C(z)");
+    }
   }
   res.controller.validate("controller C(z)");
   res.plant.validate("plant G");
