@@ -11,6 +11,7 @@
 
 #include "io/config_loader.hpp"
 #include "lti/loop_analysis.hpp"
+#include "lti/plant_model.hpp"
 #include "sim/simulator.hpp"
 
 using piezo::io::load_scenario;
@@ -217,6 +218,21 @@ TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
   EXPECT_NEAR(nodelay.margins.pm.value - none.margins.pm.value, 360.0 * fc * 20e-6, 0.3);
 }
 
+TEST(Analysis, ScaledStateSpacePlantIsTheNormalisedEq42) {
+  // Without chain dynamics, the plant built in scaled state space must be V_max/x_max G(s) of
+  // eq. 4.2 (Table A.1): compare the frequency responses over 10 Hz..100 kHz, and the DC gain 1.
+  const auto sc = load_scenario(cfg("table4.3-notch.json"));
+  const Rational g = to_rational(plant_state_space(sc, false));
+  const Rational a = actuator_tf(sc.actuator);
+  const double vmax_over_xmax = sc.chain.amp.gain * sc.chain.v_span / sc.chain.x_max;
+  EXPECT_NEAR(vmax_over_xmax, 150.0 / 45e-6, 1e-6 * 150.0 / 45e-6);  // 150 V for x_max = T/k 150 V = 45 um
+  for (double f = 10; f < 1e5; f *= 1.7) {
+    const Complex x = g.at(2 * M_PI * f), y = vmax_over_xmax * a.at(2 * M_PI * f);
+    EXPECT_NEAR(std::abs(x - y) / std::abs(y), 0.0, 1e-12) << f << " Hz";
+  }
+  EXPECT_NEAR(g.dc_gain(), 1.0, 1e-12);
+}
+
 TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
   // C(s) = C(z) at z = (1 + s Ts/2)/(1 - s Ts/2) and the Tustin plant are the same loop seen
   // through the same bilinear map, with frequencies warped by w_d = (2/Ts) atan(w_c Ts/2): the
@@ -253,4 +269,32 @@ TEST(Analysis, RootLocusStartsAtTheLoopPoles) {
     far = std::max(far, best);
   }
   EXPECT_LT(far, 1e-6);
+}
+
+TEST(Section43, PoleRadiiUnderParameterDrift) {
+  // Ch. 4.3 sensitivity, with the controller's x -> V map kept at the nominal x_max = 45 um (the
+  // controller does not know the drift). Guide section 6 (independent): largest closed-loop pole
+  // radius, printed to 3 decimals; the dissertation's text: notch unstable at 150 % m and at
+  // 50-75 % k, lag and lead unstable at 150 % m, everything stable for 50-150 % of T and b.
+  struct Case {
+    const char* cfg;
+    const char* set;
+    double radius;
+  };
+  const Case cases[] = {
+      {"table4.3-notch.json", "actuator.m=1.2kg", 1.010}, {"table4.3-notch.json", "actuator.m=1.0kg", 1.001},
+      {"table4.3-notch.json", "actuator.k=45N/um", 1.030}, {"table4.3-notch.json", "actuator.k=67.5N/um", 1.007},
+      {"table4.3-lag.json", "actuator.m=1.2kg", 1.001},    {"table4.3-lag.json", "actuator.k=45N/um", 1.014},
+      {"table4.3-lead.json", "actuator.m=1.2kg", 1.001},   {"table4.3-lead.json", "actuator.k=45N/um", 1.006},
+  };
+  for (const auto& c : cases) {
+    const auto r = run(c.cfg, {c.set, "chain.mapping.x_max=45um"});
+    EXPECT_NEAR(r.max_pole_radius, c.radius, 0.0006) << c.cfg << " " << c.set;
+    EXPECT_FALSE(r.stable) << c.cfg << " " << c.set;
+  }
+  for (const char* cfg : {"table4.3-notch.json", "table4.3-lag.json", "table4.3-lead.json"})
+    for (const char* set : {"actuator.T=13.5N/V", "actuator.T=40.5N/V", "actuator.b=275Ns/m", "actuator.b=825Ns/m"}) {
+      const auto r = run(cfg, {set, "chain.mapping.x_max=45um"});
+      EXPECT_TRUE(r.stable) << cfg << " " << set << " radius " << r.max_pole_radius;
+    }
 }

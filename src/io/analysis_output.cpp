@@ -9,6 +9,7 @@
 
 #include "io/atomic_file.hpp"
 #include "io/gnuplot.hpp"
+#include "lti/plant_model.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::io {
@@ -103,7 +104,10 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
                {"t_peak_s", num_or_null(m.t_peak)},
                {"settling_s", num_or_null(m.settling)},
                {"settling_band", r.options.settling_band}};
-  j["transfer_functions"] = {{"plant_continuous", tf_json(r.plant_continuous)},
+  lti::Poly gn, gd;
+  lti::actuator_tf_s(sc.actuator, gn, gd);
+  j["transfer_functions"] = {{"actuator_eq4_2", {{"num", gn}, {"den", gd}, {"variable", "s"}, {"unit", "m/V"}}},
+                             {"plant_continuous", tf_json(r.plant_continuous)},
                              {"plant", tf_json(r.plant)},
                              {"controller", tf_json(r.controller)},
                              {"loop", tf_json(r.loop)},

@@ -17,6 +17,11 @@ Rational actuator_tf(const model::ActuatorParams& p) {
   return g;
 }
 
+void actuator_tf_s(const model::ActuatorParams& p, Poly& num, Poly& den) {
+  num = {p.T};
+  den = {p.R * p.C * p.m, p.m + p.R * p.C * p.b, p.T * p.T * p.R + p.b + p.R * p.C * p.k, p.k};
+}
+
 StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics) {
   const auto& p = sc.actuator;
   const auto& ch = sc.chain;

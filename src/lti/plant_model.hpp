@@ -17,7 +17,10 @@ namespace piezo::lti {
 /// w0 = sqrt(k/m), with V_ref the amplifier span and x_ref = T V_ref / k.
 StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics);
 
-/// G(s) of eq. 4.2 alone, X/V_in [m/V], as a rational function in sigma = s/w0.
+/// G(s) of eq. 4.2 alone, X/V_in [m/V], as a rational function in sigma = s/w0, w0 = sqrt(k/m).
 Rational actuator_tf(const model::ActuatorParams& p);
+/// The same with the coefficients in powers of s, as eq. 4.2 prints them (num {T}, den {RCm,
+/// m + RCb, T^2 R + b + RCk, k}): for display; they span ~14 decades, compute with actuator_tf.
+void actuator_tf_s(const model::ActuatorParams& p, Poly& num, Poly& den);
 
 }  // namespace piezo::lti
