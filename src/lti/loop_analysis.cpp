@@ -93,6 +93,17 @@ StepResult step_response(const Rational& T, double duration, double band) {
 }
 
 namespace {
+// C(z) of the controller object, its computation delay included.
+Rational controller_tf(const control::Controller& ctl) {
+  const control::ZTransferFunction c = ctl.transfer_function();
+  Rational r;
+  r.domain = Domain::discrete;
+  r.Ts = c.Ts;
+  r.num = c.num;
+  r.den = c.den;
+  return r;
+}
+
 Rational gain_tf(double k, const Rational& like) {
   Rational r = like;
   r.num = {k};
@@ -116,15 +127,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   if (opt.domain == Domain::discrete) {
     const double Ts = ctl.sample_time();
     res.plant = with_delay(c2d_tf(ss, Ts, C2dOptions{opt.method, opt.prewarp_hz}), opt.plant_delay_samples);
-    if (feedforward) {
-      res.controller = gain_tf(1.0, res.plant);
-    } else {
-      const control::ZTransferFunction c = ctl.transfer_function();
-      res.controller.domain = Domain::discrete;
-      res.controller.Ts = c.Ts;
-      res.controller.num = c.num;
-      res.controller.den = c.den;
-    }
+    res.controller = feedforward ? gain_tf(1.0, res.plant) : controller_tf(ctl);
   } else {
     if (!feedforward && ctl.delay_samples() != 0)
       throw std::invalid_argument(fmt::format(
@@ -138,13 +141,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       res.controller = gain_tf(feedforward ? 1.0 : ctl.gain(), res.plant);
     } else {
       // The continuous analogue of the digital controller (Table 4.2 analyses s-domain ones).
-      const control::ZTransferFunction c = ctl.transfer_function();
-      Rational cz;
-      cz.domain = Domain::discrete;
-      cz.Ts = c.Ts;
-      cz.num = c.num;
-      cz.den = c.den;
-      res.controller = d2c_tustin(cz, res.plant.w0);
+      res.controller = d2c_tustin(controller_tf(ctl), res.plant.w0);
       res.notes.push_back("continuous domain: C(s) is the inverse-Tustin equivalent of C(z)");
     }
   }
@@ -162,18 +159,24 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   res.plant_zeros = describe_roots(res.plant, res.plant.num);
   res.controller_poles = describe_roots(res.controller, res.controller.den);
   res.controller_zeros = describe_roots(res.controller, res.controller.num);
-  double worst = -std::numeric_limits<double>::infinity();
+  // Stability from the closed-loop poles; the dominant one decays slowest (largest Re s).
+  double radius = 0.0, real = -HUGE_VAL, slowest = -HUGE_VAL;
   for (std::size_t i = 0; i < res.poles.size(); ++i) {
     const Root& p = res.poles[i];
-    if (opt.domain == Domain::discrete) res.max_pole_radius = std::max(std::isnan(res.max_pole_radius) ? 0.0 : res.max_pole_radius, p.radius);
-    else res.max_pole_real = std::max(std::isnan(res.max_pole_real) ? -HUGE_VAL : res.max_pole_real, p.s.real());
-    if (p.v.imag() >= 0.0 && p.s.real() > worst) {
-      worst = p.s.real();
+    radius = std::max(radius, std::abs(p.v));
+    real = std::max(real, p.s.real());
+    if (p.v.imag() >= 0.0 && p.s.real() > slowest) {
+      slowest = p.s.real();
       res.dominant = static_cast<int>(i);
     }
   }
-  res.stable = opt.domain == Domain::discrete ? (res.poles.empty() || res.max_pole_radius < 1.0)
-                                              : (res.poles.empty() || res.max_pole_real < 0.0);
+  if (opt.domain == Domain::discrete) {
+    res.max_pole_radius = radius;
+    res.stable = radius < 1.0;
+  } else {
+    res.max_pole_real = real;
+    res.stable = real < 0.0;
+  }
   if (res.stable) res.bandwidth_hz = bandwidth(res.closed) / (2.0 * M_PI);
 
   res.step = step_response(res.closed, opt.step_duration, opt.settling_band);

@@ -21,7 +21,6 @@ struct Curve {
   Complex dpoint(double th) const { return discrete() ? Complex(0.0, 1.0) * std::polar(1.0, th) : Complex(0.0, 1.0); }
   double theta_max() const { return discrete() ? M_PI : std::numeric_limits<double>::infinity(); }
   double to_w(double th) const { return discrete() ? th / r.Ts : th * r.w0; }
-  double from_w(double w) const { return discrete() ? w * r.Ts : w / r.w0; }
   // N and D and their derivatives with respect to theta.
   void eval(double th, Complex& n, Complex& dn, Complex& d, Complex& dd) const {
     const Complex x = point(th), dx = dpoint(th);
@@ -59,12 +58,11 @@ Poly crossing_poly(const Rational& r, bool phase, double level) {
     const std::size_t m = (pw - shift) / 2;
     by_power[m] = q[i] * (m % 2 == 0 ? 1.0 : -1.0);  // sigma^(2m) = (-u)^m
   }
-  Poly u(by_power.rbegin(), by_power.rend());
-  return u;
+  return Poly(by_power.rbegin(), by_power.rend());
 }
 
-// Candidate thetas: roots of the crossing polynomial near the imaginary axis (continuous) or,
-// for discrete loops, of the same polynomial in the w-plane.
+// Candidate thetas: the positive real roots u of the crossing polynomial, built from L(sigma)
+// (continuous) or from L in the w-plane (discrete; theta = 2 atan(nu)).
 std::vector<double> candidates(const Curve& c, bool phase, double level) {
   std::vector<double> th;
   Poly q;
