@@ -298,3 +298,23 @@ TEST(Section43, PoleRadiiUnderParameterDrift) {
       EXPECT_TRUE(r.stable) << cfg << " " << set << " radius " << r.max_pole_radius;
     }
 }
+
+TEST(Analysis, OpenLoopScenarioIsTheStablePlant) {
+  // A feed-forward (open-loop) scenario has no loop: r -> y is C G = z^-1 G_d. It is stable with
+  // the plant's poles (plus the delay's pole at z = 0) and a DC gain of 1; the margins are the
+  // ones C G would have under unity feedback (Table 4.1's convention), which are negative here.
+  const auto sc = load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-open.json");
+  const auto r = analyze(sc, sc.analysis);
+  EXPECT_FALSE(r.feedback);
+  EXPECT_TRUE(r.stable);
+  EXPECT_NEAR(r.step.final_value, 1.0, 1e-9);
+  ASSERT_EQ(r.poles.size(), r.plant_poles.size() + 1);
+  double worst = 0;
+  for (const auto& p : r.plant_poles) {
+    double best = 1e9;
+    for (const auto& q : r.poles) best = std::min(best, std::abs(p.v - q.v));
+    worst = std::max(worst, best);
+  }
+  EXPECT_LT(worst, 1e-9);
+  EXPECT_LT(r.margins.gm.value, 0.0);
+}

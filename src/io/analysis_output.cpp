@@ -85,6 +85,7 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
   j["bandwidth_hz"] = num_or_null(r.bandwidth_hz);
   j["plant_bandwidth_hz"] = num_or_null(r.plant_bandwidth_hz);
   j["stable"] = r.stable;
+  j["feedback"] = r.feedback;
   if (disc) j["max_pole_radius"] = num_or_null(r.max_pole_radius);
   else j["max_pole_real_rad_s"] = num_or_null(r.max_pole_real);
   j["poles"] = roots_json(r.poles, disc);
@@ -142,7 +143,8 @@ std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
   };
   s += fmt::format("  minimum    GM {}, PM {}, DM {}\n", mg(r.margins.gm, "dB"), mg(r.margins.pm, "deg"),
                    ft(r.margins.dm.value));
-  s += fmt::format("  closed loop {}, {}, bandwidth {}\n", r.stable ? "stable" : "UNSTABLE",
+  s += fmt::format("  {} {}, {}, bandwidth {}\n", r.feedback ? "closed loop" : "r -> y (open loop)",
+                   r.stable ? "stable" : "UNSTABLE",
                    disc ? fmt::format("max |z| = {:.6f}", r.max_pole_radius)
                         : fmt::format("max Re(s) = {:.4g} rad/s", r.max_pole_real),
                    fq(r.bandwidth_hz));

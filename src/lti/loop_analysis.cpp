@@ -122,14 +122,17 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
 
   const control::Controller& ctl = sc.controller;
   const bool feedforward = ctl.structure() == control::Structure::feedforward;
+  res.feedback = !feedforward;
   if (feedforward)
-    res.notes.push_back("open-loop controller: analysed as unity feedback around the plant (Table 4.1 convention)");
+    res.notes.push_back(
+        "open-loop controller: poles, stability and step are those of r -> y = C G; the margins are those C G "
+        "would have under unity feedback (Table 4.1 convention)");
   if (opt.domain == Domain::discrete) {
     const double Ts = ctl.sample_time();
     res.plant = with_delay(c2d_tf(ss, Ts, C2dOptions{opt.method, opt.prewarp_hz}), opt.plant_delay_samples);
-    res.controller = feedforward ? gain_tf(1.0, res.plant) : controller_tf(ctl);
+    res.controller = controller_tf(ctl);
   } else {
-    if (!feedforward && ctl.delay_samples() != 0)
+    if (ctl.delay_samples() != 0)
       throw std::invalid_argument(fmt::format(
           "analysis.domain continuous: the controller's {} sample(s) of delay have no rational continuous "
           "equivalent; use the discrete domain",
@@ -137,8 +140,8 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
     if (opt.plant_delay_samples != 0)
       throw std::invalid_argument("analysis.delay_samples: a sample delay needs the discrete domain");
     res.plant = res.plant_continuous;
-    if (feedforward || ctl.sections().empty()) {
-      res.controller = gain_tf(feedforward ? 1.0 : ctl.gain(), res.plant);
+    if (ctl.sections().empty()) {
+      res.controller = gain_tf(ctl.gain(), res.plant);
     } else {
       // The continuous analogue of the digital controller (Table 4.2 analyses s-domain ones).
       res.controller = d2c_tustin(controller_tf(ctl), res.plant.w0);
@@ -149,7 +152,8 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   res.plant.validate("plant G");
   res.loop = series(res.controller, res.plant);
   res.loop.validate("loop L = C G");
-  res.closed = closed_loop(res.loop);
+  // r -> y: T = L/(1+L) with feedback; C G itself for a feed-forward (open-loop) controller.
+  res.closed = feedforward ? res.loop : closed_loop(res.loop);
   res.sens = sensitivity(res.loop);
 
   res.margins = all_margins(res.loop);
@@ -198,8 +202,8 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       b.G = res.plant.at(w);
       b.C = res.controller.at(w);
       b.L = b.C * b.G;
-      b.T = b.L / (1.0 + b.L);
-      b.S = 1.0 / (1.0 + b.L);
+      b.T = res.closed.at(w);
+      b.S = res.sens.at(w);
     }
   }
   if (opt.root_locus) {
@@ -213,7 +217,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       res.root_locus.push_back(std::move(pt));
     }
   }
-  if (opt.domain == Domain::discrete && ctl.delay_samples() > 0 && !feedforward)
+  if (opt.domain == Domain::discrete && ctl.delay_samples() > 0)
     res.notes.push_back(fmt::format("C(z) includes the controller's {} sample(s) of computation delay", ctl.delay_samples()));
   return res;
 }

@@ -46,7 +46,10 @@ struct AnalysisResult {
   Rational plant_continuous;  ///< normalised G(s) with the chain poles that were included
   Rational plant;             ///< G in the loop's domain (G_d(z) with plant delay, or G(s))
   Rational controller;        ///< C(z) (controller delay included) or the static gain
-  Rational loop, closed, sens;
+  Rational loop;    ///< L = C G
+  Rational closed;  ///< r -> y: L/(1+L), or C G itself when the controller is feed-forward
+  Rational sens;    ///< S = 1/(1+L)
+  bool feedback = true;       ///< false for a feed-forward (open-loop) controller
   Margins margins;
   bool stable = false;
   double max_pole_radius = NAN;   ///< discrete: largest |z| of the closed-loop poles
