@@ -2,16 +2,18 @@
 # piezo-sim on bad input: one line on stderr, non-zero exit, no output files left behind.
 set -u
 bin=$1; src=$2; tmp=$(mktemp -d); fail=0
-check() {  # name, expected substring, args...
-  local name=$1 want=$2; shift 2
-  "$bin" run "$@" --out "$tmp/out-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+check_cmd() {  # subcommand, file it must not leave behind, name, expected substring, args...
+  local sub=$1 artefact=$2 name=$3 want=$4; shift 4
+  "$bin" "$sub" "$@" --out "$tmp/$sub-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
   lines=$(wc -l <"$tmp/stderr")
-  if [ $rc -eq 0 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/out-$name/trace.csv" ]; then
-    echo "FAIL $name: rc=$rc lines=$lines stderr=$(cat "$tmp/stderr")"; fail=1
+  if [ $rc -eq 0 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/$sub-$name/$artefact" ]; then
+    echo "FAIL $sub $name: rc=$rc lines=$lines stderr=$(cat "$tmp/stderr")"; fail=1
   else
-    echo "ok   $name: $(cat "$tmp/stderr")"
+    echo "ok   $sub $name: $(cat "$tmp/stderr")"
   fi
 }
+check() { check_cmd run trace.csv "$@"; }
+check_analyze() { check_cmd analyze analysis.json "$@"; }
 echo '{ "actuator": ' >"$tmp/broken.json"
 check missing-file "cannot open file" "$tmp/none.json"
 check invalid-json "invalid JSON" "$tmp/broken.json"
@@ -33,16 +35,6 @@ else
 fi
 
 # piezo-sim analyze: the same contract (one line, non-zero exit, no analysis.json left behind).
-check_analyze() {  # name, expected substring, args...
-  local name=$1 want=$2; shift 2
-  "$bin" analyze "$@" --out "$tmp/an-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
-  lines=$(wc -l <"$tmp/stderr")
-  if [ $rc -eq 0 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/an-$name/analysis.json" ]; then
-    echo "FAIL analyze $name: rc=$rc lines=$lines stderr=$(cat "$tmp/stderr")"; fail=1
-  else
-    echo "ok   analyze $name: $(cat "$tmp/stderr")"
-  fi
-}
 d=$src/configs/dissertation
 check_analyze unknown-method "unknown discretisation method 'euler' (expected tustin, zoh or matched)" "$d/table4.3-notch.json" --discretize euler
 check_analyze improper-tf "improper" "$d/table4.3-notch.json" --set 'controller.tf="(z^2-1)/(z-1)"'

@@ -18,22 +18,17 @@ using namespace piezo::lti;
 using nlohmann::json;
 
 namespace {
-Rational cont(Poly num, Poly den, double w0 = 1.0) {
+Rational make(Poly num, Poly den, Domain d, double w0, double Ts) {
   Rational r;
   r.num = std::move(num);
   r.den = std::move(den);
-  r.domain = Domain::continuous;
+  r.domain = d;
   r.w0 = w0;
-  return r;
-}
-Rational disc(Poly num, Poly den, double Ts) {
-  Rational r;
-  r.num = std::move(num);
-  r.den = std::move(den);
-  r.domain = Domain::discrete;
   r.Ts = Ts;
   return r;
 }
+Rational cont(Poly num, Poly den, double w0 = 1.0) { return make(std::move(num), std::move(den), Domain::continuous, w0, 0.0); }
+Rational disc(Poly num, Poly den, double Ts) { return make(std::move(num), std::move(den), Domain::discrete, 1.0, Ts); }
 Poly vec(const json& j) { return j.get<std::vector<double>>(); }
 
 // |a_i - b_i| <= rel |b_i| + floor * max|b| after trimming leading zeros (den monic).
