@@ -58,6 +58,13 @@ INSTANTIATE_TEST_SUITE_P(Dissertation, Table41,
                                            T41{"table4.1-3g.json", 5173, 3.24, 5219, 7.31, 4703}),
                          [](const auto& i) { return test_name(i.param.cfg); });
 
+TEST(Table41, PlantResonances) {
+  // Guide section 2: with m_total 0.8 / 0.5 / 0.2 kg the resonance is ~1690 / 2140 / 3380 Hz.
+  const std::pair<const char*, double> cases[] = {
+      {"table4.1-415g.json", 1690}, {"table4.1-230g.json", 2140}, {"table4.1-3g.json", 3380}};
+  for (const auto& [c, f] : cases) EXPECT_NEAR(run(c).plant_peak.freq_hz, f, 0.01 * f) << c;
+}
+
 TEST(Table41, Tem27GivesTheLargerMargins) {
   // Guide section 6: with Table 3.2's T = 27 N/V, GM 3.5 dB and PM 4.1 deg for 415 g.
   const auto r = run("table4.1-415g.json", {"actuator.T=27N/V"});

@@ -137,6 +137,36 @@ TEST(Margins, BandwidthOfFirstOrderLag) {
   EXPECT_NEAR(bandwidth(cont({1.0}, {1.0, 1.0}, a), 10.0 * std::log10(2.0)), a, 1e-9 * a);
 }
 
+TEST(Peak, SecondOrderResonanceIsExact) {
+  // 1/(s^2 + 2 zeta s + 1): the peak is 1/(2 zeta sqrt(1 - zeta^2)) at w = sqrt(1 - 2 zeta^2).
+  for (double zeta : {0.05, 0.2, 0.5}) {
+    const double wn = 2 * M_PI * 1690.0;
+    const Peak p = peak_gain(cont({1.0}, {1.0, 2 * zeta, 1.0}, wn));
+    EXPECT_NEAR(p.value, 1.0 / (2 * zeta * std::sqrt(1 - zeta * zeta)), 1e-12 * p.value) << zeta;
+    EXPECT_NEAR(p.freq_hz * 2 * M_PI, wn * std::sqrt(1 - 2 * zeta * zeta), 1e-7 * wn) << zeta;
+  }
+  // Over-damped enough (zeta > 1/sqrt 2): the largest gain is the DC gain.
+  const Peak dc = peak_gain(cont({1.0}, {1.0, 2 * 0.8, 1.0}));
+  EXPECT_NEAR(dc.value, 1.0, 1e-15);
+  EXPECT_EQ(dc.freq_hz, 0.0);
+}
+
+TEST(Peak, DiscreteSensitivityPeakAgreesWithADenseGrid) {
+  const json fx = fixture();
+  for (const auto& c : fx["cases"]) {
+    const Rational L = disc(vec(c["loop"]["num"]), vec(c["loop"]["den"]), c["Ts"]);
+    const Rational S = sensitivity(L);
+    const Peak p = peak_gain(S);
+    double grid = 0;
+    for (int i = 0; i <= 50000; ++i) {
+      const double w = std::pow(10.0, -3 + (std::log10(M_PI) + 3) * i / 50000.0) / L.Ts;
+      grid = std::max(grid, std::abs(S.at(w)));
+    }
+    EXPECT_GE(p.value, grid * (1 - 1e-9)) << c["name"];  // nothing on the grid is above the peak
+    EXPECT_LE(p.value, grid * (1 + 1e-3)) << c["name"];  // and the 50k-point grid comes close to it
+  }
+}
+
 TEST(Fixture, C2dAgreesWithScipyAndOctave) {
   const json fx = fixture();
   ASSERT_GE(fx["cases"].size(), 20u);

@@ -51,6 +51,11 @@ std::string fq(double hz) { return std::isfinite(hz) ? units::format(hz, "Hz", 4
 std::string ft(double s) { return std::isfinite(s) ? units::format(s, "s", 4) : std::string("-"); }
 
 double db(lti::Complex v) { return 20.0 * std::log10(std::abs(v)); }
+// dB of a magnitude for the table, without a "-0.00" for values a rounding below 0 dB.
+double db_shown(double mag) {
+  const double d = 20.0 * std::log10(mag);
+  return std::abs(d) < 0.005 ? 0.0 : d;
+}
 }  // namespace
 
 json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
@@ -83,6 +88,13 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
   j["dm_s"] = num_or_null(r.margins.dm.value);
   j["dm_freq_hz"] = num_or_null(r.margins.dm.freq_hz);
   j["bandwidth_hz"] = num_or_null(r.bandwidth_hz);
+  j["sensitivity_peak"] = num_or_null(r.sensitivity_peak.value);
+  j["sensitivity_peak_hz"] = num_or_null(r.sensitivity_peak.freq_hz);
+  j["modulus_margin"] = num_or_null(1.0 / r.sensitivity_peak.value);
+  j["closed_loop_peak"] = num_or_null(r.closed_loop_peak.value);
+  j["closed_loop_peak_hz"] = num_or_null(r.closed_loop_peak.freq_hz);
+  j["plant_peak"] = num_or_null(r.plant_peak.value);
+  j["plant_peak_hz"] = num_or_null(r.plant_peak.freq_hz);
   j["plant_bandwidth_hz"] = num_or_null(r.plant_bandwidth_hz);
   j["stable"] = r.stable;
   j["feedback"] = r.feedback;
@@ -126,7 +138,8 @@ std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
                      r.options.chain_dynamics ? "on" : "off");
   else
     s += fmt::format("{}: continuous loop C(s) G(s), chain dynamics {}\n", sc.name, r.options.chain_dynamics ? "on" : "off");
-  s += fmt::format("  plant      |G| -3 dB at {} (G(s), DC gain {:.4g})\n", fq(r.plant_bandwidth_hz),
+  s += fmt::format("  plant      |G| -3 dB at {}, peak {:.2f} dB at {} (G(s), DC gain {:.4g})\n",
+                   fq(r.plant_bandwidth_hz), db_shown(r.plant_peak.value), fq(r.plant_peak.freq_hz),
                    r.plant_continuous.dc_gain());
   s += "  margins   ";
   if (r.margins.gain.empty() && r.margins.phase.empty()) s += " none (no crossing)\n";
@@ -148,6 +161,13 @@ std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
                    disc ? fmt::format("max |z| = {:.6f}", r.max_pole_radius)
                         : fmt::format("max Re(s) = {:.4g} rad/s", r.max_pole_real),
                    fq(r.bandwidth_hz));
+  if (r.stable)
+    s += fmt::format("  peaks      |T| {:.2f} dB at {}{}\n", db_shown(r.closed_loop_peak.value),
+                     fq(r.closed_loop_peak.freq_hz),
+                     r.feedback ? fmt::format(", |S| {:.2f} dB at {} (modulus margin {:.3f})",
+                                              db_shown(r.sensitivity_peak.value),
+                                              fq(r.sensitivity_peak.freq_hz), 1.0 / r.sensitivity_peak.value)
+                                : std::string());
   if (r.dominant >= 0) {
     const auto& p = r.poles[static_cast<std::size_t>(r.dominant)];
     s += fmt::format("  dominant   {} = {:.6f} {} {:.6f}j   wn {}, zeta {:.4f}\n", disc ? "z" : "s",

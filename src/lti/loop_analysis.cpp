@@ -119,6 +119,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   const StateSpace ss = plant_state_space(sc, opt.chain_dynamics);
   res.plant_continuous = to_rational(ss);
   res.plant_bandwidth_hz = bandwidth(res.plant_continuous) / (2.0 * M_PI);
+  res.plant_peak = peak_gain(res.plant_continuous);
 
   const control::Controller& ctl = sc.controller;
   const bool feedforward = ctl.structure() == control::Structure::feedforward;
@@ -181,7 +182,11 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
     res.max_pole_real = real;
     res.stable = real < 0.0;
   }
-  if (res.stable) res.bandwidth_hz = bandwidth(res.closed) / (2.0 * M_PI);
+  if (res.stable) {
+    res.bandwidth_hz = bandwidth(res.closed) / (2.0 * M_PI);
+    res.closed_loop_peak = peak_gain(res.closed);
+    if (res.feedback) res.sensitivity_peak = peak_gain(res.sens);
+  }
 
   res.step = step_response(res.closed, opt.step_duration, opt.settling_band);
   if (!res.stable) {  // a slowly growing response is not a step response: no metrics

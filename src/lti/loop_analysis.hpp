@@ -54,6 +54,9 @@ struct AnalysisResult {
   bool stable = false;
   double max_pole_radius = NAN;   ///< discrete: largest |z| of the closed-loop poles
   double max_pole_real = NAN;     ///< continuous: largest Re(s)
+  Peak sensitivity_peak;          ///< max |S| (Ms); 1/Ms is the modulus margin
+  Peak closed_loop_peak;          ///< max |T| (Mt, the resonant peak of r -> y)
+  Peak plant_peak;                ///< max |G(s)| of the continuous plant (its resonance)
   double bandwidth_hz = NAN;      ///< |T| 3 dB below its DC value
   double plant_bandwidth_hz = NAN;  ///< |G| 3 dB below its DC value (Table 4.1's "bandwidth")
   std::vector<Root> poles, zeros;   ///< closed loop

@@ -222,6 +222,56 @@ Margins all_margins(const Rational& L) {
   return m;
 }
 
+namespace {
+// p(sigma) p(-sigma) as a polynomial in u = nu^2 (sigma = j nu): |p|^2 on the curve.
+Poly magnitude_poly(const Poly& p) {
+  Rational r;
+  r.domain = Domain::continuous;
+  r.num = p;
+  r.den = {0.0};
+  return crossing_poly(r, false, 0.0);
+}
+Poly derivative(const Poly& p) {
+  Poly d;
+  const std::size_t n = p.size() - 1;
+  for (std::size_t i = 0; i < n; ++i) d.push_back(p[i] * static_cast<double>(n - i));
+  return d.empty() ? Poly{0.0} : d;
+}
+}  // namespace
+
+Peak peak_gain(const Rational& H) {
+  H.validate("transfer function");
+  const Curve c{H};
+  Poly N = H.num, D = H.den;
+  if (c.discrete()) {
+    const std::size_t n = std::max(N.size(), D.size()) - 1;
+    N = poly_bilinear(N, n);
+    D = poly_bilinear(D, n);
+  }
+  const Poly P = magnitude_poly(N), Q = magnitude_poly(D);
+  const Poly e = poly_trim(poly_axpby(1.0, poly_mul(derivative(P), Q), -1.0, poly_mul(P, derivative(Q))), 1e-14);
+  std::vector<double> th{0.0};
+  if (c.discrete()) th.push_back(M_PI);
+  if (poly_degree(e) > 0)
+    for (const Complex& u : poly_roots(e))
+      if (u.real() > 0.0 && std::abs(u.imag()) <= 1e-6 * std::abs(u)) {
+        const double nu = std::sqrt(u.real());
+        th.push_back(c.discrete() ? 2.0 * std::atan(nu) : nu);
+      }
+  Peak best{-1.0, NAN};
+  for (double t : th) {
+    if (vanishes(H.den, c.point(t))) return {std::numeric_limits<double>::infinity(), c.to_w(t) / (2.0 * M_PI)};
+    const double v = std::abs(c.value(t));
+    if (v > best.value) best = {v, c.to_w(t) / (2.0 * M_PI)};
+  }
+  if (!c.discrete()) {  // sigma -> infinity: |H| -> |n0/d0| for a biproper H
+    const Poly n = poly_trim(H.num), d = poly_trim(H.den);
+    const double inf = n.size() == d.size() ? std::abs(n[0] / d[0]) : 0.0;
+    if (inf > best.value) best = {inf, std::numeric_limits<double>::infinity()};
+  }
+  return best;
+}
+
 double bandwidth(const Rational& H, double drop_db) {
   const double dc = H.dc_gain();
   if (!std::isfinite(dc) || dc == 0.0) return NAN;

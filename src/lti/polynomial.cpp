@@ -93,7 +93,8 @@ void poly_eval_d(const Poly& p, Complex x, Complex& value, Complex& derivative) 
 namespace {
 // Diagonal similarity by powers of two so that row and column norms match (Parlett-Reinsch), which
 // keeps the eigenvalues of companion matrices accurate when coefficients span many decades.
-void balance(Eigen::MatrixXd& A) {
+template <class M>
+void balance(M& A) {
   const long n = A.rows();
   bool converged = false;
   for (int iter = 0; iter < 100 && !converged; ++iter) {
@@ -118,6 +119,18 @@ void balance(Eigen::MatrixXd& A) {
     }
   }
 }
+
+// Eigenvalues of the balanced companion matrix of monic-normalised p (degree n >= 1).
+template <class M>
+void companion_roots(const Poly& p, long n, std::vector<Complex>& roots) {
+  M A = M::Zero(n, n);
+  for (long j = 0; j < n; ++j) A(0, j) = -p[static_cast<std::size_t>(j + 1)] / p[0];
+  for (long i = 1; i < n; ++i) A(i, i - 1) = 1.0;
+  balance(A);
+  Eigen::EigenSolver<M> es(A, false);
+  if (es.info() != Eigen::Success) throw std::runtime_error("polynomial roots: eigenvalue iteration did not converge");
+  for (long i = 0; i < n; ++i) roots.push_back(es.eigenvalues()[i]);
+}
 }  // namespace
 
 std::vector<Complex> poly_roots(const Poly& p_in) {
@@ -130,15 +143,11 @@ std::vector<Complex> poly_roots(const Poly& p_in) {
     ++zeros;
   }
   const long n = static_cast<long>(p.size()) - 1;
-  if (n >= 1) {
-    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
-    for (long j = 0; j < n; ++j) A(0, j) = -p[static_cast<std::size_t>(j + 1)] / p[0];
-    for (long i = 1; i < n; ++i) A(i, i - 1) = 1.0;
-    balance(A);
-    Eigen::EigenSolver<Eigen::MatrixXd> es(A, false);
-    if (es.info() != Eigen::Success) throw std::runtime_error("polynomial roots: eigenvalue iteration did not converge");
-    for (long i = 0; i < n; ++i) roots.push_back(es.eigenvalues()[i]);
-  }
+  roots.reserve(static_cast<std::size_t>(n) + zeros);
+  // Up to degree 16 on the stack (the analysis hot path), larger ones on the heap.
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 16, 16>;
+  if (n >= 1 && n <= 16) companion_roots<Small>(p, n, roots);
+  else if (n > 16) companion_roots<Eigen::MatrixXd>(p, n, roots);
   for (std::size_t i = 0; i < zeros; ++i) roots.emplace_back(0.0, 0.0);
   return roots;
 }

@@ -34,7 +34,7 @@ Complex Rational::variable(double w) const {
 
 Complex Rational::at(double w) const {
   const Complex v = variable(w);
-  return poly_eval(num, v) / poly_eval(den, v);
+  return poly_eval_accurate(num, v) / poly_eval_accurate(den, v);
 }
 
 double Rational::nyquist() const {
