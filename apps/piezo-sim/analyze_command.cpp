@@ -58,15 +58,10 @@ int analyze(const AnalyzeArgs& a) {
   try {
     const Scenario sc = io::load_scenario(a.config, a.sets);
     lti::AnalysisOptions opt;
-    try {
-      opt = options_from(a, sc);
-      opt.validate();
-    } catch (const std::invalid_argument& e) {
-      throw std::runtime_error(e.what());
-    }
     lti::AnalysisResult r;
     try {
-      r = lti::analyze(sc, opt);
+      opt = options_from(a, sc);
+      r = lti::analyze(sc, opt);  // validates the options
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
@@ -80,22 +75,23 @@ int analyze(const AnalyzeArgs& a) {
     };
     const std::string bode = in_out(a.bode, "bode.csv"), pz = in_out(a.pz, "pz.csv"),
                       step = in_out(a.step, "step.csv"), rl = in_out(a.rlocus, "root_locus.csv");
-    if (!bode.empty()) io::write_bode_csv(bode, r), wrote.push_back(bode);
-    if (!pz.empty()) io::write_pz_csv(pz, r), wrote.push_back(pz);
-    if (!step.empty()) io::write_step_csv(step, r), wrote.push_back(step);
-    if (!rl.empty() && opt.root_locus) io::write_root_locus_csv(rl, r), wrote.push_back(rl);
+    auto write = [&](const std::string& path, void (*writer)(const std::string&, const lti::AnalysisResult&)) {
+      if (path.empty()) return;
+      writer(path, r);
+      wrote.push_back(path);
+    };
+    write(bode, io::write_bode_csv);
+    write(pz, io::write_pz_csv);
+    write(step, io::write_step_csv);
+    if (opt.root_locus) write(rl, io::write_root_locus_csv);
     const auto j = io::to_json(r, sc);
     if (!out.empty()) {
       const std::string js = (fs::path(out) / "analysis.json").string();
       io::write_atomically(js, [&](std::ostream& o) { o << j.dump(2) << '\n'; });
       wrote.push_back(js);
     }
-    if (a.plot) {
-      // The plots read the CSVs of the output folder.
-      if (!a.bode.empty()) io::write_bode_csv((fs::path(out) / "bode.csv").string(), r);
-      if (!a.pz.empty()) io::write_pz_csv((fs::path(out) / "pz.csv").string(), r);
-      if (!a.step.empty()) io::write_step_csv((fs::path(out) / "step.csv").string(), r);
-      io::plot_analysis(out, r, sc.name);
+    if (a.plot) {  // out is set whenever --plot is, so the three CSVs were written above
+      io::plot_analysis(out, bode, pz, step, r, sc.name);
       for (const char* png : {"bode.png", "pz.png", "step.png"}) wrote.push_back((fs::path(out) / png).string());
     }
     if (a.json) {

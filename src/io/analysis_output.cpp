@@ -240,12 +240,10 @@ void write_root_locus_csv(const std::string& path, const lti::AnalysisResult& r)
   });
 }
 
-void plot_analysis(const std::string& dir, const lti::AnalysisResult& r, const std::string& title) {
+void plot_analysis(const std::string& dir, const std::string& bode, const std::string& pz, const std::string& step,
+                   const lti::AnalysisResult& r, const std::string& title) {
   namespace fs = std::filesystem;
   const bool disc = r.options.domain == lti::Domain::discrete;
-  const std::string bode = (fs::path(dir) / "bode.csv").string();
-  const std::string pz = (fs::path(dir) / "pz.csv").string();
-  const std::string step = (fs::path(dir) / "step.csv").string();
   std::string b =
       "set datafile separator ','\nset logscale x\nset grid\nset key outside right\n"
       "set multiplot layout 2,1 title '" + title + " - Bode'\n"

@@ -25,7 +25,8 @@ void write_pz_csv(const std::string& path, const lti::AnalysisResult& r);
 void write_step_csv(const std::string& path, const lti::AnalysisResult& r);
 /// gain, re, im per closed-loop pole and gain.
 void write_root_locus_csv(const std::string& path, const lti::AnalysisResult& r);
-/// bode.png, pz.png and step.png in `dir` from the CSVs written there (needs Bode data).
-void plot_analysis(const std::string& dir, const lti::AnalysisResult& r, const std::string& title);
+/// bode.png, pz.png and step.png in `dir`, drawn from the CSVs written by the functions above.
+void plot_analysis(const std::string& dir, const std::string& bode_csv, const std::string& pz_csv,
+                   const std::string& step_csv, const lti::AnalysisResult& r, const std::string& title);
 
 }  // namespace piezo::io
