@@ -10,16 +10,17 @@
 namespace {
 const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/table4.3-notch.json";
 
-piezo::lti::AnalysisOptions options(const piezo::Scenario& sc) {
-  auto o = sc.analysis;
+piezo::lti::AnalysisOptions options(const piezo::Config& cfg) {
+  auto o = cfg.analysis;
   o.step_duration = 10e-3;
   o.bode_points = 0;
   return o;
 }
 
 void FullAnalysisPiNotch(benchmark::State& state) {
-  const auto sc = piezo::io::load_scenario(kConfig);
-  const auto o = options(sc);
+  const auto cfg = piezo::io::load_config(kConfig);
+  const auto& sc = cfg.scenario;
+  const auto o = options(cfg);
   piezo::lti::AnalysisResult r;
   for (auto _ : state) {
     r = piezo::lti::analyze(sc, o);
@@ -31,26 +32,30 @@ void FullAnalysisPiNotch(benchmark::State& state) {
 }
 
 void FullAnalysisPiNotchChainZoh(benchmark::State& state) {  // ch. 5 loop: 5 plant states, delay, ZOH
-  const auto sc = piezo::io::load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
-  auto o = options(sc);
+  const auto cfg = piezo::io::load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
+  const auto& sc = cfg.scenario;
+  auto o = options(cfg);
   o.method = piezo::lti::Method::zoh;
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::analyze(sc, o).margins.pm.value);
 }
 
 void MarginsOnly(benchmark::State& state) {
-  const auto sc = piezo::io::load_scenario(kConfig);
-  const auto r = piezo::lti::analyze(sc, options(sc));
+  const auto cfg = piezo::io::load_config(kConfig);
+  const auto& sc = cfg.scenario;
+  const auto r = piezo::lti::analyze(sc, options(cfg));
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::all_margins(r.loop).pm.value);
 }
 
 void StepOnly(benchmark::State& state) {
-  const auto sc = piezo::io::load_scenario(kConfig);
-  const auto r = piezo::lti::analyze(sc, options(sc));
+  const auto cfg = piezo::io::load_config(kConfig);
+  const auto& sc = cfg.scenario;
+  const auto r = piezo::lti::analyze(sc, options(cfg));
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::step_response(r.closed, 10e-3, 0.02).m.rise);
 }
 
 void C2dTustin(benchmark::State& state) {
-  const auto sc = piezo::io::load_scenario(kConfig);
+  const auto cfg = piezo::io::load_config(kConfig);
+  const auto& sc = cfg.scenario;
   const auto ss = piezo::lti::plant_state_space(sc, false);
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::c2d_tf(ss, 20e-6, {}).den[1]);
 }

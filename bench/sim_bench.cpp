@@ -9,10 +9,10 @@ namespace {
 const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json";
 
 void run(benchmark::State& state, const std::vector<std::string>& sets) {
-  const auto sc = piezo::io::load_scenario(kConfig, sets);
+  const auto sc = piezo::io::load_config(kConfig, sets);
   piezo::sim::SimResult r;  // reused across iterations, as tune/sweep loops do
   for (auto _ : state) {
-    piezo::sim::simulate(sc, r);
+    piezo::sim::simulate(sc.scenario, sc.sim, r);
     benchmark::DoNotOptimize(r.metrics.data());
   }
   state.counters["steps"] = static_cast<double>(r.stats.integrator.steps);
@@ -24,8 +24,8 @@ void Case2NotchCvode(benchmark::State& s) { run(s, {}); }
 void Case2NotchExactZoh(benchmark::State& s) { run(s, {"simulation.integrator=exact"}); }
 void Case2NotchCvodeRtol1e4(benchmark::State& s) { run(s, {"simulation.rtol=1e-4", "simulation.atol=1e-6"}); }
 void Case2NotchFreshResult(benchmark::State& state) {  // allocating a new result each run
-  const auto sc = piezo::io::load_scenario(kConfig, {"simulation.integrator=exact"});
-  for (auto _ : state) benchmark::DoNotOptimize(piezo::sim::simulate(sc).metrics.size());
+  const auto sc = piezo::io::load_config(kConfig, {"simulation.integrator=exact"});
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::sim::simulate(sc.scenario, sc.sim).metrics.size());
 }
 }  // namespace
 

@@ -11,6 +11,7 @@ add_library(piezo
   units/quantity.cpp
   model/actuator.cpp
   chain/signal_chain.cpp
+  control/design.cpp
   control/controller.cpp
   control/tf_expression.cpp
   reference/trajectory.cpp
@@ -27,8 +28,12 @@ add_library(piezo
   sim/cvode_integrator.cpp
   sim/exact_zoh.cpp
   sim/simulator.cpp
-  io/schema_validator.cpp
+  scenario/scenario.cpp
+  config/schema.cpp
+  config/config.cpp
+  config/parameters.cpp
   io/config_loader.cpp
+  io/config_writer.cpp
   io/atomic_file.cpp
   io/sim_output.cpp
   io/analysis_output.cpp

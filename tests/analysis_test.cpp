@@ -9,12 +9,14 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "io/config_loader.hpp"
 #include "lti/loop_analysis.hpp"
 #include "lti/plant_model.hpp"
 #include "sim/simulator.hpp"
 
-using piezo::io::load_scenario;
+using piezo::io::load_config;
 using namespace piezo::lti;
 
 namespace {
@@ -27,8 +29,8 @@ std::string test_name(std::string cfg) {
   return cfg;
 }
 AnalysisResult run(const std::string& name, const std::vector<std::string>& sets = {}) {
-  const auto sc = load_scenario(cfg(name), sets);
-  return analyze(sc, sc.analysis);
+  const auto sc = load_config(cfg(name), sets);
+  return analyze(sc.scenario, sc.analysis);
 }
 }  // namespace
 
@@ -66,8 +68,9 @@ TEST(Table41, PlantResonances) {
 }
 
 TEST(Table41, Tem27GivesTheLargerMargins) {
-  // Guide section 6: with Table 3.2's T = 27 N/V, GM 3.5 dB and PM 4.1 deg for 415 g.
-  const auto r = run("table4.1-415g.json", {"actuator.T=27N/V"});
+  // Guide section 6: with Table 3.2's T = 27 N/V, GM 3.5 dB and PM 4.1 deg for 415 g. Table 4.1
+  // normalises the plant it analyses, so the x -> V map is recomputed for the new T ("auto").
+  const auto r = run("table4.1-415g.json", {"actuator.T=27N/V", "chain.mapping.x_max=auto"});
   EXPECT_NEAR(r.margins.gm.value, 3.5, 0.05);
   EXPECT_NEAR(r.margins.pm.value, 4.1, 0.05);
 }
@@ -186,12 +189,13 @@ TEST(Analysis, ZohStepEqualsTheSimulatorAtEverySample) {
   const std::vector<std::string> sets = {"chain.adc.bits=0", "chain.dac.bits=0", "chain.dac.v_min=-7.5V",
                                          "chain.dac.v_max=7.5V", "simulation.output_dt=20us", "simulation.t_end=9ms"};
   for (const char* c : {"table4.3-notch.json", "table4.3-lag.json"}) {
-    const auto sc = load_scenario(cfg(c), sets);
-    AnalysisOptions o = sc.analysis;
+    const auto cf = load_config(cfg(c), sets);
+  const auto& sc = cf.scenario;
+    AnalysisOptions o = cf.analysis;
     o.method = Method::zoh;
     o.step_duration = 8e-3;
     const auto r = analyze(sc, o);
-    const auto s = piezo::sim::simulate(sc);
+    const auto s = run_config(cf);
     ASSERT_EQ(s.status, piezo::sim::Status::ok) << s.message;
     double worst = 0;
     int n = 0;
@@ -210,10 +214,11 @@ TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
   // The ch. 5 chain adds first-order poles (10 kHz sensor, 300 kHz amplifier): at the ~845 Hz
   // crossover they cost atan(f/10k) + atan(f/300k) = 5.0 deg. PSIM's sample of delay costs
   // 360 f Ts = 6.1 deg. (The crossover moves by < 1 %, hence the 0.3 deg tolerance.)
-  const auto sc = load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
-  AnalysisOptions bare = sc.analysis;
+  const auto cf = load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
+  const auto& sc = cf.scenario;
+  AnalysisOptions bare = cf.analysis;
   bare.chain_dynamics = false;
-  const auto chain = analyze(sc, sc.analysis);
+  const auto chain = analyze(sc, cf.analysis);
   const auto none = analyze(sc, bare);
   ASSERT_TRUE(chain.stable);
   const double fc = none.margins.pm.freq_hz;
@@ -228,7 +233,8 @@ TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
 TEST(Analysis, ScaledStateSpacePlantIsTheNormalisedEq42) {
   // Without chain dynamics, the plant built in scaled state space must be V_max/x_max G(s) of
   // eq. 4.2 (Table A.1): compare the frequency responses over 10 Hz..100 kHz, and the DC gain 1.
-  const auto sc = load_scenario(cfg("table4.3-notch.json"));
+  const auto cf = load_config(cfg("table4.3-notch.json"));
+  const auto& sc = cf.scenario;
   const Rational g = to_rational(plant_state_space(sc, false));
   const Rational a = actuator_tf(sc.actuator);
   const double vmax_over_xmax = sc.chain.amp.gain * sc.chain.v_span / sc.chain.x_max;
@@ -244,8 +250,9 @@ TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
   // C(s) = C(z) at z = (1 + s Ts/2)/(1 - s Ts/2) and the Tustin plant are the same loop seen
   // through the same bilinear map, with frequencies warped by w_d = (2/Ts) atan(w_c Ts/2): the
   // margins are identical and the crossover frequencies map onto each other.
-  auto sc = load_scenario(cfg("table4.3-notch.json"));
-  AnalysisOptions o = sc.analysis;
+  auto cf = load_config(cfg("table4.3-notch.json"));
+  auto& sc = cf.scenario;
+  AnalysisOptions o = cf.analysis;
   const auto d = analyze(sc, o);
   o.domain = Domain::continuous;
   const auto c = analyze(sc, o);
@@ -261,8 +268,9 @@ TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
 }
 
 TEST(Analysis, RootLocusStartsAtTheLoopPoles) {
-  auto sc = load_scenario(cfg("table4.3-none.json"));
-  AnalysisOptions o = sc.analysis;
+  auto cf = load_config(cfg("table4.3-none.json"));
+  auto& sc = cf.scenario;
+  AnalysisOptions o = cf.analysis;
   o.root_locus = true;
   o.rl_gain_min = 1e-9;
   o.rl_points = 3;
@@ -279,8 +287,8 @@ TEST(Analysis, RootLocusStartsAtTheLoopPoles) {
 }
 
 TEST(Section43, PoleRadiiUnderParameterDrift) {
-  // Ch. 4.3 sensitivity, with the controller's x -> V map kept at the nominal x_max = 45 um (the
-  // controller does not know the drift). Guide section 6 (independent): largest closed-loop pole
+  // Ch. 4.3 sensitivity. A --set of a plant value is a drift: the controller's x -> V map stays at
+  // the nominal x_max = 45 um (the controller does not know the drift) without being told. Guide section 6 (independent): largest closed-loop pole
   // radius, printed to 3 decimals; the dissertation's text: notch unstable at 150 % m and at
   // 50-75 % k, lag and lead unstable at 150 % m, everything stable for 50-150 % of T and b.
   struct Case {
@@ -295,13 +303,13 @@ TEST(Section43, PoleRadiiUnderParameterDrift) {
       {"table4.3-lead.json", "actuator.m=1.2kg", 1.001},   {"table4.3-lead.json", "actuator.k=45N/um", 1.006},
   };
   for (const auto& c : cases) {
-    const auto r = run(c.cfg, {c.set, "chain.mapping.x_max=45um"});
+    const auto r = run(c.cfg, {c.set});
     EXPECT_NEAR(r.max_pole_radius, c.radius, 0.0006) << c.cfg << " " << c.set;
     EXPECT_FALSE(r.stable) << c.cfg << " " << c.set;
   }
   for (const char* cfg : {"table4.3-notch.json", "table4.3-lag.json", "table4.3-lead.json"})
     for (const char* set : {"actuator.T=13.5N/V", "actuator.T=40.5N/V", "actuator.b=275Ns/m", "actuator.b=825Ns/m"}) {
-      const auto r = run(cfg, {set, "chain.mapping.x_max=45um"});
+      const auto r = run(cfg, {set});
       EXPECT_TRUE(r.stable) << cfg << " " << set << " radius " << r.max_pole_radius;
     }
 }
@@ -310,8 +318,9 @@ TEST(Analysis, OpenLoopScenarioIsTheStablePlant) {
   // A feed-forward (open-loop) scenario has no loop: r -> y is C G = z^-1 G_d. It is stable with
   // the plant's poles (plus the delay's pole at z = 0) and a DC gain of 1; the margins are the
   // ones C G would have under unity feedback (Table 4.1's convention), which are negative here.
-  const auto sc = load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-open.json");
-  const auto r = analyze(sc, sc.analysis);
+  const auto cf = load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-open.json");
+  const auto& sc = cf.scenario;
+  const auto r = analyze(sc, cf.analysis);
   EXPECT_FALSE(r.feedback);
   EXPECT_TRUE(r.stable);
   EXPECT_NEAR(r.step.final_value, 1.0, 1e-9);

@@ -7,14 +7,14 @@
 
 #include "io/config_loader.hpp"
 
-using piezo::io::load_scenario;
+using piezo::io::load_config;
 
 namespace {
 const std::string kDefault = std::string(PIEZO_SOURCE_DIR) + "/configs/default.json";
 
 std::string error_of(const std::string& path, const std::vector<std::string>& sets = {}) {
   try {
-    load_scenario(path, sets);
+    load_config(path, sets);
   } catch (const std::exception& e) {
     return e.what();
   }
@@ -29,7 +29,7 @@ std::string write_temp(const std::string& name, const std::string& text) {
 }  // namespace
 
 TEST(Config, DefaultScenarioHasTable32PresetAndChainDefaults) {
-  const auto sc = load_scenario(kDefault);
+  const auto sc = load_config(kDefault).scenario;
   EXPECT_DOUBLE_EQ(sc.actuator.C, 9.6e-6);
   EXPECT_DOUBLE_EQ(sc.actuator.T, 27.0);
   EXPECT_DOUBLE_EQ(sc.actuator.k, 90e6);
@@ -45,7 +45,7 @@ TEST(Config, DefaultScenarioHasTable32PresetAndChainDefaults) {
 }
 
 TEST(Config, OverridesAcceptUnits) {
-  const auto sc = load_scenario(kDefault, {"reference.t_tail=140us", "actuator.m=0.5kg", "actuator.k=88N/um"});
+  const auto sc = load_config(kDefault, {"reference.t_tail=140us", "actuator.m=0.5kg", "actuator.k=88N/um"}).scenario;
   EXPECT_DOUBLE_EQ(std::get<piezo::reference::Trapezoid>(sc.reference).t_tail, 140e-6);
   EXPECT_DOUBLE_EQ(sc.actuator.m, 0.5);
   EXPECT_DOUBLE_EQ(sc.actuator.k, 88e6);
@@ -85,7 +85,7 @@ TEST(Config, PwlReferenceFromCsvWithBadRowReported) {
   const auto cfg = write_temp("pwl.json", R"({"actuator": {"preset": "PPA40L", "load": "415g"},
     "controller": {"type": "open_loop"}, "reference": {"type": "pwl", "file": "ref.csv"},
     "simulation": {"t_end": "3ms"}})");
-  const auto sc = load_scenario(cfg);
+  const auto sc = load_config(cfg).scenario;
   const auto& pw = std::get<piezo::reference::Pwl>(sc.reference);
   ASSERT_EQ(pw.t.size(), 4u);
   EXPECT_DOUBLE_EQ(pw.at(2.075e-3), 24e-6);
@@ -95,5 +95,5 @@ TEST(Config, PwlReferenceFromCsvWithBadRowReported) {
 
 TEST(Config, EveryShippedConfigLoads) {
   for (const auto& e : std::filesystem::directory_iterator(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation"))
-    EXPECT_NO_THROW(load_scenario(e.path().string())) << e.path();
+    EXPECT_NO_THROW(load_config(e.path().string())) << e.path();
 }

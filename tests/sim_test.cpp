@@ -8,10 +8,12 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "io/config_loader.hpp"
 #include "sim/simulator.hpp"
 
-using piezo::io::load_scenario;
+using piezo::io::load_config;
 using piezo::sim::simulate;
 
 namespace {
@@ -34,24 +36,24 @@ double max_sample_diff(const piezo::sim::Trace& a, const piezo::sim::Trace& b, i
 
 TEST(Sim, CvodeMatchesExactZohAtEverySample) {
   const auto tight = with(kLinear, {"simulation.rtol=1e-10", "simulation.atol=1e-12"});
-  const auto sc_cv = load_scenario(cfg("default.json"), tight);
-  const auto sc_ex = load_scenario(cfg("default.json"), with(tight, {"simulation.integrator=exact"}));
-  const auto cv = simulate(sc_cv), ex = simulate(sc_ex);
+  const auto sc_cv = load_config(cfg("default.json"), tight);
+  const auto sc_ex = load_config(cfg("default.json"), with(tight, {"simulation.integrator=exact"}));
+  const auto cv = run_config(sc_cv), ex = run_config(sc_ex);
   ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
   ASSERT_EQ(cv.trace.size(), ex.trace.size());
   ASSERT_EQ(cv.stats.current_limited, 0);  // the chain stays linear
   // Rows every 20 us are the sample instants (1 us grid, 50 kHz controller).
-  const double stroke = sc_cv.actuator.stroke;
+  const double stroke = sc_cv.scenario.actuator.stroke;
   EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 20), 1e-6 * stroke);
   EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 1), 1e-6 * stroke);  // and between samples
   EXPECT_NEAR(cv.metrics[1].t_sw, ex.metrics[1].t_sw, 1e-8);
 }
 
 TEST(Sim, HalvingTolerancesChangesTheTraceByLessThan1e5OfTheStroke) {
-  const auto a = load_scenario(cfg("default.json"), kLinear);
-  const auto b = load_scenario(cfg("default.json"), with(kLinear, {"simulation.rtol=5e-7", "simulation.atol=5e-9"}));
-  const auto ra = simulate(a), rb = simulate(b);
-  EXPECT_LT(max_sample_diff(ra.trace, rb.trace, 1), 1e-5 * a.actuator.stroke);
+  const auto a = load_config(cfg("default.json"), kLinear);
+  const auto b = load_config(cfg("default.json"), with(kLinear, {"simulation.rtol=5e-7", "simulation.atol=5e-9"}));
+  const auto ra = run_config(a), rb = run_config(b);
+  EXPECT_LT(max_sample_diff(ra.trace, rb.trace, 1), 1e-5 * a.scenario.actuator.stroke);
 }
 
 // Dissertation ch. 5.3 case 2 (Fig. 5.9), tolerances from the issue: open loop ~75 % / ~62 %
@@ -59,7 +61,7 @@ TEST(Sim, HalvingTolerancesChangesTheTraceByLessThan1e5OfTheStroke) {
 // ~10 % +-8 each. The independent exact-discretisation model of GUIDE §6 gives notch 305 us,
 // 23 % / 8.5 %, which we reproduce closely (docs/reproduction.md).
 TEST(Sim, Chapter5Case2OpenLoop) {
-  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-open.json")));
+  const auto r = run_config(load_config(cfg("dissertation/ch5-case2-open.json")));
   ASSERT_EQ(r.metrics.size(), 2u);
   const auto& m = r.metrics[1];
   EXPECT_NEAR(m.overshoot_pct, 75, 15);
@@ -67,7 +69,7 @@ TEST(Sim, Chapter5Case2OpenLoop) {
 }
 
 TEST(Sim, Chapter5Case2Notch) {
-  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-notch.json")));
+  const auto r = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
   const auto& m = r.metrics.at(1);
   EXPECT_NEAR(m.t_sw, 273e-6, 0.25 * 273e-6);
   EXPECT_NEAR(m.overshoot_pct, 23, 8);
@@ -77,7 +79,7 @@ TEST(Sim, Chapter5Case2Notch) {
 }
 
 TEST(Sim, Chapter5Case2Lag) {
-  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-lag.json")));
+  const auto r = run_config(load_config(cfg("dissertation/ch5-case2-lag.json")));
   const auto& m = r.metrics.at(1);
   EXPECT_NEAR(m.t_sw, 367e-6, 0.30 * 367e-6);
   EXPECT_NEAR(m.overshoot_pct, 10, 8);
@@ -88,7 +90,7 @@ TEST(Sim, Chapter5Case2Lag) {
 TEST(Sim, BouncingChargeStartsOneChargeUpAfterQualification) {
   // Fig. 5.8: SAFETY at 0.5 ms, CHARGE a 2 ms square wave from 1 ms, RELEASE at 21 ms,
   // 3-sample input qualification: the charge-up starts once, at 1 ms + 2 samples.
-  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case1-notch.json")));
+  const auto r = run_config(load_config(cfg("dissertation/ch5-case1-notch.json")));
   ASSERT_EQ(r.moves.size(), 2u);
   EXPECT_NEAR(r.moves[0].t_start, 1.04e-3, 1e-9);
   EXPECT_NEAR(r.moves[1].t_start, 21.04e-3, 1e-9);
@@ -110,8 +112,8 @@ TEST(Sim, BaseVibrationIsRejectedByThePiLoop) {
       if (r.trace.t[i] >= t0 && r.trace.t[i] <= t1) lo = std::min(lo, r.trace.x_travel[i]), hi = std::max(hi, r.trace.x_travel[i]);
     return hi - lo;
   };
-  const auto open = simulate(load_scenario(cfg("dissertation/ch5-case3-open.json")));
-  const auto notch = simulate(load_scenario(cfg("dissertation/ch5-case3-notch.json")));
+  const auto open = run_config(load_config(cfg("dissertation/ch5-case3-open.json")));
+  const auto notch = run_config(load_config(cfg("dissertation/ch5-case3-notch.json")));
   const double t_rel = notch.moves.at(1).t_start;
   EXPECT_NEAR(pp(open, t_rel + 15e-3, t_rel + 20e-3), 5e-6, 0.5e-6);
   EXPECT_NEAR(pp(notch, t_rel + 5e-3, t_rel + 20e-3) / 5e-6, 0.27, 0.06);
@@ -119,25 +121,25 @@ TEST(Sim, BaseVibrationIsRejectedByThePiLoop) {
 
 TEST(Sim, AmplifierSinkCurrentLimitHolds) {
   // A 20 us open-loop release would need > 60 A; the amplifier sinks at most 25 A (ch. 7).
-  const auto r = simulate(load_scenario(cfg("dissertation/ch5-case2-open.json"), {"reference.t_tail=20us"}));
+  const auto r = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), {"reference.t_tail=20us"}));
   const double i_min = *std::min_element(r.trace.i.begin(), r.trace.i.end());
   EXPECT_NEAR(i_min, -25.0, 1e-9);
   EXPECT_GT(r.stats.current_limited, 0);
 }
 
 TEST(Sim, UnstableLoopStopsEarlyAsDiverged) {
-  const auto sc = load_scenario(cfg("default.json"),
+  const auto sc = load_config(cfg("default.json"),
                                 {"controller.tf=\"5 (z-0.7)/(z-1)\"", "chain.dac.bits=0", "chain.adc.bits=0",
                                  "chain.amplifier.v_out_min=-1e4", "chain.amplifier.v_out_max=1e4",
                                  "chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0"});
-  const auto r = simulate(sc);
+  const auto r = run_config(sc);
   EXPECT_EQ(r.status, piezo::sim::Status::diverged);
   EXPECT_LT(r.t_end_reached, 5e-3) << r.message;
   EXPECT_NE(r.message.find("diverged at t ="), std::string::npos);
 }
 
 TEST(Sim, OutputGridIsUniformAndIndependentOfSteps) {
-  const auto r = simulate(load_scenario(cfg("default.json"), {"simulation.output_dt=7us", "simulation.t_end=1ms"}));
+  const auto r = run_config(load_config(cfg("default.json"), {"simulation.output_dt=7us", "simulation.t_end=1ms"}));
   ASSERT_EQ(r.trace.size(), 143u);  // 0, 7, ..., 994 us
   for (size_t i = 0; i < r.trace.size(); ++i) ASSERT_NEAR(r.trace.t[i], 7e-6 * static_cast<double>(i), 1e-15);
 }
@@ -149,10 +151,10 @@ TEST(Sim, ExternalForceDeflectsByFOverK) {
   { std::ofstream(dir + "/force.csv") << "t,F\n0,0\n1e-3,90\n"; }
   for (const std::string& force : {"{\"type\":\"pwl\",\"file\":\"" + dir + "/force.csv\"}",
                                   std::string("{\"type\":\"step\",\"t\":\"0.5ms\",\"value\":\"90N\"}")}) {
-    const auto sc = load_scenario(cfg("default.json"), {"reference={\"type\":\"step\",\"x1\":0}",
+    const auto sc = load_config(cfg("default.json"), {"reference={\"type\":\"step\",\"x1\":0}",
                                                         "controller={\"type\":\"open_loop\"}",
                                                         "disturbance.force=" + force, "simulation.t_end=30ms"});
-    const auto r = simulate(sc);
+    const auto r = run_config(sc);
     EXPECT_NEAR(r.trace.x.back(), 1e-6, 1e-9) << force;  // b = 550 N s/m: decayed by e^-10 at 30 ms
   }
 }

@@ -26,8 +26,8 @@ struct AnalyzeArgs {
 };
 
 // Applies the flags on top of the config's "analysis" section.
-lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
-  lti::AnalysisOptions o = sc.analysis;
+lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Config& cfg) {
+  lti::AnalysisOptions o = cfg.analysis;
   if (!a.method.empty()) {
     try {
       o.method = lti::parse_method(a.method);
@@ -56,11 +56,12 @@ lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
 
 int analyze(const AnalyzeArgs& a) {
   try {
-    const Scenario sc = io::load_scenario(a.config, a.sets);
+    const Config cfg = io::load_config(a.config, a.sets);
+    const Scenario& sc = cfg.scenario;
     lti::AnalysisOptions opt;
     lti::AnalysisResult r;
     try {
-      opt = options_from(a, sc);
+      opt = options_from(a, cfg);
       r = lti::analyze(sc, opt);  // validates the options
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));

@@ -26,9 +26,10 @@ struct RunArgs {
 
 int run(const RunArgs& a) {
   try {
-    const Scenario sc = io::load_scenario(a.config, a.sets);
-    const sim::SimResult r = sim::simulate(sc);
-    const auto j = io::to_json(r, sc);
+    const Config cfg = io::load_config(a.config, a.sets);
+    const Scenario& sc = cfg.scenario;
+    const sim::SimResult r = sim::simulate(sc, cfg.sim);
+    const auto j = io::to_json(r, cfg);
     std::filesystem::create_directories(a.out);
     const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
     io::write_trace_csv(trace, r.trace);

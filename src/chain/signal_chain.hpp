@@ -17,6 +17,7 @@ struct Amplifier {
   double v_out_max = 150.0;      ///< [V]
   double i_source_max = 40.0;    ///< [A], > 0; 0 = unlimited
   double i_sink_max = 25.0;      ///< [A], magnitude of the sink limit; 0 = unlimited
+  bool operator==(const Amplifier&) const = default;
 };
 
 /// Displacement sensor: V = offset + gain * x_measured, first-order bandwidth, optional noise.
@@ -27,6 +28,7 @@ struct Sensor {
   double bandwidth_hz = 10e3;    ///< 0 = ideal
   double noise_rms = 0.0;        ///< [V] white noise added at each ADC sample
   std::uint64_t seed = 1;        ///< noise seed (runs are reproducible)
+  bool operator==(const Sensor&) const = default;
 };
 
 /// Resistive divider in front of the ADC (Fig. 6.5: 1/3 with ~35 kHz low-pass).
@@ -34,6 +36,7 @@ struct Divider {
   bool enabled = true;
   double ratio = 1.0 / 3.0;
   double bandwidth_hz = 35e3;    ///< 0 = ideal
+  bool operator==(const Divider&) const = default;
 };
 
 /// Uniform quantiser with clipping; bits = 0 means ideal (no quantisation, no clipping).
@@ -43,6 +46,7 @@ struct Converter {
   int bits = 12;
   /// Clip to [v_min, v_max] and round to the nearest of 2^bits levels.
   double convert(double v) const;
+  bool operator==(const Converter&) const = default;
 };
 
 /// DAC: a Converter plus the range in which its output is linear (0.3-3.0 V on the F28379D).
@@ -51,6 +55,7 @@ struct Dac {
   Converter conv{0.0, 3.3, 12};
   double linear_min = 0.0;
   double linear_max = 3.3;
+  bool operator==(const Dac&) const = default;
 };
 
 /// Optional op-amp stage after the DAC (Fig. 6.3: 0.3..3 V -> -1..10 V): V = gain*V_dac + offset.
@@ -58,6 +63,7 @@ struct LevelShift {
   bool enabled = false;
   double gain = 1.0;
   double offset = 0.0;
+  bool operator==(const LevelShift&) const = default;
 };
 
 /// Complete chain. The controller works in displacement units; `x_max` maps its output to the
@@ -87,6 +93,7 @@ struct SignalChain {
   /// DC displacement produced by the full mapping span v_span for a given T/k [m/V]; x_max 'auto'
   /// takes this value, so the normalised loop (Table A.1) has a DC gain of 1.
   double span_displacement(double x_per_volt) const;
+  bool operator==(const SignalChain&) const = default;
 };
 
 }  // namespace piezo::chain

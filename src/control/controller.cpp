@@ -11,14 +11,28 @@
 
 namespace piezo::control {
 
-bool Section::integrating() const {
-  const double at_one = 1.0 + a[1] + (order == 2 ? a[2] : 0.0);
-  return std::fabs(at_one) < 1e-12;
+Controller::Controller(const ControllerDesign& d) {
+  const auto problems = d.problems();
+  if (!problems.empty()) throw std::invalid_argument(problems.front());
+  std::vector<Section> secs;
+  double gain = d.gain;
+  for (const auto& sd : d.sections) {
+    secs.push_back(build_section(sd, d.sample_time()));
+    gain *= sd.gain;
+  }
+  *this = Controller(gain, std::move(secs), d.sample_time(), d.structure, d.saturation, d.delay_samples);
+  design_ = d;
 }
 
 Controller::Controller(double gain, std::vector<Section> sections, double Ts, Structure structure, Saturation sat,
                        int delay_samples)
     : gain_(gain), sections_(std::move(sections)), Ts_(Ts), structure_(structure), sat_(sat), delay_(delay_samples) {
+  design_.structure = structure;
+  design_.sample_rate = 1.0 / Ts;
+  design_.gain = gain;
+  design_.saturation = sat;
+  design_.delay_samples = delay_samples;
+  for (const auto& s : sections_) design_.sections.push_back(raw_design(s));
   if (!std::isfinite(gain_)) throw std::invalid_argument("controller.gain: expected a finite number");
   if (!(Ts_ > 0.0) || !std::isfinite(Ts_))
     throw std::invalid_argument("controller.sample_rate: expected a positive sample rate");
@@ -47,14 +61,15 @@ void Controller::reset() {
   raw_ = 0.0;
 }
 
-ZTransferFunction Controller::transfer_function() const {
-  ZTransferFunction tf;
+lti::Rational Controller::transfer_function() const {
+  lti::Rational tf;
+  tf.domain = lti::Domain::discrete;
   tf.Ts = Ts_;
   tf.num = {gain_};
   tf.den = {1.0};
   for (const auto& s : sections_) {
-    std::vector<double> b(s.b.begin(), s.b.begin() + s.order + 1);
-    std::vector<double> a(s.a.begin(), s.a.begin() + s.order + 1);
+    const lti::Poly b(s.b.begin(), s.b.begin() + s.order + 1);
+    const lti::Poly a(s.a.begin(), s.a.begin() + s.order + 1);
     tf.num = lti::poly_mul(tf.num, b);
     tf.den = lti::poly_mul(tf.den, a);
   }
@@ -172,57 +187,42 @@ std::string Controller::c_code(const std::string& p) const {
   return s;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Design helpers
-
 namespace {
-// z^2 + a1 z + a2 for the pair s = -zeta w +- j w sqrt(1 - zeta^2), mapped by z = exp(s Ts).
-std::array<double, 2> pair_coeffs(double f_hz, double zeta, double Ts) {
-  const double w = 2.0 * M_PI * f_hz;
-  const std::complex<double> s(-zeta * w, w * std::sqrt(std::max(0.0, 1.0 - zeta * zeta)));
-  const auto z = std::exp(s * Ts);
-  if (zeta >= 1.0) {  // two real poles: exp(Ts * (-zeta w +- w sqrt(zeta^2-1)))
-    const double r = w * std::sqrt(zeta * zeta - 1.0);
-    const double z1 = std::exp(Ts * (-zeta * w + r)), z2 = std::exp(Ts * (-zeta * w - r));
-    return {-(z1 + z2), z1 * z2};
+// A polynomial in z, descending coefficients, monic: "z^2-1.922z+0.966", "z-0.7", "1".
+std::string poly_text(const double* c, int order, int digits) {
+  std::string s;
+  for (int j = 0; j <= order; ++j) {
+    const int power = order - j;
+    const double v = c[j];
+    if (j == 0) {
+      s += power == 0 ? fmt::format("{:.{}g}", v, digits) : power == 1 ? "z" : fmt::format("z^{}", power);
+      continue;
+    }
+    if (v == 0.0) continue;
+    s += v < 0 ? "-" : "+";
+    const std::string mag = fmt::format("{:.{}g}", std::fabs(v), digits);
+    s += power == 0 ? mag : (mag == "1" ? "" : mag) + (power == 1 ? "z" : fmt::format("z^{}", power));
   }
-  return {-2.0 * z.real(), std::norm(z)};
+  return s;
 }
 }  // namespace
 
-Section notch(double f_z_hz, double zeta_z, double f_p_hz, double zeta_p, double Ts) {
-  if (!(f_z_hz > 0 && f_p_hz > 0) || !(zeta_z >= 0 && zeta_p > 0))
-    throw std::invalid_argument("notch: frequencies must be > 0, zeta_z >= 0, zeta_p > 0");
-  if (f_z_hz >= 0.5 / Ts || f_p_hz >= 0.5 / Ts) throw std::invalid_argument("notch: frequency above Nyquist");
-  const auto zc = pair_coeffs(f_z_hz, zeta_z, Ts), pc = pair_coeffs(f_p_hz, zeta_p, Ts);
-  Section s;
-  s.order = 2;
-  s.label = "notch";
-  s.a = {1.0, pc[0], pc[1]};
-  const double k = (1.0 + pc[0] + pc[1]) / (1.0 + zc[0] + zc[1]);  // unity DC gain
-  s.b = {k, k * zc[0], k * zc[1]};
-  return s;
-}
-
-Section pi(double zero) {
-  Section s;
-  s.order = 1;
-  s.label = "pi";
-  s.b = {1.0, -zero, 0.0};
-  s.a = {1.0, -1.0, 0.0};
-  return s;
-}
-
-Section lead_lag(double zero, double pole, bool lead) {
-  if (lead && !(zero > pole)) throw std::invalid_argument("lead: the zero must exceed the pole (eq. 4.9)");
-  if (!lead && !(zero < pole)) throw std::invalid_argument("lag: the zero must be below the pole (eq. 4.9)");
-  if (std::fabs(pole) >= 1.0) throw std::invalid_argument("lead/lag: the pole must lie inside the unit circle");
-  Section s;
-  s.order = 1;
-  s.label = lead ? "lead" : "lag";
-  s.b = {1.0, -zero, 0.0};
-  s.a = {1.0, -pole, 0.0};
-  return s;
+std::string printed_form(const Controller& c, int digits) {
+  double gain = c.gain();
+  std::string body;
+  for (const auto& sec : c.sections()) {
+    // Leading non-zero numerator coefficient goes into the overall gain.
+    int lead = 0;
+    while (lead < sec.order && sec.b[lead] == 0.0) ++lead;
+    const double b0 = sec.b[lead];
+    std::array<double, 3> b{0, 0, 0};
+    for (int j = lead; j <= sec.order; ++j) b[j - lead] = sec.b[j] / b0;
+    gain *= b0;
+    body += fmt::format(" * ({})/({})", poly_text(b.data(), sec.order - lead, digits),
+                        poly_text(sec.a.data(), sec.order, digits));
+  }
+  std::string g = fmt::format("{:.{}g}", gain, digits);
+  return body.empty() ? g : g + " " + body.substr(3);
 }
 
 }  // namespace piezo::control

@@ -12,38 +12,18 @@
 #include <string>
 #include <vector>
 
+#include "control/design.hpp"
+#include "lti/system.hpp"
+
 namespace piezo::control {
-
-/// One section b(z)/a(z) in descending powers of z, a[0] == 1.
-struct Section {
-  int order = 1;                      ///< 1 or 2
-  std::array<double, 3> b{0, 0, 0};   ///< b0 z^n + b1 z^(n-1) + b2 (b2 = 0 for order 1)
-  std::array<double, 3> a{1, 0, 0};   ///< z^n + a1 z^(n-1) + a2
-  std::string label;                  ///< "pi", "notch", "lead", "lag", "section"
-  /// True when the section has a pole at z = 1 (it integrates); anti-windup freezes these.
-  bool integrating() const;
-};
-
-/// Rational function in z, coefficients in descending powers; Ts is the sample time.
-struct ZTransferFunction {
-  std::vector<double> num;
-  std::vector<double> den;
-  double Ts = 0.0;
-};
-
-/// Output limits in controller (displacement) units.
-struct Saturation {
-  std::optional<double> min;
-  std::optional<double> max;
-  bool anti_windup = true;  ///< freeze integrating sections while the output is clipped
-};
-
-/// Feedback (C acts on x_ref - x_meas) or feed-forward (open loop: u = C * x_ref).
-enum class Structure { feedback, feedforward };
 
 class Controller {
  public:
   Controller() = default;
+  /// Builds the sections of a design. Throws std::invalid_argument with the first of
+  /// design.problems() when it cannot be built.
+  explicit Controller(const ControllerDesign& design);
+  /// A controller of raw sections (their design is kept as raw coefficients).
   /// Throws std::invalid_argument on a non-finite coefficient, Ts <= 0, or delay < 0.
   Controller(double gain, std::vector<Section> sections, double Ts, Structure structure = Structure::feedback,
              Saturation sat = {}, int delay_samples = 0);
@@ -51,8 +31,8 @@ class Controller {
   /// Open loop: u = x_ref (no sections, unity gain, feed-forward).
   static Controller open_loop(double Ts);
 
-  /// C(z) including the computation delay z^-d.
-  ZTransferFunction transfer_function() const;
+  /// C(z) including the whole-sample computation delay z^-d (discrete lti::Rational, Ts set).
+  lti::Rational transfer_function() const;
   /// One sample of the difference equation: input e (error or reference) -> output u.
   double step(double e);
   /// Zero all section states and the delay line.
@@ -60,6 +40,8 @@ class Controller {
   /// C99 source implementing exactly step() (same coefficients, same order of operations).
   std::string c_code(const std::string& prefix = "piezo_ctrl") const;
 
+  /// The design this controller was built from (the source of truth for writers and parameters).
+  const ControllerDesign& design() const { return design_; }
   double gain() const { return gain_; }
   double sample_time() const { return Ts_; }
   Structure structure() const { return structure_; }
@@ -74,6 +56,7 @@ class Controller {
  private:
   double run_sections(double e, bool freeze_integrators, bool commit);
 
+  ControllerDesign design_;
   double gain_ = 1.0;
   std::vector<Section> sections_;
   double Ts_ = 20e-6;
@@ -99,13 +82,9 @@ struct ParsedTf {
 };
 ParsedTf parse_tf(const std::string& text);
 
-/// Design helpers (ch. 4.2). Zeros/poles are placed by the exact map z = exp(s Ts).
-/// Notch (eq. 4.3, 4.7): zeros at (f_z, zeta_z), poles at (f_p, zeta_p), unity DC gain.
-Section notch(double f_z_hz, double zeta_z, double f_p_hz, double zeta_p, double Ts);
-/// PI (eq. 4.10): (z - zero)/(z - 1).
-Section pi(double zero);
-/// Lead (zero > pole) or lag (zero < pole) filter (eq. 4.9): (z - zero)/(z - pole), unity DC gain
-/// is NOT applied (the dissertation prints the raw factor); throws if the ordering is wrong.
-Section lead_lag(double zero, double pole, bool lead);
+/// C(z) as the dissertation prints it, e.g. "0.296 (z-0.7)/(z-1) * (z^2-1.922z+0.966)/(z^2-1.719z+0.757)":
+/// the overall gain, then each section with monic numerator and denominator, coefficients with
+/// `digits` significant digits (17 round-trips through parse_tf). Delay and saturation are not part of it.
+std::string printed_form(const Controller& c, int digits = 4);
 
 }  // namespace piezo::control

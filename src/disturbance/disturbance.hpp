@@ -19,6 +19,7 @@ struct BaseVibration {
   double decay = 0.0;            ///< 0 = no decay
   double phase_rad = 0.0;
   double at(double t, double t0) const;
+  bool operator==(const BaseVibration&) const = default;
 };
 
 /// F_ext(t): constant, step, or piecewise-linear.
@@ -33,11 +34,13 @@ struct Force {
   std::vector<double> breakpoints() const;
   /// True when F_ext is piecewise constant (the exact-ZOH path then stays exact).
   bool piecewise_constant() const { return kind != Kind::pwl; }
+  bool operator==(const Force&) const = default;
 };
 
 struct Disturbances {
   std::optional<BaseVibration> base;
   std::optional<Force> force;
+  bool operator==(const Disturbances&) const = default;
 };
 
 }  // namespace piezo::disturbance

@@ -8,11 +8,15 @@
 
 #include <fmt/format.h>
 
-#include "io/schema_validator.hpp"
+#include "config/parameters.hpp"
+#include "config/schema.hpp"
 
 namespace piezo::io {
 
 using nlohmann::json;
+using config::ConfigError;
+using config::scenario_schema;
+using config::validate_and_normalise;
 
 namespace {
 
@@ -34,41 +38,50 @@ reference::TriggerSignal trigger(const json& j) {
   return s;
 }
 
-control::Section section(const json& j, double Ts, size_t i, double& gain) {
+control::SectionDesign section(const json& j, size_t i) {
   const auto type = j["type"].get<std::string>();
   const auto path = fmt::format("controller.sections[{}]", i);
+  control::SectionDesign d;
+  d.type = control::parse_section_type(type);
+  d.gain = num(j, "gain", 1.0);
+  auto opt = [&](const char* key) { return j.contains(key) ? std::optional<double>(j[key].get<double>()) : std::nullopt; };
   auto need = [&](const char* key) {
     if (!j.contains(key)) throw ConfigError(path + "." + key, fmt::format("required for a {} section", type));
-    return j[key].get<double>();
+    return std::optional<double>(j[key].get<double>());
   };
-  gain *= num(j, "gain", 1.0);
-  try {
-    if (type == "pi") return control::pi(need("zero"));
-    if (type == "lead" || type == "lag") return control::lead_lag(need("zero"), need("pole"), type == "lead");
-    if (type == "notch") {
-      const double f = need("frequency");
-      return control::notch(f, need("zeta_z"), num(j, "pole_frequency", f), need("zeta_p"), Ts);
+  using T = control::SectionType;
+  switch (d.type) {
+    case T::pi: d.zero = need("zero"); break;
+    case T::lead:
+    case T::lag:
+      d.zero = need("zero");
+      d.pole = need("pole");
+      break;
+    case T::notch:
+      d.frequency = need("frequency");
+      d.zeta_z = need("zeta_z");
+      d.zeta_p = need("zeta_p");
+      d.pole_frequency = opt("pole_frequency");
+      break;
+    case T::first_order:
+    case T::second_order: {
+      const int order = d.type == T::first_order ? 1 : 2;
+      if (!j.contains("num") || !j.contains("den")) throw ConfigError(path, "num and den are required");
+      std::vector<double> b = j["num"].get<std::vector<double>>(), a = j["den"].get<std::vector<double>>();
+      if (static_cast<int>(a.size()) != order + 1)
+        throw ConfigError(path + ".den", fmt::format("expected {} coefficients for a {} section", order + 1, type));
+      if (static_cast<int>(b.size()) > order + 1)
+        throw ConfigError(path + ".num", "improper section (numerator degree > denominator)");
+      if (a[0] == 0.0) throw ConfigError(path + ".den", "leading coefficient must not be 0");
+      const size_t off = static_cast<size_t>(order + 1) - b.size();
+      for (int k = 0; k <= order; ++k) {
+        d.den[k] = a[k] / a[0];
+        d.num[k] = static_cast<size_t>(k) >= off ? b[k - off] / a[0] : 0.0;
+      }
+      break;
     }
-  } catch (const std::invalid_argument& e) {
-    throw ConfigError(path, e.what());
   }
-  // first_order / second_order: raw coefficients in descending powers of z
-  const int order = type == "first_order" ? 1 : 2;
-  if (!j.contains("num") || !j.contains("den")) throw ConfigError(path, "num and den are required");
-  std::vector<double> b = j["num"].get<std::vector<double>>(), a = j["den"].get<std::vector<double>>();
-  if (static_cast<int>(a.size()) != order + 1)
-    throw ConfigError(path + ".den", fmt::format("expected {} coefficients for a {} section", order + 1, type));
-  if (static_cast<int>(b.size()) > order + 1) throw ConfigError(path + ".num", "improper section (numerator degree > denominator)");
-  if (a[0] == 0.0) throw ConfigError(path + ".den", "leading coefficient must not be 0");
-  control::Section s;
-  s.order = order;
-  s.label = "section";
-  const size_t off = static_cast<size_t>(order + 1) - b.size();
-  for (int k = 0; k <= order; ++k) {
-    s.a[k] = a[k] / a[0];
-    s.b[k] = static_cast<size_t>(k) >= off ? b[k - off] / a[0] : 0.0;
-  }
-  return s;
+  return d;
 }
 
 }  // namespace
@@ -104,23 +117,39 @@ void read_two_columns(const std::string& path, std::vector<double>& a, std::vect
 
 void apply_overrides(json& doc, const std::vector<std::string>& sets) {
   for (const auto& s : sets) {
-    const auto eq = s.find('=');
-    if (eq == std::string::npos || eq == 0)
-      throw ConfigError(s, "--set expects path=value, e.g. reference.t_tail=150us");
-    const std::string path = s.substr(0, eq), text = s.substr(eq + 1);
+    std::pair<std::string, std::string> kv;
+    try {
+      kv = config::split_assignment(s);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError("", e.what());
+    }
+    const auto& [path, text] = kv;
     json value;
     try {
       value = json::parse(text);
     } catch (const json::parse_error&) {
       value = text;
     }
-    json* node = &doc;
-    std::stringstream ss(path);
-    std::string key;
+    // Keys separated by '.', array indices as [i] (or .i); empty keys are refused.
     std::vector<std::string> keys;
-    while (std::getline(ss, key, '.')) keys.push_back(key);
-    for (size_t i = 0; i < keys.size(); ++i) {
-      const auto& k = keys[i];
+    std::string cur;
+    for (std::size_t i = 0; i <= path.size(); ++i) {
+      const char ch = i < path.size() ? path[i] : '.';
+      if (ch == '.' || ch == '[') {
+        if (cur.empty() && !(ch == '[' || (i > 0 && path[i - 1] == ']')))
+          throw ConfigError(path, "empty key in the --set path");
+        if (!cur.empty()) keys.push_back(cur);
+        cur.clear();
+      } else if (ch == ']') {
+        if (cur.empty()) throw ConfigError(path, "expected an index inside []");
+        keys.push_back(cur);
+        cur.clear();
+      } else {
+        cur += ch;
+      }
+    }
+    json* node = &doc;
+    for (const auto& k : keys) {
       if (node->is_array()) {
         char* end = nullptr;
         const long idx = std::strtol(k.c_str(), &end, 10);
@@ -136,9 +165,10 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
   }
 }
 
-Scenario scenario_from_json(const json& raw, const std::string& base_dir, const std::string& source) {
+Config config_from_json(const json& raw, const std::string& base_dir, const std::string& source) {
   const json d = validate_and_normalise(raw, scenario_schema());
-  Scenario sc;
+  Config cfg;
+  Scenario& sc = cfg.scenario;
   sc.source = source;
   sc.name = d.value("name", std::filesystem::path(source).stem().string());
   auto resolve = [&](const std::string& f) {
@@ -237,40 +267,41 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
       throw ConfigError("chain.mapping.x_max", "'auto' needs a positive span, amplifier gain and level-shift gain");
   }
 
-  // --- controller
+  // --- controller (kept as designed; the Controller object is built from the design)
   const json& cj = d["controller"];
-  const double fs = num(cj, "sample_rate", 50e3);
-  const double Ts = 1.0 / fs;
-  control::Saturation sat;
+  control::ControllerDesign cd;
+  cd.sample_rate = num(cj, "sample_rate", 50e3);
   if (cj.contains("saturation")) {
     const json& s = cj["saturation"];
-    if (s.contains("min")) sat.min = s["min"].get<double>();
-    if (s.contains("max")) sat.max = s["max"].get<double>();
-    sat.anti_windup = s.value("anti_windup", true);
+    if (s.contains("min")) cd.saturation.min = s["min"].get<double>();
+    if (s.contains("max")) cd.saturation.max = s["max"].get<double>();
+    cd.saturation.anti_windup = s.value("anti_windup", true);
   }
-  const int delay = cj.value("delay_samples", 0);
-  try {
-    if (cj["type"] == "open_loop") {
-      if (cj.contains("tf") || cj.contains("sections")) throw ConfigError("controller.tf", "an open_loop controller takes no transfer function");
-      sc.controller = control::Controller(num(cj, "gain", 1.0), {}, Ts, control::Structure::feedforward, sat, delay);
-    } else {
-      if (cj.contains("tf") == cj.contains("sections"))
-        throw ConfigError("controller", "a feedback controller needs exactly one of 'tf' or 'sections'");
-      double gain = num(cj, "gain", 1.0);
-      std::vector<control::Section> secs;
-      if (cj.contains("tf")) {
-        try {
-          auto p = control::parse_tf(cj["tf"].get<std::string>());
-          gain *= p.gain;
-          secs = std::move(p.sections);
-        } catch (const std::invalid_argument& e) {
-          throw ConfigError("controller.tf", e.what());
-        }
-      } else {
-        for (size_t i = 0; i < cj["sections"].size(); ++i) secs.push_back(section(cj["sections"][i], Ts, i, gain));
+  cd.delay_samples = cj.value("delay_samples", 0);
+  cd.computation_delay = num(cj, "computation_delay", 0.0);
+  cd.gain = num(cj, "gain", 1.0);
+  if (cj["type"] == "open_loop") {
+    if (cj.contains("tf") || cj.contains("sections"))
+      throw ConfigError("controller.tf", "an open_loop controller takes no transfer function");
+    cd.structure = control::Structure::feedforward;
+  } else {
+    if (cj.contains("tf") == cj.contains("sections"))
+      throw ConfigError("controller", "a feedback controller needs exactly one of 'tf' or 'sections'");
+    if (cj.contains("tf")) {
+      try {
+        auto p = control::parse_tf(cj["tf"].get<std::string>());
+        cd.gain *= p.gain;
+        for (const auto& sec : p.sections) cd.sections.push_back(control::raw_design(sec));
+      } catch (const std::invalid_argument& e) {
+        throw ConfigError("controller.tf", e.what());
       }
-      sc.controller = control::Controller(gain, std::move(secs), Ts, control::Structure::feedback, sat, delay);
+    } else {
+      for (size_t i = 0; i < cj["sections"].size(); ++i) cd.sections.push_back(section(cj["sections"][i], i));
     }
+  }
+  if (const auto problems = cd.problems(); !problems.empty()) throw ConfigError("", problems.front());
+  try {
+    sc.controller = control::Controller(cd);
   } catch (const std::invalid_argument& e) {
     throw ConfigError("controller", e.what());
   }
@@ -299,7 +330,8 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
   } else {
     if (!r.contains("file")) throw ConfigError("reference.file", "required for a pwl reference");
     reference::Pwl pw;
-    read_two_columns(resolve(r["file"].get<std::string>()), pw.t, pw.x);
+    pw.file = std::filesystem::absolute(resolve(r["file"].get<std::string>())).lexically_normal().string();
+    read_two_columns(pw.file, pw.t, pw.x);
     sc.reference = pw;
   }
   if (d.contains("triggers")) {
@@ -336,7 +368,8 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
       fo.t = num(f, "t", 0.0);
       if (fo.kind == disturbance::Force::Kind::pwl) {
         if (!f.contains("file")) throw ConfigError("disturbance.force.file", "required for a pwl force");
-        read_two_columns(resolve(f["file"].get<std::string>()), fo.curve.t, fo.curve.x);
+        fo.curve.file = std::filesystem::absolute(resolve(f["file"].get<std::string>())).lexically_normal().string();
+        read_two_columns(fo.curve.file, fo.curve.t, fo.curve.x);
       }
       sc.disturbance.force = fo;
     }
@@ -350,25 +383,25 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
   // --- simulation options
   if (d.contains("simulation")) {
     const json& s = d["simulation"];
-    sc.sim.t_end = num(s, "t_end", sc.sim.t_end);
-    sc.sim.output_dt = num(s, "output_dt", sc.sim.output_dt);
-    sc.sim.integrator = s.value("integrator", "cvode") == "exact" ? IntegratorKind::exact : IntegratorKind::cvode;
-    sc.sim.rtol = num(s, "rtol", sc.sim.rtol);
-    sc.sim.atol = num(s, "atol", sc.sim.atol);
-    sc.sim.max_steps = s.value("max_steps", sc.sim.max_steps);
-    sc.sim.divergence_factor = num(s, "divergence_factor", sc.sim.divergence_factor);
+    cfg.sim.t_end = num(s, "t_end", cfg.sim.t_end);
+    cfg.sim.output_dt = num(s, "output_dt", cfg.sim.output_dt);
+    cfg.sim.integrator = s.value("integrator", "cvode") == "exact" ? IntegratorKind::exact : IntegratorKind::cvode;
+    cfg.sim.rtol = num(s, "rtol", cfg.sim.rtol);
+    cfg.sim.atol = num(s, "atol", cfg.sim.atol);
+    cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);
+    cfg.sim.divergence_factor = num(s, "divergence_factor", cfg.sim.divergence_factor);
   }
   try {
-    sc.sim.validate();
+    cfg.sim.validate();
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
 
   // --- linear-analysis defaults
-  sc.analysis.settling_band = sc.metrics.settling_band;
+  cfg.analysis.settling_band = sc.metrics.settling_band;
   if (d.contains("analysis")) {
     const json& a = d["analysis"];
-    auto& o = sc.analysis;
+    auto& o = cfg.analysis;
     if (a.contains("domain")) o.domain = a["domain"] == "continuous" ? lti::Domain::continuous : lti::Domain::discrete;
     if (a.contains("discretize")) o.method = lti::parse_method(a["discretize"].get<std::string>());
     o.prewarp_hz = num(a, "prewarp", o.prewarp_hz);
@@ -387,14 +420,14 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
     }
   }
   try {
-    sc.analysis.validate();
+    cfg.analysis.validate();
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
-  return sc;
+  return cfg;
 }
 
-Scenario load_scenario(const std::string& path, const std::vector<std::string>& sets) {
+Config load_config(const std::string& path, const std::vector<std::string>& sets) {
   std::ifstream f(path);
   if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
   json doc;
@@ -407,8 +440,27 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
     throw std::runtime_error(fmt::format("{}: invalid JSON: {}", path, p == std::string::npos ? w : w.substr(p)));
   }
   try {
-    apply_overrides(doc, sets);
-    return scenario_from_json(doc, std::filesystem::path(path).parent_path().string(), path);
+    // Values the parameter layer knows are set on the built config (drifts of the plant keep the
+    // controller's x -> V map); anything structural (types, files, presets) edits the document.
+    std::vector<std::string> typed, structural;
+    for (const auto& s : sets) {
+      try {
+        (config::is_parameter(config::split_assignment(s).first) ? typed : structural).push_back(s);
+      } catch (const std::invalid_argument& e) {
+        throw ConfigError("", e.what());
+      }
+    }
+    apply_overrides(doc, structural);
+    Config cfg = config_from_json(doc, std::filesystem::path(path).parent_path().string(), path);
+    for (const auto& s : typed) {
+      try {
+        config::apply_assignment(cfg, s);
+      } catch (const std::invalid_argument& e) {
+        throw ConfigError("--set", e.what());
+      }
+    }
+    if (const auto problems = cfg.problems(); !problems.empty()) throw ConfigError("", problems.front());
+    return cfg;
   } catch (const ConfigError& e) {
     throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
   } catch (const std::runtime_error&) {

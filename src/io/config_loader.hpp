@@ -1,6 +1,6 @@
 #pragma once
 /// @file config_loader.hpp
-/// Config file -> validated Scenario. Errors are io::ConfigError / std::runtime_error whose
+/// Config file -> validated Config (scenario + tool options). Errors are config::ConfigError / std::runtime_error whose
 /// message is one line naming the file and the key path.
 
 #include <string>
@@ -8,18 +8,23 @@
 
 #include <nlohmann/json.hpp>
 
-#include "scenario/scenario.hpp"
+#include "config/config.hpp"
+#include "config/schema.hpp"
 
 namespace piezo::io {
 
 /// Applies "a.b.c=value" overrides (value parsed as JSON when it is valid JSON, else a string).
 void apply_overrides(nlohmann::json& doc, const std::vector<std::string>& sets);
 
-/// Builds a Scenario from an already parsed document; `base_dir` resolves relative CSV paths.
-Scenario scenario_from_json(const nlohmann::json& doc, const std::string& base_dir, const std::string& source);
+using config::ConfigError;
 
-/// Reads, overrides, validates and builds. Throws std::runtime_error("<file>: <path>: <problem>").
-Scenario load_scenario(const std::string& path, const std::vector<std::string>& sets = {});
+/// Builds a Config from an already parsed document; `base_dir` resolves relative CSV paths.
+Config config_from_json(const nlohmann::json& doc, const std::string& base_dir, const std::string& source);
+
+/// Reads, overrides, validates and builds. `sets` are "path=value": parameters of the typed layer
+/// (config/parameters.hpp) are set on the built config, other keys edit the document before it is
+/// built. Throws std::runtime_error("<file>: <path>: <problem>").
+Config load_config(const std::string& path, const std::vector<std::string>& sets = {});
 
 /// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated). Throws with the
 /// file name and row number on a bad row.

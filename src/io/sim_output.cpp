@@ -18,7 +18,8 @@ namespace {
 json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 }  // namespace
 
-json to_json(const sim::SimResult& r, const Scenario& sc) {
+json to_json(const sim::SimResult& r, const Config& cfg) {
+  const Scenario& sc = cfg.scenario;
   json j;
   j["scenario"] = sc.name;
   j["status"] = r.status == sim::Status::ok ? "ok" : "diverged";
@@ -46,7 +47,7 @@ json to_json(const sim::SimResult& r, const Scenario& sc) {
   }
   const auto& s = r.stats;
   j["stats"] = {{"samples", s.samples},
-                {"integrator", sc.sim.integrator == IntegratorKind::exact ? "exact" : "cvode"},
+                {"integrator", cfg.sim.integrator == IntegratorKind::exact ? "exact" : "cvode"},
                 {"steps", s.integrator.steps},
                 {"rhs_evals", s.integrator.rhs_evals},
                 {"jac_evals", s.integrator.jac_evals},

@@ -6,12 +6,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "config/config.hpp"
 #include "sim/simulator.hpp"
 
 namespace piezo::io {
 
 /// The result as one JSON object: status, message, moves (metrics per move), stats.
-nlohmann::json to_json(const sim::SimResult& r, const Scenario& sc);
+nlohmann::json to_json(const sim::SimResult& r, const Config& cfg);
 /// Trace as CSV with a header of names with units.
 void write_trace_csv(const std::string& path, const sim::Trace& tr);
 /// Human-readable metrics table with units.

@@ -23,6 +23,7 @@ struct AnalysisOptions {
   bool root_locus = false;          ///< closed-loop poles of k C G over a gain range
   double rl_gain_min = 0.01, rl_gain_max = 100.0;
   int rl_points = 200;
+  bool operator==(const AnalysisOptions&) const = default;
 
   /// Throws std::invalid_argument naming the offending option.
   void validate() const;

@@ -94,15 +94,7 @@ StepResult step_response(const Rational& T, double duration, double band) {
 
 namespace {
 // C(z) of the controller object, its computation delay included.
-Rational controller_tf(const control::Controller& ctl) {
-  const control::ZTransferFunction c = ctl.transfer_function();
-  Rational r;
-  r.domain = Domain::discrete;
-  r.Ts = c.Ts;
-  r.num = c.num;
-  r.den = c.den;
-  return r;
-}
+Rational controller_tf(const control::Controller& ctl) { return ctl.transfer_function(); }
 
 Rational gain_tf(double k, const Rational& like) {
   Rational r = like;

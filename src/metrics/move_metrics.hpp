@@ -20,10 +20,12 @@ namespace piezo::metrics {
 
 struct Options {
   double settling_band = 0.02;
+  bool operator==(const Options&) const = default;
 };
 
 struct Hcb {
   double v_dc = 0.0, l_s = 0.0, i_0 = 0.0;
+  bool operator==(const Hcb&) const = default;
 };
 
 /// Samples of one curve; current/voltage may be null (measured position only).

@@ -36,6 +36,7 @@ struct ActuatorParams {
   double natural_frequency() const;
   /// Throws std::invalid_argument naming the first non-physical parameter.
   void validate() const;
+  bool operator==(const ActuatorParams&) const = default;
 };
 
 /// Table 3.2 (PPA40L) and Table 2.4 (PPA120XL) presets. `load_kg` selects m_total for the

@@ -21,6 +21,7 @@ struct TriggerSignal {
   double until = 1e300;  ///< square: stays high after this time
   std::vector<double> times;  ///< edges: toggle times, starting low
   bool value(double t_now) const;
+  bool operator==(const TriggerSignal&) const = default;
 };
 
 /// GPIO input qualification: the pin value seen by the program changes only after the raw input
@@ -42,18 +43,23 @@ struct Triggers {
   TriggerSignal safety;   ///< default: always high
   TriggerSignal charge;   ///< default: rises at t_charge
   TriggerSignal release;  ///< default: rises at t_charge + t_lead + t_hold
+  bool operator==(const Triggers&) const = default;
 };
 
 struct Trapezoid {
   double x_start = 0.0, x_high = 44e-6, x_low = 4e-6;
   double t_charge = 0.0, t_lead = 10e-3, t_hold = 20e-3, t_tail = 150e-6;
+  bool operator==(const Trapezoid&) const = default;
 };
 struct Step {
   double t = 0.0, x0 = 0.0, x1 = 0.0;
+  bool operator==(const Step&) const = default;
 };
 struct Pwl {
   std::vector<double> t, x;  ///< strictly increasing t
+  std::string file;          ///< the CSV it was read from (absolute), for writers; empty if built in code
   double at(double tq) const;
+  bool operator==(const Pwl&) const = default;
 };
 using Shape = std::variant<Trapezoid, Step, Pwl>;
 

@@ -1,49 +1,41 @@
 #pragma once
 /// @file scenario.hpp
-/// A validated scenario: everything a tool needs, in SI units. Built once from a config by
-/// io::load_scenario(); every tool takes a Scenario and returns a plain result struct.
+/// A validated scenario: the physical system (actuator, signal chain), the controller as designed,
+/// the reference, the disturbances and the metric settings, in SI units. Tool options (simulation,
+/// analysis) are not part of it: config/config.hpp bundles them with it.
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "chain/signal_chain.hpp"
 #include "control/controller.hpp"
 #include "disturbance/disturbance.hpp"
-#include "lti/analysis_options.hpp"
 #include "metrics/move_metrics.hpp"
 #include "model/actuator.hpp"
 #include "reference/trajectory.hpp"
 
 namespace piezo {
 
-enum class IntegratorKind { cvode, exact };
-
-/// Options of one simulation run (Ceres-style: plain struct, validated by validate()).
-struct SimOptions {
-  double t_end = 40e-3;
-  double output_dt = 1e-6;
-  IntegratorKind integrator = IntegratorKind::cvode;
-  double rtol = 1e-6;
-  double atol = 1e-8;        ///< fraction of each state's full scale
-  long max_steps = 100000;   ///< per sample interval
-  double divergence_factor = 100.0;
-  /// Throws std::invalid_argument naming the offending option.
-  void validate() const;
-};
-
 struct Scenario {
   std::string name;
   std::string source;  ///< config file it came from (for messages)
-  model::ActuatorParams actuator;
+  model::ActuatorParams actuator;  ///< the true plant
+  /// The signal chain. `chain.x_max` is what the controller assumes (its x -> V map): fixed when
+  /// the scenario is built, it does not follow later changes of the plant (section 4.3).
   chain::SignalChain chain;
-  control::Controller controller;
+  control::Controller controller;  ///< built from its design (controller.design())
   reference::Shape reference;
   reference::Triggers triggers;
   disturbance::Disturbances disturbance;
   std::optional<metrics::Hcb> hcb;
   metrics::Options metrics;
-  SimOptions sim;
-  lti::AnalysisOptions analysis;  ///< defaults for piezo-sim analyze
+
+  /// Every problem that would stop a tool, one line each ("actuator.m: expected > 0 kg"); empty
+  /// when the scenario can run. Does not throw.
+  std::vector<std::string> problems() const;
+  /// Equal physics, controller design, reference and settings (name and source are ignored).
+  bool same_as(const Scenario& o) const;
 };
 
 }  // namespace piezo

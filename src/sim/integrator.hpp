@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 
+#include "sim/options.hpp"
 #include "sim/plant.hpp"
 
 namespace piezo::sim {

@@ -10,7 +10,7 @@
 
 #include "units/quantity.hpp"
 
-namespace piezo {
+namespace piezo::sim {
 void SimOptions::validate() const {
   if (!(t_end > 0.0 && std::isfinite(t_end))) throw std::invalid_argument("simulation.t_end: expected > 0");
   if (!(output_dt > 0.0)) throw std::invalid_argument("simulation.output_dt: expected > 0");
@@ -20,9 +20,7 @@ void SimOptions::validate() const {
   if (!(rtol > 0.0) || !(atol > 0.0)) throw std::invalid_argument("simulation.rtol/atol: expected > 0");
 }
 
-}  // namespace piezo
 
-namespace piezo::sim {
 namespace {
 
 /// The digital side of the loop: what the MCU does at every ADC interrupt (Fig. 5.6).
@@ -101,15 +99,15 @@ std::vector<metrics::MoveMetrics> evaluate_moves(const Trace& tr, const std::vec
   return out;
 }
 
-SimResult simulate(const Scenario& sc) {
+SimResult simulate(const Scenario& sc, const SimOptions& opt) {
   SimResult r;
-  simulate(sc, r);
+  simulate(sc, opt, r);
   return r;
 }
 
-void simulate(const Scenario& sc, SimResult& res) {
+void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const auto wall0 = std::chrono::steady_clock::now();
-  sc.sim.validate();
+  opt.validate();
   res.status = Status::ok;
   res.message.clear();
   res.warnings.clear();
@@ -117,12 +115,12 @@ void simulate(const Scenario& sc, SimResult& res) {
   res.t_end_reached = 0.0;
   res.trace.clear();
   const Plant plant(sc);
-  auto integ = sc.sim.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, sc.sim);
+  auto integ = opt.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, opt);
   DigitalLoop loop(sc, plant);
 
   const double Ts = sc.controller.sample_time();
-  const double dt = sc.sim.output_dt;
-  const double t_end = sc.sim.t_end;
+  const double dt = opt.output_dt;
+  const double t_end = opt.t_end;
   const auto n_out = static_cast<long>(std::floor(t_end / dt * (1 + 1e-12))) + 1;
   res.trace.reserve(static_cast<size_t>(n_out));
 
@@ -133,7 +131,7 @@ void simulate(const Scenario& sc, SimResult& res) {
 
   State y = plant.initial_state();
   Held held;
-  const double x_lim = sc.sim.divergence_factor * sc.actuator.stroke;
+  const double x_lim = opt.divergence_factor * sc.actuator.stroke;
   const double v_lim = 1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min));
   const double u_lim = 1e6 * std::max(sc.chain.x_max, sc.actuator.stroke);
 
@@ -163,7 +161,7 @@ void simulate(const Scenario& sc, SimResult& res) {
     if (!s.allFinite()) why = "the state is not finite";
     else if (std::fabs(s[kPos]) > x_lim)
       why = fmt::format("|x| = {} exceeds {:g} x stroke", units::format(std::fabs(s[kPos]), "m"),
-                        sc.sim.divergence_factor);
+                        opt.divergence_factor);
     else if (std::fabs(s[kVc]) > v_lim) why = fmt::format("|Vc| = {}", units::format(std::fabs(s[kVc]), "V"));
     else if (std::fabs(loop.controller().raw_output()) > u_lim) why = "the controller output grows without bound";
     if (why.empty()) return false;
@@ -231,7 +229,7 @@ void simulate(const Scenario& sc, SimResult& res) {
   res.metrics = evaluate_moves(res.trace, res.moves, sc);
   res.stats.integrator = integ->stats();
   if (res.stats.current_limited > 0) {
-    if (sc.sim.integrator == IntegratorKind::exact)
+    if (opt.integrator == IntegratorKind::exact)
       res.warnings.push_back("the amplifier current limit was exceeded; the exact path ignores it (use cvode)");
     else
       res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));

@@ -11,6 +11,7 @@
 #include "metrics/move_metrics.hpp"
 #include "reference/trajectory.hpp"
 #include "scenario/scenario.hpp"
+#include "sim/options.hpp"
 #include "sim/integrator.hpp"
 #include "sim/trace.hpp"
 
@@ -42,10 +43,10 @@ struct SimResult {
 
 /// Runs the scenario. Throws std::invalid_argument for options that cannot run (for example
 /// the exact integrator with a non-linear input); divergence is reported in the result.
-SimResult simulate(const Scenario& sc);
+SimResult simulate(const Scenario& sc, const SimOptions& opt);
 /// Same, reusing `out`'s buffers (no allocation once they are large enough): for loops that run
 /// thousands of simulations (tune, fit, sweep).
-void simulate(const Scenario& sc, SimResult& out);
+void simulate(const Scenario& sc, const SimOptions& opt, SimResult& out);
 
 /// Metrics of every move on a trace (the same module serves measured curves).
 std::vector<metrics::MoveMetrics> evaluate_moves(const Trace& tr, const std::vector<reference::Move>& moves,

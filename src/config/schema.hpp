@@ -7,10 +7,11 @@
 
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
-namespace piezo::io {
+namespace piezo::config {
 
 /// A bad config: `what()` is one line "<key path>: <problem>".
 class ConfigError : public std::runtime_error {
@@ -26,8 +27,16 @@ class ConfigError : public std::runtime_error {
 /// The scenario schema shipped as configs/schema.json.
 const nlohmann::json& scenario_schema();
 
+/// The node of the scenario schema at a key path given as keys, "[]" stepping into array items
+/// ({"controller", "sections", "[]", "frequency"}); nullptr when the schema has no such key.
+const nlohmann::json* schema_node(const std::vector<std::string>& keys);
+
+/// Range check of one SI value against a schema node (minimum, maximum, exclusive bounds, integer
+/// type): empty when within range, else the problem ("expected > 0 kg, got -1 kg").
+std::string range_problem(double x, const nlohmann::json& node);
+
 /// Checks `doc` against `schema`; returns a copy with quantities converted to SI numbers.
 /// Throws ConfigError naming the first offending key path.
 nlohmann::json validate_and_normalise(const nlohmann::json& doc, const nlohmann::json& schema);
 
-}  // namespace piezo::io
+}  // namespace piezo::config

@@ -1,4 +1,4 @@
-#include "io/schema_validator.hpp"
+#include "config/schema.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +8,7 @@
 
 #include "units/quantity.hpp"
 
-namespace piezo::io {
+namespace piezo::config {
 
 extern const char* const kScenarioSchemaText;  // generated from configs/schema.json
 
@@ -64,16 +64,9 @@ bool has_type(const json& v, const std::string& t) {
   return false;
 }
 
-void check_range(double x, const json& s, const std::string& path, const std::string& unit) {
-  auto fmtv = [&](double v) { return unit.empty() ? fmt::format("{:g}", v) : units::format(v, unit); };
-  if (s.contains("minimum") && x < s["minimum"].get<double>())
-    throw ConfigError(path, fmt::format("expected >= {}, got {}", fmtv(s["minimum"]), fmtv(x)));
-  if (s.contains("exclusiveMinimum") && !(x > s["exclusiveMinimum"].get<double>()))
-    throw ConfigError(path, fmt::format("expected > {}, got {}", fmtv(s["exclusiveMinimum"]), fmtv(x)));
-  if (s.contains("maximum") && x > s["maximum"].get<double>())
-    throw ConfigError(path, fmt::format("expected <= {}, got {}", fmtv(s["maximum"]), fmtv(x)));
-  if (s.contains("exclusiveMaximum") && !(x < s["exclusiveMaximum"].get<double>()))
-    throw ConfigError(path, fmt::format("expected < {}, got {}", fmtv(s["exclusiveMaximum"]), fmtv(x)));
+void check_range(double x, const json& s, const std::string& path, const std::string&) {
+  const std::string why = range_problem(x, s);
+  if (!why.empty()) throw ConfigError(path, why);
 }
 
 json walk(const json& v, const json& s, const std::string& path) {
@@ -181,6 +174,36 @@ json walk(const json& v, const json& s, const std::string& path) {
 
 }  // namespace
 
+std::string range_problem(double x, const json& s) {
+  const std::string unit = s.contains("x-kind") ? std::string(units::kind(s["x-kind"].get<std::string>()).si_unit) : "";
+  auto fmtv = [&](double v) { return unit.empty() ? fmt::format("{:g}", v) : units::format(v, unit); };
+  if (!std::isfinite(x)) return "expected a finite value";
+  if (s.contains("minimum") && x < s["minimum"].get<double>())
+    return fmt::format("expected >= {}, got {}", fmtv(s["minimum"]), fmtv(x));
+  if (s.contains("exclusiveMinimum") && !(x > s["exclusiveMinimum"].get<double>()))
+    return fmt::format("expected > {}, got {}", fmtv(s["exclusiveMinimum"]), fmtv(x));
+  if (s.contains("maximum") && x > s["maximum"].get<double>())
+    return fmt::format("expected <= {}, got {}", fmtv(s["maximum"]), fmtv(x));
+  if (s.contains("exclusiveMaximum") && !(x < s["exclusiveMaximum"].get<double>()))
+    return fmt::format("expected < {}, got {}", fmtv(s["exclusiveMaximum"]), fmtv(x));
+  if (s.value("type", "") == "integer" && x != std::floor(x)) return fmt::format("expected an integer, got {:g}", x);
+  return {};
+}
+
+const json* schema_node(const std::vector<std::string>& keys) {
+  const json* node = &scenario_schema();
+  for (const auto& k : keys) {
+    if (k == "[]") {
+      if (!node->contains("items")) return nullptr;
+      node = &(*node)["items"];
+      continue;
+    }
+    if (!node->contains("properties") || !(*node)["properties"].contains(k)) return nullptr;
+    node = &(*node)["properties"][k];
+  }
+  return node;
+}
+
 json validate_and_normalise(const json& doc, const json& schema) { return walk(doc, schema, ""); }
 
-}  // namespace piezo::io
+}  // namespace piezo::config

@@ -1,0 +1,22 @@
+#include "config/config.hpp"
+
+#include <stdexcept>
+
+namespace piezo {
+
+std::vector<std::string> Config::problems() const {
+  std::vector<std::string> p = scenario.problems();
+  try {
+    sim.validate();
+  } catch (const std::invalid_argument& e) {
+    p.emplace_back(e.what());
+  }
+  try {
+    analysis.validate();
+  } catch (const std::invalid_argument& e) {
+    p.emplace_back(e.what());
+  }
+  return p;
+}
+
+}  // namespace piezo

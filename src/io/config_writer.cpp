@@ -1,0 +1,151 @@
+#include "io/config_writer.hpp"
+
+#include <cmath>
+#include <filesystem>
+
+#include "io/atomic_file.hpp"
+
+namespace piezo::io {
+
+using nlohmann::json;
+
+namespace {
+
+std::string relative_to(const std::string& file, const std::string& dir) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path base = fs::absolute(dir.empty() ? fs::path(".") : fs::path(dir), ec);
+  const fs::path rel = fs::path(file).lexically_relative(base.lexically_normal());
+  return rel.empty() ? file : rel.string();
+}
+
+json trigger(const reference::TriggerSignal& s) {
+  using K = reference::TriggerSignal::Kind;
+  const char* type = s.kind == K::high ? "high" : s.kind == K::low ? "low" : s.kind == K::step ? "step"
+                     : s.kind == K::square ? "square" : "edges";
+  json j = {{"type", type}, {"t", s.t}, {"period", s.period}, {"duty", s.duty}, {"until", s.until}};
+  if (s.kind == K::edges) j["times"] = s.times;
+  return j;
+}
+
+json section(const control::SectionDesign& d) {
+  json j = {{"type", control::to_string(d.type)}};
+  if (d.gain != 1.0) j["gain"] = d.gain;
+  auto put = [&](const char* key, const std::optional<double>& v) {
+    if (v) j[key] = *v;
+  };
+  put("zero", d.zero);
+  put("pole", d.pole);
+  put("frequency", d.frequency);
+  put("pole_frequency", d.pole_frequency);
+  put("zeta_z", d.zeta_z);
+  put("zeta_p", d.zeta_p);
+  if (d.type == control::SectionType::first_order || d.type == control::SectionType::second_order) {
+    const int n = d.type == control::SectionType::first_order ? 2 : 3;
+    j["num"] = std::vector<double>(d.num.begin(), d.num.begin() + n);
+    j["den"] = std::vector<double>(d.den.begin(), d.den.begin() + n);
+  }
+  return j;
+}
+
+}  // namespace
+
+json config_to_json(const Config& c, const std::string& target_dir) {
+  const Scenario& sc = c.scenario;
+  json j;
+  j["name"] = sc.name;
+  const auto& a = sc.actuator;
+  j["actuator"] = {{"R", a.R}, {"C", a.C}, {"T", a.T}, {"m", a.m}, {"k", a.k}, {"b", a.b},
+                   {"stroke", a.stroke}, {"v_min", a.v_min}, {"v_max", a.v_max}};
+  const auto& ch = sc.chain;
+  json chain;
+  chain["amplifier"] = {{"gain", ch.amp.gain}, {"bandwidth", ch.amp.bandwidth_hz}, {"v_out_min", ch.amp.v_out_min},
+                        {"v_out_max", ch.amp.v_out_max}, {"i_source_max", ch.amp.i_source_max},
+                        {"i_sink_max", ch.amp.i_sink_max}};
+  chain["sensor"] = {{"enabled", ch.sensor.enabled}, {"gain", ch.sensor.gain}, {"offset", ch.sensor.offset},
+                     {"bandwidth", ch.sensor.bandwidth_hz}, {"noise_rms", ch.sensor.noise_rms},
+                     {"seed", ch.sensor.seed}};
+  chain["divider"] = {{"enabled", ch.divider.enabled}, {"ratio", ch.divider.ratio},
+                      {"bandwidth", ch.divider.bandwidth_hz}};
+  chain["adc"] = {{"v_min", ch.adc.v_min}, {"v_max", ch.adc.v_max}, {"bits", ch.adc.bits}};
+  chain["dac"] = {{"v_min", ch.dac.conv.v_min}, {"v_max", ch.dac.conv.v_max}, {"bits", ch.dac.conv.bits},
+                  {"linear_min", ch.dac.linear_min}, {"linear_max", ch.dac.linear_max}};
+  chain["level_shift"] = {{"enabled", ch.shift.enabled}, {"gain", ch.shift.gain}, {"offset", ch.shift.offset}};
+  chain["mapping"] = {{"x_max", ch.x_max}, {"v_span", ch.v_span}};
+  j["chain"] = chain;
+
+  const auto& d = sc.controller.design();
+  json cj;
+  cj["type"] = d.structure == control::Structure::feedforward ? "open_loop" : "feedback";
+  cj["sample_rate"] = d.sample_rate;
+  cj["gain"] = d.gain;
+  if (d.structure == control::Structure::feedback) {
+    cj["sections"] = json::array();
+    for (const auto& s : d.sections) cj["sections"].push_back(section(s));
+  }
+  cj["delay_samples"] = d.delay_samples;
+  if (d.computation_delay != 0.0) cj["computation_delay"] = d.computation_delay;
+  json sat = {{"anti_windup", d.saturation.anti_windup}};
+  if (d.saturation.min) sat["min"] = *d.saturation.min;
+  if (d.saturation.max) sat["max"] = *d.saturation.max;
+  cj["saturation"] = sat;
+  j["controller"] = cj;
+  j["description"] = "C(z) = " + control::printed_form(sc.controller, 6);
+
+  if (const auto* tz = std::get_if<reference::Trapezoid>(&sc.reference)) {
+    j["reference"] = {{"type", "trapezoid"}, {"x_start", tz->x_start}, {"x_high", tz->x_high}, {"x_low", tz->x_low},
+                      {"t_charge", tz->t_charge}, {"t_lead", tz->t_lead}, {"t_hold", tz->t_hold},
+                      {"t_tail", tz->t_tail}};
+    j["triggers"] = {{"qualification_samples", sc.triggers.qualification_samples},
+                     {"safety", trigger(sc.triggers.safety)},
+                     {"charge", trigger(sc.triggers.charge)},
+                     {"release", trigger(sc.triggers.release)}};
+  } else if (const auto* st = std::get_if<reference::Step>(&sc.reference)) {
+    j["reference"] = {{"type", "step"}, {"t", st->t}, {"x0", st->x0}, {"x1", st->x1}};
+  } else {
+    const auto& pw = std::get<reference::Pwl>(sc.reference);
+    j["reference"] = {{"type", "pwl"}, {"file", relative_to(pw.file, target_dir)}};
+  }
+
+  json dist = json::object();
+  if (const auto& b = sc.disturbance.base) {
+    json bj = {{"frequency", b->frequency}, {"amplitude_pp", b->amplitude_pp}, {"decay", b->decay},
+               {"phase_deg", b->phase_rad * 180.0 / M_PI}};
+    if (b->start_at_release) bj["start"] = "release";
+    else bj["start"] = b->start;
+    dist["base_vibration"] = bj;
+  }
+  if (const auto& f = sc.disturbance.force) {
+    using K = disturbance::Force::Kind;
+    json fj = {{"type", f->kind == K::constant ? "constant" : f->kind == K::step ? "step" : "pwl"},
+               {"value", f->value}, {"t", f->t}};
+    if (f->kind == K::pwl) fj["file"] = relative_to(f->curve.file, target_dir);
+    dist["force"] = fj;
+  }
+  if (!dist.empty()) j["disturbance"] = dist;
+  if (sc.hcb) j["hcb"] = {{"v_dc", sc.hcb->v_dc}, {"l_s", sc.hcb->l_s}, {"i_0", sc.hcb->i_0}};
+  j["metrics"] = {{"settling_band", sc.metrics.settling_band}};
+
+  const auto& s = c.sim;
+  j["simulation"] = {{"t_end", s.t_end}, {"output_dt", s.output_dt},
+                     {"integrator", s.integrator == sim::IntegratorKind::exact ? "exact" : "cvode"},
+                     {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps},
+                     {"divergence_factor", s.divergence_factor}};
+  const auto& o = c.analysis;
+  json an = {{"domain", o.domain == lti::Domain::continuous ? "continuous" : "discrete"},
+             {"discretize", lti::to_string(o.method)}, {"prewarp", o.prewarp_hz},
+             {"chain_dynamics", o.chain_dynamics}, {"delay_samples", o.plant_delay_samples},
+             {"f_min", o.f_min_hz}, {"f_max", o.f_max_hz}, {"bode_points", o.bode_points},
+             {"step_duration", o.step_duration}};
+  if (o.root_locus) an["root_locus"] = {{"gain_min", o.rl_gain_min}, {"gain_max", o.rl_gain_max}, {"points", o.rl_points}};
+  j["analysis"] = an;
+  return j;
+}
+
+void write_config(const std::string& path, const Config& c) {
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  const json j = config_to_json(c, dir);
+  write_atomically(path, [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+}
+
+}  // namespace piezo::io
