@@ -109,8 +109,8 @@ json config_to_json(const Config& c, const std::string& target_dir) {
 
   json dist = json::object();
   if (const auto& b = sc.disturbance.base) {
-    json bj = {{"frequency", b->frequency}, {"amplitude_pp", b->amplitude_pp}, {"decay", b->decay},
-               {"phase_deg", b->phase_rad * 180.0 / M_PI}};
+    json bj = {{"frequency", b->frequency}, {"amplitude_pp", b->amplitude_pp}, {"phase_deg", b->phase_rad * 180.0 / M_PI}};
+    if (b->decay > 0.0) bj["decay"] = b->decay;  // 0 = no decay (the default)
     if (b->start_at_release) bj["start"] = "release";
     else bj["start"] = b->start;
     dist["base_vibration"] = bj;
@@ -135,8 +135,9 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   json an = {{"domain", o.domain == lti::Domain::continuous ? "continuous" : "discrete"},
              {"discretize", lti::to_string(o.method)}, {"prewarp", o.prewarp_hz},
              {"chain_dynamics", o.chain_dynamics}, {"delay_samples", o.plant_delay_samples},
-             {"f_min", o.f_min_hz}, {"f_max", o.f_max_hz}, {"bode_points", o.bode_points},
-             {"step_duration", o.step_duration}};
+             {"f_min", o.f_min_hz}, {"step_duration", o.step_duration}};
+  if (o.f_max_hz > 0) an["f_max"] = o.f_max_hz;  // 0 = automatic
+  if (o.bode_points > 0) an["bode_points"] = o.bode_points;  // 0 (none) is the default, not a schema value
   if (o.root_locus) an["root_locus"] = {{"gain_min", o.rl_gain_min}, {"gain_max", o.rl_gain_max}, {"points", o.rl_points}};
   j["analysis"] = an;
   return j;
