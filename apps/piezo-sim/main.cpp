@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   piezo::app::add_run_command(app, exit_code);
   piezo::app::add_analyze_command(app, exit_code);
+  piezo::app::add_config_command(app, exit_code);
   // Usage errors as one line, like every other error of the tool.
   app.failure_message([](const CLI::App* a, const CLI::Error& e) {
     return std::string("piezo-sim: ") + e.what() + " (see " + a->get_name() + " --help)\n";

@@ -210,6 +210,7 @@ double parse_as(std::string_view text, const Kind& k) {
 std::string format(double si, std::string_view unit, int significant) {
   if (!std::isfinite(si)) return fmt::format("{} {}", si, unit);
   if (unit == "%") return fmt::format("{:.{}g} %", si * 100.0, significant);
+  if (unit == "kg") return format(si * 1e3, "g", significant);  // prefixes go on the gram: 800 g, 1.2 kg
   if (si == 0.0) return fmt::format("0 {}", unit);
   static const std::vector<std::pair<double, const char*>> p = {
       {1e9, "G"}, {1e6, "M"}, {1e3, "k"}, {1.0, ""}, {1e-3, "m"}, {1e-6, "u"}, {1e-9, "n"}, {1e-12, "p"}};
