@@ -1,1 +1,2 @@
 add_subdirectory(piezo-sim)
+add_subdirectory(piezo-sweep)

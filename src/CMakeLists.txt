@@ -34,12 +34,17 @@ add_library(piezo
   config/parameters.cpp
   io/config_loader.cpp
   io/config_writer.cpp
+  io/sweep_output.cpp
+  sweep/plan.cpp
+  sweep/sweep.cpp
   io/atomic_file.cpp
   io/sim_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+find_package(OpenMP REQUIRED)
+target_link_libraries(piezo PUBLIC OpenMP::OpenMP_CXX)
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)

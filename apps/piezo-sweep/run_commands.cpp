@@ -1,0 +1,173 @@
+// `piezo-sweep sensitivity | grid | montecarlo`: plan, run on all cores, write, summarise.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include "commands.hpp"
+#include "io/config_loader.hpp"
+#include "io/sweep_output.hpp"
+#include "sweep/sweep.hpp"
+
+namespace piezo::app {
+
+namespace {
+
+struct Args {
+  std::string mode;
+  std::string config = "configs/default.json";
+  std::vector<std::string> sets, controllers;
+  std::string params = "m,k,T,b", range = "50%:150%";
+  int steps = 5;
+  std::vector<std::string> grid, dists;
+  std::size_t samples = 1000;
+  std::uint64_t seed = 1;
+  bool remap = false, cosim = false, plot = false, json = false;
+  int threads = 0;
+  std::string shard, out = "out/sweep";
+};
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  while (i <= s.size()) {
+    const auto j = s.find(',', i);
+    const std::string item = s.substr(i, j == std::string::npos ? std::string::npos : j - i);
+    if (!item.empty()) out.push_back(item);
+    if (j == std::string::npos) break;
+    i = j + 1;
+  }
+  return out;
+}
+
+int run(const Args& a) {
+  try {
+    const Config base = io::load_config(a.config, a.sets);
+    sweep::Plan plan;
+    try {
+      if (a.mode == "sensitivity") plan = sweep::sensitivity_plan(base, split_list(a.params), a.range, a.steps);
+      else if (a.mode == "grid") plan = sweep::grid_plan(base, a.grid);
+      else plan = sweep::montecarlo_plan(base, a.dists, a.samples, a.seed);
+      plan.remap = a.remap;
+      if (!a.controllers.empty()) {
+        plan.controllers.clear();
+        for (const auto& f : a.controllers) {
+          const Config c = io::load_config(f);
+          const std::string name = std::filesystem::path(f).stem().string();
+          if (name.find_first_of(",\"") != std::string::npos)
+            throw std::invalid_argument(fmt::format("--controllers: '{}': a name may not contain ',' or '\"'", f));
+          plan.controllers.push_back({name, c.scenario.controller.design()});
+        }
+      }
+      sweep::check_plan(plan, base);
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+    }
+    sweep::Options opt;
+    opt.cosim = a.cosim;
+    opt.threads = a.threads;
+    opt.keep_poles = plan.mode == sweep::Mode::sensitivity;
+    if (!a.shard.empty()) {
+      try {
+        std::tie(opt.first, opt.last) = sweep::shard_rows(a.shard, plan.size());
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(e.what());
+      }
+    }
+    // The output folder must be usable before the work starts.
+    std::filesystem::create_directories(a.out);
+    if (::isatty(2)) {
+      opt.progress = [](std::size_t done, std::size_t n) {
+        static auto last = std::chrono::steady_clock::now();
+        const auto now = std::chrono::steady_clock::now();
+        if (done != n && now - last < std::chrono::milliseconds(100)) return;
+        last = now;
+        const int w = 40, filled = n ? static_cast<int>(w * done / n) : w;
+        std::fprintf(stderr, "\r[%s%s] %zu/%zu", std::string(static_cast<std::size_t>(filled), '#').c_str(),
+                     std::string(static_cast<std::size_t>(w - filled), ' ').c_str(), done, n);
+        if (done == n) std::fputc('\n', stderr);
+      };
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const sweep::Result res = sweep::run(plan, base, opt);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    io::write_sweep(a.out, plan, base, res, a.cosim, a.shard);
+    if (a.plot && a.shard.empty()) io::plot_sweep(a.out, plan);
+    const auto info = sweep::run_info(plan, base, a.cosim);
+    const auto words = sweep::summary(info, res.rows);
+    if (a.json) {
+      nlohmann::json j = {{"mode", a.mode}, {"rows", res.rows.size()}, {"total", res.total}, {"summary", words},
+                          {"out", a.out}};
+      std::fputs((j.dump() + "\n").c_str(), stdout);
+    } else {
+      std::string s;
+      for (const auto& w : words) s += w + "\n";
+      s += fmt::format("{} variant(s) x {} controller(s): rows {}..{} of {} in {:.2f} s; wrote {}/results.csv, results.json, summary.txt\n",
+                       plan.variants(), plan.controllers.size(), res.first, res.last == 0 ? 0 : res.last - 1, res.total,
+                       secs, a.out);
+      std::fputs(s.c_str(), stdout);
+    }
+    std::fflush(stdout);
+    std::fprintf(stderr, "piezo-sweep: %zu rows in %.3f s (%.0f rows/s)\n", res.rows.size(), secs,
+                 secs > 0 ? static_cast<double>(res.rows.size()) / secs : 0.0);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "piezo-sweep: %s\n", e.what());
+    return 1;
+  }
+}
+
+CLI::App* common(CLI::App& app, const char* name, const char* what, const std::shared_ptr<Args>& a, int& exit_code) {
+  auto* cmd = app.add_subcommand(name, what);
+  a->mode = name;
+  cmd->add_option("config", a->config, "base scenario JSON")->capture_default_str();
+  cmd->add_option("--set", a->sets, "change a base value first, e.g. --set m=0.5kg");
+  cmd->add_option("--controllers", a->controllers, "sweep the controllers of these configs instead (comma-separated)")
+      ->delimiter(',');
+  cmd->add_flag("--remap", a->remap, "recompute the controller's x -> V map for every variant (default: nominal, section 4.3)");
+  cmd->add_flag("--cosim", a->cosim, "also co-simulate every variant (full chain, the scenario's reference)");
+  cmd->add_option("--threads", a->threads, "threads (default: all cores); results do not depend on it");
+  cmd->add_option("--shard", a->shard, "run slice I of N of the rows, e.g. 2/8 (join with piezo-sweep merge)");
+  cmd->add_option("--out", a->out, "output folder")->capture_default_str();
+  cmd->add_flag("--plot", a->plot, "draw the plots (gnuplot) into --out");
+  cmd->add_flag("--json", a->json, "print a JSON summary");
+  cmd->callback([a, &exit_code] { exit_code = run(*a); });
+  return cmd;
+}
+
+}  // namespace
+
+void add_run_commands(CLI::App& app, int& exit_code) {
+  auto s = std::make_shared<Args>();
+  auto* sens = common(app, "sensitivity", "one parameter at a time over a % range (section 4.3)", s, exit_code);
+  sens->add_option("--params", s->params, "parameters, comma-separated (short names m k T b C R or any path)")
+      ->capture_default_str();
+  sens->add_option("--range", s->range, "range in % of each nominal value")->capture_default_str();
+  sens->add_option("--steps", s->steps, "values per parameter")->capture_default_str();
+  sens->footer(
+      "Example (section 4.3, Fig. 4.8-4.11):\n  piezo-sweep sensitivity configs/dissertation/table4.3-notch.json "
+      "--params m,k,T,b --range 50%:150% --steps 5 --controllers configs/dissertation/table4.3-notch.json,"
+      "configs/dissertation/table4.3-lag.json,configs/dissertation/table4.3-lead.json --plot");
+
+  auto g = std::make_shared<Args>();
+  auto* grid = common(app, "grid", "full-factorial grid of parameter ranges (stability map)", g, exit_code);
+  grid->add_option("--param", g->grid, "name=lo:hi:steps, absolute with units or in % of nominal")->required();
+  grid->footer("Example:\n  piezo-sweep grid configs/default.json --param m=0.4kg:1.2kg:9 --param k=50%:150%:11 --plot");
+
+  auto m = std::make_shared<Args>();
+  auto* mc = common(app, "montecarlo", "Monte Carlo over manufacturing spread and load", m, exit_code);
+  mc->add_option("--samples", m->samples, "number of samples")->capture_default_str();
+  mc->add_option("--dist", m->dists, "name=normal(mean,sd) | uniform(lo,hi) | lognormal(median,sigma%)")->required();
+  mc->add_option("--seed", m->seed, "seed; sample i depends on (seed, i) only")->capture_default_str();
+  mc->footer(
+      "Example:\n  piezo-sweep montecarlo configs/default.json --samples 10000 --dist m=normal(0.8kg,5%) "
+      "--dist k=uniform(80N/um,100N/um) --dist T=lognormal(27N/V,3%) --seed 7");
+}
+
+}  // namespace piezo::app

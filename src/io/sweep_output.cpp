@@ -1,0 +1,402 @@
+#include "io/sweep_output.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "io/atomic_file.hpp"
+#include "io/gnuplot.hpp"
+
+namespace piezo::io {
+
+using nlohmann::json;
+using sweep::Mode;
+using sweep::Row;
+using sweep::RunInfo;
+
+namespace {
+
+std::string column_name(const std::string& path) {
+  return path.rfind("actuator.", 0) == 0 ? path.substr(9) : path;  // m, k, T, b, C, R, stroke, ...
+}
+
+std::vector<std::string> columns(const RunInfo& info) {
+  std::vector<std::string> c = {"controller", "index"};
+  if (info.mode == Mode::sensitivity) c.insert(c.end(), {"param", "factor"});
+  for (const auto& p : info.params) {
+    c.push_back(column_name(p));
+    c.push_back(column_name(p) + "_factor");
+  }
+  c.insert(c.end(), {"max_pole_radius", "stable", "gm_db", "pm_deg", "rise_s", "overshoot_pct", "undershoot_pct",
+                     "settling_s", "ms", "dominant_wn_hz", "dominant_zeta", "max_pole_freq_hz"});
+  if (info.cosim)
+    c.insert(c.end(), {"cosim_status", "cosim_t_sw_s", "cosim_overshoot_pct", "cosim_undershoot_pct",
+                       "cosim_settling_s", "cosim_i_peak_a"});
+  c.push_back("error");
+  return c;
+}
+
+std::string num(double v) { return std::isfinite(v) ? fmt::format("{}", v) : std::string("nan"); }  // shortest round-trip
+
+/// Text cells may not hold the separator or quotes: they are replaced so that a row is one line.
+std::string cell(std::string s) {
+  for (char& ch : s)
+    if (ch == ',' || ch == '"' || ch == '\n' || ch == '\r') ch = ch == ',' ? ';' : ' ';
+  return s;
+}
+
+std::string rows_csv(const RunInfo& info, const std::vector<Row>& rows) {
+  std::string out;
+  for (const Row& r : rows) {
+    std::vector<std::string> f = {cell(info.controllers.at(r.controller)), std::to_string(r.index)};
+    if (info.mode == Mode::sensitivity) {
+      f.push_back(column_name(info.params.at(static_cast<std::size_t>(r.variant.param))));
+      f.push_back(num(r.variant.factor));
+    }
+    for (std::size_t j = 0; j < info.params.size(); ++j) {
+      f.push_back(num(r.variant.values[j]));
+      f.push_back(num(r.variant.values[j] / info.nominal[j]));
+    }
+    for (double v : {r.max_pole_radius}) f.push_back(num(v));
+    f.push_back(r.error.empty() && r.stable ? "1" : "0");
+    for (double v : {r.gm_db, r.pm_deg, r.rise_s, r.overshoot_pct, r.undershoot_pct, r.settling_s, r.ms,
+                     r.dominant_wn_hz, r.dominant_zeta, r.max_pole_freq_hz})
+      f.push_back(num(v));
+    if (info.cosim) {
+      f.push_back(cell(r.cosim_status));
+      for (double v : {r.cosim_t_sw_s, r.cosim_overshoot_pct, r.cosim_undershoot_pct, r.cosim_settling_s, r.cosim_i_peak_a})
+        f.push_back(num(v));
+    }
+    f.push_back(cell(r.error));
+    std::string line;
+    for (std::size_t k = 0; k < f.size(); ++k) line += (k ? "," : "") + f[k];
+    out += line + "\n";
+  }
+  return out;
+}
+
+json info_json(const RunInfo& i) {
+  json params = json::array();
+  for (std::size_t j = 0; j < i.params.size(); ++j)
+    params.push_back({{"path", i.params[j]}, {"column", column_name(i.params[j])}, {"unit", i.units[j]}, {"nominal", i.nominal[j]}});
+  return {{"mode", sweep::to_string(i.mode)}, {"config", i.config}, {"fingerprint", i.fingerprint},
+          {"total", i.total}, {"cosim", i.cosim}, {"params", params}, {"controllers", i.controllers}};
+}
+
+RunInfo info_from_json(const json& j) {
+  RunInfo i;
+  const std::string mode = j.at("mode").get<std::string>();
+  i.mode = mode == "grid" ? Mode::grid : mode == "montecarlo" ? Mode::montecarlo : Mode::sensitivity;
+  i.config = j.at("config").get<std::string>();
+  i.fingerprint = j.at("fingerprint").get<std::string>();
+  i.total = j.at("total").get<std::size_t>();
+  i.cosim = j.at("cosim").get<bool>();
+  for (const auto& p : j.at("params")) {
+    i.params.push_back(p.at("path").get<std::string>());
+    i.units.push_back(p.at("unit").get<std::string>());
+    i.nominal.push_back(p.at("nominal").get<double>());
+  }
+  i.controllers = j.at("controllers").get<std::vector<std::string>>();
+  return i;
+}
+
+json row_json(const RunInfo& info, const Row& r) {
+  auto n = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+  json values = json::object();
+  for (std::size_t j = 0; j < info.params.size(); ++j) values[column_name(info.params[j])] = n(r.variant.values[j]);
+  json j = {{"index", r.index}, {"controller", info.controllers.at(r.controller)}, {"values", values},
+            {"stable", r.error.empty() && r.stable}, {"max_pole_radius", n(r.max_pole_radius)},
+            {"max_pole_freq_hz", n(r.max_pole_freq_hz)}, {"gm_db", n(r.gm_db)}, {"pm_deg", n(r.pm_deg)},
+            {"ms", n(r.ms)}, {"dominant_wn_hz", n(r.dominant_wn_hz)}, {"dominant_zeta", n(r.dominant_zeta)},
+            {"rise_s", n(r.rise_s)}, {"overshoot_pct", n(r.overshoot_pct)}, {"undershoot_pct", n(r.undershoot_pct)},
+            {"settling_s", n(r.settling_s)}};
+  if (info.mode == Mode::sensitivity) {
+    j["param"] = column_name(info.params.at(static_cast<std::size_t>(r.variant.param)));
+    j["factor"] = r.variant.factor;
+  }
+  if (info.cosim)
+    j["cosim"] = {{"status", r.cosim_status}, {"t_sw_s", n(r.cosim_t_sw_s)}, {"overshoot_pct", n(r.cosim_overshoot_pct)},
+                  {"undershoot_pct", n(r.cosim_undershoot_pct)}, {"settling_s", n(r.cosim_settling_s)},
+                  {"i_peak_a", n(r.cosim_i_peak_a)}};
+  if (!r.error.empty()) j["error"] = cell(r.error);  // as in the CSV, so merged shards give the same bytes
+  return j;
+}
+
+double parse_num(const std::string& t) {
+  if (t == "nan") return NAN;
+  double v = 0;
+  const auto res = std::from_chars(t.data(), t.data() + t.size(), v);
+  if (res.ec != std::errc() || res.ptr != t.data() + t.size()) throw std::runtime_error("'" + t + "' is not a number");
+  return v;
+}
+
+std::vector<std::string> split_line(const std::string& line) {
+  std::vector<std::string> f;
+  std::size_t i = 0;
+  while (true) {
+    const auto j = line.find(',', i);
+    f.push_back(line.substr(i, j == std::string::npos ? std::string::npos : j - i));
+    if (j == std::string::npos) break;
+    i = j + 1;
+  }
+  return f;
+}
+
+/// Rows back from results.csv text written by rows_csv (numbers round-trip at 17 digits).
+std::vector<Row> parse_rows(const RunInfo& info, const std::string& file, const std::string& text) {
+  std::vector<Row> rows;
+  const auto cols = columns(info);
+  std::istringstream in(text);
+  std::string line;
+  std::size_t lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (lineno == 1) continue;  // header
+    const auto f = split_line(line);
+    if (f.size() != cols.size())
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", file, lineno, cols.size(), f.size()));
+    try {
+      Row r;
+      std::size_t k = 0;
+      const auto c = std::find(info.controllers.begin(), info.controllers.end(), f[k++]);
+      if (c == info.controllers.end()) throw std::runtime_error("unknown controller '" + f[0] + "'");
+      r.controller = static_cast<std::size_t>(c - info.controllers.begin());
+      r.index = static_cast<std::size_t>(parse_num(f[k++]));
+      r.variant.index = r.index % std::max<std::size_t>(1, info.total / std::max<std::size_t>(1, info.controllers.size()));
+      if (info.mode == Mode::sensitivity) {
+        const std::string p = f[k++];
+        for (std::size_t j = 0; j < info.params.size(); ++j)
+          if (column_name(info.params[j]) == p) r.variant.param = static_cast<int>(j);
+        r.variant.factor = parse_num(f[k++]);
+      }
+      for (std::size_t j = 0; j < info.params.size(); ++j) {
+        r.variant.values.push_back(parse_num(f[k++]));
+        ++k;  // factor column
+      }
+      r.max_pole_radius = parse_num(f[k++]);
+      r.stable = f[k++] == "1";
+      for (double* v : {&r.gm_db, &r.pm_deg, &r.rise_s, &r.overshoot_pct, &r.undershoot_pct, &r.settling_s, &r.ms,
+                        &r.dominant_wn_hz, &r.dominant_zeta, &r.max_pole_freq_hz})
+        *v = parse_num(f[k++]);
+      if (info.cosim) {
+        r.cosim_status = f[k++];
+        for (double* v : {&r.cosim_t_sw_s, &r.cosim_overshoot_pct, &r.cosim_undershoot_pct, &r.cosim_settling_s,
+                          &r.cosim_i_peak_a})
+          *v = parse_num(f[k++]);
+      }
+      r.error = f[k++];
+      rows.push_back(std::move(r));
+    } catch (const std::exception& e) {
+      throw std::runtime_error(fmt::format("{}: row {}: {}", file, lineno, e.what()));
+    }
+  }
+  return rows;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+std::string header(const RunInfo& info) {
+  std::string h;
+  for (const auto& c : columns(info)) h += (h.empty() ? "" : ",") + c;
+  return h + "\n";
+}
+
+std::string poles_csv(const RunInfo& info, const std::vector<Row>& rows) {
+  std::string out;
+  for (const Row& r : rows)
+    for (const auto& p : r.poles)
+      out += fmt::format("{},{},{},{},{},{}\n", cell(info.controllers.at(r.controller)), r.index,
+                         info.mode == Mode::sensitivity ? column_name(info.params.at(static_cast<std::size_t>(r.variant.param))) : "",
+                         num(r.variant.factor), num(p.real()), num(p.imag()));
+  return out;
+}
+
+/// Writes the files of a run (or a shard) from its info and rows.
+void write_files(const std::string& dir, const RunInfo& info, const std::vector<Row>& rows, const std::string& poles,
+                 bool have_poles, std::size_t first, std::size_t last, const std::string& shard) {
+  namespace fs = std::filesystem;
+  fs::create_directories(dir);
+  write_atomically((fs::path(dir) / "results.csv").string(), [&](std::ostream& o) { o << header(info) << rows_csv(info, rows); });
+  const auto words = sweep::summary(info, rows);
+  json j = info_json(info);
+  j["summary"] = words;
+  j["rows"] = json::array();
+  for (const Row& r : rows) j["rows"].push_back(row_json(info, r));
+  if (!shard.empty()) j["shard"] = {{"shard", shard}, {"first", first}, {"last", last}};
+  write_atomically((fs::path(dir) / "results.json").string(), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+  write_atomically((fs::path(dir) / "summary.txt").string(), [&](std::ostream& o) {
+    for (const auto& w : words) o << w << '\n';
+  });
+  if (have_poles)
+    write_atomically((fs::path(dir) / "poles.csv").string(),
+                     [&](std::ostream& o) { o << "controller,index,param,factor,z_re,z_im\n" << poles; });
+  json run = info_json(info);
+  run["first"] = first;
+  run["last"] = last;
+  run["poles"] = have_poles;
+  if (!shard.empty()) run["shard"] = shard;
+  write_atomically((fs::path(dir) / "run.json").string(), [&](std::ostream& o) { o << run.dump(2) << '\n'; });
+}
+
+}  // namespace
+
+std::vector<std::string> sweep_columns(const sweep::Plan& plan, bool cosim) {
+  RunInfo i;
+  i.mode = plan.mode;
+  for (const auto& p : plan.params) i.params.push_back(p.path());
+  i.cosim = cosim;
+  return columns(i);
+}
+
+std::string sweep_rows_csv(const sweep::Plan& plan, const std::vector<Row>& rows, bool cosim) {
+  RunInfo i;
+  i.mode = plan.mode;
+  for (const auto& p : plan.params) i.params.push_back(p.path());
+  i.nominal = plan.nominal;
+  for (const auto& c : plan.controllers) i.controllers.push_back(c.name);
+  i.cosim = cosim;
+  return rows_csv(i, rows);
+}
+
+void write_sweep(const std::string& dir, const sweep::Plan& plan, const Config& base, const sweep::Result& res,
+                 bool cosim, const std::string& shard_label) {
+  const RunInfo info = sweep::run_info(plan, base, cosim);
+  const bool have_poles = std::any_of(res.rows.begin(), res.rows.end(), [](const Row& r) { return !r.poles.empty(); });
+  write_files(dir, info, res.rows, poles_csv(info, res.rows), have_poles, res.first, res.last, shard_label);
+}
+
+void merge_sweep_shards(const std::vector<std::string>& dirs, const std::string& out) {
+  namespace fs = std::filesystem;
+  if (dirs.empty()) throw std::runtime_error("merge: expected at least one shard folder");
+  struct Piece {
+    std::string dir;
+    std::size_t first, last;
+    bool poles;
+  };
+  std::vector<Piece> pieces;
+  RunInfo info;
+  for (std::size_t k = 0; k < dirs.size(); ++k) {
+    const std::string run_path = (fs::path(dirs[k]) / "run.json").string();
+    json j;
+    try {
+      j = json::parse(read_text(run_path));
+    } catch (const json::exception& e) {
+      throw std::runtime_error(fmt::format("{}: not a sweep run description ({})", run_path, e.what()));
+    }
+    RunInfo i;
+    try {
+      i = info_from_json(j);
+      pieces.push_back({dirs[k], j.at("first").get<std::size_t>(), j.at("last").get<std::size_t>(), j.at("poles").get<bool>()});
+    } catch (const json::exception& e) {
+      throw std::runtime_error(fmt::format("{}: missing field ({})", run_path, e.what()));
+    }
+    if (k == 0) info = i;
+    else if (!(i == info))
+      throw std::runtime_error(fmt::format("{}: shard of another run (fingerprint {} vs {} of {})", dirs[k], i.fingerprint,
+                                           info.fingerprint, dirs[0]));
+  }
+  std::sort(pieces.begin(), pieces.end(), [](const Piece& a, const Piece& b) { return a.first < b.first; });
+  std::size_t at = 0;
+  for (const auto& p : pieces) {
+    if (p.first != at)
+      throw std::runtime_error(p.first > at ? fmt::format("merge: rows {}..{} are missing (no shard holds them)", at, p.first - 1)
+                                            : fmt::format("{}: rows from {} overlap another shard", p.dir, p.first));
+    at = p.last;
+  }
+  if (at != info.total) throw std::runtime_error(fmt::format("merge: rows {}..{} are missing", at, info.total - 1));
+  std::vector<Row> rows;
+  std::string poles;
+  bool have_poles = false;
+  for (const auto& p : pieces) {
+    const std::string csv = (fs::path(p.dir) / "results.csv").string();
+    auto part = parse_rows(info, csv, read_text(csv));
+    if (part.size() != p.last - p.first)
+      throw std::runtime_error(fmt::format("{}: expected {} rows, got {}", csv, p.last - p.first, part.size()));
+    for (auto& r : part) rows.push_back(std::move(r));
+    if (p.poles) {
+      const std::string text = read_text((fs::path(p.dir) / "poles.csv").string());
+      poles += text.substr(text.find('\n') + 1);
+      have_poles = true;
+    }
+  }
+  write_files(out, info, rows, poles, have_poles, 0, info.total, "");
+}
+
+void plot_sweep(const std::string& dir, const sweep::Plan& plan) {
+  namespace fs = std::filesystem;
+  const std::string csv = (fs::path(dir) / "results.csv").string();
+  const auto cols = sweep_columns(plan, false);
+  auto col = [&](const std::string& name) {
+    const auto it = std::find(cols.begin(), cols.end(), name);
+    return static_cast<int>(it - cols.begin()) + 1;
+  };
+  const int radius = col("max_pole_radius");
+  if (plan.mode == Mode::sensitivity) {
+    // Pole migration (Fig. 4.8-4.11): per controller, one panel per parameter, zoomed on the
+    // region near z = 1 where the loop loses stability, with the unit circle.
+    const std::string poles = (fs::path(dir) / "poles.csv").string();
+    if (fs::exists(poles)) {
+      const std::size_t np = plan.params.size();
+      const int ncol = np > 1 ? 2 : 1, nrow = static_cast<int>((np + 1) / 2);
+      for (const auto& c : plan.controllers) {
+        std::string body = fmt::format(
+            "set datafile separator ','\nset multiplot layout {},{} title 'closed-loop poles, {} (colour: value / nominal)'\n"
+            "set size ratio -1\nset xrange [0.8:1.05]\nset yrange [-0.3:0.3]\nset grid\nset xlabel 'Re z'\nset ylabel 'Im z'\n"
+            "set palette rgbformulae 33,13,10\nset cbrange [{}:{}]\nset parametric\nset trange [-0.35:0.35]\n",
+            nrow, ncol, c.name, plan.ranges[0].lo, plan.ranges[0].hi);
+        for (std::size_t j = 0; j < np; ++j) {
+          const std::string name = cols[4 + 2 * j];
+          body += fmt::format(
+              "set title '{0}'\nplot cos(t),sin(t) lc 'black' notitle, '{1}' skip 1 using "
+              "((strcol(1) eq '{2}' && strcol(3) eq '{0}') ? $5 : 1/0):6:4 with points pt 7 ps 0.8 palette notitle\n",
+              name, poles, c.name);
+        }
+        body += "unset multiplot\n";
+        draw_png((fs::path(dir) / fmt::format("poles_{}.png", c.name)).string(), 1000, 1000, body);
+      }
+    }
+    std::string body = fmt::format(
+        "set datafile separator ','\nset multiplot layout 2,1\nset xlabel 'factor (value / nominal)'\nset grid\n"
+        "set ylabel 'largest pole radius |z|'\nplot 1 lc 'black' dt 2 notitle");
+    for (std::size_t j = 0; j < plan.params.size(); ++j) {
+      const std::string name = cols[4 + 2 * j];
+      body += fmt::format(", '{}' skip 1 using (strcol(3) eq '{}' ? $4 : 1/0):{} with linespoints title '{}'", csv, name, radius, name);
+    }
+    body += "\nset ylabel 'rise time [us]'\nplot ";
+    for (std::size_t j = 0; j < plan.params.size(); ++j) {
+      const std::string name = cols[4 + 2 * j];
+      body += fmt::format("{}'{}' skip 1 using (strcol(3) eq '{}' ? $4 : 1/0):(${}*1e6) with linespoints title '{}'", j ? ", " : "",
+                          csv, name, col("rise_s"), name);
+    }
+    body += "\nunset multiplot\n";
+    draw_png((fs::path(dir) / "metrics.png").string(), 900, 900, body);
+  } else if (plan.mode == Mode::grid && plan.params.size() >= 2) {
+    const std::string a = cols[2], b = cols[4];
+    draw_png((fs::path(dir) / "stability_map.png").string(), 900, 800,
+             fmt::format("set datafile separator ','\nset xlabel '{0}/{0}0'\nset ylabel '{1}/{1}0'\n"
+                         "set cblabel 'largest pole radius |z|'\nset palette defined (0.9 'blue', 1 'white', 1.05 'red')\n"
+                         "set cbrange [0.9:1.05]\nset title 'stability map (red: unstable)'\n"
+                         "plot '{2}' skip 1 using {3}:{4}:{5} with points pt 5 ps 2 palette notitle\n",
+                         a, b, csv, col(a + "_factor"), col(b + "_factor"), radius));
+  } else {
+    draw_png((fs::path(dir) / "radius_histogram.png").string(), 900, 600,
+             fmt::format("set datafile separator ','\nset xlabel 'largest pole radius |z|'\nset ylabel 'variants'\n"
+                         "binwidth = 0.001\nbin(x) = binwidth*floor(x/binwidth)\nset style fill solid 0.5\n"
+                         "plot '{}' skip 1 using (bin(${})):(1.0) smooth freq with boxes notitle\n",
+                         csv, radius));
+  }
+}
+
+}  // namespace piezo::io

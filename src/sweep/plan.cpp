@@ -1,0 +1,348 @@
+#include "sweep/plan.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "units/quantity.hpp"
+
+namespace piezo::sweep {
+
+std::string to_string(Mode m) {
+  switch (m) {
+    case Mode::sensitivity: return "sensitivity";
+    case Mode::grid: return "grid";
+    case Mode::montecarlo: return "montecarlo";
+  }
+  return "sensitivity";
+}
+
+namespace {
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
+  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
+}
+
+bool is_percent(const std::string& t) { return !t.empty() && t.back() == '%'; }
+
+/// A value of parameter p: with units of its kind, or a plain number for kind-less ones.
+double quantity(const config::Param& p, const std::string& text, const std::string& spec) {
+  try {
+    if (!p.info().kind.empty()) return units::parse_as(text, units::kind(p.info().kind));
+    const units::Quantity q = units::parse(text);
+    if (q.dim != units::Dimension{}) throw std::invalid_argument("expected a plain number");
+    return q.si;
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("'{}': {}", spec, e.what()));
+  }
+}
+
+double percent(const std::string& text, const std::string& spec) {
+  try {
+    return units::parse(text).si;  // "150%" -> 1.5
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("'{}': {}", spec, e.what()));
+  }
+}
+
+std::pair<std::string, std::string> name_and_rest(const std::string& spec, const char* example) {
+  const auto eq = spec.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw std::invalid_argument(fmt::format("'{}': expected name=..., e.g. {}", spec, example));
+  return {trim(spec.substr(0, eq)), trim(spec.substr(eq + 1))};
+}
+
+config::Param resolve(const Config& base, const std::string& name, const std::string& spec) {
+  try {
+    return config::param(base, name);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("'{}': {}", spec, e.what()));
+  }
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  while (true) {
+    const auto j = s.find(sep, i);
+    out.push_back(trim(s.substr(i, j == std::string::npos ? std::string::npos : j - i)));
+    if (j == std::string::npos) break;
+    i = j + 1;
+  }
+  return out;
+}
+
+// Portable pseudo-random numbers: SplitMix64 (Steele, Lea, Flood 2014) seeded from (seed, index),
+// 53-bit doubles and Box-Muller normals, so every platform and thread count draws the same values.
+struct Draws {
+  std::uint64_t state;
+  Draws(std::uint64_t seed, std::uint64_t index) : state(seed ^ (0x9E3779B97F4A7C15ull * (index + 1))) {}
+  std::uint64_t next() {
+    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }  // [0, 1)
+  double normal() {
+    const double u1 = 1.0 - uniform(), u2 = uniform();  // u1 in (0, 1]
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
+  }
+};
+
+}  // namespace
+
+Range parse_range(const std::string& spec, const Config& base) {
+  const auto [name, rest] = name_and_rest(spec, "m=0.4kg:1.2kg:9 or k=50%:150%:11");
+  const config::Param p = resolve(base, name, spec);
+  const auto parts = split(rest, ':');
+  if (parts.size() != 3)
+    throw std::invalid_argument(fmt::format("'{}': expected lo:hi:steps, e.g. {}=50%:150%:11", spec, name));
+  Range r;
+  r.name = name;
+  r.relative = is_percent(parts[0]) && is_percent(parts[1]);
+  if (is_percent(parts[0]) != is_percent(parts[1]))
+    throw std::invalid_argument(fmt::format("'{}': give both bounds in % or both with units", spec));
+  if (r.relative) {
+    r.lo = percent(parts[0], spec);
+    r.hi = percent(parts[1], spec);
+  } else {
+    r.lo = quantity(p, parts[0], spec);
+    r.hi = quantity(p, parts[1], spec);
+  }
+  char* end = nullptr;
+  const long steps = std::strtol(parts[2].c_str(), &end, 10);
+  if (parts[2].empty() || *end != '\0' || steps < 1 || steps > 100000)
+    throw std::invalid_argument(fmt::format("'{}': steps must be a whole number 1..100000, got '{}'", spec, parts[2]));
+  r.steps = static_cast<int>(steps);
+  if (!(r.hi >= r.lo)) throw std::invalid_argument(fmt::format("'{}': expected lo <= hi", spec));
+  if (r.steps == 1 && r.hi != r.lo) throw std::invalid_argument(fmt::format("'{}': one step needs lo = hi", spec));
+  return r;
+}
+
+Distribution parse_distribution(const std::string& spec, const Config& base) {
+  const auto [name, rest] = name_and_rest(spec, "m=normal(0.8kg,5%)");
+  const config::Param p = resolve(base, name, spec);
+  const auto open = rest.find('(');
+  if (open == std::string::npos || rest.back() != ')')
+    throw std::invalid_argument(
+        fmt::format("'{}': expected normal(mean,sd), uniform(lo,hi) or lognormal(median,sigma)", spec));
+  const std::string kind = trim(rest.substr(0, open));
+  const auto args = split(rest.substr(open + 1, rest.size() - open - 2), ',');
+  if (args.size() != 2 || args[0].empty() || args[1].empty())
+    throw std::invalid_argument(fmt::format("'{}': expected two arguments, e.g. {}=normal(0.8kg,5%)", spec, name));
+  Distribution d;
+  d.name = name;
+  const double nominal = p.get(base);
+  if (kind == "normal" || kind == "lognormal") {
+    d.kind = kind == "normal" ? Distribution::Kind::normal : Distribution::Kind::lognormal;
+    d.a = is_percent(args[0]) ? percent(args[0], spec) * nominal : quantity(p, args[0], spec);
+    if (d.kind == Distribution::Kind::normal)
+      d.b = is_percent(args[1]) ? percent(args[1], spec) * std::fabs(d.a) : quantity(p, args[1], spec);
+    else if (is_percent(args[1]))
+      d.b = percent(args[1], spec);
+    else
+      throw std::invalid_argument(fmt::format("'{}': the lognormal spread is the sigma of ln(x), in %, e.g. 3%", spec));
+    if (!(d.b >= 0.0) || !std::isfinite(d.b)) throw std::invalid_argument(fmt::format("'{}': the spread must be >= 0", spec));
+    if (d.kind == Distribution::Kind::lognormal && !(d.a > 0.0))
+      throw std::invalid_argument(fmt::format("'{}': a lognormal median must be > 0", spec));
+  } else if (kind == "uniform") {
+    d.kind = Distribution::Kind::uniform;
+    d.a = is_percent(args[0]) ? percent(args[0], spec) * nominal : quantity(p, args[0], spec);
+    d.b = is_percent(args[1]) ? percent(args[1], spec) * nominal : quantity(p, args[1], spec);
+    if (!(d.b >= d.a)) throw std::invalid_argument(fmt::format("'{}': expected lo <= hi", spec));
+  } else {
+    throw std::invalid_argument(
+        fmt::format("'{}': unknown distribution '{}' (expected normal, uniform or lognormal)", spec, kind));
+  }
+  return d;
+}
+
+std::size_t Plan::variants() const {
+  switch (mode) {
+    case Mode::sensitivity: return params.size() * static_cast<std::size_t>(ranges.at(0).steps);
+    case Mode::grid: {
+      std::size_t n = 1;
+      for (const auto& r : ranges) n *= static_cast<std::size_t>(r.steps);
+      return params.empty() ? 0 : n;
+    }
+    case Mode::montecarlo: return samples;
+  }
+  return 0;
+}
+
+namespace {
+double range_value(const Range& r, int k, double nominal) {
+  const double x = r.steps == 1 ? r.lo : r.lo + (r.hi - r.lo) * k / (r.steps - 1);
+  return r.relative ? x * nominal : x;
+}
+}  // namespace
+
+Variant Plan::variant(std::size_t i) const {
+  Variant v;
+  v.index = i;
+  v.values = nominal;
+  switch (mode) {
+    case Mode::sensitivity: {
+      const auto& r = ranges.at(0);
+      const std::size_t steps = static_cast<std::size_t>(r.steps);
+      v.param = static_cast<int>(i / steps);
+      const int k = static_cast<int>(i % steps);
+      const double x = r.steps == 1 ? r.lo : r.lo + (r.hi - r.lo) * k / (r.steps - 1);
+      v.factor = x;
+      v.values[static_cast<std::size_t>(v.param)] = x * nominal[static_cast<std::size_t>(v.param)];
+      break;
+    }
+    case Mode::grid: {
+      // The last parameter runs fastest.
+      std::size_t rest = i;
+      for (std::size_t j = params.size(); j-- > 0;) {
+        const std::size_t steps = static_cast<std::size_t>(ranges[j].steps);
+        v.values[j] = range_value(ranges[j], static_cast<int>(rest % steps), nominal[j]);
+        rest /= steps;
+      }
+      break;
+    }
+    case Mode::montecarlo: {
+      Draws g(seed, i);
+      for (std::size_t j = 0; j < dists.size(); ++j) {
+        const auto& d = dists[j];
+        switch (d.kind) {
+          case Distribution::Kind::normal: v.values[j] = d.a + d.b * g.normal(); break;
+          case Distribution::Kind::uniform: v.values[j] = d.a + (d.b - d.a) * g.uniform(); break;
+          case Distribution::Kind::lognormal: v.values[j] = d.a * std::exp(d.b * g.normal()); break;
+        }
+      }
+      break;
+    }
+  }
+  return v;
+}
+
+std::string Plan::fingerprint(const Config& base) const {
+  std::string s = fmt::format("{}|{}|{}|{}|", to_string(mode), samples, seed, remap);
+  for (std::size_t j = 0; j < params.size(); ++j) s += fmt::format("{}={:.17g};", params[j].path(), nominal[j]);
+  for (const auto& r : ranges) s += fmt::format("{}:{:.17g}:{:.17g}:{}:{};", r.name, r.lo, r.hi, r.steps, r.relative);
+  for (const auto& d : dists) s += fmt::format("{}:{}:{:.17g}:{:.17g};", d.name, static_cast<int>(d.kind), d.a, d.b);
+  for (const auto& c : controllers) s += c.name + ";";
+  s += base.scenario.name;
+  // FNV-1a 64: short, stable across platforms.
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char ch : s) h = (h ^ ch) * 1099511628211ull;
+  return fmt::format("{:016x}", h);
+}
+
+namespace {
+Plan base_plan(const Config& base, Mode mode) {
+  Plan p;
+  p.mode = mode;
+  p.controllers.push_back({base.scenario.name, base.scenario.controller.design()});
+  return p;
+}
+void add_param(Plan& p, const Config& base, const std::string& name, const std::string& spec) {
+  const config::Param par = resolve(base, name, spec);
+  for (const auto& q : p.params)
+    if (q.path() == par.path()) throw std::invalid_argument(fmt::format("'{}': {} is given twice", spec, par.path()));
+  p.params.push_back(par);
+  p.nominal.push_back(par.get(base));
+}
+}  // namespace
+
+Plan sensitivity_plan(const Config& base, const std::vector<std::string>& params, const std::string& range, int steps) {
+  Plan p = base_plan(base, Mode::sensitivity);
+  if (params.empty()) throw std::invalid_argument("--params: expected at least one parameter, e.g. m,k,T,b");
+  for (const auto& n : params) add_param(p, base, n, n);
+  Range r;
+  try {
+    r = parse_range(params.front() + "=" + range + ":" + std::to_string(steps), base);
+  } catch (const std::invalid_argument& e) {
+    const std::string w = e.what();
+    throw std::invalid_argument(fmt::format("--range '{}' --steps {}: {}", range, steps, w.substr(w.find(": ") + 2)));
+  }
+  if (!r.relative) throw std::invalid_argument(fmt::format("--range '{}': a sensitivity range is in % of each nominal value, e.g. 50%:150%", range));
+  p.ranges.push_back(r);
+  return p;
+}
+
+Plan grid_plan(const Config& base, const std::vector<std::string>& ranges) {
+  Plan p = base_plan(base, Mode::grid);
+  if (ranges.empty()) throw std::invalid_argument("--param: expected at least one range, e.g. m=0.4kg:1.2kg:9");
+  for (const auto& s : ranges) {
+    Range r = parse_range(s, base);
+    add_param(p, base, r.name, s);
+    p.ranges.push_back(r);
+  }
+  if (p.variants() > 50'000'000) throw std::invalid_argument(fmt::format("--param: {} variants is more than 5e7", p.variants()));
+  return p;
+}
+
+Plan montecarlo_plan(const Config& base, const std::vector<std::string>& dists, std::size_t samples, std::uint64_t seed) {
+  Plan p = base_plan(base, Mode::montecarlo);
+  if (dists.empty()) throw std::invalid_argument("--dist: expected at least one distribution, e.g. m=normal(0.8kg,5%)");
+  if (samples < 1 || samples > 50'000'000) throw std::invalid_argument("--samples: expected 1..5e7");
+  for (const auto& s : dists) {
+    Distribution d = parse_distribution(s, base);
+    add_param(p, base, d.name, s);
+    p.dists.push_back(d);
+  }
+  p.samples = samples;
+  p.seed = seed;
+  return p;
+}
+
+void check_plan(const Plan& plan, const Config& base) {
+  (void)base;
+  for (std::size_t j = 0; j < plan.params.size(); ++j) {
+    const config::Param& p = plan.params[j];
+    std::vector<double> extremes;
+    const double nom = plan.nominal[j];
+    switch (plan.mode) {
+      case Mode::sensitivity: extremes = {plan.ranges[0].lo * nom, plan.ranges[0].hi * nom}; break;
+      case Mode::grid: {
+        const auto& r = plan.ranges[j];
+        extremes = {r.relative ? r.lo * nom : r.lo, r.relative ? r.hi * nom : r.hi};
+        break;
+      }
+      case Mode::montecarlo: {
+        const auto& d = plan.dists[j];
+        if (d.kind == Distribution::Kind::normal) extremes = {d.a - 6 * d.b, d.a + 6 * d.b};
+        else if (d.kind == Distribution::Kind::uniform) extremes = {d.a, d.b};
+        else extremes = {d.a * std::exp(-6 * d.b), d.a * std::exp(6 * d.b)};
+        break;
+      }
+    }
+    for (double x : extremes) {
+      const std::string why = p.check(x);
+      if (!why.empty())
+        throw std::invalid_argument(fmt::format("the {} of {} reaches {} {}: {}", to_string(plan.mode), p.path(),
+                                                p.info().unit.empty() ? fmt::format("{:g}", x) : units::format(x, p.info().unit),
+                                                plan.mode == Mode::montecarlo ? "(within 6 sigma)" : "", why));
+    }
+  }
+}
+
+std::string make_variant(const Plan& plan, const Config& base, std::size_t controller, const Variant& v, Config& out) {
+  out = base;
+  if (!(plan.controllers.at(controller).design == base.scenario.controller.design())) {
+    try {
+      out.scenario.controller = control::Controller(plan.controllers.at(controller).design);
+    } catch (const std::invalid_argument& e) {
+      return fmt::format("controller {}: {}", plan.controllers[controller].name, e.what());
+    }
+  }
+  for (std::size_t j = 0; j < plan.params.size(); ++j) {
+    if (v.values[j] == plan.nominal[j]) continue;
+    const std::string why = plan.params[j].try_set(out, v.values[j]);
+    if (!why.empty()) return why;
+  }
+  if (plan.remap) {
+    const double x = out.scenario.chain.span_displacement(out.scenario.actuator.dc_gain());
+    if (!(x > 0.0)) return "chain.mapping.x_max: 'auto' needs a positive span";
+    out.scenario.chain.x_max = x;
+  }
+  return {};
+}
+
+}  // namespace piezo::sweep

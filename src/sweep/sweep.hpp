@@ -1,0 +1,83 @@
+#pragma once
+/// @file sweep.hpp
+/// Runs a plan: for every variant the discretised closed loop (poles, margins, step metrics, as
+/// piezo-sim analyze builds it) and, on request, the co-simulation of the full chain. Rows are
+/// stored by index, so the result never depends on the thread count or on sharding.
+
+#include <cstddef>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "lti/system.hpp"
+#include "sweep/plan.hpp"
+
+namespace piezo::sweep {
+
+struct Options {
+  bool cosim = false;        ///< also run the co-simulation (sim::simulate) of every variant
+  bool keep_poles = false;   ///< keep every closed-loop pole (pole-migration plots)
+  int threads = 0;           ///< 0: all cores
+  std::size_t first = 0;     ///< index range [first, last) of Plan::size() to run (a shard)
+  std::size_t last = static_cast<std::size_t>(-1);
+  /// Called from one thread with (rows done, rows in range) now and then; may be empty.
+  std::function<void(std::size_t, std::size_t)> progress;
+};
+
+/// One row: one variant of one controller.
+struct Row {
+  std::size_t index = 0;       ///< in the whole run (controller-major)
+  std::size_t controller = 0;  ///< index into Plan::controllers
+  Variant variant;
+  std::string error;           ///< why the variant could not be evaluated (values out of range, ...)
+  bool stable = false;
+  double max_pole_radius = NAN;
+  double max_pole_freq_hz = NAN;  ///< frequency of the pole with the largest radius
+  double dominant_wn_hz = NAN, dominant_zeta = NAN;
+  double gm_db = NAN, pm_deg = NAN, ms = NAN;
+  double rise_s = NAN, overshoot_pct = NAN, undershoot_pct = NAN, settling_s = NAN;
+  // co-simulation (last move of the reference), when Options::cosim
+  std::string cosim_status;
+  double cosim_t_sw_s = NAN, cosim_overshoot_pct = NAN, cosim_undershoot_pct = NAN, cosim_settling_s = NAN,
+         cosim_i_peak_a = NAN;
+  std::vector<lti::Complex> poles;  ///< z-plane, when Options::keep_poles
+};
+
+struct Result {
+  std::vector<Row> rows;       ///< rows [first, last) in index order
+  std::size_t total = 0;       ///< Plan::size()
+  std::size_t first = 0, last = 0;
+};
+
+/// Evaluates one row (what every thread runs). Never throws for a bad variant: sets Row::error.
+Row evaluate_row(const Plan& plan, const Config& base, std::size_t index, const Options& opt);
+
+/// Runs rows [opt.first, min(opt.last, plan.size())) on opt.threads threads (OpenMP).
+Result run(const Plan& plan, const Config& base, const Options& opt);
+
+/// "3/8" -> rows of shard 3 of 8 (1-based): contiguous, in order, covering [0, total) exactly
+/// once over all shards. Throws std::invalid_argument for a malformed or out-of-range shard.
+std::pair<std::size_t, std::size_t> shard_rows(const std::string& shard, std::size_t total);
+
+/// What a run is, as written beside its rows (run.json): enough to merge shards and to summarise
+/// the rows without the config.
+struct RunInfo {
+  Mode mode = Mode::sensitivity;
+  std::vector<std::string> params;   ///< canonical paths
+  std::vector<std::string> units;    ///< SI unit per parameter ("" for plain numbers)
+  std::vector<double> nominal;
+  std::vector<std::string> controllers;
+  std::string config;                ///< base config name
+  std::string fingerprint;           ///< Plan::fingerprint
+  std::size_t total = 0;             ///< rows of the whole run
+  bool cosim = false;
+  bool operator==(const RunInfo&) const = default;
+};
+RunInfo run_info(const Plan& plan, const Config& base, bool cosim);
+
+/// Stability in words per controller and parameter ("notch, m: stable for 0.5 <= m/m0 <= 1.2;
+/// unstable from 1.5 (pole |z| = 1.0103 at 1.69 kHz)"), from the rows of a sensitivity run; for
+/// grids and Monte Carlo the stable share per controller.
+std::vector<std::string> summary(const RunInfo& info, const std::vector<Row>& rows);
+
+}  // namespace piezo::sweep
