@@ -14,6 +14,7 @@ packages=(
   googletest libgtest-dev libgmock-dev                   # unit tests
   libbenchmark-dev                                       # benchmarks
   gnuplot-nox                                            # --plot
+  parallel                                               # sharded sweeps on several machines (test)
 )
 
 missing=()

@@ -1,5 +1,5 @@
 include(GoogleTest)
-set(PIEZO_TESTS units_test controller_test metrics_test config_test parameters_test sim_test lti_test analysis_test)
+set(PIEZO_TESTS units_test controller_test metrics_test config_test parameters_test sweep_test sim_test lti_test analysis_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
@@ -10,3 +10,4 @@ endforeach()
 target_compile_definitions(controller_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
 
 add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR})
+add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_parallel.sh $<TARGET_FILE:piezo-sweep> ${PROJECT_SOURCE_DIR})

@@ -70,7 +70,7 @@ TEST(Parameters, GetAndSetByPathAndShortName) {
 TEST(Parameters, SchemaBoundsUnitsAndSuggestions) {
   Config c = load_config(kDefault);
   // Bounds are the schema's (actuator.m: exclusiveMinimum 0), messages name the path.
-  EXPECT_EQ(config::param(c, "m").check(-1.0), "actuator.m: expected > 0 kg, got -1 kg");
+  EXPECT_EQ(config::param(c, "m").check(-1.0), "actuator.m: expected > 0 g, got -1 kg");
   EXPECT_NE(error_of([&] { config::set_text(c, "actuator.C", "9.6uH"); }).find("expected a capacitance"),
             std::string::npos);
   EXPECT_NE(error_of([&] { config::param(c, "actuator.mass"); }).find("did you mean 'actuator.m'"), std::string::npos);

@@ -224,8 +224,19 @@ std::string suggestion(const std::string& pattern) {
   };
   for (const Entry& e : kEntries) consider(e.pattern);
   for (const char* t : kTextParams) consider(t);
-  if (best_d > std::max<std::size_t>(3, pattern.size() / 3)) return {};
-  return fmt::format(" (did you mean '{}'?)", best);
+  if (best_d <= std::max<std::size_t>(3, pattern.size() / 3)) return fmt::format(" (did you mean '{}'?)", best);
+  // A last key that starts with a known one ("mass" for "m") is a likely slip too.
+  const std::string leaf = pattern.substr(pattern.rfind('.') == std::string::npos ? 0 : pattern.rfind('.') + 1);
+  const std::string head = pattern.size() > leaf.size() ? pattern.substr(0, pattern.size() - leaf.size()) : "";
+  best.clear();
+  std::size_t best_len = 0;
+  for (const Entry& e : kEntries) {
+    const std::string p = e.pattern;
+    const std::string eleaf = p.substr(p.rfind('.') + 1);
+    const bool same_head = head.empty() ? p.rfind("actuator.", 0) == 0 : p.rfind(head, 0) == 0;
+    if (same_head && leaf.rfind(eleaf, 0) == 0 && eleaf.size() > best_len) best = p, best_len = eleaf.size();
+  }
+  return best.empty() ? std::string() : fmt::format(" (did you mean '{}'?)", best);
 }
 
 const Entry* find_entry(const std::string& pattern) {

@@ -353,7 +353,7 @@ void plot_sweep(const std::string& dir, const sweep::Plan& plan) {
       for (const auto& c : plan.controllers) {
         std::string body = fmt::format(
             "set datafile separator ','\nset multiplot layout {},{} title 'closed-loop poles, {} (colour: value / nominal)'\n"
-            "set size ratio -1\nset xrange [0.8:1.05]\nset yrange [-0.3:0.3]\nset grid\nset xlabel 'Re z'\nset ylabel 'Im z'\n"
+            "set size ratio -1\nset xtics 0.1\nset xrange [0.8:1.05]\nset yrange [-0.3:0.3]\nset grid\nset xlabel 'Re z'\nset ylabel 'Im z'\n"
             "set palette rgbformulae 33,13,10\nset cbrange [{}:{}]\nset parametric\nset trange [-0.35:0.35]\n",
             nrow, ncol, c.name, plan.ranges[0].lo, plan.ranges[0].hi);
         for (std::size_t j = 0; j < np; ++j) {

@@ -316,9 +316,9 @@ void check_plan(const Plan& plan, const Config& base) {
     for (double x : extremes) {
       const std::string why = p.check(x);
       if (!why.empty())
-        throw std::invalid_argument(fmt::format("the {} of {} reaches {} {}: {}", to_string(plan.mode), p.path(),
+        throw std::invalid_argument(fmt::format("the {} of {} reaches {}{}: {}", to_string(plan.mode), p.path(),
                                                 p.info().unit.empty() ? fmt::format("{:g}", x) : units::format(x, p.info().unit),
-                                                plan.mode == Mode::montecarlo ? "(within 6 sigma)" : "", why));
+                                                plan.mode == Mode::montecarlo ? " (within 6 sigma)" : "", why));
     }
   }
 }

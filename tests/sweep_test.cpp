@@ -1,0 +1,155 @@
+// piezo-sweep's library: section 4.3 reproduced, determinism across threads and shards, bad input.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <sstream>
+#include <string>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "io/config_loader.hpp"
+#include "io/sweep_output.hpp"
+#include "sweep/sweep.hpp"
+
+using piezo::Config;
+using piezo::io::load_config;
+namespace sweep = piezo::sweep;
+
+namespace {
+const std::string kDiss = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/";
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+sweep::Plan section43(const Config& base) {
+  sweep::Plan p = sweep::sensitivity_plan(base, {"m", "k", "T", "b"}, "50%:150%", 5);
+  p.controllers.clear();
+  for (const char* c : {"table4.3-notch", "table4.3-lag", "table4.3-lead"})
+    p.controllers.push_back({c, load_config(kDiss + c + ".json").scenario.controller.design()});
+  return p;
+}
+}  // namespace
+
+TEST(Sweep, ReproducesSection43PoleRadii) {
+  // Section 4.3 / Fig. 4.8-4.11 on the 415 g model, x -> V map kept nominal. The radii are the
+  // independent ones of docs/reproduction.md (GUIDE section 6), printed to 4 decimals there.
+  const Config base = load_config(kDiss + "table4.3-notch.json");
+  const sweep::Plan plan = section43(base);
+  ASSERT_EQ(plan.size(), 3u * 4u * 5u);
+  const auto res = sweep::run(plan, base, {});
+  auto radius = [&](std::size_t ctl, int param, double factor) {
+    for (const auto& r : res.rows)
+      if (r.controller == ctl && r.variant.param == param && std::abs(r.variant.factor - factor) < 1e-12) return r;
+    ADD_FAILURE() << "no row";
+    return sweep::Row{};
+  };
+  struct Case { std::size_t ctl; int param; double factor, radius; };
+  const Case unstable[] = {{0, 0, 1.5, 1.0103}, {0, 0, 1.25, 1.0007}, {0, 1, 0.5, 1.0304}, {0, 1, 0.75, 1.0074},
+                           {1, 0, 1.5, 1.0005}, {1, 1, 0.5, 1.0145}, {2, 0, 1.5, 1.0012}, {2, 1, 0.5, 1.0058}};
+  for (const auto& c : unstable) {
+    const auto r = radius(c.ctl, c.param, c.factor);
+    EXPECT_NEAR(r.max_pole_radius, c.radius, 0.00006) << plan.controllers[c.ctl].name << " " << c.param << " " << c.factor;
+    EXPECT_FALSE(r.stable);
+  }
+  // Everything else is stable: T and b over the whole range, m and k elsewhere.
+  int stable = 0;
+  for (const auto& r : res.rows) stable += r.stable;
+  EXPECT_EQ(stable, 60 - 8);
+  const auto words = sweep::summary(sweep::run_info(plan, base, false), res.rows);
+  ASSERT_EQ(words.size(), 12u);
+  EXPECT_EQ(words[0].rfind("table4.3-notch, m: stable for 0.5 <= m/m0 <= 1; unstable from 1.25 (pole |z| = 1.0007", 0), 0u)
+      << words[0];
+  EXPECT_EQ(words[2], "table4.3-notch, T: stable for 0.5 <= T/T0 <= 1.5 (the whole range)");
+}
+
+TEST(Sweep, MonteCarloIsTheSameWithOneOrTwoThreadsAndShardedPlusMerged) {
+  const Config base = load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/default.json");
+  const sweep::Plan plan = sweep::montecarlo_plan(
+      base, {"m=normal(0.8kg,5%)", "k=uniform(80N/um,100N/um)", "T=lognormal(27N/V,3%)"}, 400, 7);
+  sweep::Options one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const auto a = sweep::run(plan, base, one), b = sweep::run(plan, base, two);
+  const std::string ca = piezo::io::sweep_rows_csv(plan, a.rows, false), cb = piezo::io::sweep_rows_csv(plan, b.rows, false);
+  EXPECT_EQ(ca, cb);
+  // The draws follow the distributions: the mean of 400 normal masses is within 4 standard errors.
+  double sum = 0;
+  for (const auto& r : a.rows) sum += r.variant.values[0];
+  EXPECT_NEAR(sum / 400, 0.8, 4 * 0.04 / std::sqrt(400.0));
+  for (const auto& r : a.rows) {
+    EXPECT_GE(r.variant.values[1], 80e6);
+    EXPECT_LT(r.variant.values[1], 100e6);
+  }
+  // Three shards written and merged give the bytes of the unsharded run.
+  namespace fs = std::filesystem;
+  const fs::path tmp = fs::path(::testing::TempDir()) / "sweep_shards";
+  fs::remove_all(tmp);
+  piezo::io::write_sweep((tmp / "whole").string(), plan, base, a, false, "");
+  std::vector<std::string> dirs;
+  for (int i = 1; i <= 3; ++i) {
+    sweep::Options o;
+    std::tie(o.first, o.last) = sweep::shard_rows(fmt::format("{}/3", i), plan.size());
+    const auto part = sweep::run(plan, base, o);
+    dirs.push_back((tmp / fmt::format("s{}", i)).string());
+    piezo::io::write_sweep(dirs.back(), plan, base, part, false, fmt::format("{}/3", i));
+  }
+  piezo::io::merge_sweep_shards({dirs[2], dirs[0], dirs[1]}, (tmp / "merged").string());
+  for (const char* f : {"results.csv", "results.json", "summary.txt", "run.json"})
+    EXPECT_EQ(slurp(tmp / "whole" / f), slurp(tmp / "merged" / f)) << f;
+  // A missing shard and a shard of another run are refused.
+  EXPECT_NE(error_of([&] { piezo::io::merge_sweep_shards({dirs[0], dirs[2]}, (tmp / "m2").string()); }).find("missing"),
+            std::string::npos);
+  const sweep::Plan other = sweep::montecarlo_plan(base, {"m=normal(0.8kg,5%)"}, 400, 8);
+  piezo::io::write_sweep((tmp / "other").string(), other, base, sweep::run(other, base, {}), false, "");
+  EXPECT_NE(error_of([&] { piezo::io::merge_sweep_shards({dirs[0], (tmp / "other").string()}, (tmp / "m3").string()); })
+                .find("shard of another run"),
+            std::string::npos);
+}
+
+TEST(Sweep, ShardsCoverTheRowsExactlyOnce) {
+  for (std::size_t total : {0u, 1u, 7u, 60u, 1001u})
+    for (int n : {1, 2, 3, 8}) {
+      std::size_t at = 0;
+      for (int i = 1; i <= n; ++i) {
+        const auto [lo, hi] = sweep::shard_rows(fmt::format("{}/{}", i, n), total);
+        EXPECT_EQ(lo, at);
+        at = hi;
+      }
+      EXPECT_EQ(at, total);
+    }
+  for (const char* bad : {"0/3", "4/3", "3", "a/b", "1/0", "-1/2"})
+    EXPECT_NE(error_of([&] { sweep::shard_rows(bad, 10); }).find("--shard"), std::string::npos) << bad;
+}
+
+TEST(Sweep, BadSpecsAreRefusedBeforeAnyWork) {
+  const Config base = load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/default.json");
+  EXPECT_NE(error_of([&] { sweep::grid_plan(base, {"mass=0.4kg:1.2kg:9"}); }).find("did you mean 'actuator.m'"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { sweep::grid_plan(base, {"m=40%:1.2kg:9"}); }).find("both bounds"), std::string::npos);
+  EXPECT_NE(error_of([&] { sweep::grid_plan(base, {"m=0.4N:1.2kg:9"}); }).find("expected a mass"), std::string::npos);
+  EXPECT_NE(error_of([&] { sweep::grid_plan(base, {"m=0.4kg:1.2kg:0"}); }).find("steps"), std::string::npos);
+  EXPECT_NE(error_of([&] { sweep::montecarlo_plan(base, {"m=gauss(0.8kg,5%)"}, 10, 1); }).find("unknown distribution"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { sweep::montecarlo_plan(base, {"m=normal(0.8kg)"}, 10, 1); }).find("two arguments"),
+            std::string::npos);
+  // A range that makes m non-positive is refused by the schema's bound, before running.
+  const auto p = sweep::sensitivity_plan(base, {"m", "k"}, "0%:150%", 4);
+  EXPECT_NE(error_of([&] { sweep::check_plan(p, base); }).find("actuator.m: expected > 0 g"), std::string::npos);
+  const auto q = sweep::montecarlo_plan(base, {"m=normal(0.8kg,30%)"}, 10, 1);
+  EXPECT_NE(error_of([&] { sweep::check_plan(q, base); }).find("within 6 sigma"), std::string::npos);
+}
