@@ -4,25 +4,25 @@
 #include <benchmark/benchmark.h>
 
 #include "io/config_loader.hpp"
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 #include "lti/plant_model.hpp"
 
 namespace {
 const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/table4.3-notch.json";
 
-piezo::lti::AnalysisOptions options(const piezo::Scenario& sc) {
+piezo::analysis::AnalysisOptions options(const piezo::Scenario& sc) {
   auto o = sc.analysis;
-  o.step_duration = 10e-3;
-  o.bode_points = 0;
+  o.report.step_duration = 10e-3;
+  o.report.bode_points = 0;
   return o;
 }
 
 void FullAnalysisPiNotch(benchmark::State& state) {
   const auto sc = piezo::io::load_scenario(kConfig);
   const auto o = options(sc);
-  piezo::lti::AnalysisResult r;
+  piezo::analysis::AnalysisResult r;
   for (auto _ : state) {
-    r = piezo::lti::analyze(sc, o);
+    r = piezo::analysis::analyze(sc, o);
     benchmark::DoNotOptimize(r.poles.data());  // a pointer: DoNotOptimize(double&) may clobber the value
   }
   state.counters["pm_deg"] = r.margins.pm.value;
@@ -33,20 +33,20 @@ void FullAnalysisPiNotch(benchmark::State& state) {
 void FullAnalysisPiNotchChainZoh(benchmark::State& state) {  // ch. 5 loop: 5 plant states, delay, ZOH
   const auto sc = piezo::io::load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
   auto o = options(sc);
-  o.method = piezo::lti::Method::zoh;
-  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::analyze(sc, o).margins.pm.value);
+  o.loop.method = piezo::lti::Method::zoh;
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::analysis::analyze(sc, o).margins.pm.value);
 }
 
 void MarginsOnly(benchmark::State& state) {
   const auto sc = piezo::io::load_scenario(kConfig);
-  const auto r = piezo::lti::analyze(sc, options(sc));
+  const auto r = piezo::analysis::analyze(sc, options(sc));
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::all_margins(r.loop).pm.value);
 }
 
 void StepOnly(benchmark::State& state) {
   const auto sc = piezo::io::load_scenario(kConfig);
-  const auto r = piezo::lti::analyze(sc, options(sc));
-  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::step_response(r.closed, 10e-3, 0.02).m.rise);
+  const auto r = piezo::analysis::analyze(sc, options(sc));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::analysis::step_response(r.closed, 10e-3, 0.02).m.rise);
 }
 
 void C2dTustin(benchmark::State& state) {

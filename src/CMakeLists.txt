@@ -21,7 +21,7 @@ add_library(piezo
   lti/discretize.cpp
   lti/margins.cpp
   lti/plant_model.cpp
-  lti/loop_analysis.cpp
+  analysis/loop_analysis.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp

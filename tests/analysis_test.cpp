@@ -10,12 +10,13 @@
 #include <gtest/gtest.h>
 
 #include "io/config_loader.hpp"
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 #include "lti/plant_model.hpp"
 #include "sim/simulator.hpp"
 
 using piezo::io::load_scenario;
 using namespace piezo::lti;
+using namespace piezo::analysis;
 
 namespace {
 std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name; }
@@ -188,8 +189,8 @@ TEST(Analysis, ZohStepEqualsTheSimulatorAtEverySample) {
   for (const char* c : {"table4.3-notch.json", "table4.3-lag.json"}) {
     const auto sc = load_scenario(cfg(c), sets);
     AnalysisOptions o = sc.analysis;
-    o.method = Method::zoh;
-    o.step_duration = 8e-3;
+    o.loop.method = Method::zoh;
+    o.report.step_duration = 8e-3;
     const auto r = analyze(sc, o);
     const auto s = piezo::sim::simulate(sc);
     ASSERT_EQ(s.status, piezo::sim::Status::ok) << s.message;
@@ -212,7 +213,7 @@ TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
   // 360 f Ts = 6.1 deg. (The crossover moves by < 1 %, hence the 0.3 deg tolerance.)
   const auto sc = load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
   AnalysisOptions bare = sc.analysis;
-  bare.chain_dynamics = false;
+  bare.loop.chain_dynamics = false;
   const auto chain = analyze(sc, sc.analysis);
   const auto none = analyze(sc, bare);
   ASSERT_TRUE(chain.stable);
@@ -247,7 +248,7 @@ TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
   auto sc = load_scenario(cfg("table4.3-notch.json"));
   AnalysisOptions o = sc.analysis;
   const auto d = analyze(sc, o);
-  o.domain = Domain::continuous;
+  o.loop.domain = Domain::continuous;
   const auto c = analyze(sc, o);
   ASSERT_TRUE(c.stable);
   EXPECT_NEAR(c.margins.pm.value, d.margins.pm.value, 1e-6);
@@ -263,9 +264,9 @@ TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
 TEST(Analysis, RootLocusStartsAtTheLoopPoles) {
   auto sc = load_scenario(cfg("table4.3-none.json"));
   AnalysisOptions o = sc.analysis;
-  o.root_locus = true;
-  o.rl_gain_min = 1e-9;
-  o.rl_points = 3;
+  o.report.root_locus = true;
+  o.report.rl_gain_min = 1e-9;
+  o.report.rl_points = 3;
   const auto r = analyze(sc, o);
   ASSERT_EQ(r.root_locus.size(), 3u);
   // At k -> 0 the closed-loop poles are the plant's; k = 1 (middle of 1e-9..1e9? no: last) check radius.

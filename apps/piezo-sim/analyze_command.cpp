@@ -10,7 +10,7 @@
 #include "io/analysis_output.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config_loader.hpp"
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::app {
@@ -26,11 +26,11 @@ struct AnalyzeArgs {
 };
 
 // Applies the flags on top of the config's "analysis" section.
-lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
-  lti::AnalysisOptions o = sc.analysis;
+analysis::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
+  analysis::AnalysisOptions o = sc.analysis;
   if (!a.method.empty()) {
     try {
-      o.method = lti::parse_method(a.method);
+      o.loop.method = lti::parse_method(a.method);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(std::string("--discretize: ") + e.what());
     }
@@ -42,26 +42,26 @@ lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
       throw std::invalid_argument(fmt::format("{}: {}", flag, e.what()));
     }
   };
-  if (!a.prewarp.empty()) o.prewarp_hz = quantity("--prewarp", a.prewarp, "frequency");
-  if (!a.step_time.empty()) o.step_duration = quantity("--step-time", a.step_time, "time");
-  if (a.continuous) o.domain = lti::Domain::continuous;
-  if (a.no_chain) o.chain_dynamics = false;
-  if (a.delay >= 0) o.plant_delay_samples = a.delay;
+  if (!a.prewarp.empty()) o.loop.prewarp_hz = quantity("--prewarp", a.prewarp, "frequency");
+  if (!a.step_time.empty()) o.report.step_duration = quantity("--step-time", a.step_time, "time");
+  if (a.continuous) o.loop.domain = lti::Domain::continuous;
+  if (a.no_chain) o.loop.chain_dynamics = false;
+  if (a.delay >= 0) o.loop.plant_delay_samples = a.delay;
   const bool want_bode = !a.bode.empty() || !a.out.empty() || a.plot;
-  if (a.points > 0) o.bode_points = a.points;
-  else if (want_bode && o.bode_points == 0) o.bode_points = 1000;
-  if (!a.rlocus.empty()) o.root_locus = true;
+  if (a.points > 0) o.report.bode_points = a.points;
+  else if (want_bode && o.report.bode_points == 0) o.report.bode_points = 1000;
+  if (!a.rlocus.empty()) o.report.root_locus = true;
   return o;
 }
 
 int analyze(const AnalyzeArgs& a) {
   try {
     const Scenario sc = io::load_scenario(a.config, a.sets);
-    lti::AnalysisOptions opt;
-    lti::AnalysisResult r;
+    analysis::AnalysisOptions opt;
+    analysis::AnalysisResult r;
     try {
       opt = options_from(a, sc);
-      r = lti::analyze(sc, opt);  // validates the options
+      r = analysis::analyze(sc, opt);  // validates the options
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
@@ -75,7 +75,7 @@ int analyze(const AnalyzeArgs& a) {
     };
     const std::string bode = in_out(a.bode, "bode.csv"), pz = in_out(a.pz, "pz.csv"),
                       step = in_out(a.step, "step.csv"), rl = in_out(a.rlocus, "root_locus.csv");
-    auto write = [&](const std::string& path, void (*writer)(const std::string&, const lti::AnalysisResult&)) {
+    auto write = [&](const std::string& path, void (*writer)(const std::string&, const analysis::AnalysisResult&)) {
       if (path.empty()) return;
       writer(path, r);
       wrote.push_back(path);
@@ -83,7 +83,7 @@ int analyze(const AnalyzeArgs& a) {
     write(bode, io::write_bode_csv);
     write(pz, io::write_pz_csv);
     write(step, io::write_step_csv);
-    if (opt.root_locus) write(rl, io::write_root_locus_csv);
+    if (opt.report.root_locus) write(rl, io::write_root_locus_csv);
     const auto j = io::to_json(r, sc);
     if (!out.empty()) {
       const std::string js = (fs::path(out) / "analysis.json").string();

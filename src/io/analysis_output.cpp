@@ -31,7 +31,7 @@ json tf_json(const lti::Rational& r) {
   return j;
 }
 
-json root_json(const lti::Root& q, bool discrete) {
+json root_json(const analysis::Root& q, bool discrete) {
   json j;
   if (discrete) j = {{"z_re", q.v.real()}, {"z_im", q.v.imag()}, {"radius", q.radius}};
   j["s_re"] = num_or_null(q.s.real());
@@ -41,7 +41,7 @@ json root_json(const lti::Root& q, bool discrete) {
   return j;
 }
 
-json roots_json(const std::vector<lti::Root>& v, bool discrete) {
+json roots_json(const std::vector<analysis::Root>& v, bool discrete) {
   json a = json::array();
   for (const auto& q : v) a.push_back(root_json(q, discrete));
   return a;
@@ -58,19 +58,19 @@ double db_shown(double mag) {
 }
 }  // namespace
 
-json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
-  const bool disc = r.options.domain == lti::Domain::discrete;
+json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
+  const bool disc = r.options.loop.domain == lti::Domain::discrete;
   json j;
   j["scenario"] = sc.name;
   j["domain"] = disc ? "discrete" : "continuous";
   if (disc) {
-    j["discretize"] = lti::to_string(r.options.method);
+    j["discretize"] = lti::to_string(r.options.loop.method);
     j["sample_time_s"] = r.plant.Ts;
-    j["prewarp_hz"] = r.options.prewarp_hz;
-    j["plant_delay_samples"] = r.options.plant_delay_samples;
+    j["prewarp_hz"] = r.options.loop.prewarp_hz;
+    j["plant_delay_samples"] = r.options.loop.plant_delay_samples;
     j["controller_delay_samples"] = sc.controller.delay_samples();
   }
-  j["chain_dynamics"] = r.options.chain_dynamics;
+  j["chain_dynamics"] = r.options.loop.chain_dynamics;
   j["margins"] = json::array();
   for (const auto& m : r.margins.gain)
     j["margins"].push_back({{"type", "gain"}, {"value", num_or_null(m.value)}, {"unit", "dB"}, {"freq_hz", m.freq_hz}});
@@ -108,7 +108,7 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
   j["controller_poles"] = roots_json(r.controller_poles, disc);
   j["controller_zeros"] = roots_json(r.controller_zeros, disc);
   const auto& m = r.step.m;
-  j["step"] = {{"duration_s", r.options.step_duration},
+  j["step"] = {{"duration_s", r.options.report.step_duration},
                {"bounded", r.step.bounded},
                {"final_value", num_or_null(r.step.final_value)},
                {"rise_s", num_or_null(m.rise)},
@@ -116,7 +116,7 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
                {"undershoot_pct", r.step.bounded ? json(m.undershoot_pct) : json(nullptr)},
                {"t_peak_s", num_or_null(m.t_peak)},
                {"settling_s", num_or_null(m.settling)},
-               {"settling_band", r.options.settling_band}};
+               {"settling_band", r.options.report.settling_band}};
   lti::Poly gn, gd;
   lti::actuator_tf_s(sc.actuator, gn, gd);
   j["transfer_functions"] = {{"actuator_eq4_2", {{"num", gn}, {"den", gd}, {"variable", "s"}, {"unit", "m/V"}}},
@@ -129,15 +129,15 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
   return j;
 }
 
-std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
-  const bool disc = r.options.domain == lti::Domain::discrete;
+std::string analysis_table(const analysis::AnalysisResult& r, const Scenario& sc) {
+  const bool disc = r.options.loop.domain == lti::Domain::discrete;
   std::string s;
   if (disc)
     s += fmt::format("{}: discrete loop C(z) G_d(z), G(s) -> {} at {} (Ts {}), chain dynamics {}\n", sc.name,
-                     lti::to_string(r.options.method), fq(1.0 / r.plant.Ts), ft(r.plant.Ts),
-                     r.options.chain_dynamics ? "on" : "off");
+                     lti::to_string(r.options.loop.method), fq(1.0 / r.plant.Ts), ft(r.plant.Ts),
+                     r.options.loop.chain_dynamics ? "on" : "off");
   else
-    s += fmt::format("{}: continuous loop C(s) G(s), chain dynamics {}\n", sc.name, r.options.chain_dynamics ? "on" : "off");
+    s += fmt::format("{}: continuous loop C(s) G(s), chain dynamics {}\n", sc.name, r.options.loop.chain_dynamics ? "on" : "off");
   s += fmt::format("  plant      |G| -3 dB at {}, peak {:.2f} dB at {} (G(s), DC gain {:.4g})\n",
                    fq(r.plant_bandwidth_hz), db_shown(r.plant_peak.value), fq(r.plant_peak.freq_hz),
                    r.plant_continuous.dc_gain());
@@ -176,7 +176,7 @@ std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
   const auto& m = r.step.m;
   if (r.step.bounded)
     s += fmt::format("  step       rise {}, overshoot {:.2f} %, undershoot {:.2f} %, settling {} ({:g} %), final {:.4g}\n",
-                     ft(m.rise), m.overshoot_pct, m.undershoot_pct, ft(m.settling), r.options.settling_band * 100,
+                     ft(m.rise), m.overshoot_pct, m.undershoot_pct, ft(m.settling), r.options.report.settling_band * 100,
                      r.step.final_value);
   else
     s += "  step       unbounded (unstable loop)\n";
@@ -184,7 +184,7 @@ std::string analysis_table(const lti::AnalysisResult& r, const Scenario& sc) {
   return s;
 }
 
-void write_bode_csv(const std::string& path, const lti::AnalysisResult& r) {
+void write_bode_csv(const std::string& path, const analysis::AnalysisResult& r) {
   write_atomically(path, [&](std::ostream& o) {
     o << "f_hz,Gc_db,Gc_deg,G_db,G_deg,C_db,C_deg,L_db,L_deg,T_db,T_deg,S_db,S_deg\n";
     // Phases are unwrapped along the grid, starting from the principal value at f_min.
@@ -208,10 +208,10 @@ void write_bode_csv(const std::string& path, const lti::AnalysisResult& r) {
   });
 }
 
-void write_pz_csv(const std::string& path, const lti::AnalysisResult& r) {
+void write_pz_csv(const std::string& path, const analysis::AnalysisResult& r) {
   write_atomically(path, [&](std::ostream& o) {
     o << "system,kind,re,im,radius,s_re,s_im,wn_hz,zeta\n";
-    auto rows = [&](const char* sys, const char* kind, const std::vector<lti::Root>& v) {
+    auto rows = [&](const char* sys, const char* kind, const std::vector<analysis::Root>& v) {
       for (const auto& q : v)
         o << fmt::format("{},{},{:.12g},{:.12g},{:.12g},{:.10g},{:.10g},{:.10g},{:.10g}\n", sys, kind, q.v.real(),
                          q.v.imag(), q.radius, q.s.real(), q.s.imag(), q.wn_hz, q.zeta);
@@ -225,14 +225,14 @@ void write_pz_csv(const std::string& path, const lti::AnalysisResult& r) {
   });
 }
 
-void write_step_csv(const std::string& path, const lti::AnalysisResult& r) {
+void write_step_csv(const std::string& path, const analysis::AnalysisResult& r) {
   write_atomically(path, [&](std::ostream& o) {
     o << "t_s,y\n";
     for (std::size_t i = 0; i < r.step.t.size(); ++i) o << fmt::format("{:.9g},{:.10g}\n", r.step.t[i], r.step.y[i]);
   });
 }
 
-void write_root_locus_csv(const std::string& path, const lti::AnalysisResult& r) {
+void write_root_locus_csv(const std::string& path, const analysis::AnalysisResult& r) {
   write_atomically(path, [&](std::ostream& o) {
     o << "gain,re,im\n";
     for (const auto& p : r.root_locus)
@@ -241,9 +241,9 @@ void write_root_locus_csv(const std::string& path, const lti::AnalysisResult& r)
 }
 
 void plot_analysis(const std::string& dir, const std::string& bode, const std::string& pz, const std::string& step,
-                   const lti::AnalysisResult& r, const std::string& title) {
+                   const analysis::AnalysisResult& r, const std::string& title) {
   namespace fs = std::filesystem;
-  const bool disc = r.options.domain == lti::Domain::discrete;
+  const bool disc = r.options.loop.domain == lti::Domain::discrete;
   std::string b =
       "set datafile separator ','\nset logscale x\nset grid\nset key outside right\n"
       "set multiplot layout 2,1 title '" + title + " - Bode'\n"

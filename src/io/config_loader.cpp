@@ -365,25 +365,26 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
   }
 
   // --- linear-analysis defaults
-  sc.analysis.settling_band = sc.metrics.settling_band;
+  sc.analysis.report.settling_band = sc.metrics.settling_band;
   if (d.contains("analysis")) {
     const json& a = d["analysis"];
-    auto& o = sc.analysis;
+    auto& o = sc.analysis.loop;
+    auto& r = sc.analysis.report;
     if (a.contains("domain")) o.domain = a["domain"] == "continuous" ? lti::Domain::continuous : lti::Domain::discrete;
     if (a.contains("discretize")) o.method = lti::parse_method(a["discretize"].get<std::string>());
     o.prewarp_hz = num(a, "prewarp", o.prewarp_hz);
     o.chain_dynamics = a.value("chain_dynamics", o.chain_dynamics);
     o.plant_delay_samples = a.value("delay_samples", o.plant_delay_samples);
-    o.f_min_hz = num(a, "f_min", o.f_min_hz);
-    o.f_max_hz = num(a, "f_max", o.f_max_hz);
-    o.bode_points = a.value("bode_points", o.bode_points);
-    o.step_duration = num(a, "step_duration", o.step_duration);
+    r.f_min_hz = num(a, "f_min", r.f_min_hz);
+    r.f_max_hz = num(a, "f_max", r.f_max_hz);
+    r.bode_points = a.value("bode_points", r.bode_points);
+    r.step_duration = num(a, "step_duration", r.step_duration);
     if (a.contains("root_locus")) {
-      const json& r = a["root_locus"];
-      o.root_locus = true;
-      o.rl_gain_min = num(r, "gain_min", o.rl_gain_min);
-      o.rl_gain_max = num(r, "gain_max", o.rl_gain_max);
-      o.rl_points = r.value("points", o.rl_points);
+      const json& rl = a["root_locus"];
+      r.root_locus = true;
+      r.rl_gain_min = num(rl, "gain_min", r.rl_gain_min);
+      r.rl_gain_max = num(rl, "gain_max", r.rl_gain_max);
+      r.rl_points = rl.value("points", r.rl_points);
     }
   }
   try {

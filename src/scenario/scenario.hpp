@@ -9,7 +9,7 @@
 #include "chain/signal_chain.hpp"
 #include "control/controller.hpp"
 #include "disturbance/disturbance.hpp"
-#include "lti/analysis_options.hpp"
+#include "analysis/analysis_options.hpp"
 #include "metrics/move_metrics.hpp"
 #include "model/actuator.hpp"
 #include "reference/trajectory.hpp"
@@ -43,7 +43,7 @@ struct Scenario {
   std::optional<metrics::Hcb> hcb;
   metrics::Options metrics;
   SimOptions sim;
-  lti::AnalysisOptions analysis;  ///< defaults for piezo-sim analyze
+  analysis::AnalysisOptions analysis;  ///< defaults for piezo-sim analyze
 };
 
 }  // namespace piezo

@@ -1,4 +1,4 @@
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,12 +9,21 @@
 
 #include "lti/plant_model.hpp"
 
-namespace piezo::lti {
+namespace piezo::analysis {
 
-void AnalysisOptions::validate() const {
-  auto bad = [](const std::string& m) { throw std::invalid_argument("analysis." + m); };
-  if (!(prewarp_hz >= 0.0) || !std::isfinite(prewarp_hz)) bad("prewarp: expected a frequency >= 0 Hz");
-  if (plant_delay_samples < 0 || plant_delay_samples > 100) bad("delay_samples: expected 0..100");
+using namespace lti;
+
+namespace {
+[[noreturn]] void bad_option(const std::string& m) { throw std::invalid_argument("analysis." + m); }
+}  // namespace
+
+void LoopOptions::validate() const {
+  if (!(prewarp_hz >= 0.0) || !std::isfinite(prewarp_hz)) bad_option("prewarp: expected a frequency >= 0 Hz");
+  if (plant_delay_samples < 0 || plant_delay_samples > 100) bad_option("delay_samples: expected 0..100");
+}
+
+void ReportOptions::validate() const {
+  auto bad = bad_option;
   if (!(f_min_hz > 0.0)) bad("f_min: expected a frequency > 0 Hz");
   if (!(f_max_hz >= 0.0) || (f_max_hz > 0.0 && f_max_hz <= f_min_hz)) bad("f_max: expected 0 (auto) or > f_min");
   if (bode_points != 0 && (bode_points < 2 || bode_points > 1000000)) bad("bode_points: expected 2..1000000");
@@ -22,6 +31,11 @@ void AnalysisOptions::validate() const {
   if (!(settling_band > 0.0 && settling_band < 1.0)) bad("settling_band: expected 0 < band < 1");
   if (root_locus && !(rl_gain_min > 0.0 && rl_gain_max > rl_gain_min)) bad("root_locus: expected 0 < gain_min < gain_max");
   if (root_locus && (rl_points < 2 || rl_points > 100000)) bad("root_locus.points: expected 2..100000");
+}
+
+void AnalysisOptions::validate() const {
+  loop.validate();
+  report.validate();
 }
 
 std::vector<Root> describe_roots(const Rational& r, const Poly& p) {
@@ -116,7 +130,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   opt.validate();
   AnalysisResult res;
   res.options = opt;
-  const StateSpace ss = plant_state_space(sc, opt.chain_dynamics);
+  const StateSpace ss = plant_state_space(sc, opt.loop.chain_dynamics);
   res.plant_continuous = to_rational(ss);
   res.plant_bandwidth_hz = bandwidth(res.plant_continuous) / (2.0 * M_PI);
   res.plant_peak = peak_gain(res.plant_continuous);
@@ -128,9 +142,9 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
     res.notes.push_back(
         "open-loop controller: poles, stability and step are those of r -> y = C G; the margins are those C G "
         "would have under unity feedback (Table 4.1 convention)");
-  if (opt.domain == Domain::discrete) {
+  if (opt.loop.domain == Domain::discrete) {
     const double Ts = ctl.sample_time();
-    res.plant = with_delay(c2d_tf(ss, Ts, C2dOptions{opt.method, opt.prewarp_hz}), opt.plant_delay_samples);
+    res.plant = with_delay(c2d_tf(ss, Ts, C2dOptions{opt.loop.method, opt.loop.prewarp_hz}), opt.loop.plant_delay_samples);
     res.controller = controller_tf(ctl);
   } else {
     if (ctl.delay_samples() != 0)
@@ -138,7 +152,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
           "analysis.domain continuous: the controller's {} sample(s) of delay have no rational continuous "
           "equivalent; use the discrete domain",
           ctl.delay_samples()));
-    if (opt.plant_delay_samples != 0)
+    if (opt.loop.plant_delay_samples != 0)
       throw std::invalid_argument("analysis.delay_samples: a sample delay needs the discrete domain");
     res.plant = res.plant_continuous;
     if (ctl.sections().empty()) {
@@ -175,7 +189,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       res.dominant = static_cast<int>(i);
     }
   }
-  if (opt.domain == Domain::discrete) {
+  if (opt.loop.domain == Domain::discrete) {
     res.max_pole_radius = radius;
     res.stable = radius < 1.0;
   } else {
@@ -188,20 +202,20 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
     if (res.feedback) res.sensitivity_peak = peak_gain(res.sens);
   }
 
-  res.step = step_response(res.closed, opt.step_duration, opt.settling_band);
+  res.step = step_response(res.closed, opt.report.step_duration, opt.report.settling_band);
   if (!res.stable) {  // a slowly growing response is not a step response: no metrics
     res.step.bounded = false;
     res.step.m = metrics::MoveMetrics{};
   }
 
-  if (opt.bode_points > 0) {
-    const double fmax = opt.f_max_hz > 0.0 ? opt.f_max_hz
-                        : opt.domain == Domain::discrete ? 0.999 * 0.5 / res.plant.Ts : 100e3;  // z = -1 excluded
-    const double l0 = std::log10(opt.f_min_hz), l1 = std::log10(fmax);
-    res.bode.resize(static_cast<std::size_t>(opt.bode_points));
-    for (int i = 0; i < opt.bode_points; ++i) {
+  if (opt.report.bode_points > 0) {
+    const double fmax = opt.report.f_max_hz > 0.0 ? opt.report.f_max_hz
+                        : opt.loop.domain == Domain::discrete ? 0.999 * 0.5 / res.plant.Ts : 100e3;  // z = -1 excluded
+    const double l0 = std::log10(opt.report.f_min_hz), l1 = std::log10(fmax);
+    res.bode.resize(static_cast<std::size_t>(opt.report.bode_points));
+    for (int i = 0; i < opt.report.bode_points; ++i) {
       BodeRow& b = res.bode[static_cast<std::size_t>(i)];
-      b.f_hz = std::pow(10.0, l0 + (l1 - l0) * i / (opt.bode_points - 1));
+      b.f_hz = std::pow(10.0, l0 + (l1 - l0) * i / (opt.report.bode_points - 1));
       const double w = 2.0 * M_PI * b.f_hz;
       b.Gc = res.plant_continuous.at(w);
       b.G = res.plant.at(w);
@@ -211,20 +225,20 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
       b.S = res.sens.at(w);
     }
   }
-  if (opt.root_locus) {
-    for (int i = 0; i < opt.rl_points; ++i) {
+  if (opt.report.root_locus) {
+    for (int i = 0; i < opt.report.rl_points; ++i) {
       RootLocusPoint pt;
-      pt.gain = opt.rl_gain_min * std::pow(opt.rl_gain_max / opt.rl_gain_min, double(i) / (opt.rl_points - 1));
+      pt.gain = opt.report.rl_gain_min * std::pow(opt.report.rl_gain_max / opt.report.rl_gain_min, double(i) / (opt.report.rl_points - 1));
       const Poly ch = poly_axpby(1.0, res.loop.den, pt.gain, res.loop.num);
-      if (opt.domain == Domain::discrete) pt.poles = poly_roots_z(ch);
+      if (opt.loop.domain == Domain::discrete) pt.poles = poly_roots_z(ch);
       else
         for (const Complex& r : poly_roots(ch)) pt.poles.push_back(r * res.loop.w0);
       res.root_locus.push_back(std::move(pt));
     }
   }
-  if (opt.domain == Domain::discrete && ctl.delay_samples() > 0)
+  if (opt.loop.domain == Domain::discrete && ctl.delay_samples() > 0)
     res.notes.push_back(fmt::format("C(z) includes the controller's {} sample(s) of computation delay", ctl.delay_samples()));
   return res;
 }
 
-}  // namespace piezo::lti
+}  // namespace piezo::analysis

@@ -8,12 +8,18 @@
 #include <string>
 #include <vector>
 
-#include "lti/analysis_options.hpp"
+#include "analysis/analysis_options.hpp"
 #include "lti/margins.hpp"
 #include "metrics/move_metrics.hpp"
 #include "scenario/scenario.hpp"
 
-namespace piezo::lti {
+namespace piezo::analysis {
+
+using lti::Complex;
+using lti::Margins;
+using lti::Peak;
+using lti::Poly;
+using lti::Rational;
 
 /// A pole or zero, in its own plane and in the s-plane.
 struct Root {
@@ -79,4 +85,4 @@ StepResult step_response(const Rational& T, double duration, double settling_ban
 /// Roots of a polynomial of r, as Root records.
 std::vector<Root> describe_roots(const Rational& r, const Poly& p);
 
-}  // namespace piezo::lti
+}  // namespace piezo::analysis
