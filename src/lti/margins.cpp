@@ -11,7 +11,7 @@ namespace {
 // The frequency variable theta is w*Ts (discrete, z = e^{j theta}) or w/w0 (continuous,
 // sigma = j theta).
 struct Curve {
-  const Rational& r;
+  RationalView r;
   bool discrete() const { return r.domain == Domain::discrete; }
   Complex point(double th) const { return discrete() ? std::polar(1.0, th) : Complex(0.0, th); }
   Complex value(double th) const {
@@ -33,61 +33,84 @@ struct Curve {
   }
 };
 
-Poly pad(const Poly& p, std::size_t n) {
-  Poly q(n, 0.0);
-  for (std::size_t i = 0; i < p.size() && i < n; ++i) q[n - p.size() + i] = p[i];
-  return q;
+// sum_i a_i(sigma) b_i(-sigma) over the pairs, as coefficients of sigma (descending, size
+// 2n - 1 for operands of size n): the products of crossing_poly without temporaries.
+void cross_product(PolyView a, PolyView b, double scale, std::span<double> out) {
+  const std::size_t n = a.size();
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j) {
+      const double bj = ((n - 1 - j) % 2 == 1) ? -b[j] : b[j];  // b(-sigma)
+      out[i + j] += scale * a[i] * bj;
+    }
 }
+
 // Crossing polynomial in u = nu^2 for a rational function of sigma (sigma = j nu on the curve):
 // magnitude: N(s)N(-s) - l^2 D(s)D(-s), even in sigma; phase: N(s)D(-s) - D(s)N(-s), odd in
 // sigma, divided by sigma. Substituting sigma^2 = -u halves the degree, and the crossings are the
-// positive real roots u.
-Poly crossing_poly(const Rational& r, bool phase, double level) {
-  const std::size_t n = std::max(r.num.size(), r.den.size());
-  const Poly N = pad(r.num, n), D = pad(r.den, n);
-  const Poly Nm = poly_reflect_sign(N), Dm = poly_reflect_sign(D);
-  const Poly q = phase ? poly_axpby(1.0, poly_mul(N, Dm), -1.0, poly_mul(D, Nm))
-                       : poly_axpby(1.0, poly_mul(N, Nm), -level * level, poly_mul(D, Dm));
+// positive real roots u. N and D have the same size n; out gets n coefficients (descending in u),
+// the leading ones zero where the parity leaves no term.
+void crossing_poly(PolyView N, PolyView D, bool phase, double level, std::span<double> out) {
+  const std::size_t n = N.size();
+  SmallBuf<double> q(2 * n - 1, 0.0);
+  if (phase) {
+    cross_product(N, D, 1.0, q.span());
+    cross_product(D, N, -1.0, q.span());
+  } else {
+    cross_product(N, N, 1.0, q.span());
+    cross_product(D, D, -level * level, q.span());
+  }
   // q[i] multiplies sigma^(deg - i); keep the powers of the right parity.
   const std::size_t deg = q.size() - 1;
   const std::size_t shift = phase ? 1 : 0;  // odd: sigma^(2m+1) -> u^m
-  std::vector<double> by_power((deg + 2) / 2 + 1, 0.0);
+  const std::size_t m_count = (deg + 2) / 2 + 1;
+  SmallBuf<double> by_power(m_count, 0.0);
   for (std::size_t i = 0; i < q.size(); ++i) {
     const std::size_t pw = deg - i;
     if (pw < shift || (pw - shift) % 2 != 0) continue;
     const std::size_t m = (pw - shift) / 2;
     by_power[m] = q[i] * (m % 2 == 0 ? 1.0 : -1.0);  // sigma^(2m) = (-u)^m
   }
-  return Poly(by_power.rbegin(), by_power.rend());
+  std::fill(out.begin(), out.end(), 0.0);
+  for (std::size_t m = 0; m < m_count && m < out.size(); ++m) out[out.size() - 1 - m] = by_power[m];
 }
 
+// N and D of the curve's function as polynomials of sigma with the same size: padded (continuous)
+// or mapped to the w-plane (discrete).
+struct SigmaPolys {
+  SmallBuf<double> N, D;
+  explicit SigmaPolys(const Curve& c)
+      : N(std::max(c.r.num.size(), c.r.den.size()), 0.0), D(std::max(c.r.num.size(), c.r.den.size()), 0.0) {
+    const std::size_t n = N.size();
+    if (c.discrete()) {
+      poly_bilinear_to(c.r.num, n - 1, N.span());
+      poly_bilinear_to(c.r.den, n - 1, D.span());
+    } else {
+      for (std::size_t i = 0; i < c.r.num.size(); ++i) N[n - c.r.num.size() + i] = c.r.num[i];
+      for (std::size_t i = 0; i < c.r.den.size(); ++i) D[n - c.r.den.size() + i] = c.r.den[i];
+    }
+  }
+};
+
 // Candidate thetas: the positive real roots u of the crossing polynomial, built from L(sigma)
-// (continuous) or from L in the w-plane (discrete; theta = 2 atan(nu)).
-std::vector<double> candidates(const Curve& c, bool phase, double level) {
-  std::vector<double> th;
-  Poly q;
-  if (c.discrete()) {
-    const std::size_t n = std::max(c.r.num.size(), c.r.den.size()) - 1;
-    Rational w = c.r;
-    w.domain = Domain::continuous;
-    w.num = poly_bilinear(c.r.num, n);
-    w.den = poly_bilinear(c.r.den, n);
-    q = crossing_poly(w, phase, level);
-  } else {
-    q = crossing_poly(c.r, phase, level);
+// (continuous) or from L in the w-plane (discrete; theta = 2 atan(nu)). Returns the count.
+std::size_t candidates(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> th) {
+  SmallBuf<double> q(sp.N.size(), 0.0);
+  crossing_poly(sp.N.span(), sp.D.span(), phase, level, q.span());
+  const PolyView qt = poly_trim_view(q.span(), 1e-14);
+  if (poly_degree(qt) <= 0) return 0;
+  SmallBuf<Complex> u(qt.size());
+  const std::size_t nu_count = poly_roots_to(qt, u.span());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < nu_count; ++i) {
+    if (!(u[i].real() > 0.0) || std::abs(u[i].imag()) > 1e-3 * std::abs(u[i])) continue;
+    const double nu = std::sqrt(u[i].real());
+    th[k++] = c.discrete() ? 2.0 * std::atan(nu) : nu;
   }
-  q = poly_trim(q, 1e-14);
-  if (poly_degree(q) <= 0) return th;
-  for (const Complex& u : poly_roots(q)) {
-    if (!(u.real() > 0.0) || std::abs(u.imag()) > 1e-3 * std::abs(u)) continue;
-    const double nu = std::sqrt(u.real());
-    th.push_back(c.discrete() ? 2.0 * std::atan(nu) : nu);
-  }
-  return th;
+  return k;
 }
 
 // Sum of |coefficients| * |x|^k: bounds |p(x)| and its rounding error.
-double abs_sum(const Poly& p, double ax) {
+double abs_sum(PolyView p, double ax) {
   double s = 0.0, r = 1.0;
   for (auto it = p.rbegin(); it != p.rend(); ++it, r *= ax) s += std::abs(*it) * r;
   return s;
@@ -133,36 +156,9 @@ double refine(const Curve& c, double th, bool phase, double level) {
 
 // True when |p(x)| is at the rounding level of its own evaluation (a root of p lies on the curve
 // there, like Tustin's zeros at z = -1 or an integrator's pole at z = 1).
-bool vanishes(const Poly& p, Complex x) {
+bool vanishes(PolyView p, Complex x) {
   return std::abs(poly_eval_accurate(p, x)) <=
          16.0 * std::numeric_limits<double>::epsilon() * static_cast<double>(p.size()) * abs_sum(p, std::abs(x));
-}
-
-// Crossings strictly inside (0, theta_max]: DC is handled by the caller (every phase polynomial
-// vanishes there, and a loop with |L(0)| = 1 touches the level without crossing it). Points where
-// N or D vanish (zeros or poles on the curve, e.g. Tustin's zeros at z = -1) are not crossings.
-std::vector<double> roots_on_curve(const Curve& c, bool phase, double level) {
-  std::vector<double> out;
-  double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
-  if (!phase) {
-    // |L(0)| at the level (a normalised plant under unity feedback) is a touch, not a crossing; its
-    // rounding error alone makes a spurious root near theta0 = sqrt(|f(0)| / f''(0)).
-    const Complex n0 = poly_eval_accurate(c.r.num, c.point(0.0)), d0 = poly_eval_accurate(c.r.den, c.point(0.0));
-    const double f0 = std::norm(n0) - level * level * std::norm(d0), s0 = std::norm(n0) + level * level * std::norm(d0);
-    if (s0 > 0.0 && std::abs(f0) <= 1e-9 * s0) th_min = std::max(th_min, 1e3 * std::sqrt(std::abs(f0) / s0));
-  }
-  for (double th : candidates(c, phase, level)) {
-    const double t = refine(c, th, phase, level);
-    if (!std::isfinite(t) || t <= th_min) continue;
-    const Complex x = c.point(t);
-    if (vanishes(c.r.num, x) || vanishes(c.r.den, x)) continue;
-    out.push_back(t);
-  }
-  std::sort(out.begin(), out.end());
-  std::vector<double> uniq;
-  for (double t : out)
-    if (uniq.empty() || t - uniq.back() > 1e-7 * t) uniq.push_back(t);
-  return uniq;
 }
 
 double wrap_deg(double a) {
@@ -178,25 +174,54 @@ MarginPoint nearest_zero(const std::vector<MarginPoint>& v) {
   return best;
 }
 
-}  // namespace
-
-std::vector<double> magnitude_crossings(const Rational& H, double level) {
-  const Curve c{H};
-  std::vector<double> w;
-  for (double t : roots_on_curve(c, false, level)) w.push_back(c.to_w(t));
-  return w;
+// Crossings strictly inside (0, theta_max], sorted and unique, written to out; returns the count.
+// DC is handled by the caller (every phase polynomial vanishes there, and a loop with |L(0)| = 1
+// touches the level without crossing it). Points where N or D vanish (zeros or poles on the
+// curve, e.g. Tustin's zeros at z = -1) are not crossings.
+std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> out) {
+  double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
+  if (!phase) {
+    // |L(0)| at the level (a normalised plant under unity feedback) is a touch, not a crossing; its
+    // rounding error alone makes a spurious root near theta0 = sqrt(|f(0)| / f''(0)).
+    const Complex n0 = poly_eval_accurate(c.r.num, c.point(0.0)), d0 = poly_eval_accurate(c.r.den, c.point(0.0));
+    const double f0 = std::norm(n0) - level * level * std::norm(d0), s0 = std::norm(n0) + level * level * std::norm(d0);
+    if (s0 > 0.0 && std::abs(f0) <= 1e-9 * s0) th_min = std::max(th_min, 1e3 * std::sqrt(std::abs(f0) / s0));
+  }
+  SmallBuf<double> th(sp.N.size());
+  const std::size_t nc = candidates(c, sp, phase, level, th.span());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < nc; ++i) {
+    const double t = refine(c, th[i], phase, level);
+    if (!std::isfinite(t) || t <= th_min) continue;
+    const Complex x = c.point(t);
+    if (vanishes(c.r.num, x) || vanishes(c.r.den, x)) continue;
+    th[k++] = t;
+  }
+  std::sort(th.data(), th.data() + k);
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < k; ++i)
+    if (m == 0 || th[i] - out[m - 1] > 1e-7 * th[i]) out[m++] = th[i];
+  return m;
 }
 
-Margins all_margins(const Rational& L) {
+// Every gain and phase crossing of L: gain(w, GM) at each -180 deg point, phase(w, PM) at each
+// |L| = 1, in increasing frequency; both lists are what all_margins and nearest_margins report.
+template <class OnGain, class OnPhase>
+void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
   L.validate("loop transfer function");
   const Curve c{L};
-  Margins m;
+  const SigmaPolys sp(c);
   const double hz = 1.0 / (2.0 * M_PI);
   // A phase crossing more than 150 dB from 0 dB is not reported: |L| is then below the rounding
   // level of its own evaluation (typically at Nyquist after a ZOH, where |L| -> 0).
+  SmallBuf<double> gw(sp.N.size() + 2), gv(sp.N.size() + 2);
+  std::size_t ng = 0;
   auto add_gain = [&](double w, Complex v) {
     const double gm = -20.0 * std::log10(std::abs(v));
-    if (v.real() < 0.0 && std::abs(gm) <= 150.0) m.gain.push_back({gm, w * hz});
+    if (v.real() < 0.0 && std::abs(gm) <= 150.0) {
+      gw[ng] = w * hz;
+      gv[ng++] = gm;
+    }
   };
   // DC and Nyquist: a finite, non-zero, real negative L there is a -180 deg point too.
   for (double th : {0.0, c.discrete() ? M_PI : -1.0}) {
@@ -205,15 +230,44 @@ Margins all_margins(const Rational& L) {
     if (vanishes(L.den, x) || vanishes(L.num, x)) continue;
     add_gain(c.to_w(th), c.value(th));
   }
-  for (double th : roots_on_curve(c, true, 1.0)) add_gain(c.to_w(th), c.value(th));
-  std::sort(m.gain.begin(), m.gain.end(), [](const MarginPoint& a, const MarginPoint& b) { return a.freq_hz < b.freq_hz; });
-  for (double th : roots_on_curve(c, false, 1.0)) {
-    const double w = c.to_w(th);
-    const Complex v = c.value(th);
+  SmallBuf<double> th(sp.N.size());
+  std::size_t n = roots_on_curve(c, sp, true, 1.0, th.span());
+  for (std::size_t i = 0; i < n; ++i) add_gain(c.to_w(th[i]), c.value(th[i]));
+  // DC first, then the crossings in (0, Nyquist) in order, then Nyquist: sort by frequency.
+  for (std::size_t i = 1; i < ng; ++i)
+    for (std::size_t j = i; j > 0 && gw[j] < gw[j - 1]; --j) {
+      std::swap(gw[j], gw[j - 1]);
+      std::swap(gv[j], gv[j - 1]);
+    }
+  for (std::size_t i = 0; i < ng; ++i) gain(MarginPoint{gv[i], gw[i]});
+  n = roots_on_curve(c, sp, false, 1.0, th.span());
+  for (std::size_t i = 0; i < n; ++i) {
+    const double w = c.to_w(th[i]);
+    const Complex v = c.value(th[i]);
     const double pm = wrap_deg(180.0 + std::arg(v) * 180.0 / M_PI);
-    m.phase.push_back({pm, w * hz});
-    m.delay.push_back({pm * M_PI / 180.0 / w, w * hz});
+    phase(MarginPoint{pm, w * hz}, MarginPoint{pm * M_PI / 180.0 / w, w * hz});
   }
+}
+
+}  // namespace
+
+std::vector<double> magnitude_crossings(const Rational& H, double level) {
+  const Curve c{H};
+  const SigmaPolys sp(c);
+  std::vector<double> w(sp.N.size());
+  w.resize(roots_on_curve(c, sp, false, level, w));
+  for (double& t : w) t = c.to_w(t);
+  return w;
+}
+
+Margins all_margins(const Rational& L) {
+  Margins m;
+  margin_points(
+      L, [&](const MarginPoint& g) { m.gain.push_back(g); },
+      [&](const MarginPoint& p, const MarginPoint& d) {
+        m.phase.push_back(p);
+        m.delay.push_back(d);
+      });
   m.gm = nearest_zero(m.gain);
   m.pm = nearest_zero(m.phase);
   m.dm = MarginPoint{std::numeric_limits<double>::infinity(), NAN};
@@ -222,62 +276,88 @@ Margins all_margins(const Rational& L) {
   return m;
 }
 
+NearestMargins nearest_margins(const RationalView& L) {
+  const double inf = std::numeric_limits<double>::infinity();
+  NearestMargins m{{inf, NAN}, {inf, NAN}, {inf, NAN}};
+  margin_points(
+      L, [&](const MarginPoint& g) { if (std::abs(g.value) < std::abs(m.gm.value)) m.gm = g; },
+      [&](const MarginPoint& p, const MarginPoint& d) {
+        if (std::abs(p.value) < std::abs(m.pm.value)) m.pm = p;
+        if (d.value < m.dm.value) m.dm = d;
+      });
+  return m;
+}
+
 namespace {
 // p(sigma) p(-sigma) as a polynomial in u = nu^2 (sigma = j nu): |p|^2 on the curve.
-Poly magnitude_poly(const Poly& p) {
-  Rational r;
-  r.domain = Domain::continuous;
-  r.num = p;
-  r.den = {0.0};
-  return crossing_poly(r, false, 0.0);
+void magnitude_poly(PolyView p, std::span<double> out) {
+  SmallBuf<double> zero(p.size(), 0.0);
+  crossing_poly(p, zero.span(), false, 0.0, out);
 }
-Poly derivative(const Poly& p) {
-  Poly d;
+// Derivative of p (size n) into out (size n - 1, or one zero when n = 1).
+void derivative(PolyView p, std::span<double> d) {
   const std::size_t n = p.size() - 1;
-  for (std::size_t i = 0; i < n; ++i) d.push_back(p[i] * static_cast<double>(n - i));
-  return d.empty() ? Poly{0.0} : d;
+  if (n == 0) {
+    d[0] = 0.0;
+    return;
+  }
+  for (std::size_t i = 0; i < n; ++i) d[i] = p[i] * static_cast<double>(n - i);
 }
 }  // namespace
 
-Peak peak_gain(const Rational& H) {
+Peak peak_gain(const RationalView& H) {
   H.validate("transfer function");
   const Curve c{H};
-  Poly N = H.num, D = H.den;
-  if (c.discrete()) {
-    const std::size_t n = std::max(N.size(), D.size()) - 1;
-    N = poly_bilinear(N, n);
-    D = poly_bilinear(D, n);
-  }
-  const Poly P = magnitude_poly(N), Q = magnitude_poly(D);
-  const Poly e = poly_trim(poly_axpby(1.0, poly_mul(derivative(P), Q), -1.0, poly_mul(P, derivative(Q))), 1e-14);
-  std::vector<double> th{0.0};
-  if (c.discrete()) th.push_back(M_PI);
-  if (poly_degree(e) > 0)
-    for (const Complex& u : poly_roots(e))
-      if (u.real() > 0.0 && std::abs(u.imag()) <= 1e-6 * std::abs(u)) {
-        const double nu = std::sqrt(u.real());
-        th.push_back(c.discrete() ? 2.0 * std::atan(nu) : nu);
+  const SigmaPolys sp(c);
+  const std::size_t n = sp.N.size();  // |N|^2 and |D|^2 have n coefficients in u
+  SmallBuf<double> P(n), Q(n), dP(std::max<std::size_t>(n - 1, 1)), dQ(std::max<std::size_t>(n - 1, 1));
+  magnitude_poly(sp.N.span(), P.span());
+  magnitude_poly(sp.D.span(), Q.span());
+  derivative(P.span(), dP.span());
+  derivative(Q.span(), dQ.span());
+  // e = P'Q - PQ' (size dP + Q - 1).
+  SmallBuf<double> e(dP.size() + n - 1, 0.0), t(dP.size() + n - 1, 0.0);
+  poly_mul_to(dP.span(), Q.span(), e.span());
+  poly_mul_to(P.span(), dQ.span(), t.span());
+  for (std::size_t i = 0; i < e.size(); ++i) e[i] -= t[i];
+  const PolyView et = poly_trim_view(e.span(), 1e-14);
+  SmallBuf<double> th(et.size() + 2);
+  std::size_t nt = 0;
+  th[nt++] = 0.0;
+  if (c.discrete()) th[nt++] = M_PI;
+  if (poly_degree(et) > 0) {
+    SmallBuf<Complex> u(et.size());
+    const std::size_t nu_count = poly_roots_to(et, u.span());
+    for (std::size_t i = 0; i < nu_count; ++i)
+      if (u[i].real() > 0.0 && std::abs(u[i].imag()) <= 1e-6 * std::abs(u[i])) {
+        const double nu = std::sqrt(u[i].real());
+        th[nt++] = c.discrete() ? 2.0 * std::atan(nu) : nu;
       }
+  }
   Peak best{-1.0, NAN};
-  for (double t : th) {
-    if (vanishes(H.den, c.point(t))) return {std::numeric_limits<double>::infinity(), c.to_w(t) / (2.0 * M_PI)};
-    const double v = std::abs(c.value(t));
-    if (v > best.value) best = {v, c.to_w(t) / (2.0 * M_PI)};
+  for (std::size_t i = 0; i < nt; ++i) {
+    const double tt = th[i];
+    if (vanishes(H.den, c.point(tt))) return {std::numeric_limits<double>::infinity(), c.to_w(tt) / (2.0 * M_PI)};
+    const double v = std::abs(c.value(tt));
+    if (v > best.value) best = {v, c.to_w(tt) / (2.0 * M_PI)};
   }
   if (!c.discrete()) {  // sigma -> infinity: |H| -> |n0/d0| for a biproper H
-    const Poly n = poly_trim(H.num), d = poly_trim(H.den);
-    const double inf = n.size() == d.size() ? std::abs(n[0] / d[0]) : 0.0;
+    const PolyView nn = poly_trim_view(H.num), d = poly_trim_view(H.den);
+    const double inf = nn.size() == d.size() ? std::abs(nn[0] / d[0]) : 0.0;
     if (inf > best.value) best = {inf, std::numeric_limits<double>::infinity()};
   }
   return best;
 }
 
-double bandwidth(const Rational& H, double drop_db) {
+double bandwidth(const RationalView& H, double drop_db) {
   const double dc = H.dc_gain();
   if (!std::isfinite(dc) || dc == 0.0) return NAN;
   const double level = std::abs(dc) * std::pow(10.0, -drop_db / 20.0);
-  const auto w = magnitude_crossings(H, level);
-  return w.empty() ? NAN : w.front();
+  const Curve c{H};
+  const SigmaPolys sp(c);
+  SmallBuf<double> th(sp.N.size());
+  const std::size_t n = roots_on_curve(c, sp, false, level, th.span());
+  return n == 0 ? NAN : c.to_w(th[0]);
 }
 
 }  // namespace piezo::lti

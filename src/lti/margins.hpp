@@ -36,20 +36,28 @@ struct Margins {
 /// real and negative there.
 Margins all_margins(const Rational& L);
 
+/// The nearest margins only (Margins::gm, pm, dm without the lists).
+struct NearestMargins {
+  MarginPoint gm, pm, dm;
+};
+/// Same crossings as all_margins, without allocation up to loop degree kStackDegree / 2.
+NearestMargins nearest_margins(const RationalView& L);
+
 /// Sorted frequencies [rad/s] in (0, nyquist] where |H(jw)| = level.
 std::vector<double> magnitude_crossings(const Rational& H, double level);
 
 /// Largest |H| over the frequency curve (the H-infinity norm for a stable H) and where it is:
 /// the extrema of |H|^2 = P(u)/Q(u), u = nu^2, are the positive real roots of P'Q - PQ'; DC and
-/// Nyquist (or infinity) are checked too. Infinite when H has a pole on the curve.
+/// Nyquist (or infinity) are checked too. Infinite when H has a pole on the curve. No
+/// allocation up to degree kStackDegree / 2.
 struct Peak {
   double value = NAN;    ///< |H| (linear)
   double freq_hz = NAN;
 };
-Peak peak_gain(const Rational& H);
+Peak peak_gain(const RationalView& H);
 
 /// First frequency [rad/s] where |H| falls `drop_db` below its DC value (bandwidth at 3 dB);
 /// NaN when it never does below Nyquist or H has a pole or zero at DC.
-double bandwidth(const Rational& H, double drop_db = 3.0);
+double bandwidth(const RationalView& H, double drop_db = 3.0);
 
 }  // namespace piezo::lti

@@ -8,11 +8,16 @@
 
 namespace piezo::lti {
 
+void poly_mul_to(PolyView p, PolyView q, std::span<double> r) {
+  std::fill(r.begin(), r.end(), 0.0);
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t j = 0; j < q.size(); ++j) r[i + j] += p[i] * q[j];
+}
+
 Poly poly_mul(const Poly& p, const Poly& q) {
   if (p.empty() || q.empty()) return {};
   Poly r(p.size() + q.size() - 1, 0.0);
-  for (std::size_t i = 0; i < p.size(); ++i)
-    for (std::size_t j = 0; j < q.size(); ++j) r[i + j] += p[i] * q[j];
+  poly_mul_to(p, q, r);
   return r;
 }
 
@@ -24,22 +29,28 @@ Poly poly_axpby(double a, const Poly& p, double b, const Poly& q) {
   return r;
 }
 
-Poly poly_trim(const Poly& p, double tol) {
+PolyView poly_trim_view(PolyView p, double tol) {
+  static constexpr double kZero[1] = {0.0};
+  if (p.empty()) return PolyView(kZero, 1);
   double mx = 0.0;
   for (double c : p) mx = std::max(mx, std::abs(c));
   std::size_t i = 0;
   while (i + 1 < p.size() && std::abs(p[i]) <= tol * mx) ++i;
-  if (p.empty()) return {0.0};
-  return Poly(p.begin() + static_cast<long>(i), p.end());
+  return p.subspan(i);
 }
 
-int poly_degree(const Poly& p) {
+Poly poly_trim(const Poly& p, double tol) {
+  const PolyView v = poly_trim_view(p, tol);
+  return Poly(v.begin(), v.end());
+}
+
+int poly_degree(PolyView p) {
   for (std::size_t i = 0; i < p.size(); ++i)
     if (p[i] != 0.0) return static_cast<int>(p.size() - 1 - i);
   return -1;
 }
 
-Complex poly_eval(const Poly& p, Complex x) {
+Complex poly_eval(PolyView p, Complex x) {
   Complex v = 0.0;
   for (double c : p) v = v * x + c;
   return v;
@@ -67,7 +78,7 @@ inline DD mul(DD a, double b) {
 inline DD neg(DD a) { return {-a.hi, -a.lo}; }
 }  // namespace
 
-Complex poly_eval_accurate(const Poly& p, Complex x) {
+Complex poly_eval_accurate(PolyView p, Complex x) {
   DD vr, vi;
   const double xr = x.real(), xi = x.imag();
   for (double c : p) {
@@ -80,7 +91,7 @@ Complex poly_eval_accurate(const Poly& p, Complex x) {
   return {vr.hi + vr.lo, vi.hi + vi.lo};
 }
 
-void poly_eval_d(const Poly& p, Complex x, Complex& value, Complex& derivative) {
+void poly_eval_d(PolyView p, Complex x, Complex& value, Complex& derivative) {
   Complex v = 0.0, d = 0.0;
   for (double c : p) {
     d = d * x + v;
@@ -120,35 +131,40 @@ void balance(M& A) {
   }
 }
 
-// Eigenvalues of the balanced companion matrix of monic-normalised p (degree n >= 1).
+// Eigenvalues of the balanced companion matrix of monic-normalised p (degree n >= 1), written to out.
 template <class M>
-void companion_roots(const Poly& p, long n, std::vector<Complex>& roots) {
+void companion_roots(PolyView p, long n, Complex* out) {
   M A = M::Zero(n, n);
   for (long j = 0; j < n; ++j) A(0, j) = -p[static_cast<std::size_t>(j + 1)] / p[0];
   for (long i = 1; i < n; ++i) A(i, i - 1) = 1.0;
   balance(A);
   Eigen::EigenSolver<M> es(A, false);
   if (es.info() != Eigen::Success) throw std::runtime_error("polynomial roots: eigenvalue iteration did not converge");
-  for (long i = 0; i < n; ++i) roots.push_back(es.eigenvalues()[i]);
+  for (long i = 0; i < n; ++i) out[i] = es.eigenvalues()[i];
 }
 }  // namespace
 
-std::vector<Complex> poly_roots(const Poly& p_in) {
-  Poly p = poly_trim(p_in, 0.0);
-  std::vector<Complex> roots;
-  if (poly_degree(p) <= 0) return roots;
+std::size_t poly_roots_to(PolyView p_in, std::span<Complex> out) {
+  PolyView p = poly_trim_view(p_in, 0.0);
+  if (poly_degree(p) <= 0) return 0;
   std::size_t zeros = 0;
   while (p.size() > 1 && p.back() == 0.0) {
-    p.pop_back();
+    p = p.first(p.size() - 1);
     ++zeros;
   }
   const long n = static_cast<long>(p.size()) - 1;
-  roots.reserve(static_cast<std::size_t>(n) + zeros);
-  // Up to degree 16 on the stack (the analysis hot path), larger ones on the heap.
-  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 16, 16>;
-  if (n >= 1 && n <= 16) companion_roots<Small>(p, n, roots);
-  else if (n > 16) companion_roots<Eigen::MatrixXd>(p, n, roots);
-  for (std::size_t i = 0; i < zeros; ++i) roots.emplace_back(0.0, 0.0);
+  if (out.size() < static_cast<std::size_t>(n) + zeros) throw std::invalid_argument("polynomial roots: output too small");
+  // Up to kStackDegree on the stack (the analysis hot path), larger ones on the heap.
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kStackDegree, kStackDegree>;
+  if (n >= 1 && n <= static_cast<long>(kStackDegree)) companion_roots<Small>(p, n, out.data());
+  else if (n > static_cast<long>(kStackDegree)) companion_roots<Eigen::MatrixXd>(p, n, out.data());
+  for (std::size_t i = 0; i < zeros; ++i) out[static_cast<std::size_t>(n) + i] = Complex(0.0, 0.0);
+  return static_cast<std::size_t>(n) + zeros;
+}
+
+std::vector<Complex> poly_roots(const Poly& p) {
+  std::vector<Complex> roots(p.empty() ? 0 : p.size() - 1);
+  roots.resize(poly_roots_to(p, roots));
   return roots;
 }
 
@@ -163,12 +179,12 @@ Poly poly_from_roots(const std::vector<Complex>& roots) {
   return p;
 }
 
-Poly poly_bilinear(const Poly& p, std::size_t n) {
-  Poly q(n + 1, 0.0);  // q[k] multiplies z^(n-k)
+void poly_bilinear_to(PolyView p, std::size_t n, std::span<double> out) {
+  SmallBuf<double> q(n + 1, 0.0);  // q[k] multiplies z^(n-k)
   for (std::size_t i = 0; i < p.size() && i <= n; ++i) q[n + 1 - p.size() + i] = p[i];
   // Horner in the map: S_0 = q_0, S_k = S_{k-1} (1+w) + q_k (1-w)^k, so that
   // S_n = sum_k q_k (1+w)^(n-k) (1-w)^k. Coefficients stored ascending in w while building.
-  std::vector<double> S(n + 1, 0.0), P(n + 1, 0.0);
+  SmallBuf<double> S(n + 1, 0.0), P(n + 1, 0.0);
   S[0] = q[0];
   P[0] = 1.0;  // (1-w)^0
   for (std::size_t k = 1; k <= n; ++k) {
@@ -176,24 +192,33 @@ Poly poly_bilinear(const Poly& p, std::size_t n) {
     for (std::size_t i = k; i > 0; --i) P[i] -= P[i - 1];  // P *= (1 - w)
     for (std::size_t i = 0; i <= k; ++i) S[i] += q[k] * P[i];
   }
-  return Poly(S.rbegin(), S.rend());
+  for (std::size_t i = 0; i <= n; ++i) out[i] = S[n - i];
 }
 
-std::vector<Complex> poly_roots_z(const Poly& p_in) {
-  const Poly p = poly_trim(p_in, 0.0);
+Poly poly_bilinear(const Poly& p, std::size_t n) {
+  Poly out(n + 1, 0.0);
+  poly_bilinear_to(p, n, out);
+  return out;
+}
+
+std::size_t poly_roots_z_to(PolyView p_in, std::span<Complex> z) {
+  const PolyView p = poly_trim_view(p_in, 0.0);
   const int n = poly_degree(p);
-  std::vector<Complex> z;
-  if (n <= 0) return z;
-  const Poly w = poly_bilinear(p, static_cast<std::size_t>(n));
+  if (n <= 0) return 0;
+  if (z.size() < static_cast<std::size_t>(n)) throw std::invalid_argument("polynomial roots: output too small");
+  SmallBuf<double> w(static_cast<std::size_t>(n) + 1);
+  poly_bilinear_to(p, static_cast<std::size_t>(n), w.span());
   // p(-1) = 0 exactly lowers the degree in w; a leading coefficient at rounding level is the same.
-  const Poly wt = poly_trim(w, 1e-14);
-  for (const Complex& r : poly_roots(wt)) z.push_back((1.0 + r) / (1.0 - r));
-  for (int i = poly_degree(wt); i < n; ++i) z.emplace_back(-1.0, 0.0);
+  const PolyView wt = poly_trim_view(w.span(), 1e-14);
+  const std::size_t nw = poly_roots_to(wt, z);
+  for (std::size_t i = 0; i < nw; ++i) z[i] = (1.0 + z[i]) / (1.0 - z[i]);
+  for (std::size_t i = nw; i < static_cast<std::size_t>(n); ++i) z[i] = Complex(-1.0, 0.0);
+  const std::size_t count = static_cast<std::size_t>(n);
   // Polish each root by Newton's method on p itself, evaluated in double-double, taking a step
   // only while it shrinks |p| and stays well inside the distance to the nearest other root.
-  for (std::size_t i = 0; i < z.size(); ++i) {
+  for (std::size_t i = 0; i < count; ++i) {
     double sep = HUGE_VAL;
-    for (std::size_t j = 0; j < z.size(); ++j)
+    for (std::size_t j = 0; j < count; ++j)
       if (j != i) sep = std::min(sep, std::abs(z[i] - z[j]));
     for (int it = 0; it < 3; ++it) {
       Complex v, d;
@@ -208,6 +233,12 @@ std::vector<Complex> poly_roots_z(const Poly& p_in) {
     }
     if (std::abs(z[i].imag()) <= 1e-14 * std::abs(z[i])) z[i].imag(0.0);
   }
+  return count;
+}
+
+std::vector<Complex> poly_roots_z(const Poly& p) {
+  std::vector<Complex> z(p.empty() ? 0 : p.size() - 1);
+  z.resize(poly_roots_z_to(p, z));
   return z;
 }
 

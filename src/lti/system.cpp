@@ -27,41 +27,74 @@ void check_same(const Rational& a, const Rational& b) {
 }
 }  // namespace
 
-Complex Rational::variable(double w) const {
+Complex RationalView::variable(double w) const {
   if (domain == Domain::discrete) return std::polar(1.0, w * Ts);
   return {0.0, w / w0};
 }
 
-Complex Rational::at(double w) const {
+Complex RationalView::at(double w) const {
   const Complex v = variable(w);
   return poly_eval_accurate(num, v) / poly_eval_accurate(den, v);
 }
 
-double Rational::nyquist() const {
+double RationalView::nyquist() const {
   return domain == Domain::discrete ? M_PI / Ts : std::numeric_limits<double>::infinity();
 }
 
-double Rational::dc_gain() const {
+double RationalView::dc_gain() const {
   const double v = domain == Domain::discrete ? 1.0 : 0.0;
   const double d = poly_eval(den, v).real();
   if (d == 0.0) return NAN;
   return poly_eval(num, v).real() / d;
 }
 
-void Rational::validate(const std::string& what) const {
+void RationalView::validate(const char* what) const {
   for (double c : num)
-    if (!std::isfinite(c)) throw std::invalid_argument(what + ": non-finite numerator coefficient");
+    if (!std::isfinite(c)) throw std::invalid_argument(fmt::format("{}: non-finite numerator coefficient", what));
   for (double c : den)
-    if (!std::isfinite(c)) throw std::invalid_argument(what + ": non-finite denominator coefficient");
+    if (!std::isfinite(c)) throw std::invalid_argument(fmt::format("{}: non-finite denominator coefficient", what));
   const int dn = poly_degree(num), dd = poly_degree(den);
-  if (dd < 0) throw std::invalid_argument(what + ": denominator is zero");
+  if (dd < 0) throw std::invalid_argument(fmt::format("{}: denominator is zero", what));
   if (dn > dd)
     throw std::invalid_argument(
         fmt::format("{}: improper transfer function (numerator degree {} > denominator degree {})", what, dn, dd));
   if (domain == Domain::discrete && !(Ts > 0.0 && std::isfinite(Ts)))
     throw std::invalid_argument(fmt::format("{}: sample time must be > 0 s, got {} s", what, Ts));
   if (domain == Domain::continuous && !(w0 > 0.0 && std::isfinite(w0)))
-    throw std::invalid_argument(what + ": frequency scale must be > 0");
+    throw std::invalid_argument(fmt::format("{}: frequency scale must be > 0", what));
+}
+
+Complex Rational::variable(double w) const { return RationalView(*this).variable(w); }
+Complex Rational::at(double w) const { return RationalView(*this).at(w); }
+double Rational::nyquist() const { return RationalView(*this).nyquist(); }
+double Rational::dc_gain() const { return RationalView(*this).dc_gain(); }
+void Rational::validate(const std::string& what) const { RationalView(*this).validate(what.c_str()); }
+
+Rational to_rational(const RationalView& v) {
+  Rational r;
+  r.num.assign(v.num.begin(), v.num.end());
+  r.den.assign(v.den.begin(), v.den.end());
+  r.domain = v.domain;
+  r.Ts = v.Ts;
+  r.w0 = v.w0;
+  return r;
+}
+
+std::size_t filter(const RationalView& H, std::span<const double> u, std::span<double> y, double limit) {
+  const PolyView den = poly_trim_view(H.den, 0.0), nt = poly_trim_view(H.num, 0.0);
+  const std::size_t order = den.size() - 1;
+  SmallBuf<double> num(den.size(), 0.0), a(den.size(), 0.0), s(order + 1, 0.0);
+  for (std::size_t i = 0; i < nt.size(); ++i) num[num.size() - nt.size() + i] = nt[i] / den[0];
+  for (std::size_t i = 0; i < den.size(); ++i) a[i] = den[i] / den[0];
+  const std::size_t n = std::min(u.size(), y.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    const double uk = u[k];
+    const double yk = num[0] * uk + s[0];
+    for (std::size_t i = 0; i < order; ++i) s[i] = num[i + 1] * uk - a[i + 1] * yk + s[i + 1];
+    y[k] = yk;
+    if (!std::isfinite(yk) || std::abs(yk) > limit) return k + 1;
+  }
+  return n;
 }
 
 Complex to_s_plane(const Rational& r, Complex root) {

@@ -5,7 +5,9 @@
 /// Continuous systems are stored in scaled frequency sigma = s / w0 (and scaled time tau = w0 t):
 /// the PPA40L plant of eq. 4.2 has s-coefficients spanning ~14 decades, in sigma they stay near 1.
 
+#include <cmath>
 #include <complex>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -37,6 +39,35 @@ struct Rational {
   /// non-finite coefficient, or a non-positive Ts / w0.
   void validate(const std::string& what) const;
 };
+
+/// Non-owning view of a rational function (same conventions as Rational), for allocation-free
+/// callers; a Rational converts implicitly. The viewed coefficients must outlive the view.
+struct RationalView {
+  PolyView num, den;
+  Domain domain = Domain::discrete;
+  double Ts = 0.0;
+  double w0 = 1.0;
+
+  RationalView() = default;
+  RationalView(PolyView n, PolyView d, Domain dom, double ts, double w) : num(n), den(d), domain(dom), Ts(ts), w0(w) {}
+  RationalView(const Rational& r) : num(r.num), den(r.den), domain(r.domain), Ts(r.Ts), w0(r.w0) {}  // NOLINT
+
+  Complex at(double w) const;
+  Complex variable(double w) const;
+  double nyquist() const;
+  double dc_gain() const;
+  /// As Rational::validate; builds the message only when it throws.
+  void validate(const char* what) const;
+};
+
+/// An owning copy of a view.
+Rational to_rational(const RationalView& v);
+
+/// Zero-state response y of a discrete H to the input u (y.size() <= u.size() samples), by its
+/// difference equation in transposed direct form II; stops after the first sample whose |y|
+/// exceeds `limit` or is not finite. Returns the number of samples written. No allocation up to
+/// degree kStackDegree.
+std::size_t filter(const RationalView& H, std::span<const double> u, std::span<double> y, double limit = HUGE_VAL);
 
 /// Map of a root of the variable (sigma or z) to the s-plane [rad/s].
 Complex to_s_plane(const Rational& r, Complex root);
