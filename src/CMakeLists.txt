@@ -21,6 +21,7 @@ add_library(piezo
   lti/discretize.cpp
   lti/margins.cpp
   lti/plant_model.cpp
+  analysis/loop_evaluator.cpp
   analysis/loop_analysis.cpp
   sim/plant.cpp
   sim/trace.cpp

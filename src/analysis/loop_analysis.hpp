@@ -3,12 +3,15 @@
 /// Linear analysis of a scenario's loop (ch. 4, appendix A): G(s) with the chain, its
 /// discretisation G_d(z), L = C G_d with the scenario's controller object, T = L/(1+L),
 /// S = 1/(1+L), every margin, the bandwidth, poles and zeros, and the closed-loop step response
-/// with its metrics from the metrics module.
+/// with its metrics from the metrics module. Built on LoopEvaluator: analyze() is one
+/// evaluate() plus the extras (all margins, all poles and zeros, |T| peak, Bode grid, root locus,
+/// the sampled responses and the transfer functions for output).
 
 #include <string>
 #include <vector>
 
 #include "analysis/analysis_options.hpp"
+#include "analysis/loop_evaluator.hpp"
 #include "lti/margins.hpp"
 #include "metrics/move_metrics.hpp"
 #include "scenario/scenario.hpp"
@@ -21,25 +24,9 @@ using lti::Peak;
 using lti::Poly;
 using lti::Rational;
 
-/// A pole or zero, in its own plane and in the s-plane.
-struct Root {
-  Complex v;            ///< sigma*w0 = s (continuous) or z (discrete)
-  Complex s;            ///< equivalent s [rad/s] (s = ln(z)/Ts)
-  double radius = NAN;  ///< |z| (discrete) ; NaN for continuous
-  double wn_hz = NAN;   ///< |s| / 2 pi
-  double zeta = NAN;    ///< -Re(s)/|s|
-};
-
 struct BodeRow {
   double f_hz = 0.0;
   Complex Gc, G, C, L, T, S;  ///< Gc: the continuous plant, G: the one in the loop
-};
-
-struct StepResult {
-  std::vector<double> t, y;
-  double final_value = NAN;  ///< DC gain of T
-  bool bounded = false;      ///< false when the loop is unstable or the response blew up (metrics NaN)
-  metrics::MoveMetrics m;
 };
 
 struct RootLocusPoint {
@@ -70,17 +57,16 @@ struct AnalysisResult {
   int dominant = -1;              ///< index in `poles` of the dominant pole (slowest decay, Im >= 0)
   std::vector<BodeRow> bode;
   StepResult step;
+  /// Linear response to the reference's last move (LoopSummary::move): t from the move's first
+  /// sample, y in metres; empty when there is no move or the domain is continuous.
+  StepResult move;
+  bool has_move = false;
   std::vector<RootLocusPoint> root_locus;
   std::vector<std::string> notes;  ///< assumptions the user should know about
 };
 
 /// Runs the whole analysis. Throws std::invalid_argument with a one-line message on bad input.
 AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt);
-
-/// Step response of T (discrete: one sample per Ts; continuous: exact ZOH samples on a
-/// 2000-point grid) over `duration`, and its metrics (metrics::evaluate from 0 to T's DC gain).
-/// Stops early when |y| exceeds 1e6 times the final value.
-StepResult step_response(const Rational& T, double duration, double settling_band);
 
 /// Roots of a polynomial of r, as Root records.
 std::vector<Root> describe_roots(const Rational& r, const Poly& p);
