@@ -5,6 +5,7 @@
 
 #include "io/config_loader.hpp"
 #include "analysis/loop_analysis.hpp"
+#include "analysis/loop_evaluator.hpp"
 #include "lti/plant_model.hpp"
 
 namespace {
@@ -28,6 +29,22 @@ void FullAnalysisPiNotch(benchmark::State& state) {
   state.counters["pm_deg"] = r.margins.pm.value;
   state.counters["gm_db"] = r.margins.gm.value;
   state.counters["rise_us"] = r.step.m.rise * 1e6;
+}
+
+// The tuner's call: the plant cached once, evaluate(C) per candidate (Table 4.3 PI + notch).
+void EvaluatePiNotch(benchmark::State& state) {
+  const auto sc = piezo::io::load_scenario(kConfig);
+  const auto o = options(sc);
+  piezo::analysis::LoopEvaluator ev(sc, o.loop, o.report);
+  const piezo::control::Controller& c = sc.controller;
+  for (auto _ : state) {
+    const auto& s = ev.evaluate(c);
+    benchmark::DoNotOptimize(&s);
+  }
+  const auto& s = ev.summary();
+  state.counters["pm_deg"] = s.pm.value;
+  state.counters["ms"] = s.sensitivity_peak.value;
+  state.counters["rise_us"] = s.step.rise * 1e6;
 }
 
 void FullAnalysisPiNotchChainZoh(benchmark::State& state) {  // ch. 5 loop: 5 plant states, delay, ZOH
@@ -57,6 +74,7 @@ void C2dTustin(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(FullAnalysisPiNotch)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvaluatePiNotch)->Unit(benchmark::kMicrosecond);
 BENCHMARK(FullAnalysisPiNotchChainZoh)->Unit(benchmark::kMicrosecond);
 BENCHMARK(MarginsOnly)->Unit(benchmark::kMicrosecond);
 BENCHMARK(StepOnly)->Unit(benchmark::kMicrosecond);

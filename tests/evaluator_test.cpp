@@ -1,0 +1,279 @@
+// analysis::LoopEvaluator: the same numbers as analyze() and as the general lti functions on the
+// same loop, no allocation after the first call, and the reference-move response equal to the
+// co-simulation of the same scenario with an ideal linear chain.
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "analysis/loop_analysis.hpp"
+#include "analysis/loop_evaluator.hpp"
+#include "io/config_loader.hpp"
+#include "sim/simulator.hpp"
+
+// Every heap allocation in this test binary is counted (the zero-allocation test reads it). GCC
+// cannot see that the replaced new and delete pair malloc with free, hence the pragma.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+namespace {
+std::atomic<long> g_allocations{0};
+}
+void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using piezo::Scenario;
+using piezo::io::load_scenario;
+using namespace piezo::analysis;
+
+namespace {
+std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name; }
+
+// Relative difference with an absolute floor for values near zero; equal infinities and NaNs
+// count as equal.
+void expect_same(double a, double b, const std::string& what, double rel = 1e-9) {
+  if (std::isnan(a) || std::isnan(b)) {
+    EXPECT_TRUE(std::isnan(a) && std::isnan(b)) << what << ": " << a << " vs " << b;
+    return;
+  }
+  if (std::isinf(a) || std::isinf(b)) {
+    EXPECT_EQ(a, b) << what;
+    return;
+  }
+  EXPECT_LE(std::abs(a - b), rel * std::max({std::abs(a), std::abs(b), 1e-300})) << what << ": " << a << " vs " << b;
+}
+
+void expect_same_metrics(const piezo::metrics::MoveMetrics& a, const piezo::metrics::MoveMetrics& b, const std::string& what) {
+  expect_same(a.rise, b.rise, what + " rise");
+  expect_same(a.t_sw, b.t_sw, what + " t_sw");
+  expect_same(a.overshoot_pct, b.overshoot_pct, what + " overshoot");
+  expect_same(a.undershoot_pct, b.undershoot_pct, what + " undershoot");
+  expect_same(a.settling, b.settling, what + " settling");
+  expect_same(a.t_peak, b.t_peak, what + " t_peak");
+}
+
+// The evaluator's summary against analyze() on the same scenario, and against the general lti
+// functions applied to the loop built independently from Controller::transfer_function().
+void check_against_analyze(const Scenario& sc, const AnalysisOptions& o, const std::string& what) {
+  const AnalysisResult r = analyze(sc, o);
+  LoopEvaluator ev(sc, o.loop, o.report);
+  const LoopSummary& s = ev.evaluate(sc.controller);
+
+  // The loop itself: C(z) from the controller object times G_d(z), by lti::series.
+  const auto tf = sc.controller.transfer_function();
+  piezo::lti::Rational c;
+  c.num = tf.num;
+  c.den = tf.den;
+  c.Ts = tf.Ts;
+  if (o.loop.domain == piezo::lti::Domain::discrete) {
+    const piezo::lti::Rational L = piezo::lti::series(c, ev.plant());
+    const auto l = ev.loop();
+    ASSERT_EQ(l.num.size(), piezo::lti::poly_trim(L.num).size()) << what;
+    ASSERT_EQ(l.den.size(), L.den.size()) << what;
+    for (std::size_t i = 0; i < l.den.size(); ++i) expect_same(l.den[i], L.den[i], what + " loop den", 1e-14);
+  }
+
+  EXPECT_EQ(s.stable, r.stable) << what;
+  EXPECT_EQ(s.feedback, r.feedback) << what;
+  expect_same(s.max_pole_radius, r.max_pole_radius, what + " max |z|");
+  double radius = 0.0;  // from analyze's full pole list
+  for (const auto& p : r.poles) radius = std::max(radius, std::abs(p.v));
+  if (o.loop.domain == piezo::lti::Domain::discrete) expect_same(s.max_pole_radius, radius, what + " max |z| of the list");
+  ASSERT_GE(r.dominant, 0) << what;
+  expect_same(s.dominant.wn_hz, r.poles[static_cast<std::size_t>(r.dominant)].wn_hz, what + " dominant wn");
+  expect_same(s.dominant.zeta, r.poles[static_cast<std::size_t>(r.dominant)].zeta, what + " dominant zeta");
+
+  const auto m = piezo::lti::all_margins(r.loop);
+  expect_same(s.gm.value, m.gm.value, what + " GM");
+  expect_same(s.gm.freq_hz, m.gm.freq_hz, what + " GM freq");
+  expect_same(s.pm.value, m.pm.value, what + " PM");
+  expect_same(s.pm.freq_hz, m.pm.freq_hz, what + " PM freq");
+  expect_same(s.dm.value, m.dm.value, what + " DM");
+  expect_same(s.gm.value, r.margins.gm.value, what + " GM of analyze");
+  expect_same(s.pm.value, r.margins.pm.value, what + " PM of analyze");
+
+  if (r.stable) {
+    expect_same(s.bandwidth_hz, piezo::lti::bandwidth(r.closed) / (2 * M_PI), what + " bandwidth");
+    expect_same(s.bandwidth_hz, r.bandwidth_hz, what + " bandwidth of analyze");
+    if (r.feedback) {
+      const auto ms = piezo::lti::peak_gain(r.sens);
+      expect_same(s.sensitivity_peak.value, ms.value, what + " Ms");
+      expect_same(s.sensitivity_peak.freq_hz, ms.freq_hz, what + " Ms freq");
+    }
+  }
+  const StepResult st = step_response(r.closed, o.report.step_duration, o.report.settling_band);
+  expect_same(s.final_value, st.final_value, what + " final value");
+  EXPECT_EQ(s.step_bounded, st.bounded && r.stable) << what;
+  if (s.step_bounded) expect_same_metrics(s.step, st.m, what + " step");
+  expect_same_metrics(s.step, r.step.m, what + " step of analyze");
+  EXPECT_EQ(s.has_move, r.has_move) << what;
+  if (s.has_move) expect_same_metrics(s.move, r.move.m, what + " move of analyze");
+}
+}  // namespace
+
+TEST(LoopEvaluator, SameNumbersAsAnalyzeOnTheDissertationLoops) {
+  for (const char* c : {"table4.3-notch.json", "table4.3-lag.json", "table4.3-lead.json", "table4.3-pi.json",
+                        "table4.3-none.json", "table4.3-integrator.json", "figA.3-zoh.json", "table4.1-415g.json",
+                        "ch5-case2-notch.json", "ch5-case2-lag.json", "ch5-case2-open.json"}) {
+    const Scenario sc = load_scenario(cfg(c));
+    check_against_analyze(sc, sc.analysis, c);
+    AnalysisOptions zoh = sc.analysis;
+    zoh.loop.method = piezo::lti::Method::zoh;
+    check_against_analyze(sc, zoh, std::string(c) + " zoh");
+  }
+  // The continuous analogue too (no controller delay there).
+  const Scenario sc = load_scenario(cfg("table4.3-notch.json"));
+  AnalysisOptions o = sc.analysis;
+  o.loop.domain = piezo::lti::Domain::continuous;
+  check_against_analyze(sc, o, "notch continuous");
+}
+
+TEST(LoopEvaluator, Section43RadiiUnderDriftOnTheScenarioStruct) {
+  // Section 4.3, docs/reproduction.md (4 decimals): m and k changed on the Scenario itself, so the
+  // controller's x -> V map (chain.x_max, fixed at load) stays at its nominal 45 um.
+  struct Case {
+    const char* cfg;
+    double m, k, radius;
+  };
+  const Case cases[] = {
+      {"table4.3-notch.json", 1.2, 90e6, 1.0103}, {"table4.3-notch.json", 1.0, 90e6, 1.0007},
+      {"table4.3-notch.json", 0.8, 45e6, 1.0304}, {"table4.3-notch.json", 0.8, 67.5e6, 1.0074},
+      {"table4.3-lag.json", 1.2, 90e6, 1.0005},   {"table4.3-lag.json", 0.8, 45e6, 1.0145},
+      {"table4.3-lead.json", 1.2, 90e6, 1.0012},  {"table4.3-lead.json", 0.8, 45e6, 1.0058},
+  };
+  for (const auto& c : cases) {
+    Scenario sc = load_scenario(cfg(c.cfg));
+    ASSERT_NEAR(sc.chain.x_max, 45e-6, 1e-12);
+    ASSERT_NEAR(sc.actuator.m, 0.8, 1e-12);
+    ASSERT_NEAR(sc.actuator.k, 90e6, 1e-3);
+    sc.actuator.m = c.m;
+    sc.actuator.k = c.k;
+    const std::string what = std::string(c.cfg) + " m " + std::to_string(c.m) + " k " + std::to_string(c.k);
+    LoopEvaluator ev(sc, sc.analysis.loop, sc.analysis.report);
+    const LoopSummary& s = ev.evaluate(sc.controller);
+    EXPECT_NEAR(s.max_pole_radius, c.radius, 5e-5) << what;
+    EXPECT_FALSE(s.stable) << what;
+    check_against_analyze(sc, sc.analysis, what);
+    // A stable variant too: 150 % b keeps every filter stable.
+    sc.actuator.b *= 1.5;
+    sc.actuator.m = 0.8;
+    sc.actuator.k = 90e6;
+    check_against_analyze(sc, sc.analysis, what + " b 150 %");
+  }
+}
+
+TEST(LoopEvaluator, NoAllocationAfterTheFirstCall) {
+  const Scenario sc = load_scenario(cfg("table4.3-notch.json"));
+  LoopEvaluator ev(sc, sc.analysis.loop, sc.analysis.report);
+  // Candidate controllers a tuner would try: gain and notch poles changed (same structure).
+  std::vector<piezo::control::Controller> cands;
+  for (int i = 0; i < 4; ++i) {
+    auto sections = sc.controller.sections();
+    sections[1].a[1] -= 0.01 * i;
+    cands.emplace_back(sc.controller.gain() * (1.0 + 0.1 * i), sections, sc.controller.sample_time());
+  }
+  ev.evaluate(cands[0]);
+  const long before = g_allocations.load();
+  double sum = 0.0;
+  for (int i = 0; i < 100; ++i) sum += ev.evaluate(cands[static_cast<std::size_t>(i) % cands.size()]).pm.value;
+  const long after = g_allocations.load();
+  EXPECT_EQ(after - before, 0);
+  EXPECT_TRUE(std::isfinite(sum));
+  // The counter does count: a full analysis allocates.
+  const long a0 = g_allocations.load();
+  (void)analyze(sc, sc.analysis);
+  EXPECT_GT(g_allocations.load() - a0, 10);
+}
+
+TEST(LoopEvaluator, CoefficientOverloadEqualsTheControllerOne) {
+  const Scenario sc = load_scenario(cfg("table4.3-lag.json"));
+  LoopEvaluator ev(sc, sc.analysis.loop, sc.analysis.report);
+  const LoopSummary a = ev.evaluate(sc.controller);
+  const auto tf = sc.controller.transfer_function();
+  const LoopSummary& b = ev.evaluate(tf.num, tf.den);
+  EXPECT_EQ(a.pm.value, b.pm.value);
+  EXPECT_EQ(a.gm.value, b.gm.value);
+  EXPECT_EQ(a.max_pole_radius, b.max_pole_radius);
+  EXPECT_EQ(a.step.rise, b.step.rise);
+  EXPECT_EQ(a.move.t_sw, b.move.t_sw);
+}
+
+TEST(LoopEvaluator, RefusesWhatItCannotEvaluate) {
+  const Scenario sc = load_scenario(cfg("table4.3-notch.json"));
+  LoopEvaluator ev(sc, sc.analysis.loop, sc.analysis.report);
+  // Another sample time than the plant was discretised at.
+  const piezo::control::Controller other(0.3, sc.controller.sections(), 10e-6);
+  EXPECT_THROW(ev.evaluate(other), std::invalid_argument);
+  // A loop above kMaxOrder: eight notch sections (degree 16) on a third-order plant.
+  std::vector<piezo::control::Section> many(8, sc.controller.sections()[1]);
+  const piezo::control::Controller big(0.3, many, sc.controller.sample_time());
+  try {
+    ev.evaluate(big);
+    ADD_FAILURE() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("exceeds the loop evaluator's 16"), std::string::npos) << e.what();
+  }
+  // Improper C(z).
+  const std::vector<double> num{1.0, 0.0, 0.0}, den{1.0, -1.0};
+  EXPECT_THROW(ev.evaluate(num, den), std::invalid_argument);
+}
+
+TEST(LoopEvaluator, ReferenceMoveEqualsTheCoSimulationAtEverySample) {
+  // Ch. 5 case 2 (trapezoid 0 -> 44 -> 4 um, t_tail 150 us, one sample of controller delay, 300 kHz
+  // amplifier pole) with an ideal linear chain: no quantisation, no DAC, amplifier or current
+  // limits, an ideal sensor, the exact integrator, output at the controller samples. The linear
+  // response of the ZOH loop to the sampled tail ramp must be the co-simulated travel at every
+  // sample of the window, to 1e-6 of the stroke.
+  for (const char* c : {"ch5-case2-notch.json", "ch5-case2-lag.json", "ch5-case2-open.json"}) {
+    const Scenario sc = load_scenario(
+        cfg(c), {"chain.adc.bits=0", "chain.dac.bits=0", "chain.dac.v_min=-7.5V", "chain.dac.v_max=7.5V",
+                 "chain.amplifier.v_out_min=-2000V", "chain.amplifier.v_out_max=2000V",
+                 "chain.amplifier.i_source_max=0A", "chain.amplifier.i_sink_max=0A", "chain.sensor.bandwidth=0Hz",
+                 "reference.t_hold=30ms", "simulation.integrator=exact", "simulation.output_dt=20us",
+                 "simulation.t_end=50ms"});
+    AnalysisOptions o = sc.analysis;
+    o.loop.method = piezo::lti::Method::zoh;
+    LoopEvaluator ev(sc, o.loop, o.report);
+    const LoopSummary& s = ev.evaluate(sc.controller);
+    ASSERT_TRUE(s.has_move) << c;
+    ASSERT_TRUE(s.move_bounded) << c;
+    const auto& mv = ev.reference_move();
+    EXPECT_NEAR(mv.t_start, 40e-3, 1e-12) << c;  // t_lead + t_hold
+    EXPECT_NEAR(mv.x_start, 44e-6, 1e-15) << c;
+    EXPECT_NEAR(mv.x_end, 4e-6, 1e-15) << c;
+
+    const auto r = piezo::sim::simulate(sc);
+    ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+    const double stroke = std::abs(mv.x_end - mv.x_start);
+    const auto t = ev.move_t();
+    const auto y = ev.move_y();
+    double worst = 0.0;
+    std::size_t compared = 0;
+    for (std::size_t i = 0; i < r.trace.size(); ++i) {
+      const double k = std::round((r.trace.t[i] - t[0]) / 20e-6);
+      if (k < 0 || k >= static_cast<double>(t.size()) || std::abs(r.trace.t[i] - t[0] - k * 20e-6) > 1e-9) continue;
+      worst = std::max(worst, std::abs(r.trace.x_travel[i] - y[static_cast<std::size_t>(k)]));
+      ++compared;
+    }
+    EXPECT_EQ(compared, t.size()) << c;  // 10 ms window, 501 samples, all inside the run
+    EXPECT_LT(worst, 1e-6 * stroke) << c;
+
+    // The metrics of the move: the co-simulation's (same samples, its window runs to t_end).
+    ASSERT_FALSE(r.metrics.empty());
+    const auto& cm = r.metrics.back();
+    EXPECT_NEAR(s.move.t_sw, cm.t_sw, 1e-9) << c;
+    EXPECT_NEAR(s.move.rise, cm.rise, 1e-9) << c;
+    EXPECT_NEAR(s.move.overshoot_pct, cm.overshoot_pct, 1e-3) << c;
+    EXPECT_NEAR(s.move.undershoot_pct, cm.undershoot_pct, 1e-3) << c;
+  }
+}
