@@ -14,9 +14,12 @@ struct Curve {
   RationalView r;
   bool discrete() const { return r.domain == Domain::discrete; }
   Complex point(double th) const { return discrete() ? std::polar(1.0, th) : Complex(0.0, th); }
+  // N and D at the point of theta, in double-double.
+  void values(double th, Complex& n, Complex& d) const { poly_eval_accurate_pair(r.num, r.den, point(th), n, d); }
   Complex value(double th) const {
-    const Complex x = point(th);
-    return poly_eval_accurate(r.num, x) / poly_eval_accurate(r.den, x);
+    Complex n, d;
+    values(th, n, d);
+    return n / d;
   }
   Complex dpoint(double th) const { return discrete() ? Complex(0.0, 1.0) * std::polar(1.0, th) : Complex(0.0, 1.0); }
   double theta_max() const { return discrete() ? M_PI : std::numeric_limits<double>::infinity(); }
@@ -26,8 +29,7 @@ struct Curve {
     const Complex x = point(th), dx = dpoint(th);
     poly_eval_d(r.num, x, n, dn);
     poly_eval_d(r.den, x, d, dd);
-    n = poly_eval_accurate(r.num, x);  // the value needs the precision, the slope does not
-    d = poly_eval_accurate(r.den, x);
+    poly_eval_accurate_pair(r.num, r.den, x, n, d);  // the value needs the precision, the slope does not
     dn *= dx;
     dd *= dx;
   }
@@ -117,11 +119,14 @@ double abs_sum(PolyView p, double ax) {
 }
 
 // Newton's method on f(theta) (magnitude: |N|^2 - l^2 |D|^2; phase: Im(N conj D)), then a check
-// of the residual against the size of its terms and their rounding error. NaN if it fails.
-double refine(const Curve& c, double th, bool phase, double level) {
+// of the residual against the size of its terms and their rounding error. NaN if it fails; N and
+// D at the returned theta in n_out, d_out.
+double refine(const Curve& c, double th, bool phase, double level, Complex& n_out, Complex& d_out) {
   auto f = [&](double t, double& val, double& der, double& size) {
     Complex n, dn, d, dd;
     c.eval(t, n, dn, d, dd);
+    n_out = n;
+    d_out = d;
     const double ax = std::abs(c.point(t));
     // Error bounds of the double-double evaluation: eps |p| + n eps^2 sum|p_k x^k|.
     constexpr double eps = std::numeric_limits<double>::epsilon();
@@ -156,8 +161,9 @@ double refine(const Curve& c, double th, bool phase, double level) {
 
 // True when |p(x)| is at the rounding level of its own evaluation (a root of p lies on the curve
 // there, like Tustin's zeros at z = -1 or an integrator's pole at z = 1).
-bool vanishes(PolyView p, Complex x) {
-  return std::abs(poly_eval_accurate(p, x)) <=
+// `value` is p(x) from poly_eval_accurate.
+bool vanishes(PolyView p, Complex value, Complex x) {
+  return std::abs(value) <=
          16.0 * std::numeric_limits<double>::epsilon() * static_cast<double>(p.size()) * abs_sum(p, std::abs(x));
 }
 
@@ -178,29 +184,43 @@ MarginPoint nearest_zero(const std::vector<MarginPoint>& v) {
 // DC is handled by the caller (every phase polynomial vanishes there, and a loop with |L(0)| = 1
 // touches the level without crossing it). Points where N or D vanish (zeros or poles on the
 // curve, e.g. Tustin's zeros at z = -1) are not crossings.
-std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> out) {
+// The function's value at each crossing goes to val (same size as out).
+std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> out,
+                           std::span<Complex> val) {
   double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
   if (!phase) {
     // |L(0)| at the level (a normalised plant under unity feedback) is a touch, not a crossing; its
     // rounding error alone makes a spurious root near theta0 = sqrt(|f(0)| / f''(0)).
-    const Complex n0 = poly_eval_accurate(c.r.num, c.point(0.0)), d0 = poly_eval_accurate(c.r.den, c.point(0.0));
+    Complex n0, d0;
+    c.values(0.0, n0, d0);
     const double f0 = std::norm(n0) - level * level * std::norm(d0), s0 = std::norm(n0) + level * level * std::norm(d0);
     if (s0 > 0.0 && std::abs(f0) <= 1e-9 * s0) th_min = std::max(th_min, 1e3 * std::sqrt(std::abs(f0) / s0));
   }
   SmallBuf<double> th(sp.N.size());
+  SmallBuf<Complex> v(sp.N.size());
   const std::size_t nc = candidates(c, sp, phase, level, th.span());
   std::size_t k = 0;
   for (std::size_t i = 0; i < nc; ++i) {
-    const double t = refine(c, th[i], phase, level);
+    Complex n, d;
+    const double t = refine(c, th[i], phase, level, n, d);
     if (!std::isfinite(t) || t <= th_min) continue;
     const Complex x = c.point(t);
-    if (vanishes(c.r.num, x) || vanishes(c.r.den, x)) continue;
-    th[k++] = t;
+    if (vanishes(c.r.num, n, x) || vanishes(c.r.den, d, x)) continue;
+    th[k] = t;
+    v[k++] = n / d;
   }
-  std::sort(th.data(), th.data() + k);
+  // Sort by theta (insertion sort: a handful of entries, values follow their theta).
+  for (std::size_t i = 1; i < k; ++i)
+    for (std::size_t j = i; j > 0 && th[j] < th[j - 1]; --j) {
+      std::swap(th[j], th[j - 1]);
+      std::swap(v[j], v[j - 1]);
+    }
   std::size_t m = 0;
   for (std::size_t i = 0; i < k; ++i)
-    if (m == 0 || th[i] - out[m - 1] > 1e-7 * th[i]) out[m++] = th[i];
+    if (m == 0 || th[i] - out[m - 1] > 1e-7 * th[i]) {
+      out[m] = th[i];
+      val[m++] = v[i];
+    }
   return m;
 }
 
@@ -227,12 +247,15 @@ void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
   for (double th : {0.0, c.discrete() ? M_PI : -1.0}) {
     if (th < 0.0) continue;
     const Complex x = c.point(th);
-    if (vanishes(L.den, x) || vanishes(L.num, x)) continue;
-    add_gain(c.to_w(th), c.value(th));
+    Complex nv, dv;
+    c.values(th, nv, dv);
+    if (vanishes(L.den, dv, x) || vanishes(L.num, nv, x)) continue;
+    add_gain(c.to_w(th), nv / dv);
   }
   SmallBuf<double> th(sp.N.size());
-  std::size_t n = roots_on_curve(c, sp, true, 1.0, th.span());
-  for (std::size_t i = 0; i < n; ++i) add_gain(c.to_w(th[i]), c.value(th[i]));
+  SmallBuf<Complex> val(sp.N.size());
+  std::size_t n = roots_on_curve(c, sp, true, 1.0, th.span(), val.span());
+  for (std::size_t i = 0; i < n; ++i) add_gain(c.to_w(th[i]), val[i]);
   // DC first, then the crossings in (0, Nyquist) in order, then Nyquist: sort by frequency.
   for (std::size_t i = 1; i < ng; ++i)
     for (std::size_t j = i; j > 0 && gw[j] < gw[j - 1]; --j) {
@@ -240,10 +263,10 @@ void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
       std::swap(gv[j], gv[j - 1]);
     }
   for (std::size_t i = 0; i < ng; ++i) gain(MarginPoint{gv[i], gw[i]});
-  n = roots_on_curve(c, sp, false, 1.0, th.span());
+  n = roots_on_curve(c, sp, false, 1.0, th.span(), val.span());
   for (std::size_t i = 0; i < n; ++i) {
     const double w = c.to_w(th[i]);
-    const Complex v = c.value(th[i]);
+    const Complex v = val[i];
     const double pm = wrap_deg(180.0 + std::arg(v) * 180.0 / M_PI);
     phase(MarginPoint{pm, w * hz}, MarginPoint{pm * M_PI / 180.0 / w, w * hz});
   }
@@ -255,7 +278,8 @@ std::vector<double> magnitude_crossings(const Rational& H, double level) {
   const Curve c{H};
   const SigmaPolys sp(c);
   std::vector<double> w(sp.N.size());
-  w.resize(roots_on_curve(c, sp, false, level, w));
+  SmallBuf<Complex> val(sp.N.size());
+  w.resize(roots_on_curve(c, sp, false, level, w, val.span()));
   for (double& t : w) t = c.to_w(t);
   return w;
 }
@@ -337,8 +361,10 @@ Peak peak_gain(const RationalView& H) {
   Peak best{-1.0, NAN};
   for (std::size_t i = 0; i < nt; ++i) {
     const double tt = th[i];
-    if (vanishes(H.den, c.point(tt))) return {std::numeric_limits<double>::infinity(), c.to_w(tt) / (2.0 * M_PI)};
-    const double v = std::abs(c.value(tt));
+    Complex nv, dv;
+    c.values(tt, nv, dv);
+    if (vanishes(H.den, dv, c.point(tt))) return {std::numeric_limits<double>::infinity(), c.to_w(tt) / (2.0 * M_PI)};
+    const double v = std::abs(nv / dv);
     if (v > best.value) best = {v, c.to_w(tt) / (2.0 * M_PI)};
   }
   if (!c.discrete()) {  // sigma -> infinity: |H| -> |n0/d0| for a biproper H
@@ -356,7 +382,8 @@ double bandwidth(const RationalView& H, double drop_db) {
   const Curve c{H};
   const SigmaPolys sp(c);
   SmallBuf<double> th(sp.N.size());
-  const std::size_t n = roots_on_curve(c, sp, false, level, th.span());
+  SmallBuf<Complex> val(sp.N.size());
+  const std::size_t n = roots_on_curve(c, sp, false, level, th.span(), val.span());
   return n == 0 ? NAN : c.to_w(th[0]);
 }
 

@@ -4,7 +4,9 @@
 #include <cmath>
 #include <stdexcept>
 
-#include <Eigen/Eigenvalues>
+#include <limits>
+
+#include <Eigen/Core>
 
 namespace piezo::lti {
 
@@ -91,6 +93,28 @@ Complex poly_eval_accurate(PolyView p, Complex x) {
   return {vr.hi + vr.lo, vi.hi + vi.lo};
 }
 
+void poly_eval_accurate_pair(PolyView p, PolyView q, Complex x, Complex& vp, Complex& vq) {
+  // Both Horner recurrences in one loop (independent chains), the shorter one starting later:
+  // its leading zeros leave the double-double value exactly zero, so the results equal
+  // poly_eval_accurate's.
+  DD pr, pi, qr, qi;
+  const double xr = x.real(), xi = x.imag();
+  const std::size_t n = std::max(p.size(), q.size()), op = n - p.size(), oq = n - q.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const double cp = k >= op ? p[k - op] : 0.0, cq = k >= oq ? q[k - oq] : 0.0;
+    const DD r1 = add(add(mul(pr, xr), neg(mul(pi, xi))), DD{cp, 0.0});
+    const DD i1 = add(mul(pr, xi), mul(pi, xr));
+    const DD r2 = add(add(mul(qr, xr), neg(mul(qi, xi))), DD{cq, 0.0});
+    const DD i2 = add(mul(qr, xi), mul(qi, xr));
+    pr = r1;
+    pi = i1;
+    qr = r2;
+    qi = i2;
+  }
+  vp = {pr.hi + pr.lo, pi.hi + pi.lo};
+  vq = {qr.hi + qr.lo, qi.hi + qi.lo};
+}
+
 void poly_eval_d(PolyView p, Complex x, Complex& value, Complex& derivative) {
   Complex v = 0.0, d = 0.0;
   for (double c : p) {
@@ -131,16 +155,144 @@ void balance(M& A) {
   }
 }
 
-// Eigenvalues of the balanced companion matrix of monic-normalised p (degree n >= 1), written to out.
+// Eigenvalues of an upper Hessenberg matrix by the Francis double-shift QR iteration restricted to
+// the active block (EISPACK hqr, as in Numerical Recipes' hqr with a double-precision deflation
+// test): no Schur vectors and no updates outside the block, which is all a root finder needs.
+// Returns false when a block does not converge in 30 iterations.
+template <class M>
+bool hessenberg_eigenvalues(M& a, Complex* out) {
+  const long n = a.rows();
+  constexpr double eps = std::numeric_limits<double>::epsilon();
+  double anorm = 0.0;
+  for (long i = 0; i < n; ++i)
+    for (long j = std::max(i - 1, 0L); j < n; ++j) anorm += std::abs(a(i, j));
+  auto sign = [](double v, double s) { return s >= 0.0 ? std::abs(v) : -std::abs(v); };
+  long nn = n - 1, l = 0;
+  double t = 0.0;
+  while (nn >= 0) {
+    int its = 0;
+    do {
+      for (l = nn; l >= 1; --l) {  // look for a small subdiagonal element
+        double s = std::abs(a(l - 1, l - 1)) + std::abs(a(l, l));
+        if (s == 0.0) s = anorm;
+        if (std::abs(a(l, l - 1)) <= eps * s) {
+          a(l, l - 1) = 0.0;
+          break;
+        }
+      }
+      double x = a(nn, nn);
+      if (l == nn) {  // one root found
+        out[nn--] = Complex(x + t, 0.0);
+      } else {
+        double y = a(nn - 1, nn - 1);
+        double w = a(nn, nn - 1) * a(nn - 1, nn);
+        if (l == nn - 1) {  // two roots found
+          const double p = 0.5 * (y - x), q = p * p + w;
+          double z = std::sqrt(std::abs(q));
+          x += t;
+          if (q >= 0.0) {
+            z = p + sign(z, p);
+            out[nn - 1] = out[nn] = Complex(x + z, 0.0);
+            if (z != 0.0) out[nn] = Complex(x - w / z, 0.0);
+          } else {
+            out[nn] = Complex(x + p, -z);
+            out[nn - 1] = Complex(x + p, z);
+          }
+          nn -= 2;
+        } else {
+          if (its == 30) return false;
+          if (its == 10 || its == 20) {  // exceptional shift
+            t += x;
+            for (long i = 0; i <= nn; ++i) a(i, i) -= x;
+            const double s = std::abs(a(nn, nn - 1)) + std::abs(a(nn - 1, nn - 2));
+            y = x = 0.75 * s;
+            w = -0.4375 * s * s;
+          }
+          ++its;
+          long m = nn - 2;
+          double p = 0.0, q = 0.0, r = 0.0, z = 0.0;
+          for (; m >= l; --m) {  // two consecutive small subdiagonal elements
+            z = a(m, m);
+            r = x - z;
+            double s = y - z;
+            p = (r * s - w) / a(m + 1, m) + a(m, m + 1);
+            q = a(m + 1, m + 1) - z - r - s;
+            r = a(m + 2, m + 1);
+            s = std::abs(p) + std::abs(q) + std::abs(r);
+            p /= s;
+            q /= s;
+            r /= s;
+            if (m == l) break;
+            const double u = std::abs(a(m, m - 1)) * (std::abs(q) + std::abs(r));
+            const double v = std::abs(p) * (std::abs(a(m - 1, m - 1)) + std::abs(z) + std::abs(a(m + 1, m + 1)));
+            if (u <= eps * v) break;
+          }
+          for (long i = m + 2; i <= nn; ++i) {
+            a(i, i - 2) = 0.0;
+            if (i != m + 2) a(i, i - 3) = 0.0;
+          }
+          for (long k = m; k <= nn - 1; ++k) {  // double QR step on rows l..nn, columns m..nn
+            if (k != m) {
+              p = a(k, k - 1);
+              q = a(k + 1, k - 1);
+              r = 0.0;
+              if (k != nn - 1) r = a(k + 2, k - 1);
+              if ((x = std::abs(p) + std::abs(q) + std::abs(r)) != 0.0) {
+                p /= x;
+                q /= x;
+                r /= x;
+              }
+            }
+            const double s = sign(std::sqrt(p * p + q * q + r * r), p);
+            if (s == 0.0) continue;
+            if (k == m) {
+              if (l != m) a(k, k - 1) = -a(k, k - 1);
+            } else {
+              a(k, k - 1) = -s * x;
+            }
+            p += s;
+            x = p / s;
+            y = q / s;
+            z = r / s;
+            q /= p;
+            r /= p;
+            for (long j = k; j <= nn; ++j) {
+              p = a(k, j) + q * a(k + 1, j);
+              if (k != nn - 1) {
+                p += r * a(k + 2, j);
+                a(k + 2, j) -= p * z;
+              }
+              a(k + 1, j) -= p * y;
+              a(k, j) -= p * x;
+            }
+            const long mmin = nn < k + 3 ? nn : k + 3;
+            for (long i = l; i <= mmin; ++i) {
+              p = x * a(i, k) + y * a(i, k + 1);
+              if (k != nn - 1) {
+                p += z * a(i, k + 2);
+                a(i, k + 2) -= p * r;
+              }
+              a(i, k + 1) -= p * q;
+              a(i, k) -= p;
+            }
+          }
+        }
+      }
+    } while (l < nn - 1);
+  }
+  return true;
+}
+
+// Eigenvalues of the balanced companion matrix of monic-normalised p (degree n >= 1), written to
+// out. The companion matrix is upper Hessenberg and balancing keeps it so.
 template <class M>
 void companion_roots(PolyView p, long n, Complex* out) {
   M A = M::Zero(n, n);
   for (long j = 0; j < n; ++j) A(0, j) = -p[static_cast<std::size_t>(j + 1)] / p[0];
   for (long i = 1; i < n; ++i) A(i, i - 1) = 1.0;
   balance(A);
-  Eigen::EigenSolver<M> es(A, false);
-  if (es.info() != Eigen::Success) throw std::runtime_error("polynomial roots: eigenvalue iteration did not converge");
-  for (long i = 0; i < n; ++i) out[i] = es.eigenvalues()[i];
+  if (!hessenberg_eigenvalues(A, out))
+    throw std::runtime_error("polynomial roots: eigenvalue iteration did not converge");
 }
 }  // namespace
 
@@ -220,16 +372,18 @@ std::size_t poly_roots_z_to(PolyView p_in, std::span<Complex> z) {
     double sep = HUGE_VAL;
     for (std::size_t j = 0; j < count; ++j)
       if (j != i) sep = std::min(sep, std::abs(z[i] - z[j]));
+    Complex v = poly_eval_accurate(p, z[i]);  // carried over from the accepted step
     for (int it = 0; it < 3; ++it) {
-      Complex v, d;
-      poly_eval_d(p, z[i], v, d);
-      v = poly_eval_accurate(p, z[i]);
+      Complex plain, d;
+      poly_eval_d(p, z[i], plain, d);
       if (d == 0.0) break;
       const Complex step = v / d;
       if (!(std::abs(step) < 0.1 * sep)) break;
       const Complex next = z[i] - step;
-      if (!(std::abs(poly_eval_accurate(p, next)) < std::abs(v))) break;
+      const Complex v_next = poly_eval_accurate(p, next);
+      if (!(std::abs(v_next) < std::abs(v))) break;
       z[i] = next;
+      v = v_next;
     }
     if (std::abs(z[i].imag()) <= 1e-14 * std::abs(z[i])) z[i].imag(0.0);
   }

@@ -63,6 +63,9 @@ Complex poly_eval(PolyView p, Complex x);
 /// accurate to about eps + cond * eps^2 instead of cond * eps, which matters on the unit circle
 /// near z = 1 where a fast-sampled polynomial is a small difference of large terms.
 Complex poly_eval_accurate(PolyView p, Complex x);
+/// poly_eval_accurate of p and q at the same x in one pass (the same values, twice the
+/// instruction-level parallelism).
+void poly_eval_accurate_pair(PolyView p, PolyView q, Complex x, Complex& vp, Complex& vq);
 /// p(x) and p'(x) in one Horner pass.
 void poly_eval_d(PolyView p, Complex x, Complex& value, Complex& derivative);
 /// All roots of p (degree after trimming exact leading zeros). Zero roots from trailing zeros
