@@ -12,12 +12,13 @@
 #include "test_support.hpp"
 
 #include "io/config_loader.hpp"
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 #include "lti/plant_model.hpp"
 #include "sim/simulator.hpp"
 
 using piezo::io::load_config;
 using namespace piezo::lti;
+using namespace piezo::analysis;
 
 namespace {
 std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name; }
@@ -192,8 +193,8 @@ TEST(Analysis, ZohStepEqualsTheSimulatorAtEverySample) {
     const auto cf = load_config(cfg(c), sets);
   const auto& sc = cf.scenario;
     AnalysisOptions o = cf.analysis;
-    o.method = Method::zoh;
-    o.step_duration = 8e-3;
+    o.loop.method = Method::zoh;
+    o.report.step_duration = 8e-3;
     const auto r = analyze(sc, o);
     const auto s = run_config(cf);
     ASSERT_EQ(s.status, piezo::sim::Status::ok) << s.message;
@@ -217,7 +218,7 @@ TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {
   const auto cf = load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
   const auto& sc = cf.scenario;
   AnalysisOptions bare = cf.analysis;
-  bare.chain_dynamics = false;
+  bare.loop.chain_dynamics = false;
   const auto chain = analyze(sc, cf.analysis);
   const auto none = analyze(sc, bare);
   ASSERT_TRUE(chain.stable);
@@ -254,7 +255,7 @@ TEST(Analysis, ContinuousAnalogueOfTheDigitalLoop) {
   auto& sc = cf.scenario;
   AnalysisOptions o = cf.analysis;
   const auto d = analyze(sc, o);
-  o.domain = Domain::continuous;
+  o.loop.domain = Domain::continuous;
   const auto c = analyze(sc, o);
   ASSERT_TRUE(c.stable);
   EXPECT_NEAR(c.margins.pm.value, d.margins.pm.value, 1e-6);
@@ -271,9 +272,9 @@ TEST(Analysis, RootLocusStartsAtTheLoopPoles) {
   auto cf = load_config(cfg("table4.3-none.json"));
   auto& sc = cf.scenario;
   AnalysisOptions o = cf.analysis;
-  o.root_locus = true;
-  o.rl_gain_min = 1e-9;
-  o.rl_points = 3;
+  o.report.root_locus = true;
+  o.report.rl_gain_min = 1e-9;
+  o.report.rl_points = 3;
   const auto r = analyze(sc, o);
   ASSERT_EQ(r.root_locus.size(), 3u);
   // At k -> 0 the closed-loop poles are the plant's; k = 1 (middle of 1e-9..1e9? no: last) check radius.

@@ -12,7 +12,7 @@
 #include "control/controller.hpp"
 #include "io/config_loader.hpp"
 #include "io/config_writer.hpp"
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 
 using piezo::Config;
 using piezo::io::load_config;
@@ -96,12 +96,12 @@ TEST(Parameters, PlantDriftKeepsTheControllersMapUntilRemapped) {
   EXPECT_NEAR(c.scenario.chain.x_max, 45e-6, 1e-12);
   config::set_text(c, "k", "45N/um");
   EXPECT_NEAR(c.scenario.chain.x_max, 45e-6, 1e-12);
-  const auto drifted = piezo::lti::analyze(c.scenario, c.analysis);
+  const auto drifted = piezo::analysis::analyze(c.scenario, c.analysis);
   EXPECT_NEAR(drifted.max_pole_radius, 1.0304, 0.0006);  // docs/reproduction.md, by hand
   // Same as the JSON route with the map pinned by hand (the two ways now agree).
   const Config by_hand = load_config(kSrc + "/configs/dissertation/table4.3-notch.json",
                                      {"actuator.k=45N/um", "chain.mapping.x_max=45um"});
-  EXPECT_DOUBLE_EQ(piezo::lti::analyze(by_hand.scenario, by_hand.analysis).max_pole_radius, drifted.max_pole_radius);
+  EXPECT_DOUBLE_EQ(piezo::analysis::analyze(by_hand.scenario, by_hand.analysis).max_pole_radius, drifted.max_pole_radius);
   // Remapping for the new plant: x_max doubles (T/k halves... k halves, so T/k doubles).
   config::set_text(c, "chain.mapping.x_max", "auto");
   EXPECT_NEAR(c.scenario.chain.x_max, 90e-6, 1e-12);

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "lti/analysis_options.hpp"
+#include "analysis/analysis_options.hpp"
 #include "scenario/scenario.hpp"
 #include "sim/options.hpp"
 
@@ -16,7 +16,7 @@ namespace piezo {
 struct Config {
   Scenario scenario;
   sim::SimOptions sim;              ///< "simulation" section
-  lti::AnalysisOptions analysis;    ///< "analysis" section: defaults of piezo-sim analyze
+  analysis::AnalysisOptions analysis;  ///< "analysis" section: defaults of piezo-sim analyze
 
   /// Every problem of the scenario and the options, one line each; empty when all tools can run.
   std::vector<std::string> problems() const;

@@ -119,6 +119,7 @@ const Entry kEntries[] = {
     {"hcb.v_dc", S(hcb(c).v_dc), nullptr, false},
     {"hcb.l_s", S(hcb(c).l_s), nullptr, false},
     {"hcb.i_0", S(hcb(c).i_0), nullptr, false},
+    {"triggers.qualification_samples", S(c.scenario.triggers.qualification_samples), nullptr, false},
     {"metrics.settling_band", S(c.scenario.metrics.settling_band), nullptr, false},
     {"simulation.t_end", S(c.sim.t_end), nullptr, false},
     {"simulation.output_dt", S(c.sim.output_dt), nullptr, false},
@@ -126,13 +127,13 @@ const Entry kEntries[] = {
     {"simulation.atol", S(c.sim.atol), nullptr, false},
     {"simulation.max_steps", S(c.sim.max_steps), nullptr, false},
     {"simulation.divergence_factor", S(c.sim.divergence_factor), nullptr, false},
-    {"analysis.prewarp", S(c.analysis.prewarp_hz), nullptr, false},
-    {"analysis.chain_dynamics", S(c.analysis.chain_dynamics), nullptr, false},
-    {"analysis.delay_samples", S(c.analysis.plant_delay_samples), nullptr, false},
-    {"analysis.f_min", S(c.analysis.f_min_hz), nullptr, false},
-    {"analysis.f_max", S(c.analysis.f_max_hz), nullptr, false},
-    {"analysis.bode_points", S(c.analysis.bode_points), nullptr, false},
-    {"analysis.step_duration", S(c.analysis.step_duration), nullptr, false},
+    {"analysis.prewarp", S(c.analysis.loop.prewarp_hz), nullptr, false},
+    {"analysis.chain_dynamics", S(c.analysis.loop.chain_dynamics), nullptr, false},
+    {"analysis.delay_samples", S(c.analysis.loop.plant_delay_samples), nullptr, false},
+    {"analysis.f_min", S(c.analysis.report.f_min_hz), nullptr, false},
+    {"analysis.f_max", S(c.analysis.report.f_max_hz), nullptr, false},
+    {"analysis.bode_points", S(c.analysis.report.bode_points), nullptr, false},
+    {"analysis.step_duration", S(c.analysis.report.step_duration), nullptr, false},
 };
 #undef S
 #undef D
@@ -344,6 +345,9 @@ std::string Param::try_set(Config& c, double v) const {
   const Ref r = ref_(c, index_);
   if (std::string why = type_problem(r, v); !why.empty()) return fmt::format("{}: {}", info_.path, why);
   write(r, v);
+  // Copies the analysis keeps of other sections' values (the config holds each once).
+  if (info_.path == "metrics.settling_band") c.analysis.report.settling_band = v;
+  if (info_.path == "simulation.t_end") c.analysis.report.reference_end = v;
   return {};
 }
 
@@ -463,15 +467,15 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
   }
   if (pattern == "analysis.discretize") {
     try {
-      c.analysis.method = lti::parse_method(text);
+      c.analysis.loop.method = lti::parse_method(text);
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(fmt::format("analysis.discretize: {}", e.what()));
     }
     return;
   }
   if (pattern == "analysis.domain") {
-    if (text == "discrete") c.analysis.domain = lti::Domain::discrete;
-    else if (text == "continuous") c.analysis.domain = lti::Domain::continuous;
+    if (text == "discrete") c.analysis.loop.domain = lti::Domain::discrete;
+    else if (text == "continuous") c.analysis.loop.domain = lti::Domain::continuous;
     else throw std::invalid_argument(fmt::format("analysis.domain: expected \"discrete\" or \"continuous\", got \"{}\"", text));
     return;
   }

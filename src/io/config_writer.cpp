@@ -96,10 +96,11 @@ json config_to_json(const Config& c, const std::string& target_dir) {
     j["reference"] = {{"type", "trapezoid"}, {"x_start", tz->x_start}, {"x_high", tz->x_high}, {"x_low", tz->x_low},
                       {"t_charge", tz->t_charge}, {"t_lead", tz->t_lead}, {"t_hold", tz->t_hold},
                       {"t_tail", tz->t_tail}};
-    j["triggers"] = {{"qualification_samples", sc.triggers.qualification_samples},
-                     {"safety", trigger(sc.triggers.safety)},
-                     {"charge", trigger(sc.triggers.charge)},
-                     {"release", trigger(sc.triggers.release)}};
+    json tj = {{"qualification_samples", sc.triggers.qualification_samples}};
+    if (sc.triggers.safety) tj["safety"] = trigger(*sc.triggers.safety);
+    if (sc.triggers.charge) tj["charge"] = trigger(*sc.triggers.charge);
+    if (sc.triggers.release) tj["release"] = trigger(*sc.triggers.release);
+    j["triggers"] = tj;
   } else if (const auto* st = std::get_if<reference::Step>(&sc.reference)) {
     j["reference"] = {{"type", "step"}, {"t", st->t}, {"x0", st->x0}, {"x1", st->x1}};
   } else {
@@ -131,14 +132,15 @@ json config_to_json(const Config& c, const std::string& target_dir) {
                      {"integrator", s.integrator == sim::IntegratorKind::exact ? "exact" : "cvode"},
                      {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps},
                      {"divergence_factor", s.divergence_factor}};
-  const auto& o = c.analysis;
+  const auto& o = c.analysis.loop;
+  const auto& rp = c.analysis.report;
   json an = {{"domain", o.domain == lti::Domain::continuous ? "continuous" : "discrete"},
              {"discretize", lti::to_string(o.method)}, {"prewarp", o.prewarp_hz},
              {"chain_dynamics", o.chain_dynamics}, {"delay_samples", o.plant_delay_samples},
-             {"f_min", o.f_min_hz}, {"step_duration", o.step_duration}};
-  if (o.f_max_hz > 0) an["f_max"] = o.f_max_hz;  // 0 = automatic
-  if (o.bode_points > 0) an["bode_points"] = o.bode_points;  // 0 (none) is the default, not a schema value
-  if (o.root_locus) an["root_locus"] = {{"gain_min", o.rl_gain_min}, {"gain_max", o.rl_gain_max}, {"points", o.rl_points}};
+             {"f_min", rp.f_min_hz}, {"step_duration", rp.step_duration}};
+  if (rp.f_max_hz > 0) an["f_max"] = rp.f_max_hz;  // 0 = automatic
+  if (rp.bode_points > 0) an["bode_points"] = rp.bode_points;  // 0 (none) is the default, not a schema value
+  if (rp.root_locus) an["root_locus"] = {{"gain_min", rp.rl_gain_min}, {"gain_max", rp.rl_gain_max}, {"points", rp.rl_points}};
   j["analysis"] = an;
   return j;
 }

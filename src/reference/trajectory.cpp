@@ -54,6 +54,16 @@ Triggers Generator::default_triggers(const Trapezoid& tz) {
   return tr;
 }
 
+Triggers TriggerSettings::resolve(const Shape& shape) const {
+  Triggers t;
+  if (const auto* tz = std::get_if<Trapezoid>(&shape)) t = Generator::default_triggers(*tz);
+  t.qualification_samples = qualification_samples;
+  if (safety) t.safety = *safety;
+  if (charge) t.charge = *charge;
+  if (release) t.release = *release;
+  return t;
+}
+
 Generator::Generator(Shape shape, Triggers triggers, double Ts)
     : shape_(std::move(shape)),
       trig_(std::move(triggers)),

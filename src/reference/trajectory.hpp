@@ -5,6 +5,7 @@
 /// or a piecewise-linear curve. The generator runs at the controller rate, like the MCU code.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <variant>
 #include <vector>
@@ -62,6 +63,17 @@ struct Pwl {
   bool operator==(const Pwl&) const = default;
 };
 using Shape = std::variant<Trapezoid, Step, Pwl>;
+
+/// The trigger schedule as configured: each signal given explicitly, or left to follow the
+/// trapezoid's own times (CHARGE at t_charge, RELEASE at t_charge + t_lead + t_hold). Kept apart
+/// from the resolved Triggers so that a changed t_hold moves the release it implies.
+struct TriggerSettings {
+  int qualification_samples = 1;
+  std::optional<TriggerSignal> safety, charge, release;
+  /// The schedule for `shape`: the given signals, the trapezoid's defaults for the others.
+  Triggers resolve(const Shape& shape) const;
+  bool operator==(const TriggerSettings&) const = default;
+};
 
 /// A move of the reference from one level to another (the unit the metrics report on).
 struct Move {

@@ -26,11 +26,13 @@ struct Scenario {
   chain::SignalChain chain;
   control::Controller controller;  ///< built from its design (controller.design())
   reference::Shape reference;
-  reference::Triggers triggers;
+  reference::TriggerSettings triggers;  ///< as configured; resolved_triggers() is what runs
   disturbance::Disturbances disturbance;
   std::optional<metrics::Hcb> hcb;
   metrics::Options metrics;
 
+  /// The SAFETY/CHARGE/RELEASE schedule the controller sees (explicit signals, else the trapezoid's).
+  reference::Triggers resolved_triggers() const { return triggers.resolve(reference); }
   /// Every problem that would stop a tool, one line each ("actuator.m: expected > 0 kg"); empty
   /// when the scenario can run. Does not throw.
   std::vector<std::string> problems() const;

@@ -30,7 +30,7 @@ class DigitalLoop {
       : sc_(sc),
         plant_(plant),
         ctrl_(sc.controller),
-        gen_(sc.reference, sc.triggers, sc.controller.sample_time()),
+        gen_(sc.reference, sc.resolved_triggers(), sc.controller.sample_time()),
         rng_(sc.chain.sensor.seed) {}
 
   /// Executes sample n at t: ADC, reference, controller, DAC. Updates the held input.

@@ -8,7 +8,7 @@
 
 #include <fmt/format.h>
 
-#include "lti/loop_analysis.hpp"
+#include "analysis/loop_analysis.hpp"
 #include "sim/simulator.hpp"
 #include "units/quantity.hpp"
 
@@ -28,10 +28,10 @@ Row evaluate_row(const Plan& plan, const Config& base, std::size_t index, const 
   row.error = make_variant(plan, base, row.controller, row.variant, cfg);
   if (!row.error.empty()) return row;
   try {
-    lti::AnalysisOptions ao = cfg.analysis;
-    ao.bode_points = 0;
-    ao.root_locus = false;
-    const lti::AnalysisResult r = lti::analyze(cfg.scenario, ao);
+    analysis::AnalysisOptions ao = cfg.analysis;
+    ao.report.bode_points = 0;
+    ao.report.root_locus = false;
+    const analysis::AnalysisResult r = analysis::analyze(cfg.scenario, ao);
     row.stable = r.stable;
     row.max_pole_radius = r.max_pole_radius;
     double best = -1.0;

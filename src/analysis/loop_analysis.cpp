@@ -1,0 +1,140 @@
+#include "analysis/loop_analysis.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+
+namespace piezo::analysis {
+
+using namespace lti;
+
+namespace {
+[[noreturn]] void bad_option(const std::string& m) { throw std::invalid_argument("analysis." + m); }
+}  // namespace
+
+void LoopOptions::validate() const {
+  if (!(prewarp_hz >= 0.0) || !std::isfinite(prewarp_hz)) bad_option("prewarp: expected a frequency >= 0 Hz");
+  if (plant_delay_samples < 0 || plant_delay_samples > 100) bad_option("delay_samples: expected 0..100");
+}
+
+void ReportOptions::validate() const {
+  auto bad = bad_option;
+  if (!(f_min_hz > 0.0)) bad("f_min: expected a frequency > 0 Hz");
+  if (!(f_max_hz >= 0.0) || (f_max_hz > 0.0 && f_max_hz <= f_min_hz)) bad("f_max: expected 0 (auto) or > f_min");
+  if (bode_points != 0 && (bode_points < 2 || bode_points > 1000000)) bad("bode_points: expected 2..1000000");
+  if (!(step_duration > 0.0) || step_duration > 100.0) bad("step_duration: expected 0 < t <= 100 s");
+  if (!(settling_band > 0.0 && settling_band < 1.0)) bad("settling_band: expected 0 < band < 1");
+  if (root_locus && !(rl_gain_min > 0.0 && rl_gain_max > rl_gain_min)) bad("root_locus: expected 0 < gain_min < gain_max");
+  if (root_locus && (rl_points < 2 || rl_points > 100000)) bad("root_locus.points: expected 2..100000");
+}
+
+void AnalysisOptions::validate() const {
+  loop.validate();
+  report.validate();
+}
+
+std::vector<Root> describe_roots(const Rational& r, const Poly& p) {
+  std::vector<Root> out;
+  for (const Complex& x : r.domain == Domain::discrete ? poly_roots_z(p) : poly_roots(p)) out.push_back(describe_root(r, x));
+  std::sort(out.begin(), out.end(), root_order);
+  return out;
+}
+
+AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
+  opt.validate();
+  AnalysisResult res;
+  res.options = opt;
+  // The summary quantities come from the evaluator; the rest are the extras of a full report.
+  LoopEvaluator ev(sc, opt.loop, opt.report);
+  const control::Controller& ctl = sc.controller;
+  const LoopSummary& s = ev.evaluate(ctl);
+  res.plant_continuous = ev.plant_continuous();
+  res.plant_bandwidth_hz = ev.plant_bandwidth_hz();
+  res.plant_peak = ev.plant_peak();
+  res.plant = ev.plant();
+  res.controller = to_rational(ev.controller());
+  res.loop = to_rational(ev.loop());
+  res.closed = to_rational(ev.closed());
+  res.sens = to_rational(ev.sensitivity());
+  res.feedback = s.feedback;
+  if (!res.feedback)
+    res.notes.push_back(
+        "open-loop controller: poles, stability and step are those of r -> y = C G; the margins are those C G "
+        "would have under unity feedback (Table 4.1 convention)");
+  if (opt.loop.domain == Domain::continuous && !ctl.sections().empty())
+    res.notes.push_back("continuous domain: C(s) is the inverse-Tustin equivalent of C(z)");
+
+  res.margins = all_margins(res.loop);
+  res.stable = s.stable;
+  res.max_pole_radius = s.max_pole_radius;
+  res.max_pole_real = s.max_pole_real;
+  res.poles.assign(ev.poles().begin(), ev.poles().end());
+  for (std::size_t i = 0; i < res.poles.size() && s.has_dominant; ++i)
+    if (res.poles[i].v == s.dominant.v) {
+      res.dominant = static_cast<int>(i);
+      break;
+    }
+  res.zeros = describe_roots(res.closed, res.closed.num);
+  res.plant_poles = describe_roots(res.plant, res.plant.den);
+  res.plant_zeros = describe_roots(res.plant, res.plant.num);
+  res.controller_poles = describe_roots(res.controller, res.controller.den);
+  res.controller_zeros = describe_roots(res.controller, res.controller.num);
+  if (res.stable) {
+    res.bandwidth_hz = s.bandwidth_hz;
+    res.closed_loop_peak = peak_gain(res.closed);
+    res.sensitivity_peak = s.sensitivity_peak;
+  }
+
+  res.step.t.assign(ev.step_t().begin(), ev.step_t().end());
+  res.step.y.assign(ev.step_y().begin(), ev.step_y().end());
+  res.step.final_value = s.final_value;
+  res.step.bounded = s.step_bounded;
+  res.step.m = s.step;
+  res.has_move = s.has_move;
+  if (s.has_move) {
+    res.move.t.assign(ev.move_t().begin(), ev.move_t().end());
+    res.move.y.assign(ev.move_y().begin(), ev.move_y().end());
+    res.move.final_value = s.final_value * ev.reference_move().x_end;
+    res.move.bounded = s.move_bounded;
+    res.move.m = s.move;
+  }
+
+  if (opt.report.bode_points > 0) {
+    const double fmax = opt.report.f_max_hz > 0.0 ? opt.report.f_max_hz
+                        : opt.loop.domain == Domain::discrete ? 0.999 * 0.5 / res.plant.Ts : 100e3;  // z = -1 excluded
+    const double l0 = std::log10(opt.report.f_min_hz), l1 = std::log10(fmax);
+    res.bode.resize(static_cast<std::size_t>(opt.report.bode_points));
+    for (int i = 0; i < opt.report.bode_points; ++i) {
+      BodeRow& b = res.bode[static_cast<std::size_t>(i)];
+      b.f_hz = std::pow(10.0, l0 + (l1 - l0) * i / (opt.report.bode_points - 1));
+      const double w = 2.0 * M_PI * b.f_hz;
+      b.Gc = res.plant_continuous.at(w);
+      b.G = res.plant.at(w);
+      b.C = res.controller.at(w);
+      b.L = b.C * b.G;
+      b.T = res.closed.at(w);
+      b.S = res.sens.at(w);
+    }
+  }
+  if (opt.report.root_locus) {
+    for (int i = 0; i < opt.report.rl_points; ++i) {
+      RootLocusPoint pt;
+      pt.gain = opt.report.rl_gain_min *
+                std::pow(opt.report.rl_gain_max / opt.report.rl_gain_min, double(i) / (opt.report.rl_points - 1));
+      const Poly ch = poly_axpby(1.0, res.loop.den, pt.gain, res.loop.num);
+      if (opt.loop.domain == Domain::discrete) pt.poles = poly_roots_z(ch);
+      else
+        for (const Complex& r : poly_roots(ch)) pt.poles.push_back(r * res.loop.w0);
+      res.root_locus.push_back(std::move(pt));
+    }
+  }
+  if (opt.loop.domain == Domain::discrete && ctl.delay_samples() > 0)
+    res.notes.push_back(fmt::format("C(z) includes the controller's {} sample(s) of computation delay", ctl.delay_samples()));
+  return res;
+}
+
+}  // namespace piezo::analysis
