@@ -33,6 +33,8 @@ add_library(piezo
   io/sim_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
+  scope/capture.cpp
+  scope/readers.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(piezo PUBLIC

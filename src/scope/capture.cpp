@@ -1,0 +1,140 @@
+#include "scope/capture.hpp"
+
+#include <array>
+#include <cctype>
+
+#include <fmt/format.h>
+
+namespace piezo::scope {
+namespace {
+
+constexpr std::array<std::pair<Format, std::string_view>, 9> kNames = {{
+    {Format::automatic, "auto"},
+    {Format::plain, "plain"},
+    {Format::tek, "tek"},
+    {Format::tds, "tds"},
+    {Format::keysight, "keysight"},
+    {Format::rigol, "rigol"},
+    {Format::lecroy, "lecroy"},
+    {Format::siglent, "siglent"},
+    {Format::semicolon, "semicolon"},
+}};
+
+char lower(char c) noexcept { return static_cast<char>(std::tolower(static_cast<unsigned char>(c))); }
+bool is_digit(char c) noexcept { return c >= '0' && c <= '9'; }
+bool is_alpha(char c) noexcept { return std::isalpha(static_cast<unsigned char>(c)) != 0; }
+
+bool iequal(std::string_view a, std::string_view b) noexcept {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (lower(a[i]) != lower(b[i])) return false;
+  return true;
+}
+
+bool istarts(std::string_view s, std::string_view prefix) noexcept {
+  return s.size() >= prefix.size() && iequal(s.substr(0, prefix.size()), prefix);
+}
+
+// Digits at the start of s (at most 3, value >= 1); `used` receives how many characters.
+int leading_number(std::string_view s, std::size_t& used) noexcept {
+  int n = 0;
+  used = 0;
+  while (used < s.size() && is_digit(s[used]) && used < 4) n = n * 10 + (s[used++] - '0');
+  if (used == 0 || used > 3 || n == 0) return 0;
+  if (used < s.size() && is_digit(s[used])) return 0;
+  return n;
+}
+
+}  // namespace
+
+std::string_view format_name(Format f) {
+  for (const auto& [k, v] : kNames)
+    if (k == f) return v;
+  return "?";
+}
+
+Format parse_format(std::string_view name) {
+  for (const auto& [k, v] : kNames)
+    if (iequal(v, name)) return k;
+  std::string list;
+  for (const auto& [k, v] : kNames) list += (list.empty() ? "" : ", ") + std::string(v);
+  throw std::invalid_argument(fmt::format("unknown scope format '{}': expected one of {}", name, list));
+}
+
+ReadError::ReadError(std::string file, std::size_t row, const std::string& what)
+    : std::runtime_error(row ? fmt::format("{}: row {}: {}", file, row, what) : fmt::format("{}: {}", file, what)),
+      file_(std::move(file)),
+      row_(row) {}
+
+int channel_number(std::string_view s) noexcept {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '"')) s.remove_prefix(1);
+  std::size_t skip = 0;
+  if (istarts(s, "channel"))
+    skip = 7;
+  else if (istarts(s, "chan"))
+    skip = 4;
+  else if (istarts(s, "ch"))
+    skip = 2;
+  else if (istarts(s, "c"))
+    skip = 1;
+  s.remove_prefix(skip);
+  if (skip > 1)
+    while (!s.empty() && (s.front() == ' ' || s.front() == '_')) s.remove_prefix(1);
+  std::size_t used = 0;
+  const int n = leading_number(s, used);
+  if (n == 0) return 0;
+  s.remove_prefix(used);
+  // What may follow the number: a unit or a decoration, never another word ("C2x" is not C2).
+  if (!s.empty() && (is_alpha(s.front()) || is_digit(s.front()))) return 0;
+  return n;
+}
+
+int channel_number_in_file_name(std::string_view path) noexcept {
+  if (const auto slash = path.find_last_of("/\\"); slash != std::string_view::npos) path.remove_prefix(slash + 1);
+  // "...CH2...", "ch2": "ch" not preceded by a letter, followed by the number.
+  for (std::size_t i = 0; i + 2 < path.size(); ++i) {
+    if (lower(path[i]) != 'c' || lower(path[i + 1]) != 'h') continue;
+    if (i > 0 && is_alpha(path[i - 1])) continue;
+    std::size_t used = 0;
+    if (const int n = leading_number(path.substr(i + 2), used)) return n;
+  }
+  // Teledyne LeCroy: the name starts with the trace, "C2--Trace--00000.csv", "C2Trace00000.csv".
+  if (path.size() > 1 && lower(path[0]) == 'c') {
+    std::size_t used = 0;
+    if (const int n = leading_number(path.substr(1), used)) return n;
+  }
+  return 0;
+}
+
+const Channel* Capture::find(std::string_view name) const noexcept {
+  for (const auto& c : channels)
+    if (c.name == name) return &c;
+  for (const auto& c : channels)
+    if (iequal(c.name, name)) return &c;
+  if (const int n = channel_number(name)) {
+    const std::string alias = "CH" + std::to_string(n);
+    for (const auto& c : channels)
+      if (c.alias == alias) return &c;
+  }
+  return nullptr;
+}
+
+const Channel& Capture::channel(std::string_view name) const {
+  if (const Channel* c = find(name)) return *c;
+  std::string src;
+  for (const auto& f : files) src += (src.empty() ? "" : ", ") + f;
+  throw std::invalid_argument(fmt::format("{}: no channel '{}'; available: {}", src.empty() ? "capture" : src, name,
+                                          channels.empty() ? std::string("none") : channel_list()));
+}
+
+std::string Capture::channel_list() const {
+  std::string out;
+  for (const auto& c : channels) {
+    if (!out.empty()) out += ", ";
+    out += c.name;
+    if (!c.alias.empty() && c.alias != c.name) out += " = " + c.alias;
+  }
+  return out;
+}
+
+}  // namespace piezo::scope

@@ -1,0 +1,79 @@
+#pragma once
+/// @file capture.hpp
+/// One oscilloscope capture as plain data: a shared time vector, the channels (as the scope names
+/// them and as CH1..CHn), and the metadata the export carried. Readers are in readers.hpp; the
+/// accepted layouts and the channel-naming rules are described in docs/scope-formats.md.
+
+#include <cstddef>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace piezo::scope {
+
+/// Export layouts the readers understand. `automatic` asks the reader to detect the layout.
+enum class Format { automatic, plain, tek, tds, keysight, rigol, lecroy, siglent, semicolon };
+
+/// Short name of a layout ("plain", "tek", "tds", "keysight", "rigol", "lecroy", "siglent",
+/// "semicolon", "auto"), as accepted by parse_format() and printed in messages.
+std::string_view format_name(Format f);
+
+/// Parses a layout name (case-insensitive; "auto" gives Format::automatic). Throws
+/// std::invalid_argument listing the accepted names.
+Format parse_format(std::string_view name);
+
+/// A file-content error: the message is one line "<file>: row <n>: <what was expected>"
+/// (or "<file>: <problem>" when no row applies). `row` is the 1-based line number, 0 if none.
+class ReadError : public std::runtime_error {
+ public:
+  ReadError(std::string file, std::size_t row, const std::string& what);
+  const std::string& file() const noexcept { return file_; }
+  std::size_t row() const noexcept { return row_; }
+
+ private:
+  std::string file_;
+  std::size_t row_;
+};
+
+/// One recorded channel.
+struct Channel {
+  std::string name;            ///< as the scope spells it: "2", "CH2", "C2", "v_piezo", ...
+  std::string alias;           ///< canonical "CHn", empty when the name carries no channel number
+  std::string unit;            ///< SI unit of `values` ("V", "A", ...), empty if the file does not say
+  std::string file;            ///< file the channel was read from
+  std::vector<double> values;  ///< one value per time sample, SI
+};
+
+/// One capture: every channel is sampled at `time`.
+struct Capture {
+  std::vector<std::string> files;  ///< source files, in the order given
+  Format format = Format::automatic;  ///< layout of the (first) source file
+  std::string model;                  ///< scope model if the export states it, else empty
+  std::vector<double> time;           ///< [s], strictly increasing
+  std::vector<Channel> channels;
+  double sample_interval = 0.0;  ///< [s]: from the metadata if stated, else (t_last - t_0)/(n - 1)
+  std::size_t record_length = 0;  ///< number of samples read (== time.size())
+  /// Metadata rows as key and the rest of the row (cells joined by ','), in file order.
+  std::vector<std::pair<std::string, std::string>> metadata;
+
+  /// Channel by the scope's name (exact, then case-insensitive) or by its canonical CHn alias in
+  /// any vendor spelling ("2", "C2", "ch2", "CH2 [V]", "CH2(V)"); nullptr if there is none.
+  const Channel* find(std::string_view name) const noexcept;
+  /// As find(), but throws std::invalid_argument naming the file(s) and listing the channels.
+  const Channel& channel(std::string_view name) const;
+  /// "name = CHn" for every channel, comma separated (what error messages list).
+  std::string channel_list() const;
+};
+
+/// Channel number in a vendor spelling of a channel name: "2", "C2", "CH2", "ch 2", "Channel 2",
+/// "CHAN2", "CH2 [V]", "CH2(V)", "C2--Trace", "CH3:V" give 2 or 3; anything else ("MATH1", "F1",
+/// "v_piezo", "Ampl") gives 0.
+int channel_number(std::string_view name) noexcept;
+
+/// Channel number stated in a file name ("F0000CH2.CSV", "scope_ch2.csv", "C2--Trace--00000.csv",
+/// "C2Trace00000.csv"), the directory part ignored; 0 if there is none.
+int channel_number_in_file_name(std::string_view path) noexcept;
+
+}  // namespace piezo::scope
