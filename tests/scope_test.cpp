@@ -424,6 +424,10 @@ TEST(ScopeErrors, VendorMetadata) {
                "LECROYWR104Xi,1,Waveform\nSegments,2,SegmentSize,2\nSegment,TrigTime,TimeSinceSegment1\n"
                "#1,x,0\n#2,x,1\nTime,Ampl\n0,1\n1,2\n",
                2, "Segments is 2, expected 1");
+  expect_error("rigol-huge.csv", "X,CH1,Start,Increment,\nSequence,Volt,0,1e300\n0,1,\n1e10,2,\n", 4,
+               "column 1 is out of range once converted to SI");
+  expect_error("kv.csv", "t,CH1 [kV]\n0,1\n1,1e308\n", 3, "column 2 is out of range once converted to SI");
+  expect_error("span.csv", "t,a\n-1e308,1\n1e308,1\n", 2, "time column spans more than the double range");
   expect_error("dupch.csv", "t,CH1,CH1 [V]\n0,1,2\n1,2,3\n", 1, "both name CH1");
   expect_error("plain-ms.csv", "t [V],a\n0,1\n1,2\n", 1, "expected a time unit");
 }

@@ -53,7 +53,8 @@ struct Capture {
   std::string model;                  ///< scope model if the export states it, else empty
   std::vector<double> time;           ///< [s], strictly increasing
   std::vector<Channel> channels;
-  double sample_interval = 0.0;  ///< [s]: from the metadata if stated, else (t_last - t_0)/(n - 1)
+  /// [s]: as the metadata states it when the time column agrees to 0.1 %, else (t_last - t_0)/(n - 1)
+  double sample_interval = 0.0;
   std::size_t record_length = 0;  ///< number of samples read (== time.size())
   /// Metadata rows as key and the rest of the row (cells joined by ','), in file order.
   std::vector<std::pair<std::string, std::string>> metadata;

@@ -289,9 +289,16 @@ double meta_number(std::string_view text) {
   return (e == text.data() + text.size() && !text.empty() && std::isfinite(v)) ? v : 0.0;
 }
 
-void scale(std::vector<double>& v, double s) {
-  if (s != 1.0)
-    for (double& x : v) x *= s;
+// v = offset + s * v (unit conversion, Rigol's Start + index * Increment); a result out of the
+// double range is an error at its row. Column `col` is 1-based.
+void to_si(std::vector<double>& v, double s, double offset, const std::string& file, std::size_t first_row,
+           std::size_t col) {
+  if (s == 1.0 && offset == 0.0) return;
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    v[i] = offset + s * v[i];
+    if (!std::isfinite(v[i]))
+      throw ReadError(file, first_row + i, fmt::format("column {} is out of range once converted to SI", col));
+  }
 }
 
 // Checks the time vector, sets record length and sample interval, and gives every channel its
@@ -308,7 +315,11 @@ void finish(Capture& c, const std::string& file, std::size_t first_row, std::siz
                     fmt::format("time {} s is before {} s of row {}, expected increasing time", t[i], t[i - 1], r - 1));
   }
   c.record_length = t.size();
-  if (!(c.sample_interval > 0.0)) c.sample_interval = (t.back() - t.front()) / static_cast<double>(t.size() - 1);
+  // The stated interval is kept when the time column agrees with it to 0.1 %, else the measured one.
+  const double measured = (t.back() - t.front()) / static_cast<double>(t.size() - 1);
+  if (!std::isfinite(measured) || !(measured > 0.0))
+    throw ReadError(file, first_row, "time column spans more than the double range, expected seconds");
+  if (!(std::abs(c.sample_interval - measured) <= 1e-3 * measured)) c.sample_interval = measured;
   c.files = {file};
 
   std::vector<int> num(c.channels.size());
@@ -336,11 +347,12 @@ void finish(Capture& c, const std::string& file, std::size_t first_row, std::siz
 
 // Builds the capture from parsed columns: cols[0] is time, cols[1..] the channels.
 Capture assemble(Format f, const std::string& file, std::vector<std::vector<double>>& cols,
-                 const std::vector<std::string>& names, const std::vector<Unit>& units, double time_scale) {
+                 const std::vector<std::string>& names, const std::vector<Unit>& units, double time_scale,
+                 std::size_t first_row) {
   Capture c;
   c.format = f;
   c.time = std::move(cols[0]);
-  scale(c.time, time_scale);
+  to_si(c.time, time_scale, 0.0, file, first_row, 1);
   for (std::size_t i = 0; i < names.size(); ++i) {
     Channel ch;
     ch.name = names[i];
@@ -348,7 +360,7 @@ Capture assemble(Format f, const std::string& file, std::vector<std::vector<doub
     ch.values = std::move(cols[i + 1]);
     if (i < units.size()) {
       ch.unit = units[i].text;
-      scale(ch.values, units[i].scale);
+      to_si(ch.values, units[i].scale, 0.0, file, first_row, i + 2);
     }
     c.channels.push_back(std::move(ch));
   }
@@ -384,7 +396,7 @@ Capture read_delimited(std::string_view text, const std::string& file, char deli
   std::vector<std::vector<double>> cols;
   const RowSpec sp{delim, decimal_comma, 0, cells.size()};
   const std::size_t first = read_table(lines, file, sp, cols, header_row);
-  Capture c = assemble(f, file, cols, names, units, tu.scale);
+  Capture c = assemble(f, file, cols, names, units, tu.scale, first);
   finish(c, file, first, header_row);
   return c;
 }
@@ -439,7 +451,7 @@ Capture read_tek(std::string_view text, const std::string& file) {
   if (tu.text != "s") throw ReadError(file, header_row, "Horizontal Units is not a time unit, expected s");
   std::vector<std::vector<double>> cols;
   const std::size_t first = read_table(lines, file, {',', false, 0, head.size()}, cols, header_row);
-  Capture c = assemble(Format::tek, file, cols, names, units, tu.scale);
+  Capture c = assemble(Format::tek, file, cols, names, units, tu.scale, first);
   c.metadata = std::move(meta_block.metadata);
   if (const auto* m = meta(c, "Model")) c.model = *m;
   if (const auto* si = meta(c, "Sample Interval")) c.sample_interval = meta_number(*si) * tu.scale;
@@ -491,7 +503,7 @@ Capture read_tds(std::string_view text, const std::string& file) {
   if (const auto* hu = meta(c, "Horizontal Units")) tu = si_unit(*hu);
   if (tu.text != "s") throw ReadError(file, first, "Horizontal Units is not a time unit, expected s");
   auto meta_rows = std::move(c.metadata);
-  c = assemble(Format::tds, file, cols, {name}, units, tu.scale);
+  c = assemble(Format::tds, file, cols, {name}, units, tu.scale, first);
   c.metadata = std::move(meta_rows);
   if (const auto* m = meta(c, "Model Number")) c.model = *m;
   if (const auto* si = meta(c, "Sample Interval")) c.sample_interval = meta_number(*si) * tu.scale;
@@ -522,7 +534,7 @@ Capture read_keysight(std::string_view text, const std::string& file) {
   }
   std::vector<std::vector<double>> cols;
   const std::size_t first = read_table(lines, file, {',', false, 0, head.size()}, cols, r2);
-  Capture c = assemble(Format::keysight, file, cols, names, units, tu.scale);
+  Capture c = assemble(Format::keysight, file, cols, names, units, tu.scale, first);
   finish(c, file, first, r1);
   return c;
 }
@@ -572,8 +584,8 @@ Capture read_rigol(std::string_view text, const std::string& file) {
   std::vector<std::vector<double>> cols;
   const std::size_t first = read_table(lines, file, {',', false, 0, nch + 1}, cols, r2);
   if (indexed)
-    for (double& x : cols[0]) x = t0 + x * dt;  // t = Start + index * Increment
-  Capture c = assemble(Format::rigol, file, cols, names, units, tscale);
+    to_si(cols[0], dt, t0, file, first, 1);  // t = Start + index * Increment
+  Capture c = assemble(Format::rigol, file, cols, names, units, tscale, first);
   if (indexed) {
     c.sample_interval = dt;
     c.metadata = {{"Start", std::string(unit_row[nch + 1])}, {"Increment", std::string(unit_row[nch + 2])}};
@@ -617,7 +629,7 @@ Capture read_lecroy(std::string_view text, const std::string& file) {
   const std::size_t first = read_table(lines, file, {',', false, 0, head.size()}, cols, header_row);
   auto meta_rows = std::move(c.metadata);
   auto model = std::move(c.model);
-  c = assemble(Format::lecroy, file, cols, names, {}, 1.0);
+  c = assemble(Format::lecroy, file, cols, names, {}, 1.0, first);
   c.metadata = std::move(meta_rows);
   c.model = std::move(model);
   finish(c, file, first, header_row);
@@ -664,7 +676,7 @@ Capture read_siglent(std::string_view text, const std::string& file) {
   }
   std::vector<std::vector<double>> cols;
   const std::size_t first = read_table(lines, file, {',', false, 0, head.size()}, cols, header_row);
-  Capture c = assemble(Format::siglent, file, cols, names, units, 1.0);
+  Capture c = assemble(Format::siglent, file, cols, names, units, 1.0, first);
   c.metadata = std::move(meta_block.metadata);
   if (const auto* m = meta(c, "Model Number")) c.model = *m;
   if (const auto* si = meta(c, "Sample Interval")) c.sample_interval = meta_number(*si);

@@ -1,0 +1,46 @@
+// Fuzz target for the scope-export readers: the input bytes are the content of one file; layout
+// detection and parsing must either return a capture or throw a library exception, never crash.
+// Each layout's parser is also run on the same bytes with detection skipped (--format).
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include "scope/readers.hpp"
+
+namespace {
+
+void check(const piezo::scope::Capture& c) {
+  // Invariants every returned capture satisfies.
+  if (c.time.size() < 2 || c.record_length != c.time.size()) __builtin_trap();
+  for (const auto& ch : c.channels) {
+    if (ch.values.size() != c.time.size()) __builtin_trap();
+    for (double v : ch.values)
+      if (!std::isfinite(v)) __builtin_trap();
+  }
+  if (!std::isfinite(c.time.front()) || !std::isfinite(c.time.back()) || !(c.sample_interval > 0.0)) __builtin_trap();
+  for (std::size_t i = 1; i < c.time.size(); ++i)
+    if (!(c.time[i] > c.time[i - 1])) __builtin_trap();
+  if (!c.channels.empty()) (void)c.find(c.channels.front().name);
+  (void)c.find("CH2");
+}
+
+void run(std::string_view text, piezo::scope::Format f) {
+  try {
+    check(piezo::scope::parse(text, "fuzz_ch2.csv", f));
+  } catch (const std::runtime_error&) {
+  } catch (const std::invalid_argument&) {
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
+  using F = piezo::scope::Format;
+  for (F f : {F::automatic, F::plain, F::semicolon, F::tek, F::tds, F::keysight, F::rigol, F::lecroy, F::siglent})
+    run(text, f);
+  return 0;
+}
