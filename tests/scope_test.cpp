@@ -297,6 +297,8 @@ struct SharedCase {
   double sensor_sign, sensor_offset;  // V_sensor = offset + sign * 8000 V/m * x
 };
 
+void PrintTo(const SharedCase& c, std::ostream* os) { *os << c.file; }
+
 class SharedCapture : public testing::TestWithParam<SharedCase> {};
 
 TEST_P(SharedCapture, LayoutTimeBaseAndPhysics) {
