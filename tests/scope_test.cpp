@@ -268,6 +268,15 @@ TEST(ScopeFixtures, SingleAndMultiChannelFilesGroupInOrder) {
   EXPECT_EQ(caps[2].format, Format::plain);
 }
 
+TEST(ScopeFixtures, UnknownUnitTextIsKeptAsWritten) {
+  // Not a unit: kept verbatim, values not scaled (and never handed to the unit parser's search).
+  const std::string junk(40, 'm');
+  const auto c = parse("x-axis,1,2\nsecond,Volt," + junk + "q\n0,1,2\n1,2,3\n", "junk.csv");
+  EXPECT_EQ(c.channel("CH2").unit, junk + "q");
+  EXPECT_DOUBLE_EQ(c.channel("CH2").values[1], 3.0);
+  EXPECT_EQ(c.channel("CH1").unit, "V");
+}
+
 TEST(ScopeFixtures, FormatOverrideSkipsDetection) {
   ReadOptions o;
   o.format = Format::plain;

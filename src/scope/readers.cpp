@@ -255,13 +255,20 @@ Unit si_unit(std::string_view text) {
   if (iequal(text, "volt") || iequal(text, "volts")) return {"V", 1.0};
   if (iequal(text, "ampere") || iequal(text, "amperes") || iequal(text, "amp") || iequal(text, "amps")) return {"A", 1.0};
   if (iequal(text, "second") || iequal(text, "seconds") || iequal(text, "sec") || text == "S") return {"s", 1.0};
-  try {
-    const auto q = units::parse("1" + std::string(text));
-    for (std::string_view k : {"time", "voltage", "current", "length"}) {
-      const auto& kind = units::kind(k);
-      if (!q.bare && q.dim == kind.dim) return {std::string(kind.si_unit), q.si};
+  // units::parse splits runs of symbols recursively and repeats '^' powers: give it only short
+  // unit texts of letters and '/' (a scope writes "mV", "uA", "ms"), never arbitrary cell text.
+  const bool plausible = text.size() <= 8 && std::all_of(text.begin(), text.end(), [](char ch) {
+    return std::isalpha(static_cast<unsigned char>(ch)) || ch == '/' || (ch & 0x80);
+  });
+  if (plausible) {
+    try {
+      const auto q = units::parse("1" + std::string(text));
+      for (std::string_view k : {"time", "voltage", "current", "length"}) {
+        const auto& kind = units::kind(k);
+        if (!q.bare && q.dim == kind.dim) return {std::string(kind.si_unit), q.si};
+      }
+    } catch (const std::exception&) {
     }
-  } catch (const std::exception&) {
   }
   return {std::string(text), 1.0};
 }
@@ -482,7 +489,7 @@ Capture read_tds(std::string_view text, const std::string& file) {
       const std::size_t estimate = lines.remaining() / (line.size() + 1) + 2;
       for (auto& v : cols) v.reserve(estimate + estimate / 8);
     }
-    if (line.front() != ',') {  // metadata in columns A-B
+    if (line.front() != ',' && lines.row() <= kMetaRows) {  // metadata in columns A-B
       const auto a = line.find(',');
       const auto b = a == std::string_view::npos ? a : line.find(',', a + 1);
       add_meta(c, split(line.substr(0, b), ','));
