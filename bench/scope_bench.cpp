@@ -4,13 +4,12 @@
 // read into one buffer, parse, checks. On a loaded machine the wall time is longer.
 // Run: build/bin/scope_bench
 #include <benchmark/benchmark.h>
+#include <fmt/format.h>
 
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
-
-#include <fmt/format.h>
 
 #include "scope/readers.hpp"
 

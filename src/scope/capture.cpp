@@ -1,9 +1,9 @@
 #include "scope/capture.hpp"
 
+#include <fmt/format.h>
+
 #include <array>
 #include <cctype>
-
-#include <fmt/format.h>
 
 namespace piezo::scope {
 namespace {

@@ -48,7 +48,7 @@ struct Channel {
 
 /// One capture: every channel is sampled at `time`.
 struct Capture {
-  std::vector<std::string> files;  ///< source files, in the order given
+  std::vector<std::string> files;     ///< source files, in the order given
   Format format = Format::automatic;  ///< layout of the (first) source file
   std::string model;                  ///< scope model if the export states it, else empty
   std::vector<double> time;           ///< [s], strictly increasing

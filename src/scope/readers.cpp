@@ -1,5 +1,7 @@
 #include "scope/readers.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -10,8 +12,6 @@
 #include <filesystem>
 #include <memory>
 #include <system_error>
-
-#include <fmt/format.h>
 
 #include "units/quantity.hpp"
 
@@ -166,8 +166,8 @@ std::size_t count_cells(std::string_view line, char delim) {
                   fmt::format("{} cells, expected {} (ragged row)", count_cells(line, sp.delim), sp.skip + sp.ncols));
 }
 
-[[noreturn]] void bad_cell(const std::string& file, std::size_t row, const RowSpec& sp, std::size_t col,
-                           const char* p, const char* end) {
+[[noreturn]] void bad_cell(const std::string& file, std::size_t row, const RowSpec& sp, std::size_t col, const char* p,
+                           const char* end) {
   while (p < end && is_space(*p)) ++p;
   const auto* d = static_cast<const char*>(std::memchr(p, sp.delim, static_cast<std::size_t>(end - p)));
   const std::string_view cell = trim(std::string_view(p, static_cast<std::size_t>((d ? d : end) - p)));
@@ -228,8 +228,7 @@ std::size_t read_table(Lines& lines, const std::string& file, const RowSpec& sp,
       if (!blank_row) blank_row = r;
       continue;
     }
-    if (blank_row)
-      throw ReadError(file, blank_row, "blank line inside the data, expected a row of numbers");
+    if (blank_row) throw ReadError(file, blank_row, "blank line inside the data, expected a row of numbers");
     if (!first_row) {
       first_row = r;
       const std::size_t estimate = lines.remaining() / (line.size() + 1) + 2;
@@ -253,13 +252,14 @@ Unit si_unit(std::string_view text) {
   text = trim(text);
   if (text.empty()) return {};
   if (iequal(text, "volt") || iequal(text, "volts")) return {"V", 1.0};
-  if (iequal(text, "ampere") || iequal(text, "amperes") || iequal(text, "amp") || iequal(text, "amps")) return {"A", 1.0};
+  if (iequal(text, "ampere") || iequal(text, "amperes") || iequal(text, "amp") || iequal(text, "amps"))
+    return {"A", 1.0};
   if (iequal(text, "second") || iequal(text, "seconds") || iequal(text, "sec") || text == "S") return {"s", 1.0};
   // units::parse splits runs of symbols recursively and repeats '^' powers: give it only short
   // unit texts of letters and '/' (a scope writes "mV", "uA", "ms"), never arbitrary cell text.
   const bool plausible = text.size() <= 8 && std::all_of(text.begin(), text.end(), [](char ch) {
-    return std::isalpha(static_cast<unsigned char>(ch)) || ch == '/' || (ch & 0x80);
-  });
+                           return std::isalpha(static_cast<unsigned char>(ch)) || ch == '/' || (ch & 0x80);
+                         });
   if (plausible) {
     try {
       const auto q = units::parse("1" + std::string(text));
@@ -278,7 +278,8 @@ Unit unit_in_name(std::string_view name, bool time_column) {
   for (const auto& [open, close] : {std::pair{'[', ']'}, std::pair{'(', ')'}}) {
     const auto b = name.rfind(open);
     const auto e = name.rfind(close);
-    if (b != std::string_view::npos && e != std::string_view::npos && e > b + 1) return si_unit(name.substr(b + 1, e - b - 1));
+    if (b != std::string_view::npos && e != std::string_view::npos && e > b + 1)
+      return si_unit(name.substr(b + 1, e - b - 1));
   }
   if (time_column)
     if (const auto u = name.rfind('_'); u != std::string_view::npos) {
@@ -347,7 +348,7 @@ void finish(Capture& c, const std::string& file, std::size_t first_row, std::siz
       if (num[j] == num[i])
         throw ReadError(file, header_row,
                         fmt::format("channels '{}' and '{}' both name CH{}, expected distinct channels",
-                                    c.channels[j].name, c.channels[i].name, num[i]));
+                                    excerpt(c.channels[j].name), excerpt(c.channels[i].name), num[i]));
     c.channels[i].alias = "CH" + std::to_string(num[i]);
   }
 }
@@ -387,8 +388,7 @@ Capture read_delimited(std::string_view text, const std::string& file, char deli
   if (cells.size() < 2)
     throw ReadError(file, header_row,
                     fmt::format("expected a header row 'time{}channel...' with at least one channel", delim));
-  if (is_number(cells[0]))
-    throw ReadError(file, header_row, "expected a header row naming the columns, got numbers");
+  if (is_number(cells[0])) throw ReadError(file, header_row, "expected a header row naming the columns, got numbers");
   std::vector<std::string> names;
   std::vector<Unit> units;
   for (std::size_t i = 1; i < cells.size(); ++i) {
@@ -399,7 +399,9 @@ Capture read_delimited(std::string_view text, const std::string& file, char deli
   }
   const Unit tu = unit_in_name(cells[0], true);
   if (!tu.text.empty() && tu.text != "s")
-    throw ReadError(file, header_row, fmt::format("time column '{}' is in {}, expected a time unit", cells[0], tu.text));
+    throw ReadError(
+        file, header_row,
+        fmt::format("time column '{}' is in {}, expected a time unit", excerpt(cells[0]), excerpt(tu.text)));
   std::vector<std::vector<double>> cols;
   const RowSpec sp{delim, decimal_comma, 0, cells.size()};
   const std::size_t first = read_table(lines, file, sp, cols, header_row);
@@ -532,7 +534,7 @@ Capture read_keysight(std::string_view text, const std::string& file) {
   if (unit_row.size() != head.size() || is_number(unit_row[0]))
     throw ReadError(file, r2, fmt::format("expected a unit row 'second,Volt,...' with {} cells", head.size()));
   const Unit tu = si_unit(unit_row[0]);
-  if (tu.text != "s") throw ReadError(file, r2, fmt::format("time unit '{}', expected second", unit_row[0]));
+  if (tu.text != "s") throw ReadError(file, r2, fmt::format("time unit '{}', expected second", excerpt(unit_row[0])));
   std::vector<std::string> names;
   std::vector<Unit> units;
   for (std::size_t i = 1; i < head.size(); ++i) {
@@ -552,7 +554,8 @@ Capture read_rigol(std::string_view text, const std::string& file) {
   if (!lines.next_nonblank(line)) throw ReadError(file, 0, "empty file, expected the Rigol layout");
   const std::size_t r1 = lines.row();
   const auto head = split(line, ',');
-  if (head.size() < 2 || !iequal(head[0], "X")) throw ReadError(file, r1, "expected 'X,CH1,...,Start,Increment' (Rigol header)");
+  if (head.size() < 2 || !iequal(head[0], "X"))
+    throw ReadError(file, r1, "expected 'X,CH1,...,Start,Increment' (Rigol header)");
   std::size_t nch = head.size() - 1;
   bool indexed = false;
   for (std::size_t i = 1; i < head.size(); ++i)
@@ -568,18 +571,20 @@ Capture read_rigol(std::string_view text, const std::string& file) {
   const std::size_t r2 = lines.row();
   const auto unit_row = split(line, ',');
   if (unit_row.size() < nch + 1 + (indexed ? 2 : 0))
-    throw ReadError(file, r2, fmt::format("{} cells, expected {} ('Sequence,Volt,...{}')", unit_row.size(),
-                                          nch + 1 + (indexed ? 2 : 0), indexed ? ",start,increment" : ""));
+    throw ReadError(file, r2,
+                    fmt::format("{} cells, expected {} ('Sequence,Volt,...{}')", unit_row.size(),
+                                nch + 1 + (indexed ? 2 : 0), indexed ? ",start,increment" : ""));
   double t0 = 0.0, dt = 0.0, tscale = 1.0;
   if (indexed) {
-    if (!iequal(unit_row[0], "Sequence")) throw ReadError(file, r2, "expected 'Sequence' for the sample-index column X");
+    if (!iequal(unit_row[0], "Sequence"))
+      throw ReadError(file, r2, "expected 'Sequence' for the sample-index column X");
     t0 = meta_number(unit_row[nch + 1]);
     dt = meta_number(unit_row[nch + 2]);
     if (!is_number(unit_row[nch + 1])) throw ReadError(file, r2, "Start is not a number, expected seconds");
     if (!(dt > 0.0)) throw ReadError(file, r2, "Increment is not a positive number, expected seconds per sample");
   } else {
     const Unit tu = si_unit(unit_row[0]);
-    if (tu.text != "s") throw ReadError(file, r2, fmt::format("time unit '{}', expected Second", unit_row[0]));
+    if (tu.text != "s") throw ReadError(file, r2, fmt::format("time unit '{}', expected Second", excerpt(unit_row[0])));
     tscale = tu.scale;
   }
   std::vector<std::string> names;
@@ -590,8 +595,7 @@ Capture read_rigol(std::string_view text, const std::string& file) {
   }
   std::vector<std::vector<double>> cols;
   const std::size_t first = read_table(lines, file, {',', false, 0, nch + 1}, cols, r2);
-  if (indexed)
-    to_si(cols[0], dt, t0, file, first, 1);  // t = Start + index * Increment
+  if (indexed) to_si(cols[0], dt, t0, file, first, 1);  // t = Start + index * Increment
   Capture c = assemble(Format::rigol, file, cols, names, units, tscale, first);
   if (indexed) {
     c.sample_interval = dt;
@@ -620,15 +624,17 @@ Capture read_lecroy(std::string_view text, const std::string& file) {
     }
     if (cells.size() >= 2 && iequal(cells[0], "Segments")) {
       if (!is_number(cells[1]) || meta_number(cells[1]) != 1.0)
-        throw ReadError(file, lines.row(),
-                        fmt::format("Segments is {}, expected 1 (sequence-mode exports are not supported)", cells[1]));
+        throw ReadError(
+            file, lines.row(),
+            fmt::format("Segments is {}, expected 1 (sequence-mode exports are not supported)", excerpt(cells[1])));
     }
     add_meta(c, cells);
     if (lines.row() >= kMetaRows) break;
   }
   const std::size_t header_row = lines.row();
   if (head.empty()) throw ReadError(file, header_row, "no 'Time,Ampl' header row after the LeCroy metadata");
-  if (head.size() < 2) throw ReadError(file, header_row, "expected 'Time,Ampl' or 'Time,C1,...' with at least one channel");
+  if (head.size() < 2)
+    throw ReadError(file, header_row, "expected 'Time,Ampl' or 'Time,C1,...' with at least one channel");
   std::vector<std::string> names(head.begin() + 1, head.end());
   if (names.size() == 1 && channel_number(names[0]) == 0)
     if (const int n = channel_number_in_file_name(file)) names[0] = "C" + std::to_string(n);  // "C2--Trace--00000.csv"
@@ -746,15 +752,24 @@ Format detect(std::string_view text, const std::string& file) {
 Capture parse(std::string_view text, const std::string& file, Format format) {
   if (format == Format::automatic) format = detect(text, file);
   switch (format) {
-    case Format::plain: return read_plain(text, file);
-    case Format::semicolon: return read_semicolon(text, file);
-    case Format::tek: return read_tek(text, file);
-    case Format::tds: return read_tds(text, file);
-    case Format::keysight: return read_keysight(text, file);
-    case Format::rigol: return read_rigol(text, file);
-    case Format::lecroy: return read_lecroy(text, file);
-    case Format::siglent: return read_siglent(text, file);
-    case Format::automatic: break;
+    case Format::plain:
+      return read_plain(text, file);
+    case Format::semicolon:
+      return read_semicolon(text, file);
+    case Format::tek:
+      return read_tek(text, file);
+    case Format::tds:
+      return read_tds(text, file);
+    case Format::keysight:
+      return read_keysight(text, file);
+    case Format::rigol:
+      return read_rigol(text, file);
+    case Format::lecroy:
+      return read_lecroy(text, file);
+    case Format::siglent:
+      return read_siglent(text, file);
+    case Format::automatic:
+      break;
   }
   throw std::invalid_argument("scope::parse: no layout");
 }
@@ -768,7 +783,8 @@ Capture read_file(const std::string& path, const ReadOptions& options) {
   const auto size = fs::file_size(path, ec);
   if (ec) throw ReadError(path, 0, "cannot read the file size: " + ec.message());
   if (size > options.max_bytes)
-    throw ReadError(path, 0, fmt::format("{} bytes, expected at most {} bytes (ReadOptions::max_bytes)", size, options.max_bytes));
+    throw ReadError(
+        path, 0, fmt::format("{} bytes, expected at most {} bytes (ReadOptions::max_bytes)", size, options.max_bytes));
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
   if (!f) throw ReadError(path, 0, std::string("cannot open: ") + std::strerror(errno));
   std::unique_ptr<char[]> buf(new char[size + 1]);  // uninitialised: the read fills it
@@ -826,8 +842,9 @@ std::vector<Capture> read_captures(const std::vector<std::string>& paths, const 
     merged.files.push_back(b);
     merged.channels.push_back(std::move(c.channels[0]));
   }
-  std::stable_sort(merged.channels.begin(), merged.channels.end(),
-            [](const Channel& x, const Channel& y) { return channel_number(x.alias) < channel_number(y.alias); });
+  std::stable_sort(merged.channels.begin(), merged.channels.end(), [](const Channel& x, const Channel& y) {
+    return channel_number(x.alias) < channel_number(y.alias);
+  });
   out.insert(out.begin() + static_cast<std::ptrdiff_t>(singles_at), std::move(merged));
   return out;
 }

@@ -19,7 +19,7 @@ inline constexpr std::uintmax_t kMaxFileBytes = std::uintmax_t{1} << 30;
 
 /// Options of read_file() / read_captures().
 struct ReadOptions {
-  Format format = Format::automatic;     ///< skip detection and parse as this layout
+  Format format = Format::automatic;         ///< skip detection and parse as this layout
   std::uintmax_t max_bytes = kMaxFileBytes;  ///< larger files are refused
 };
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -30,8 +31,10 @@ void check(const piezo::scope::Capture& c) {
 void run(std::string_view text, piezo::scope::Format f) {
   try {
     check(piezo::scope::parse(text, "fuzz_ch2.csv", f));
-  } catch (const std::runtime_error&) {
-  } catch (const std::invalid_argument&) {
+  } catch (const std::runtime_error& e) {  // scope::ReadError: one line
+    if (std::strchr(e.what(), '\n')) __builtin_trap();
+  } catch (const std::invalid_argument& e) {
+    if (std::strchr(e.what(), '\n')) __builtin_trap();
   }
 }
 
