@@ -257,6 +257,14 @@ TEST(ScopeFixtures, SemicolonWithDecimalCommasCrlf) {
   EXPECT_DOUBLE_EQ(c.channel("CH4").values[2], 0.04);
 }
 
+TEST(ScopeFixtures, SemicolonAcceptsDecimalPointsToo) {
+  const auto c = parse("t;a\n0.5;1.25\n1,5;+2e-3\n", "mixed.csv");
+  EXPECT_EQ(c.format, Format::semicolon);
+  EXPECT_DOUBLE_EQ(c.time[1], 1.5);
+  EXPECT_DOUBLE_EQ(c.channel("CH1").values[0], 1.25);
+  EXPECT_DOUBLE_EQ(c.channel("a").values[1], 2e-3);
+}
+
 TEST(ScopeFixtures, SingleAndMultiChannelFilesGroupInOrder) {
   const auto caps =
       read_captures({kFix + "keysight.csv", kFix + "F0000CH2.CSV", kFix + "plain.csv", kFix + "F0000CH4.CSV"});
@@ -358,6 +366,17 @@ INSTANTIATE_TEST_SUITE_P(Scope, SharedCapture,
                                          SharedCase{"ppa40l-3g-tail500us.rigol.csv", Format::rigol, -1.0, 2.5},
                                          SharedCase{"ppa40l-415g-tail1ms.csv", Format::plain, 1.0, 0.0}),
                          [](const auto& info) { return std::string(format_name(info.param.format)); });
+
+TEST(ScopeShared, MultiChannelFilesAreOneCaptureEach) {
+  const std::string dir = shared_dir();
+  const auto caps = read_captures({dir + "ppa40l-415g-tail150us.keysight.csv", dir + "ppa40l-230g-tail150us.tek.csv",
+                                   dir + "ppa40l-415g-tail1ms.csv"});
+  ASSERT_EQ(caps.size(), 3u);
+  EXPECT_EQ(caps[0].format, Format::keysight);
+  EXPECT_EQ(caps[1].format, Format::tek);
+  EXPECT_EQ(caps[2].format, Format::plain);
+  for (const auto& c : caps) EXPECT_EQ(c.files.size(), 1u);
+}
 
 TEST(ScopeShared, VendorNamesAndMetadata) {
   const std::string dir = shared_dir();
