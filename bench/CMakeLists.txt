@@ -1,14 +1,8 @@
-add_executable(sim_bench sim_bench.cpp)
-target_link_libraries(sim_bench PRIVATE piezo benchmark::benchmark)
-target_compile_definitions(sim_bench PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-set_target_properties(sim_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
-
-add_executable(analysis_bench analysis_bench.cpp)
-target_link_libraries(analysis_bench PRIVATE piezo benchmark::benchmark)
-target_compile_definitions(analysis_bench PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-set_target_properties(analysis_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
-
-add_executable(sweep_bench sweep_bench.cpp)
-target_link_libraries(sweep_bench PRIVATE piezo benchmark::benchmark)
-target_compile_definitions(sweep_bench PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-set_target_properties(sweep_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+# Google Benchmark targets, one per hot path; binaries land in build/bin.
+set(PIEZO_BENCHES sim_bench analysis_bench sweep_bench scope_bench)
+foreach(b ${PIEZO_BENCHES})
+  add_executable(${b} ${b}.cpp)
+  target_link_libraries(${b} PRIVATE piezo benchmark::benchmark)
+  target_compile_definitions(${b} PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set_target_properties(${b} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+endforeach()
