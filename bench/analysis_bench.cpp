@@ -5,7 +5,7 @@
 
 #include "io/config_loader.hpp"
 #include "lti/loop_analysis.hpp"
-#include "lti/plant_model.hpp"
+#include "plant/state_space.hpp"
 
 namespace {
 const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/table4.3-notch.json";
@@ -51,7 +51,7 @@ void StepOnly(benchmark::State& state) {
 
 void C2dTustin(benchmark::State& state) {
   const auto sc = piezo::io::load_scenario(kConfig);
-  const auto ss = piezo::lti::plant_state_space(sc, false);
+  const auto ss = piezo::plant::plant_state_space(sc, false);
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::c2d_tf(ss, 20e-6, {}).den[1]);
 }
 }  // namespace

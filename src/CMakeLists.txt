@@ -20,12 +20,15 @@ add_library(piezo
   lti/system.cpp
   lti/discretize.cpp
   lti/margins.cpp
-  lti/plant_model.cpp
+  plant/plant.cpp
+  plant/state_space.cpp
   lti/loop_analysis.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp
   sim/exact_zoh.cpp
+  sim/options.cpp
+  sim/driven.cpp
   sim/simulator.cpp
   io/schema_validator.cpp
   io/config_loader.cpp

@@ -11,11 +11,13 @@
 
 #include "io/config_loader.hpp"
 #include "lti/loop_analysis.hpp"
-#include "lti/plant_model.hpp"
+#include "plant/state_space.hpp"
 #include "sim/simulator.hpp"
 
 using piezo::io::load_scenario;
 using namespace piezo::lti;
+using piezo::plant::actuator_tf;
+using piezo::plant::plant_state_space;
 
 namespace {
 std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name; }

@@ -37,6 +37,13 @@ Controller::Controller(double gain, std::vector<Section> sections, double Ts, St
   reset();
 }
 
+void Controller::set_computation_delay(double tau) {
+  if (!(tau >= 0.0) || tau > Ts_ * (1.0 + 1e-12))
+    throw std::invalid_argument(
+        fmt::format("controller.computation_delay: expected 0 <= delay <= one sample ({:g} s), got {:g} s", Ts_, tau));
+  computation_delay_ = std::min(tau, Ts_);
+}
+
 Controller Controller::open_loop(double Ts) { return Controller(1.0, {}, Ts, Structure::feedforward); }
 
 void Controller::reset() {

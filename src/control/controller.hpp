@@ -66,6 +66,12 @@ class Controller {
   const std::vector<Section>& sections() const { return sections_; }
   const Saturation& saturation() const { return sat_; }
   int delay_samples() const { return delay_; }
+  /// [s] time from the ADC sample to the DAC update (controller.computation_delay, 7.74 us on the
+  /// ch. 6 MCU); 0 = the DAC updates at the sample instant. Not part of C(z): the simulator makes
+  /// it an event inside the sample interval, the analysis a fractional input delay of the plant.
+  double computation_delay() const { return computation_delay_; }
+  /// Throws std::invalid_argument unless 0 <= tau <= Ts.
+  void set_computation_delay(double tau);
   /// True if the last step() clipped its output.
   bool saturated() const { return saturated_; }
   /// Unclipped output of the last step() (for divergence checks).
@@ -80,6 +86,7 @@ class Controller {
   Structure structure_ = Structure::feedback;
   Saturation sat_;
   int delay_ = 0;
+  double computation_delay_ = 0.0;
   // Per-section TDF-II state (s1, s2) and last output (for freezing).
   std::vector<std::array<double, 3>> state_;
   std::vector<double> delay_line_;

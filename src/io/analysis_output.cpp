@@ -9,7 +9,7 @@
 
 #include "io/atomic_file.hpp"
 #include "io/gnuplot.hpp"
-#include "lti/plant_model.hpp"
+#include "plant/state_space.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::io {
@@ -118,7 +118,7 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
                {"settling_s", num_or_null(m.settling)},
                {"settling_band", r.options.settling_band}};
   lti::Poly gn, gd;
-  lti::actuator_tf_s(sc.actuator, gn, gd);
+  plant::actuator_tf_s(sc.actuator, gn, gd);
   j["transfer_functions"] = {{"actuator_eq4_2", {{"num", gn}, {"den", gd}, {"variable", "s"}, {"unit", "m/V"}}},
                              {"plant_continuous", tf_json(r.plant_continuous)},
                              {"plant", tf_json(r.plant)},

@@ -1,5 +1,6 @@
 #include "lti/discretize.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -26,6 +27,21 @@ std::string to_string(Method m) {
   return "?";
 }
 
+HoldIntegrals hold_integrals(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, double h, bool with_ramp) {
+  const long n = A.rows(), m = B.cols();
+  const long N = n + m + (with_ramp ? m : 0);
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(N, N);
+  M.topLeftCorner(n, n) = A * h;
+  M.block(0, n, n, m) = B * h;
+  if (with_ramp) M.block(n, n + m, m, m).setIdentity();
+  const Eigen::MatrixXd E = M.exp();
+  HoldIntegrals r;
+  r.phi = E.topLeftCorner(n, n);
+  r.gamma = E.block(0, n, n, m);
+  if (with_ramp) r.ramp = E.block(0, n + m, n, m);
+  return r;
+}
+
 namespace {
 void check_args(Domain d, double w0, double Ts, const C2dOptions& opt) {
   if (d != Domain::continuous) throw std::invalid_argument("c2d: the system is already discrete");
@@ -35,6 +51,14 @@ void check_args(Domain d, double w0, double Ts, const C2dOptions& opt) {
   if (opt.prewarp_hz < 0.0 || !std::isfinite(opt.prewarp_hz) || opt.prewarp_hz >= 0.5 / Ts)
     throw std::invalid_argument(
         fmt::format("c2d: prewarp frequency must be in [0 Hz, {:g} Hz) (below Nyquist), got {:g} Hz", 0.5 / Ts, opt.prewarp_hz));
+  if (!(opt.input_delay >= 0.0) || opt.input_delay > Ts * (1.0 + 1e-12))
+    throw std::invalid_argument(
+        fmt::format("c2d: input delay must be in [0, Ts] = [0 s, {:g} s], got {:g} s", Ts, opt.input_delay));
+  if (opt.input_delay > 0.0 && opt.method != Method::zoh)
+    throw std::invalid_argument(fmt::format(
+        "c2d: a computation (input) delay of {:g} s needs the zoh method (modified z-transform); {} has no exact "
+        "fractional delay",
+        opt.input_delay, to_string(opt.method)));
 }
 }  // namespace
 
@@ -47,13 +71,26 @@ StateSpace c2d(const StateSpace& c, double Ts, const C2dOptions& opt) {
   d.Ts = Ts;
   d.w0 = 1.0;
   if (opt.method == Method::zoh) {
-    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n + 1, n + 1);
-    M.topLeftCorner(n, n) = c.A * h;
-    M.topRightCorner(n, 1) = c.B * h;
-    const Eigen::MatrixXd E = M.exp();
-    d.A = E.topLeftCorner(n, n);
-    d.B = E.topRightCorner(n, 1);
-    d.C = c.C;
+    const double hd = std::min(opt.input_delay, Ts) * c.w0;  // delay in scaled time
+    if (hd <= 0.0) {
+      const HoldIntegrals z = hold_integrals(c.A, c.B, h, false);
+      d.A = z.phi;
+      d.B = z.gamma;
+      d.C = c.C;
+      d.D = c.D;
+      return d;
+    }
+    // Modified z-transform: u[k-1] holds over [0, tau), u[k] over [tau, Ts).
+    const HoldIntegrals late = hold_integrals(c.A, c.B, h - hd, false);  // Ts - tau
+    const HoldIntegrals early = hold_integrals(c.A, c.B, hd, false);     // tau
+    d.A = Eigen::MatrixXd::Zero(n + 1, n + 1);
+    d.A.topLeftCorner(n, n) = late.phi * early.phi;
+    d.A.topRightCorner(n, 1) = late.phi * early.gamma;  // Gamma1
+    d.B = Eigen::VectorXd::Zero(n + 1);
+    d.B.head(n) = late.gamma;                           // Gamma0
+    d.B(n) = 1.0;
+    d.C = Eigen::RowVectorXd::Zero(n + 1);
+    d.C.head(n) = c.C;
     d.D = c.D;
     return d;
   }

@@ -7,7 +7,7 @@
 
 #include <fmt/format.h>
 
-#include "lti/plant_model.hpp"
+#include "plant/state_space.hpp"
 
 namespace piezo::lti {
 
@@ -116,7 +116,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   opt.validate();
   AnalysisResult res;
   res.options = opt;
-  const StateSpace ss = plant_state_space(sc, opt.chain_dynamics);
+  const StateSpace ss = plant::plant_state_space(sc, opt.chain_dynamics);
   res.plant_continuous = to_rational(ss);
   res.plant_bandwidth_hz = bandwidth(res.plant_continuous) / (2.0 * M_PI);
   res.plant_peak = peak_gain(res.plant_continuous);

@@ -13,23 +13,14 @@
 #include "metrics/move_metrics.hpp"
 #include "model/actuator.hpp"
 #include "reference/trajectory.hpp"
+#include "sim/drive.hpp"
+#include "sim/options.hpp"
 
 namespace piezo {
 
-enum class IntegratorKind { cvode, exact };
-
-/// Options of one simulation run (Ceres-style: plain struct, validated by validate()).
-struct SimOptions {
-  double t_end = 40e-3;
-  double output_dt = 1e-6;
-  IntegratorKind integrator = IntegratorKind::cvode;
-  double rtol = 1e-6;
-  double atol = 1e-8;        ///< fraction of each state's full scale
-  long max_steps = 100000;   ///< per sample interval
-  double divergence_factor = 100.0;
-  /// Throws std::invalid_argument naming the offending option.
-  void validate() const;
-};
+// The simulation options live in sim/options.hpp; these names keep older call sites compiling.
+using sim::IntegratorKind;
+using sim::SimOptions;
 
 struct Scenario {
   std::string name;
@@ -42,7 +33,10 @@ struct Scenario {
   disturbance::Disturbances disturbance;
   std::optional<metrics::Hcb> hcb;
   metrics::Options metrics;
-  SimOptions sim;
+  /// reference.type "drive": a sampled voltage replayed through the plant instead of the digital
+  /// loop (controller, reference and triggers unused).
+  std::optional<sim::Drive> drive;
+  sim::SimOptions sim;  ///< the loader's simulation options (simulate(sc) uses them)
   lti::AnalysisOptions analysis;  ///< defaults for piezo-sim analyze
 };
 

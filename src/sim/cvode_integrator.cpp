@@ -5,6 +5,7 @@
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <stdexcept>
@@ -30,11 +31,11 @@ int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* ud) {
   return std::isfinite(dy.sum()) ? 0 : 1;  // recoverable failure on NaN/Inf
 }
 
-int jac(sunrealtype, N_Vector y, N_Vector, SUNMatrix J, void* ud, N_Vector, N_Vector, N_Vector) {
+int jac(sunrealtype t, N_Vector y, N_Vector, SUNMatrix J, void* ud, N_Vector, N_Vector, N_Vector) {
   auto* d = static_cast<UserData*>(ud);
   Eigen::Map<const State> ys(N_VGetArrayPointer(y));
   StateMatrix Jm;
-  d->plant->jacobian(ys, Jm);
+  d->plant->jacobian(t, ys, d->held, Jm);
   // SUNDIALS dense matrices are column-major, like Eigen's default.
   Eigen::Map<StateMatrix>(SUNDenseMatrix_Data(J)) = Jm;
   return 0;
@@ -63,6 +64,10 @@ class Cvode final : public Integrator {
     check(CVodeSetJacFn(mem_, jac), "CVodeSetJacFn");
     check(CVodeSetUserData(mem_, &data_), "CVodeSetUserData");
     check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
+    if (opt.max_step > 0.0) check(CVodeSetMaxStep(mem_, opt.max_step), "CVodeSetMaxStep");
+    if (opt.max_order > 0) check(CVodeSetMaxOrd(mem_, opt.max_order), "CVodeSetMaxOrd");
+    init_step_ = opt.initial_step;
+    if (init_step_ > 0.0) check(CVodeSetInitStep(mem_, init_step_), "CVodeSetInitStep");
   }
   ~Cvode() override {
     CVodeFree(&mem_);
@@ -82,8 +87,10 @@ class Cvode final : public Integrator {
       last_ = {};  // CVodeReInit zeroes CVODE's counters
       ++restarts_;
       started_ = true;
-      // Start with the step the last interval ended with: saves the ramp-up after each restart.
-      if (h_last_ > 0.0) check(CVodeSetInitStep(mem_, std::min(h_last_, t_stop - t)), "CVodeSetInitStep");
+      // Start with the configured step, else the step the last interval ended with: saves the
+      // ramp-up after each restart.
+      const double h0 = init_step_ > 0.0 ? init_step_ : h_last_;
+      if (h0 > 0.0) check(CVodeSetInitStep(mem_, std::min(h0, t_stop - t)), "CVodeSetInitStep");
     }
     check(CVodeSetStopTime(mem_, t_stop), "CVodeSetStopTime");
   }
@@ -136,7 +143,7 @@ class Cvode final : public Integrator {
   SUNMatrix A_ = nullptr;
   SUNLinearSolver ls_ = nullptr;
   UserData data_;
-  double t_ = 0.0, h_last_ = 0.0;
+  double t_ = 0.0, h_last_ = 0.0, init_step_ = 0.0;
   bool started_ = false;
   long restarts_ = 0;
   IntegratorStats total_, last_;

@@ -1,12 +1,12 @@
-// Exact zero-order-hold propagation of the affine chain: the test oracle for CVODE and a fast
-// path for linear scenarios. Phi(h) and Gamma(h) come from one matrix exponential of the
-// augmented matrix [[A, B], [0, 0]] h (Van Loan), cached per interval length.
-#include <unsupported/Eigen/MatrixFunctions>
-
+// Exact propagation of the linear description with held or ramped inputs: the test oracle for
+// CVODE and the fast path for linear scenarios and drives. Over a step h with
+// u(s) = u0 + du s/h:  y(h) = Phi y + Gamma u0 + Ramp du, the three blocks from the one Van Loan
+// exponential of lti::hold_integrals, cached per step length.
 #include <cmath>
 #include <stdexcept>
 #include <vector>
 
+#include "lti/discretize.hpp"
 #include "sim/integrator.hpp"
 
 namespace piezo::sim {
@@ -14,22 +14,28 @@ namespace {
 
 class ExactZoh final : public Integrator {
  public:
-  ExactZoh(const Plant& plant, const Scenario& sc) : force_(sc.disturbance.force) {
-    plant.linear(A_, B_);
+  ExactZoh(const Plant& plant, const Scenario& sc)
+      : plant_(plant), force_ramps_(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()) {
+    A_ = plant.description().A;
+    B_ = plant.description().B;
   }
 
   void reset(double t, const State& y, const Held& h, double, bool) override {
     t_ = t;
     y_ = y;
     held_ = h;
+    held_.drive = nullptr;  // a drive is propagated segment by segment (Held::v, v_slope)
   }
 
   void advance(double t_out, State& y) override {
     const double h = t_out - t_;
     if (h > 0.0) {
-      const auto& [phi, gam] = lookup(h);
-      Eigen::Vector3d u(held_.v_target, force_ ? force_->at(t_) : 0.0, 1.0);
-      y_ = phi * y_ + gam * u;
+      const Entry& e = lookup(h);
+      const InputVector u0 = plant_.input(t_, held_);
+      InputVector du = InputVector::Zero();
+      du[piezo::plant::kInV] = held_.v_slope * h;
+      if (force_ramps_) du[piezo::plant::kInForce] = plant_.force(t_out) - u0[piezo::plant::kInForce];
+      y_ = e.phi * y_ + e.gam * u0 + e.ramp * du;
       t_ = t_out;
       ++stats_.steps;
     }
@@ -39,28 +45,27 @@ class ExactZoh final : public Integrator {
   IntegratorStats stats() const override { return stats_; }
 
  private:
-  using Aug = Eigen::Matrix<double, kStates + 3, kStates + 3>;
   struct Entry {
     double h;
     StateMatrix phi;
-    InputMatrix gam;
+    InputMatrix gam, ramp;
   };
-  std::pair<const StateMatrix&, const InputMatrix&> lookup(double h) {
-    for (const auto& e : cache_)
-      if (std::fabs(e.h - h) <= 1e-12 * h) return {e.phi, e.gam};
-    Aug M = Aug::Zero();
-    M.topLeftCorner<kStates, kStates>() = A_ * h;
-    M.topRightCorner<kStates, 3>() = B_ * h;
-    const Aug E = M.exp();
-    cache_.push_back({h, E.topLeftCorner<kStates, kStates>(), E.topRightCorner<kStates, 3>()});
-    if (cache_.size() > 64) cache_.erase(cache_.begin());
-    return {cache_.back().phi, cache_.back().gam};
+  const Entry& lookup(double h) {
+    if (last_ < cache_.size() && std::fabs(cache_[last_].h - h) <= 1e-12 * h) return cache_[last_];
+    for (std::size_t i = 0; i < cache_.size(); ++i)
+      if (std::fabs(cache_[i].h - h) <= 1e-12 * h) return cache_[last_ = i];
+    const lti::HoldIntegrals z = lti::hold_integrals(A_, B_, h, true);
+    if (cache_.size() >= 64) cache_.erase(cache_.begin());
+    cache_.push_back({h, z.phi, z.gamma, z.ramp});
+    last_ = cache_.size() - 1;
+    return cache_.back();
   }
 
-  std::optional<disturbance::Force> force_;
-  StateMatrix A_;
-  InputMatrix B_;
+  const Plant& plant_;
+  bool force_ramps_;
+  Eigen::MatrixXd A_, B_;
   std::vector<Entry> cache_;
+  std::size_t last_ = 0;
   double t_ = 0.0;
   State y_ = State::Zero();
   Held held_;
@@ -72,10 +77,8 @@ class ExactZoh final : public Integrator {
 std::unique_ptr<Integrator> make_exact(const Plant& plant, const Scenario& sc) {
   if (sc.disturbance.base && sc.chain.sensor.enabled && sc.chain.sensor.bandwidth_hz > 0)
     throw std::invalid_argument(
-        "simulation.integrator: 'exact' needs a piecewise-constant input, but the base vibration drives the "
-        "sensor filter; use 'cvode'");
-  if (sc.disturbance.force && !sc.disturbance.force->piecewise_constant())
-    throw std::invalid_argument("simulation.integrator: 'exact' needs a piecewise-constant force; use 'cvode'");
+        "simulation.integrator: 'exact' needs held or ramped inputs, but the base vibration drives the sensor "
+        "filter; use 'cvode'");
   return std::make_unique<ExactZoh>(plant, sc);
 }
 

@@ -29,8 +29,10 @@ class Integrator {
 
 /// CVODE BDF, dense direct linear solver, analytic Jacobian (SUNDIALS 6.4).
 std::unique_ptr<Integrator> make_cvode(const Plant& plant, const SimOptions& opt);
-/// Exact ZOH propagation: y(t+h) = Phi(h) y + Gamma(h) [V_target, F, 1] with Phi, Gamma from the
-/// matrix exponential of the augmented matrix [[A, B], [0, 0]] h. Linear chain only.
+/// Exact propagation of the linear description: y(t+h) = Phi y + Gamma u(t) + Ramp (u(t+h) - u(t))
+/// for inputs that are held or ramp linearly over the step (lti::hold_integrals). The current
+/// clamp is not applied (the simulator warns when it would have been active). Throws
+/// std::invalid_argument when the base vibration drives the sensor filter.
 std::unique_ptr<Integrator> make_exact(const Plant& plant, const Scenario& sc);
 
 }  // namespace piezo::sim

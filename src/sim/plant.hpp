@@ -1,61 +1,89 @@
 #pragma once
 /// @file plant.hpp
-/// Continuous part of the loop: amplifier, R_damp + actuator (eq. 3.4 / 5.1-5.2), sensor and
-/// divider, as one 6-state ODE with the amplifier target voltage held by the DAC (ZOH).
-/// States: [V_amp, Vc, v, x, V_sensor, V_divider]. Disabled or ideal stages keep a zero
-/// derivative and are evaluated algebraically.
+/// The simulated plant: the one linear description (plant/plant.hpp) plus what is not linear or
+/// not stationary: the amplifier's current clamp, the hysteresis slot H(q) of eq. 5.1, the
+/// external force F_ext(t) and the base vibration x_base(t). The ODE right-hand side and its
+/// analytic Jacobian (CVODE) and the exact propagation (exact_zoh.cpp) are derived from it.
 
 #include <cmath>
 
 #include <Eigen/Core>
 
+#include "plant/plant.hpp"
 #include "scenario/scenario.hpp"
 
 namespace piezo::sim {
 
-constexpr int kStates = 6;
-using State = Eigen::Matrix<double, kStates, 1>;
-using StateMatrix = Eigen::Matrix<double, kStates, kStates>;
-/// Inputs of the linear form: [V_target, F_ext, 1] (the last column carries the sensor offset).
-using InputMatrix = Eigen::Matrix<double, kStates, 3>;
-enum : int { kVamp = 0, kVc = 1, kVel = 2, kPos = 3, kVsen = 4, kVdiv = 5 };
+constexpr int kStates = piezo::plant::kStates;
+constexpr int kInputs = piezo::plant::kInputs;
+using State = piezo::plant::StateVector;
+using StateMatrix = piezo::plant::StateMatrix;
+using InputMatrix = piezo::plant::InputMatrix;
+using InputVector = piezo::plant::InputVector;
+using piezo::plant::kPos;
+using piezo::plant::kVamp;
+using piezo::plant::kVc;
+using piezo::plant::kVdiv;
+using piezo::plant::kVel;
+using piezo::plant::kVsen;
 
-/// Values held between two samples (the ZOH input and the disturbance state).
+/// The driving voltage between two events and the disturbance state.
+/// V(t) = v + v_slope (t - t0), or drive->value(t) when `drive` is set (CVODE on an interpolated
+/// drive, which is continuous and needs no restart at its samples).
 struct Held {
-  double v_target = 0.0;   ///< amplifier target voltage [V]
+  double v = 0.0;          ///< [V] amplifier target (digital loop) or drive voltage at t0
+  double v_slope = 0.0;    ///< [V/s]
+  double t0 = 0.0;         ///< [s]
   double base_t0 = -1.0;   ///< base-vibration start (negative: not started)
+  const Drive* drive = nullptr;
 };
 
 class Plant {
  public:
-  explicit Plant(const Scenario& sc);
+  /// `at`: amplifier_target for the digital loop; amplifier_output / terminals for a drive. The
+  /// amplifier's current limits apply only to amplifier_target (a driven voltage is imposed: the
+  /// current is what it is).
+  explicit Plant(const Scenario& sc, piezo::plant::InputAt at = piezo::plant::InputAt::amplifier_target);
 
-  /// dy/dt at time t with the held input.
+  const piezo::plant::Description& description() const { return d_; }
+  /// Driving voltage V(t) and its slope.
+  double voltage(double t, const Held& h) const { return h.drive ? h.drive->value(t) : h.v + h.v_slope * (t - h.t0); }
+  double voltage_slope(double t, const Held& h) const { return h.drive ? h.drive->slope(t) : h.v_slope; }
+  /// External force F_ext(t) [N] and base displacement x_base(t) [m].
+  double force(double t) const { return d_force_ ? d_force_->at(t) : 0.0; }
+  double base(double t, const Held& h) const { return d_base_ ? d_base_->at(t, h.base_t0) : 0.0; }
+  /// Input vector [V, F, 1, x_base] at t.
+  InputVector input(double t, const Held& h) const;
+
+  /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2).
   void derivatives(double t, const State& y, const Held& h, State& dy) const;
-  /// Analytic Jacobian d(dy/dt)/dy (depends on y only through the current limit).
-  void jacobian(const State& y, StateMatrix& J) const;
-  /// Affine form dy/dt = A y + B [V_target, F_ext, 1], exact without current limiting.
-  void linear(StateMatrix& A, InputMatrix& B) const;
+  /// Analytic Jacobian d(dy/dt)/dy: A, with the Vc row's current terms removed while clamped.
+  void jacobian(double t, const State& y, const Held& h, StateMatrix& J) const;
 
-  /// Actuator current (V_amp - H - Vc)/R, clipped to the amplifier current limits.
-  double current(const State& y) const;
+  /// Actuator current: the description's (V_amp - H - Vc)/R clipped to the amplifier's limits,
+  /// or T v + C dV/dt at the terminals.
+  double current(double t, const State& y, const Held& h) const;
   /// True when the unclipped current is beyond a limit.
-  bool current_limited(const State& y) const;
-  double measured_position(double t, const State& y, const Held& h) const;
-  double sensor_output(double t, const State& y, const Held& h) const;
-  double adc_input(double t, const State& y, const Held& h) const;
+  bool current_limited(double t, const State& y, const Held& h) const;
+  /// Any output of the description (plant::kOut...) at t.
+  double output(int which, double t, const State& y, const Held& h) const;
   /// Typical magnitude of each state (absolute tolerances, divergence checks).
   State scale() const;
-  /// Rest state: actuator at 0 V and x = 0, sensor and divider filters at their equilibrium.
+  /// Rest state: 0 V, x = 0, sensor and divider filters at their equilibrium.
   State initial_state() const;
-  /// Puts an ideal amplifier's output on its target (called at each sample).
-  void settle_ideal_states(State& y, const Held& h) const;
+  /// Steady state at the constant voltage v and force f (a drive's start "at rest at 150 V").
+  State equilibrium(double v, double f) const;
+  /// True when the current clamp can be active (amplifier_target with finite limits).
+  bool has_current_limit() const { return std::isfinite(i_hi_) || std::isfinite(i_lo_); }
 
  private:
+  double raw_current(const State& y, const InputVector& u) const;
+
+  piezo::plant::Description d_;
   model::ActuatorParams p_;
-  chain::SignalChain c_;
-  disturbance::Disturbances d_;
-  double wa_ = 0.0, ws_ = 0.0, wd_ = 0.0;  // stage bandwidths [rad/s], 0 = ideal
+  std::optional<disturbance::Force> d_force_;
+  std::optional<disturbance::BaseVibration> d_base_;
+  State scale_;
   double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;
 };
 

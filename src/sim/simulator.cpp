@@ -10,18 +10,6 @@
 
 #include "units/quantity.hpp"
 
-namespace piezo {
-void SimOptions::validate() const {
-  if (!(t_end > 0.0 && std::isfinite(t_end))) throw std::invalid_argument("simulation.t_end: expected > 0");
-  if (!(output_dt > 0.0)) throw std::invalid_argument("simulation.output_dt: expected > 0");
-  if (t_end / output_dt > 5e7)
-    throw std::invalid_argument(fmt::format("simulation.output_dt: {} over {} is more than 5e7 rows",
-                                            units::format(output_dt, "s"), units::format(t_end, "s")));
-  if (!(rtol > 0.0) || !(atol > 0.0)) throw std::invalid_argument("simulation.rtol/atol: expected > 0");
-}
-
-}  // namespace piezo
-
 namespace piezo::sim {
 namespace {
 
@@ -35,8 +23,9 @@ class DigitalLoop {
         gen_(sc.reference, sc.triggers, sc.controller.sample_time()),
         rng_(sc.chain.sensor.seed) {}
 
-  /// Executes sample n at t: ADC, reference, controller, DAC. Updates the held input.
-  void sample(double t, State& y, Held& h, SimStats& st) {
+  /// Executes sample n at t: ADC, reference, controller, DAC. Returns the new amplifier target
+  /// (applied by the caller at the DAC update); starts the base vibration in h.
+  double sample(double t, const State& y, Held& h, SimStats& st) {
     x_ref_ = gen_.sample(t);
     if (sc_.disturbance.base && h.base_t0 < 0.0) {
       const auto& b = *sc_.disturbance.base;
@@ -46,7 +35,7 @@ class DigitalLoop {
         h.base_t0 = b.start;
       }
     }
-    double v_in = plant_.adc_input(t, y, h);
+    double v_in = plant_.output(piezo::plant::kOutVadc, t, y, h);
     if (sc_.chain.sensor.enabled && sc_.chain.sensor.noise_rms > 0.0) {
       const double r = sc_.chain.divider.enabled ? sc_.chain.divider.ratio : 1.0;
       v_in += r * sc_.chain.sensor.noise_rms * noise_(rng_);
@@ -63,10 +52,10 @@ class DigitalLoop {
     v_dac_ = dac.conv.convert(cmd);
     if (v_dac_ < dac.linear_min || v_dac_ > dac.linear_max) ++st.dac_nonlinear;
     const double vin_amp = sc_.chain.amp_input(v_dac_);
-    h.v_target = sc_.chain.amp_target(vin_amp);
-    if (h.v_target != sc_.chain.amp.gain * vin_amp) ++st.amp_voltage_limited;
-    plant_.settle_ideal_states(y, h);
+    const double target = sc_.chain.amp_target(vin_amp);
+    if (target != sc_.chain.amp.gain * vin_amp) ++st.amp_voltage_limited;
     ++st.samples;
+    return target;
   }
 
   double x_ref() const { return x_ref_; }
@@ -101,28 +90,41 @@ std::vector<metrics::MoveMetrics> evaluate_moves(const Trace& tr, const std::vec
   return out;
 }
 
+namespace detail {
+// driven.cpp: simulate() for a scenario with a drive.
+void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res);
+}  // namespace detail
+
 SimResult simulate(const Scenario& sc) {
   SimResult r;
-  simulate(sc, r);
+  simulate(sc, sc.sim, r);
   return r;
 }
 
-void simulate(const Scenario& sc, SimResult& res) {
+void simulate(const Scenario& sc, SimResult& res) { simulate(sc, sc.sim, res); }
+
+void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const auto wall0 = std::chrono::steady_clock::now();
-  sc.sim.validate();
+  opt.validate();
   res.status = Status::ok;
   res.message.clear();
   res.warnings.clear();
   res.stats = {};
   res.t_end_reached = 0.0;
   res.trace.clear();
+  if (sc.drive) {
+    detail::simulate_drive(sc, opt, res);
+    res.stats.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+    return;
+  }
   const Plant plant(sc);
-  auto integ = sc.sim.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, sc.sim);
+  auto integ = opt.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, opt);
   DigitalLoop loop(sc, plant);
 
   const double Ts = sc.controller.sample_time();
-  const double dt = sc.sim.output_dt;
-  const double t_end = sc.sim.t_end;
+  const double tau = sc.controller.computation_delay();  // DAC update after the ADC sample
+  const double dt = opt.output_dt;
+  const double t_end = opt.t_end;
   const auto n_out = static_cast<long>(std::floor(t_end / dt * (1 + 1e-12))) + 1;
   res.trace.reserve(static_cast<size_t>(n_out));
 
@@ -133,37 +135,38 @@ void simulate(const Scenario& sc, SimResult& res) {
 
   State y = plant.initial_state();
   Held held;
-  const double x_lim = sc.sim.divergence_factor * sc.actuator.stroke;
+  const double x_lim = opt.divergence_factor * sc.actuator.stroke;
   const double v_lim = 1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min));
   const double u_lim = 1e6 * std::max(sc.chain.x_max, sc.actuator.stroke);
 
   auto record = [&](double t, const State& s) {
     auto& tr = res.trace;
-    const double I = plant.current(s);
-    const double xm = plant.measured_position(t, s, held);
+    namespace pl = piezo::plant;
+    const double I = plant.current(t, s, held);
+    const double va = plant.output(pl::kOutVamp, t, s, held);
     tr.t.push_back(t);
     tr.x_ref.push_back(loop.x_ref());
     tr.x.push_back(s[kPos]);
-    tr.x_travel.push_back(xm);
+    tr.x_travel.push_back(plant.output(pl::kOutTravel, t, s, held));
     tr.v.push_back(s[kVel]);
     tr.x_sensed.push_back(loop.x_sensed());
-    tr.v_sensor.push_back(plant.sensor_output(t, s, held));
+    tr.v_sensor.push_back(plant.output(pl::kOutVsensor, t, s, held));
     tr.v_adc.push_back(loop.v_adc());
     tr.u.push_back(loop.u());
     tr.v_dac.push_back(loop.v_dac());
-    tr.v_amp.push_back(s[kVamp]);
+    tr.v_amp.push_back(va);
     tr.vc.push_back(s[kVc]);
     tr.i.push_back(I);
-    tr.p.push_back(s[kVamp] * I);
-    tr.f_ext.push_back(sc.disturbance.force ? sc.disturbance.force->at(t) : 0.0);
-    if (plant.current_limited(s)) ++res.stats.current_limited;
+    tr.p.push_back(va * I);
+    tr.f_ext.push_back(plant.force(t));
+    if (plant.current_limited(t, s, held)) ++res.stats.current_limited;
   };
   auto diverged = [&](double t, const State& s) -> bool {
     std::string why;
     if (!s.allFinite()) why = "the state is not finite";
     else if (std::fabs(s[kPos]) > x_lim)
       why = fmt::format("|x| = {} exceeds {:g} x stroke", units::format(std::fabs(s[kPos]), "m"),
-                        sc.sim.divergence_factor);
+                        opt.divergence_factor);
     else if (std::fabs(s[kVc]) > v_lim) why = fmt::format("|Vc| = {}", units::format(std::fabs(s[kVc]), "V"));
     else if (std::fabs(loop.controller().raw_output()) > u_lim) why = "the controller output grows without bound";
     if (why.empty()) return false;
@@ -174,14 +177,22 @@ void simulate(const Scenario& sc, SimResult& res) {
 
   long k_out = 0;  // next output index
   const double eps_t = 1e-9 * std::min(dt, Ts);
-  Held prev_held{NAN, NAN};
+  double pending = 0.0, t_pending = HUGE_VAL;  // DAC update waiting for t_n + tau
+  Held last{NAN, 0.0, 0.0, NAN};               // held input of the last integrator reset
   for (long n = 0;; ++n) {
     const double t_n = static_cast<double>(n) * Ts;
     if (t_n > t_end + eps_t) break;
-    loop.sample(t_n, y, held, res.stats);
-    // A sample is a discontinuity only if it changed what the plant sees.
-    bool restart = held.v_target != prev_held.v_target || held.base_t0 != prev_held.base_t0;
-    prev_held = held;
+    if (t_pending <= t_n + eps_t) {  // tau = Ts: the update of sample n-1 lands on t_n
+      held.v = pending;
+      t_pending = HUGE_VAL;
+    }
+    const double target = loop.sample(t_n, y, held, res.stats);
+    if (tau > 0.0) {
+      pending = target;
+      t_pending = t_n + tau;
+    } else {
+      held.v = target;
+    }
     // The output row at a sample instant shows the values after the sample (right-continuous).
     if (std::fabs(static_cast<double>(k_out) * dt - t_n) <= eps_t) {
       record(t_n, y);
@@ -192,14 +203,29 @@ void simulate(const Scenario& sc, SimResult& res) {
     const double t_next = std::min(static_cast<double>(n + 1) * Ts, t_end);
     if (t_next <= t_n + eps_t) break;
 
-    // Integrate [t_n, t_next] in segments split at force breakpoints; never past an event.
+    // Integrate [t_n, t_next] in segments split at force breakpoints and at the DAC update;
+    // never past an event. A segment start is a discontinuity only if the plant's input jumps.
     double t_seg = t_n;
-    bool failed = false;
+    bool failed = false, at_break = false;
     while (t_seg < t_next - eps_t && !failed) {
+      if (t_pending <= t_seg + eps_t) {
+        held.v = pending;
+        t_pending = HUGE_VAL;
+      }
+      const bool restart = at_break || held.v != last.v || held.base_t0 != last.base_t0;
+      last = held;
       while (ib < breaks.size() && breaks[ib] <= t_seg + eps_t) ++ib;
-      const double t_stop = (ib < breaks.size() && breaks[ib] < t_next - eps_t) ? breaks[ib] : t_next;
+      double t_stop = t_next;
+      at_break = false;
+      if (ib < breaks.size() && breaks[ib] < t_stop - eps_t) {
+        t_stop = breaks[ib];
+        at_break = true;
+      }
+      if (t_pending < t_stop - eps_t) {
+        t_stop = t_pending;
+        at_break = false;
+      }
       integ->reset(t_seg, y, held, t_stop, restart);
-      restart = true;  // the next segment starts at a force breakpoint
       try {
         for (;;) {
           const double t_o = static_cast<double>(k_out) * dt;
@@ -231,7 +257,7 @@ void simulate(const Scenario& sc, SimResult& res) {
   res.metrics = evaluate_moves(res.trace, res.moves, sc);
   res.stats.integrator = integ->stats();
   if (res.stats.current_limited > 0) {
-    if (sc.sim.integrator == IntegratorKind::exact)
+    if (opt.integrator == IntegratorKind::exact)
       res.warnings.push_back("the amplifier current limit was exceeded; the exact path ignores it (use cvode)");
     else
       res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));

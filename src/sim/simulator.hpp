@@ -1,10 +1,13 @@
 #pragma once
 /// @file simulator.hpp
-/// Closed-loop co-simulation: the continuous plant integrated between controller samples, the
+/// The event loop. Closed loop: the continuous plant integrated between controller samples, the
 /// digital loop (ADC -> controller -> DAC, reference and triggers) executed at each sample
-/// t_n = n Ts with zero-order hold over [t_n, t_n+1). Outputs on a uniform grid independent
-/// of the integrator's internal steps.
+/// t_n = n Ts; the DAC updates at t_n + computation_delay (an event inside the interval, where
+/// the integrator stops and restarts) and holds until the next update. Driven runs: a sampled
+/// voltage (sim::Drive) replaces the digital loop. Outputs on a uniform grid (simulate) or at
+/// requested times (run_driven), independent of the integrator's internal steps.
 
+#include <span>
 #include <string>
 #include <vector>
 
@@ -40,12 +43,42 @@ struct SimResult {
   double t_end_reached = 0.0;
 };
 
-/// Runs the scenario. Throws std::invalid_argument for options that cannot run (for example
-/// the exact integrator with a non-linear input); divergence is reported in the result.
-SimResult simulate(const Scenario& sc);
-/// Same, reusing `out`'s buffers (no allocation once they are large enough): for loops that run
-/// thousands of simulations (tune, fit, sweep).
+/// Runs the scenario with the given options: the digital loop, or the scenario's drive when it
+/// has one (reference.type "drive"; then x_ref is the static displacement T/k V of the drive
+/// voltage, u and v_dac are 0, x_sensed and v_adc are the unquantised chain outputs, and one
+/// move from the first to the last drive level is evaluated). Throws std::invalid_argument for
+/// options that cannot run (for example the exact integrator with a base vibration through the
+/// sensor filter); divergence is reported in the result. Reuses `out`'s buffers (no trace
+/// allocation once they are large enough): for loops that run thousands of simulations.
+void simulate(const Scenario& sc, const SimOptions& opt, SimResult& out);
+/// simulate(sc, sc.sim, out).
 void simulate(const Scenario& sc, SimResult& out);
+/// simulate(sc, sc.sim, result).
+SimResult simulate(const Scenario& sc);
+
+/// Result of a driven run: the outputs at the requested times.
+struct DrivenRun {
+  Status status = Status::ok;
+  std::string message;            ///< why it stopped early, if it did
+  std::vector<double> t;          ///< [s] the requested times
+  std::vector<double> x;          ///< [m] load-top displacement
+  std::vector<double> x_sensed;   ///< [m] sensor + divider (gain, offset, bandwidths) through the nominal inverse
+  std::vector<double> current;    ///< [A] actuator current (terminals: T v + C dV/dt)
+  std::vector<double> vc;         ///< [V] piezo capacitance voltage
+  long current_over_limit = 0;    ///< outputs with the current beyond the amplifier's limits (not clipped)
+  IntegratorStats stats;
+};
+
+/// Replays a sampled voltage through the plant: from the equilibrium at the drive's first value
+/// (and F_ext at the start), at min(drive.t.front(), t_out.front()), to t_out.back(). Exact
+/// propagation (integrator exact: first-order-hold discretisation per drive segment, Phi/Gamma
+/// cached per step length, so outputs on the drive's own grid cost one exponential) or CVODE
+/// (integrator cvode). The amplifier's current limits do not apply (the voltage is imposed); the
+/// controller, reference and triggers are not used. `t_out` must be non-decreasing. Reuses
+/// `out`'s buffers. Throws std::invalid_argument on a bad drive, t_out or options.
+void run_driven(const Scenario& sc, const Drive& drive, std::span<const double> t_out, const SimOptions& opt,
+                DrivenRun& out);
+DrivenRun run_driven(const Scenario& sc, const Drive& drive, std::span<const double> t_out, const SimOptions& opt);
 
 /// Metrics of every move on a trace (the same module serves measured curves).
 std::vector<metrics::MoveMetrics> evaluate_moves(const Trace& tr, const std::vector<reference::Move>& moves,

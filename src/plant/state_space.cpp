@@ -1,0 +1,63 @@
+#include "plant/state_space.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace piezo::plant {
+
+lti::Rational actuator_tf(const model::ActuatorParams& p) {
+  // Eq. 4.2: G(s) = T / (R C m s^3 + (m + R C b) s^2 + (T^2 R + b + R C k) s + k), s = w0 sigma.
+  const double w0 = std::sqrt(p.k / p.m);
+  lti::Rational g;
+  g.domain = lti::Domain::continuous;
+  g.w0 = w0;
+  g.num = {p.T / p.k};
+  g.den = {p.R * p.C * p.m * w0 * w0 * w0 / p.k, (p.m + p.R * p.C * p.b) * w0 * w0 / p.k,
+           (p.T * p.T * p.R + p.b + p.R * p.C * p.k) * w0 / p.k, 1.0};
+  return g;
+}
+
+void actuator_tf_s(const model::ActuatorParams& p, lti::Poly& num, lti::Poly& den) {
+  num = {p.T};
+  den = {p.R * p.C * p.m, p.m + p.R * p.C * p.b, p.T * p.T * p.R + p.b + p.R * p.C * p.k, p.k};
+}
+
+lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics) {
+  const auto& p = sc.actuator;
+  chain::SignalChain ch = sc.chain;
+  if (!(ch.x_max > 0.0)) throw std::invalid_argument("chain.mapping.x_max must be > 0 for the linear analysis");
+  if (!chain_dynamics) ch.amp.bandwidth_hz = ch.sensor.bandwidth_hz = ch.divider.bandwidth_hz = 0.0;
+  const Description d = describe(p, ch, InputAt::amplifier_target);
+
+  const double w0 = std::sqrt(p.k / p.m);
+  const double shift = ch.shift.enabled ? ch.shift.gain : 1.0;
+  const double g_in = ch.v_span / ch.x_max * shift * ch.amp.gain;  // [V/m] from u to the amplifier target
+  const double v_ref = std::abs(ch.v_span * shift * ch.amp.gain) > 0 ? std::abs(ch.v_span * shift * ch.amp.gain) : 1.0;
+  const double x_ref = p.T * v_ref / p.k;
+  const double sg = ch.sensor.enabled ? ch.sensor.gain : 1.0;
+  const double dr = ch.divider.enabled ? ch.divider.ratio : 1.0;
+  StateVector s;  // SI value of one scaled unit of each state
+  s << v_ref, v_ref, w0 * x_ref, x_ref, sg * x_ref, dr * sg * x_ref;
+
+  int idx[kStates];
+  int n = 0;
+  for (int i = 0; i < kStates; ++i)
+    if (d.active[i]) idx[n++] = i;
+  lti::StateSpace ss;
+  ss.domain = lti::Domain::continuous;
+  ss.w0 = w0;
+  ss.A = Eigen::MatrixXd::Zero(n, n);
+  ss.B = Eigen::VectorXd::Zero(n);
+  ss.C = Eigen::RowVectorXd::Zero(n);
+  // A_s = S^-1 A S / w0, B_s = S^-1 B g_in / w0, C_s = C S (diagonal S; tau = w0 t).
+  for (int r = 0; r < n; ++r) {
+    const int i = idx[r];
+    for (int c = 0; c < n; ++c) ss.A(r, c) = d.A(i, idx[c]) * s(idx[c]) / (s(i) * w0);
+    ss.B(r) = d.B(i, kInV) * g_in / (s(i) * w0);
+    ss.C(r) = d.C(kOutXsensed, i) * s(i);
+  }
+  ss.D = d.D(kOutXsensed, kInV) * g_in;
+  return ss;
+}
+
+}  // namespace piezo::plant

@@ -1,0 +1,245 @@
+// Driven runs: a sampled voltage waveform replayed through the plant (no digital loop).
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "sim/simulator.hpp"
+#include "units/quantity.hpp"
+
+namespace piezo::sim {
+
+namespace pl = piezo::plant;
+
+std::size_t Drive::segment(double tq) const {
+  const auto it = std::upper_bound(t.begin(), t.end(), tq);
+  const std::size_t i = it == t.begin() ? 0 : static_cast<std::size_t>(it - t.begin()) - 1;
+  return std::min(i, t.size() - 2);
+}
+
+double Drive::value(double tq) const {
+  if (tq <= t.front()) return v.front();
+  if (tq >= t.back()) return v.back();
+  const std::size_t i = segment(tq);
+  if (hold == DriveHold::zoh) return v[i];
+  const double a = (tq - t[i]) / (t[i + 1] - t[i]);
+  return v[i] + a * (v[i + 1] - v[i]);
+}
+
+double Drive::slope(double tq) const {
+  if (hold == DriveHold::zoh || tq < t.front() || tq >= t.back()) return 0.0;
+  const std::size_t i = segment(tq);
+  return (v[i + 1] - v[i]) / (t[i + 1] - t[i]);
+}
+
+void Drive::validate() const {
+  if (t.size() != v.size()) throw std::invalid_argument("drive: t and v must have the same length");
+  if (t.size() < 2) throw std::invalid_argument("drive: expected at least two samples");
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!std::isfinite(t[i]) || !std::isfinite(v[i]))
+      throw std::invalid_argument(fmt::format("drive: sample {}: expected finite t and V", i));
+    if (i > 0 && !(t[i] > t[i - 1])) throw std::invalid_argument(fmt::format("drive: sample {}: time must increase", i));
+  }
+}
+
+namespace {
+
+pl::InputAt input_at(const Drive& d) {
+  return d.at == DriveAt::terminals ? pl::InputAt::terminals : pl::InputAt::amplifier_output;
+}
+
+/// The drive's event loop: calls out(k, t_out[k], y, h) at every requested time, h with the drive
+/// attached so that V(t) and dV/dt are read exactly at t. Returns "" or why it stopped.
+template <class Out>
+std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ, bool exact, const Drive& drive,
+                       std::span<const double> t_out, Out&& out) {
+  const std::size_t n_out = t_out.size();
+  if (n_out == 0) return {};
+  const double t0 = std::min(drive.t.front(), t_out.front());
+  const double t_last = t_out.back();
+  const double span = std::max(t_last - t0, drive.t.back() - drive.t.front());
+  const double eps_t = 1e-12 * span;
+  std::vector<double> breaks = sc.disturbance.force ? sc.disturbance.force->breakpoints() : std::vector<double>{};
+  std::sort(breaks.begin(), breaks.end());
+  Held hout;  // for outputs: reads the drive itself
+  hout.drive = &drive;
+  if (sc.disturbance.base && !sc.disturbance.base->start_at_release) hout.base_t0 = sc.disturbance.base->start;
+  State y = plant.equilibrium(drive.v.front(), plant.force(t0));
+  // A segment boundary is needed at every drive sample for the exact path (new slope) and for a
+  // held drive (the input jumps); CVODE on an interpolated drive reads V(t) continuously.
+  const bool split = exact || drive.hold == DriveHold::zoh;
+  std::size_t k = 0, ib = 0;
+  std::size_t j = static_cast<std::size_t>(std::upper_bound(drive.t.begin(), drive.t.end(), t0 + eps_t) - drive.t.begin());
+  double t = t0;
+  bool first = true, at_break = false;
+  while (k < n_out) {
+    while (k < n_out && t_out[k] <= t + eps_t) {  // outputs at the current time
+      out(k, t_out[k], y, hout);
+      ++k;
+    }
+    if (k >= n_out) break;
+    while (j < drive.t.size() && drive.t[j] <= t + eps_t) ++j;
+    while (ib < breaks.size() && breaks[ib] <= t + eps_t) ++ib;
+    double t_stop = t_last;
+    if (split && j < drive.t.size() && drive.t[j] < t_stop) t_stop = drive.t[j];
+    const bool next_is_break = ib < breaks.size() && breaks[ib] < t_stop;
+    if (next_is_break) t_stop = breaks[ib];
+    Held h = hout;
+    if (split) {  // one segment of the drive: V(s) = v + v_slope (s - t)
+      h.drive = nullptr;
+      h.t0 = t;
+      h.v = drive.value(t);
+      h.v_slope = drive.slope(t);
+    }
+    // Restart where the input may jump: the start, every held sample, every force breakpoint.
+    integ.reset(t, y, h, t_stop, first || split || at_break);
+    first = false;
+    at_break = next_is_break;
+    try {
+      while (k < n_out && t_out[k] < t_stop - eps_t) {
+        integ.advance(t_out[k], y);
+        if (!y.allFinite()) return fmt::format("the state is not finite at t = {}", units::format(t_out[k], "s"));
+        out(k, t_out[k], y, hout);
+        ++k;
+      }
+      integ.advance(t_stop, y);
+    } catch (const std::runtime_error& e) {
+      return fmt::format("stopped at t = {}: {}", units::format(t, "s"), e.what());
+    }
+    if (!y.allFinite()) return fmt::format("the state is not finite at t = {}", units::format(t_stop, "s"));
+    t = t_stop;
+  }
+  return {};
+}
+
+std::unique_ptr<Integrator> make_integrator(const Plant& plant, const Scenario& sc, const SimOptions& opt) {
+  return opt.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, opt);
+}
+
+void check_times(std::span<const double> t_out) {
+  for (std::size_t i = 0; i < t_out.size(); ++i) {
+    if (!std::isfinite(t_out[i])) throw std::invalid_argument(fmt::format("driven run: t_out[{}] is not finite", i));
+    if (i > 0 && t_out[i] < t_out[i - 1])
+      throw std::invalid_argument(fmt::format("driven run: t_out[{}] = {:g} s is before t_out[{}]", i, t_out[i], i - 1));
+  }
+}
+
+}  // namespace
+
+void run_driven(const Scenario& sc, const Drive& drive, std::span<const double> t_out, const SimOptions& opt,
+                DrivenRun& res) {
+  opt.validate();
+  drive.validate();
+  check_times(t_out);
+  const Plant plant(sc, input_at(drive));
+  auto integ = make_integrator(plant, sc, opt);
+  const std::size_t n = t_out.size();
+  res.status = Status::ok;
+  res.message.clear();
+  res.current_over_limit = 0;
+  res.t.assign(t_out.begin(), t_out.end());
+  res.x.resize(n);
+  res.x_sensed.resize(n);
+  res.current.resize(n);
+  res.vc.resize(n);
+  const double i_hi = sc.chain.amp.i_source_max > 0.0 ? sc.chain.amp.i_source_max : HUGE_VAL;
+  const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
+  const auto& d = plant.description();
+  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact, drive, t_out,
+                                     [&](std::size_t k, double t, const State& y, const Held& h) {
+                                       const InputVector u = plant.input(t, h);
+                                       res.x[k] = y[kPos];
+                                       res.x_sensed[k] = d.output(pl::kOutXsensed, y, u);
+                                       res.vc[k] = d.output(pl::kOutVc, y, u);
+                                       const double I = plant.current(t, y, h);
+                                       res.current[k] = I;
+                                       if (I > i_hi || I < i_lo) ++res.current_over_limit;
+                                     });
+  if (!why.empty()) {
+    res.status = Status::diverged;
+    res.message = why;
+  }
+  res.stats = integ->stats();
+}
+
+DrivenRun run_driven(const Scenario& sc, const Drive& drive, std::span<const double> t_out, const SimOptions& opt) {
+  DrivenRun r;
+  run_driven(sc, drive, t_out, opt, r);
+  return r;
+}
+
+namespace detail {
+
+void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
+  const Drive& drive = *sc.drive;
+  drive.validate();
+  const Plant plant(sc, input_at(drive));
+  auto integ = make_integrator(plant, sc, opt);
+  const double dt = opt.output_dt, t_end = opt.t_end;
+  const auto n_out = static_cast<std::size_t>(std::floor(t_end / dt * (1 + 1e-12))) + 1;
+  std::vector<double> t_out(n_out);
+  for (std::size_t k = 0; k < n_out; ++k) t_out[k] = static_cast<double>(k) * dt;
+  auto& tr = res.trace;
+  tr.reserve(n_out);
+  const double x_per_v = sc.actuator.dc_gain();
+  const double i_hi = sc.chain.amp.i_source_max > 0.0 ? sc.chain.amp.i_source_max : HUGE_VAL;
+  const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
+  const auto& d = plant.description();
+  long over = 0;
+  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact, drive, t_out,
+                                     [&](std::size_t, double t, const State& y, const Held& h) {
+                                       const pl::InputVector u = plant.input(t, h);
+                                       const pl::OutputVector o = d.outputs(y, u);
+                                       const double I = plant.current(t, y, h);
+                                       tr.t.push_back(t);
+                                       tr.x_ref.push_back(x_per_v * u[pl::kInV]);
+                                       tr.x.push_back(o[pl::kOutX]);
+                                       tr.x_travel.push_back(o[pl::kOutTravel]);
+                                       tr.v.push_back(o[pl::kOutVel]);
+                                       tr.x_sensed.push_back(o[pl::kOutXsensed]);
+                                       tr.v_sensor.push_back(o[pl::kOutVsensor]);
+                                       tr.v_adc.push_back(o[pl::kOutVadc]);
+                                       tr.u.push_back(0.0);
+                                       tr.v_dac.push_back(0.0);
+                                       tr.v_amp.push_back(o[pl::kOutVamp]);
+                                       tr.vc.push_back(o[pl::kOutVc]);
+                                       tr.i.push_back(I);
+                                       tr.p.push_back(o[pl::kOutVamp] * I);
+                                       tr.f_ext.push_back(u[pl::kInForce]);
+                                       if (I > i_hi || I < i_lo) ++over;
+                                     });
+  if (!why.empty()) {
+    res.status = Status::diverged;
+    res.message = why;
+  }
+  res.t_end_reached = tr.t.empty() ? 0.0 : tr.t.back();
+  res.stats.integrator = integ->stats();
+  // One move: from the static displacement of the first drive level to that of the last one,
+  // starting where the drive first leaves its first value.
+  res.moves.clear();
+  const double v0 = drive.v.front(), v1 = drive.v.back();
+  double lo = v0, hi = v0;
+  for (double v : drive.v) lo = std::min(lo, v), hi = std::max(hi, v);
+  const double tol = 1e-6 * std::max(hi - lo, 1e-300);
+  if (std::fabs(v1 - v0) > tol) {
+    std::size_t i = 0;
+    while (i + 1 < drive.v.size() && std::fabs(drive.v[i + 1] - v0) <= tol) ++i;
+    std::size_t e = drive.v.size() - 1;
+    while (e > i && std::fabs(drive.v[e - 1] - v1) <= tol) --e;
+    const double f0 = plant.force(drive.t[i]) / sc.actuator.k;
+    reference::Move m{drive.t[i], x_per_v * v0 + f0, x_per_v * v1 + f0, drive.t[e]};
+    if (m.t_start <= res.t_end_reached) res.moves.push_back(m);
+  }
+  res.metrics = evaluate_moves(res.trace, res.moves, sc);
+  if (over > 0)
+    res.warnings.push_back(
+        fmt::format("the current exceeds the amplifier's limits at {} output rows (a driven voltage is not clipped)", over));
+  if (sc.disturbance.base && sc.disturbance.base->start_at_release)
+    res.warnings.push_back("a drive has no release: the base vibration set to start at release is not applied");
+}
+
+}  // namespace detail
+
+}  // namespace piezo::sim

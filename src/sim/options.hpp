@@ -1,0 +1,32 @@
+#pragma once
+/// @file options.hpp
+/// Options of one simulation run (Ceres-style: a plain struct checked by validate()).
+
+namespace piezo::sim {
+
+enum class IntegratorKind {
+  cvode,  ///< CVODE BDF with the analytic Jacobian: every scenario (current limit, any force)
+  exact,  ///< exact propagation of the linear description (held or ramped inputs): linear chains only
+};
+
+struct SimOptions {
+  double t_end = 40e-3;      ///< [s] end of the run (simulate())
+  double output_dt = 1e-6;   ///< [s] output grid of simulate()
+  IntegratorKind integrator = IntegratorKind::cvode;
+  double rtol = 1e-6;        ///< CVODE relative tolerance
+  double atol = 1e-8;        ///< CVODE absolute tolerance, as a fraction of each state's full scale
+  /// CVODE's mxstep (CVodeSetMaxNumSteps): the most internal steps one CVode() call may take to
+  /// reach its next output time. The simulator calls CVode() once per output time and once per
+  /// event (sample, DAC update, force breakpoint), so this bounds the steps between two of those.
+  long max_steps = 100000;
+  double max_step = 0.0;     ///< [s] largest internal step (CVodeSetMaxStep); 0 = unlimited
+  int max_order = 0;         ///< largest BDF order 1..5 (CVodeSetMaxOrd); 0 = CVODE's default (5)
+  /// [s] first step after each (re)start (CVodeSetInitStep); 0 = CVODE's own estimate for the
+  /// first start, then the last step taken before the restart.
+  double initial_step = 0.0;
+  double divergence_factor = 100.0;  ///< |x| beyond this many strokes stops the run as diverged
+  /// Throws std::invalid_argument naming the offending option ("simulation.<name>: ...").
+  void validate() const;
+};
+
+}  // namespace piezo::sim
