@@ -271,6 +271,7 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
       }
       sc.controller = control::Controller(gain, std::move(secs), Ts, control::Structure::feedback, sat, delay);
     }
+    sc.controller.set_computation_delay(num(cj, "computation_delay", 0.0));
   } catch (const std::invalid_argument& e) {
     throw ConfigError("controller", e.what());
   }
@@ -296,6 +297,13 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
     if (!r.contains("x1")) throw ConfigError("reference.x1", "required for a step");
     st.x1 = r["x1"].get<double>();
     sc.reference = st;
+  } else if (rtype == "drive") {  // a sampled voltage replayed instead of the digital loop
+    if (!r.contains("file")) throw ConfigError("reference.file", "required for a drive (CSV: t [s], V [V])");
+    sim::Drive dv;
+    read_two_columns(resolve(r["file"].get<std::string>()), dv.t, dv.v);
+    dv.at = r.value("at", "amplifier_output") == "terminals" ? sim::DriveAt::terminals : sim::DriveAt::amplifier_output;
+    dv.hold = r.value("hold", "linear") == "zoh" ? sim::DriveHold::zoh : sim::DriveHold::linear;
+    sc.drive = std::move(dv);
   } else {
     if (!r.contains("file")) throw ConfigError("reference.file", "required for a pwl reference");
     reference::Pwl pw;
@@ -356,6 +364,9 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
     sc.sim.rtol = num(s, "rtol", sc.sim.rtol);
     sc.sim.atol = num(s, "atol", sc.sim.atol);
     sc.sim.max_steps = s.value("max_steps", sc.sim.max_steps);
+    sc.sim.max_step = num(s, "max_step", sc.sim.max_step);
+    sc.sim.max_order = s.value("max_order", sc.sim.max_order);
+    sc.sim.initial_step = num(s, "initial_step", sc.sim.initial_step);
     sc.sim.divergence_factor = num(s, "divergence_factor", sc.sim.divergence_factor);
   }
   try {

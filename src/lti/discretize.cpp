@@ -34,7 +34,28 @@ HoldIntegrals hold_integrals(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   M.topLeftCorner(n, n) = A * h;
   M.block(0, n, n, m) = B * h;
   if (with_ramp) M.block(n, n + m, m, m).setIdentity();
-  const Eigen::MatrixXd E = M.exp();
+  // Balance with powers of two (Parlett-Reinsch, exact in floating point): e^M = D e^{D^-1 M D} D^-1.
+  // SI plant matrices mix entries from 1 to 1e8; unbalanced, the rounding of the large blocks
+  // leaks into the small ones.
+  Eigen::VectorXd dsc = Eigen::VectorXd::Ones(N);
+  for (int sweep = 0; sweep < 20; ++sweep) {
+    bool changed = false;
+    for (long i = 0; i < N; ++i) {
+      const double c = M.col(i).cwiseAbs().sum() - std::fabs(M(i, i));
+      const double r = M.row(i).cwiseAbs().sum() - std::fabs(M(i, i));
+      if (c == 0.0 || r == 0.0) continue;
+      const int e = static_cast<int>(std::lround(0.5 * std::log2(r / c)));
+      if (e == 0) continue;
+      const double f = std::ldexp(1.0, e);
+      M.col(i) *= f;
+      M.row(i) /= f;
+      dsc(i) *= f;
+      changed = true;
+    }
+    if (!changed) break;
+  }
+  Eigen::MatrixXd E = M.exp();
+  E = dsc.asDiagonal() * E * dsc.cwiseInverse().asDiagonal();
   HoldIntegrals r;
   r.phi = E.topLeftCorner(n, n);
   r.gamma = E.block(0, n, n, m);

@@ -130,7 +130,9 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
         "would have under unity feedback (Table 4.1 convention)");
   if (opt.domain == Domain::discrete) {
     const double Ts = ctl.sample_time();
-    res.plant = with_delay(c2d_tf(ss, Ts, C2dOptions{opt.method, opt.prewarp_hz}), opt.plant_delay_samples);
+    // The computation delay (ADC sample to DAC update) is a fractional input delay of the plant.
+    res.plant = with_delay(c2d_tf(ss, Ts, C2dOptions{opt.method, opt.prewarp_hz, ctl.computation_delay()}),
+                           opt.plant_delay_samples);
     res.controller = controller_tf(ctl);
   } else {
     if (ctl.delay_samples() != 0)
@@ -140,6 +142,8 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
           ctl.delay_samples()));
     if (opt.plant_delay_samples != 0)
       throw std::invalid_argument("analysis.delay_samples: a sample delay needs the discrete domain");
+    if (ctl.computation_delay() > 0.0)
+      throw std::invalid_argument("controller.computation_delay: a computation delay needs the discrete domain");
     res.plant = res.plant_continuous;
     if (ctl.sections().empty()) {
       res.controller = gain_tf(ctl.gain(), res.plant);

@@ -1,5 +1,6 @@
 #include "plant/plant.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -120,7 +121,16 @@ StateVector Description::equilibrium(const InputVector& u) const {
     rhs(r) = -bu(idx[r]);
     for (int c = 0; c < n; ++c) Aa(r, c) = A(idx[r], idx[c]);
   }
-  const Eigen::VectorXd ya = Eigen::PartialPivLU<Eigen::MatrixXd>(Aa).solve(rhs);
+  // The SI entries span ~10 decades: equilibrate rows and columns before the solve.
+  Eigen::VectorXd rs(n), cs(n);
+  for (int r = 0; r < n; ++r) rs(r) = 1.0 / std::max(Aa.row(r).cwiseAbs().maxCoeff(), 1e-300);
+  Aa = rs.asDiagonal() * Aa;
+  for (int c = 0; c < n; ++c) cs(c) = 1.0 / std::max(Aa.col(c).cwiseAbs().maxCoeff(), 1e-300);
+  Aa = Aa * cs.asDiagonal();
+  const Eigen::FullPivLU<Eigen::MatrixXd> lu(Aa);
+  Eigen::VectorXd z = lu.solve(rs.asDiagonal() * rhs);
+  z += lu.solve(rs.asDiagonal() * rhs - Aa * z);  // one step of iterative refinement
+  const Eigen::VectorXd ya = cs.asDiagonal() * z;
   if (!ya.allFinite()) throw std::invalid_argument("plant: no equilibrium (singular A: k must be > 0)");
   StateVector y = StateVector::Zero();
   for (int r = 0; r < n; ++r) y(idx[r]) = ya(r);

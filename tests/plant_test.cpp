@@ -1,0 +1,158 @@
+// The one plant description: its equilibria against the closed forms of eq. 3.4 / 5.2, the
+// simulator's Jacobian against a finite difference of its right-hand side, the Van Loan blocks
+// against the scalar closed form, and the analysis state space against C (sI - A)^-1 B of the
+// SI description.
+#include <cmath>
+#include <complex>
+#include <string>
+
+#include <Eigen/LU>
+#include <gtest/gtest.h>
+
+#include "io/config_loader.hpp"
+#include "lti/discretize.hpp"
+#include "plant/plant.hpp"
+#include "plant/state_space.hpp"
+#include "sim/plant.hpp"
+
+namespace pl = piezo::plant;
+using piezo::io::load_scenario;
+
+namespace {
+std::string cfg(const std::string& name) { return std::string(PIEZO_SOURCE_DIR) + "/configs/" + name; }
+
+// C (sI - A)^-1 B for one output row and one input column of the SI description.
+std::complex<double> si_response(const pl::Description& d, int out, int in, double w) {
+  using CM = Eigen::Matrix<std::complex<double>, pl::kStates, pl::kStates>;
+  CM M = -d.A.cast<std::complex<double>>();
+  for (int i = 0; i < pl::kStates; ++i)
+    if (d.active[i]) M(i, i) += std::complex<double>(0.0, w);
+    else M(i, i) = 1.0;  // inactive states: no dynamics, zero input
+  const Eigen::Matrix<std::complex<double>, pl::kStates, 1> b = d.B.col(in).cast<std::complex<double>>();
+  const Eigen::Matrix<std::complex<double>, pl::kStates, 1> x = M.partialPivLu().solve(b);
+  return (d.C.row(out).cast<std::complex<double>>() * x)(0) + d.D(out, in);
+}
+}  // namespace
+
+TEST(Plant, EquilibriumIsTheStaticDeflection) {
+  // At 150 V and rest: Vc = 150 V, x = T V / k = 27 * 150 / 90e6 = 45 um, I = 0 (eq. 3.4, 5.2);
+  // the ch. 5 probe (-8 mV/um, 1 V offset) reads 1 - 8000 * 45e-6 = 0.64 V, the divider a third.
+  const auto sc = load_scenario(cfg("dissertation/ch5-case2-open.json"));
+  const pl::Description d = pl::describe(sc.actuator, sc.chain);
+  const auto u = pl::input(150.0, 0.0);
+  const auto y = d.equilibrium(u);
+  const auto o = d.outputs(y, u);
+  EXPECT_NEAR(o[pl::kOutX], 45e-6, 1e-15);
+  EXPECT_NEAR(o[pl::kOutVc], 150.0, 1e-9);
+  EXPECT_NEAR(o[pl::kOutVamp], 150.0, 1e-9);
+  EXPECT_NEAR(o[pl::kOutCurrent], 0.0, 1e-9);
+  EXPECT_NEAR(o[pl::kOutVsensor], 0.64, 1e-12);
+  EXPECT_NEAR(o[pl::kOutVadc], 0.64 * 0.333333333333, 1e-12);
+  EXPECT_NEAR(o[pl::kOutXsensed], 45e-6, 1e-15);  // the nominal inverse undoes gain, offset and ratio
+  EXPECT_EQ(d.order(), 5);                         // divider ideal in this config
+  // A 90 N push adds F/k = 1 um; the same deflection with the voltage at the terminals.
+  EXPECT_NEAR(d.equilibrium(pl::input(150.0, 90.0))[pl::kPos], 46e-6, 1e-15);
+  const pl::Description t = pl::describe(sc.actuator, sc.chain, pl::InputAt::terminals);
+  EXPECT_NEAR(t.equilibrium(pl::input(150.0, 90.0))[pl::kPos], 46e-6, 1e-15);
+  EXPECT_EQ(t.order(), 3);  // v, x, sensor
+}
+
+TEST(Plant, JacobianIsTheFiniteDifferenceOfTheRightHandSide) {
+  // Full chain (300 kHz amplifier, 10 kHz sensor, 35 kHz divider), in the linear range and with the
+  // sink limit active. Central differences with steps 1e-6 of each state's scale: the RHS is
+  // affine in y (piecewise), so the difference is exact up to rounding; 1e-7 of the largest entry
+  // of the row (the clamp removes 1/(RC) = 1.04e5 from a row whose largest entry is T/C = 2.8e6).
+  const auto sc = load_scenario(cfg("default.json"));
+  const piezo::sim::Plant plant(sc);
+  piezo::sim::Held h;
+  h.v = 100.0;
+  const piezo::sim::State scale = plant.scale();
+  piezo::sim::State lin, sink;
+  lin << 80.0, 75.0, 0.01, 20e-6, 0.1, 0.03;
+  sink << 0.0, 60.0, -0.2, 20e-6, 0.1, 0.03;  // (0 - 60)/1 Ohm = -60 A, beyond the 25 A sink limit
+  ASSERT_FALSE(plant.current_limited(0.0, lin, h));
+  ASSERT_TRUE(plant.current_limited(0.0, sink, h));
+  for (const auto& y : {lin, sink}) {
+    piezo::sim::StateMatrix J;
+    plant.jacobian(0.0, y, h, J);
+    for (int j = 0; j < piezo::sim::kStates; ++j) {
+      const double e = 1e-6 * scale[j];
+      piezo::sim::State yp = y, ym = y, fp, fm;
+      yp[j] += e;
+      ym[j] -= e;
+      plant.derivatives(0.0, yp, h, fp);
+      plant.derivatives(0.0, ym, h, fm);
+      const piezo::sim::State fd = (fp - fm) / (2 * e);
+      for (int i = 0; i < piezo::sim::kStates; ++i)
+        EXPECT_NEAR(J(i, j), fd[i], 1e-7 * (J.row(i).cwiseAbs().maxCoeff() + 1.0)) << i << "," << j;
+    }
+  }
+  // While clipped, Vc' = I_sink/C - (T/C) v: dVc'/dVc = 0 instead of -1/(RC).
+  piezo::sim::StateMatrix J;
+  plant.jacobian(0.0, sink, h, J);
+  EXPECT_EQ(J(piezo::sim::kVc, piezo::sim::kVc), 0.0);
+  piezo::sim::State dy;
+  plant.derivatives(0.0, sink, h, dy);
+  EXPECT_NEAR(dy[piezo::sim::kVc], (-25.0 - sc.actuator.T * -0.2) / sc.actuator.C, 1e-6);
+}
+
+TEST(Plant, HoldIntegralsAreTheScalarClosedForm) {
+  // x' = a x + b u: phi = e^{ah}, gamma = b (e^{ah} - 1)/a, ramp = b (e^{ah} - 1 - a h)/(a^2 h).
+  const double a = -3.0e4, b = 2.5e4, h = 20e-6;
+  Eigen::MatrixXd A(1, 1), B(1, 1);
+  A << a;
+  B << b;
+  const auto z = piezo::lti::hold_integrals(A, B, h, true);
+  const double e = std::exp(a * h);
+  EXPECT_NEAR(z.phi(0, 0), e, 1e-15);
+  EXPECT_NEAR(z.gamma(0, 0), b * (e - 1) / a, 1e-14);
+  EXPECT_NEAR(z.ramp(0, 0), b * (e - 1 - a * h) / (a * a * h), 1e-14);
+}
+
+TEST(Plant, AnalysisStateSpaceIsTheScaledSiDescription) {
+  // The scaled lti model (u [m] -> sensed x [m]) equals g_in C (jw - A)^-1 B of the SI description
+  // at DC and over 10 Hz .. 30 kHz, for the full ch. 5 chain (inverted probe with offset) and the
+  // default chain with a divider pole. g_in = V/m from u to the amplifier target.
+  for (const char* c : {"dissertation/ch5-case2-notch.json", "default.json"}) {
+    const auto sc = load_scenario(cfg(c));
+    const pl::Description d = pl::describe(sc.actuator, sc.chain);
+    const piezo::lti::Rational g = piezo::lti::to_rational(pl::plant_state_space(sc, true));
+    const double g_in = sc.chain.v_span / sc.chain.x_max * sc.chain.amp.gain;
+    EXPECT_NEAR(g.dc_gain(), g_in * si_response(d, pl::kOutXsensed, pl::kInV, 0.0).real(), 1e-12) << c;
+    EXPECT_NEAR(g.dc_gain(), 1.0, 1e-9) << c;  // x_max auto: the normalised plant of Table A.1
+    for (double f : {10.0, 300.0, 1690.0, 5000.0, 30e3}) {
+      const std::complex<double> ref = g_in * si_response(d, pl::kOutXsensed, pl::kInV, 2 * M_PI * f);
+      EXPECT_LT(std::abs(g.at(2 * M_PI * f) - ref) / std::abs(ref), 1e-10) << c << " " << f << " Hz";
+    }
+  }
+}
+
+TEST(Plant, FractionalInputDelayIsTheModifiedZTransform) {
+  // tau = 0 is plain ZOH; tau = Ts is ZOH times z^-1; tau = Ts/2 on a first-order plant
+  // x' = -a x + a u has G(z) = ((1 - p^(1/2)) z + p^(1/2) - p) / (z (z - p)), p = e^{-a Ts}.
+  piezo::lti::StateSpace c;
+  c.domain = piezo::lti::Domain::continuous;
+  c.w0 = 1.0;
+  c.A = Eigen::MatrixXd::Constant(1, 1, -2000.0);
+  c.B = Eigen::VectorXd::Constant(1, 2000.0);
+  c.C = Eigen::RowVectorXd::Constant(1, 1.0);
+  const double Ts = 20e-6;
+  piezo::lti::C2dOptions o{piezo::lti::Method::zoh, 0.0, 0.0};
+  const auto g0 = piezo::lti::to_rational(piezo::lti::c2d(c, Ts, o));
+  o.input_delay = Ts;
+  const auto g1 = piezo::lti::to_rational(piezo::lti::c2d(c, Ts, o));
+  o.input_delay = Ts / 2;
+  const auto gh = piezo::lti::to_rational(piezo::lti::c2d(c, Ts, o));
+  const double p = std::exp(-2000.0 * Ts), q = std::exp(-1000.0 * Ts);
+  for (double f : {10.0, 1e3, 2e4}) {
+    const double w = 2 * M_PI * f;
+    const std::complex<double> z = std::exp(std::complex<double>(0, w * Ts));
+    EXPECT_LT(std::abs(g1.at(w) - g0.at(w) / z), 1e-12) << f;
+    EXPECT_LT(std::abs(gh.at(w) - ((1 - q) * z + q - p) / (z * (z - p))), 1e-12) << f;
+  }
+  o.method = piezo::lti::Method::tustin;
+  EXPECT_THROW(piezo::lti::c2d(c, Ts, o), std::invalid_argument);  // no exact fractional delay
+  o.method = piezo::lti::Method::zoh;
+  o.input_delay = 1.5 * Ts;
+  EXPECT_THROW(piezo::lti::c2d(c, Ts, o), std::invalid_argument);
+}
