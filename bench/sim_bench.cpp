@@ -1,5 +1,11 @@
-// One ch. 5 case-2 run: 40 ms simulated, PI + notch, full chain, 1 us output grid kept in memory,
-// no file writing. Run: build/bin/sim_bench
+// Simulation benchmarks. Closed loop: one ch. 5 case-2 run, 40 ms simulated, PI + notch, full
+// chain, 1 us output grid kept in memory, no file writing. Driven: a 10 ms measured-style drive of
+// 25 000 samples (0.4 us) replayed in front of R_damp with outputs at its own sample times, as a
+// fitter calls it. Run: build/bin/sim_bench
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 #include <benchmark/benchmark.h>
 
 #include "io/config_loader.hpp"
@@ -23,14 +29,53 @@ void run(benchmark::State& state, const std::vector<std::string>& sets) {
 void Case2NotchCvode(benchmark::State& s) { run(s, {}); }
 void Case2NotchExactZoh(benchmark::State& s) { run(s, {"simulation.integrator=exact"}); }
 void Case2NotchCvodeRtol1e4(benchmark::State& s) { run(s, {"simulation.rtol=1e-4", "simulation.atol=1e-6"}); }
+void Case2NotchComputationDelayExact(benchmark::State& s) {
+  run(s, {"simulation.integrator=exact", "controller.computation_delay=7.74us"});
+}
 void Case2NotchFreshResult(benchmark::State& state) {  // allocating a new result each run
   const auto sc = piezo::io::load_scenario(kConfig, {"simulation.integrator=exact"});
   for (auto _ : state) benchmark::DoNotOptimize(piezo::sim::simulate(sc).metrics.size());
 }
+
+// A release-like drive: 150 V held, a 150 us ramp to 15 V at 1 ms, held, with a 1 % ripple at
+// 20 kHz standing in for measurement noise; 25 000 samples over 10 ms.
+piezo::sim::Drive bench_drive() {
+  piezo::sim::Drive d;
+  const int n = 25000;
+  for (int i = 0; i < n; ++i) {
+    const double t = 10e-3 * i / n;
+    const double a = std::clamp((t - 1e-3) / 150e-6, 0.0, 1.0);
+    d.t.push_back(t);
+    d.v.push_back(150.0 - 135.0 * a + 1.5 * std::sin(2 * M_PI * 20e3 * t));
+  }
+  return d;
+}
+
+void driven(benchmark::State& state, piezo::sim::IntegratorKind kind) {
+  const auto sc = piezo::io::load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-open.json");
+  const auto d = bench_drive();
+  piezo::sim::SimOptions opt = sc.sim;
+  opt.integrator = kind;
+  piezo::sim::DrivenRun r;  // buffers reused across calls
+  for (auto _ : state) {
+    piezo::sim::run_driven(sc, d, d.t, opt, r);
+    benchmark::DoNotOptimize(r.x.data());
+  }
+  state.counters["samples"] = static_cast<double>(d.t.size());
+  state.counters["steps"] = static_cast<double>(r.stats.steps);
+  // CPU time per drive sample (printed with an SI prefix: 50n = 50 ns).
+  state.counters["per_sample"] = benchmark::Counter(static_cast<double>(d.t.size()),
+                                                    benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+void Drive10ms25kSamplesExact(benchmark::State& s) { driven(s, piezo::sim::IntegratorKind::exact); }
+void Drive10ms25kSamplesCvode(benchmark::State& s) { driven(s, piezo::sim::IntegratorKind::cvode); }
 }  // namespace
 
 BENCHMARK(Case2NotchCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchCvodeRtol1e4)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchExactZoh)->Unit(benchmark::kMillisecond);
+BENCHMARK(Case2NotchComputationDelayExact)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchFreshResult)->Unit(benchmark::kMillisecond);
+BENCHMARK(Drive10ms25kSamplesExact)->Unit(benchmark::kMicrosecond);
+BENCHMARK(Drive10ms25kSamplesCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -185,27 +185,73 @@ TEST(Analysis, MarginsAgreeWithADenseGridOnEveryDissertationLoop) {
 TEST(Analysis, ZohStepEqualsTheSimulatorAtEverySample) {
   // One controller object, one plant: the ZOH-discretised analysis must reproduce the simulator
   // (exact propagation, ideal converters) sample for sample. The step of 10 um starts at 1 ms.
+  // With a computation delay tau the DAC updates tau after each sample: in the simulator an event
+  // inside the interval, in the analysis the modified z-transform of the held plant. Checked at
+  // tau = 0, Ts/2 and Ts.
   const std::vector<std::string> sets = {"chain.adc.bits=0", "chain.dac.bits=0", "chain.dac.v_min=-7.5V",
                                          "chain.dac.v_max=7.5V", "simulation.output_dt=20us", "simulation.t_end=9ms"};
   for (const char* c : {"table4.3-notch.json", "table4.3-lag.json"}) {
-    const auto sc = load_scenario(cfg(c), sets);
-    AnalysisOptions o = sc.analysis;
-    o.method = Method::zoh;
-    o.step_duration = 8e-3;
-    const auto r = analyze(sc, o);
-    const auto s = piezo::sim::simulate(sc);
-    ASSERT_EQ(s.status, piezo::sim::Status::ok) << s.message;
-    double worst = 0;
-    int n = 0;
-    for (size_t i = 0; i < s.trace.size(); ++i) {
-      const double k = std::round((s.trace.t[i] - 1e-3) / 20e-6);
-      if (k < 0 || k >= r.step.y.size() || std::abs(s.trace.t[i] - 1e-3 - k * 20e-6) > 1e-9) continue;
-      worst = std::max(worst, std::abs(s.trace.x[i] / 10e-6 - r.step.y[static_cast<size_t>(k)]));
-      ++n;
+    std::vector<double> undelayed;
+    for (const char* tau : {"0us", "10us", "20us"}) {
+      auto more = sets;
+      more.push_back(std::string("controller.computation_delay=") + tau);
+      const auto sc = load_scenario(cfg(c), more);
+      AnalysisOptions o = sc.analysis;
+      o.method = Method::zoh;
+      o.step_duration = 8e-3;
+      const auto r = analyze(sc, o);
+      const auto s = piezo::sim::simulate(sc);
+      ASSERT_EQ(s.status, piezo::sim::Status::ok) << s.message;
+      double worst = 0;
+      int n = 0;
+      for (size_t i = 0; i < s.trace.size(); ++i) {
+        const double k = std::round((s.trace.t[i] - 1e-3) / 20e-6);
+        if (k < 0 || k >= r.step.y.size() || std::abs(s.trace.t[i] - 1e-3 - k * 20e-6) > 1e-9) continue;
+        worst = std::max(worst, std::abs(s.trace.x[i] / 10e-6 - r.step.y[static_cast<size_t>(k)]));
+        ++n;
+      }
+      EXPECT_GT(n, 390) << c << " " << tau;
+      EXPECT_LT(worst, 1e-6) << c << " " << tau;  // 1e-6 of the step, i.e. 10 pm
+      // The delay is visible: the step moves by more than 1 % of its size somewhere.
+      if (undelayed.empty()) {
+        undelayed = r.step.y;
+      } else {
+        double moved = 0;
+        for (size_t k = 0; k < undelayed.size() && k < r.step.y.size(); ++k)
+          moved = std::max(moved, std::abs(r.step.y[k] - undelayed[k]));
+        EXPECT_GT(moved, 0.01) << c << " " << tau;
+      }
     }
-    EXPECT_GT(n, 390) << c;
-    EXPECT_LT(worst, 1e-6) << c;  // 1e-6 of the step, i.e. 10 pm
   }
+}
+
+TEST(Analysis, ComputationDelayOfOneSampleIsDelaySamplesOne) {
+  // tau = Ts: the DAC update of sample n lands on sample n+1, i.e. one sample of delay. The
+  // simulated trace (exact path) and the analysis' step and margins equal delay_samples: 1.
+  const std::vector<std::string> sets = {"chain.adc.bits=0", "chain.dac.bits=0", "chain.dac.v_min=-7.5V",
+                                         "chain.dac.v_max=7.5V", "simulation.t_end=9ms", "analysis.discretize=zoh"};
+  auto a_sets = sets, b_sets = sets;
+  a_sets.push_back("controller.computation_delay=20us");
+  b_sets.push_back("controller.delay_samples=1");
+  const auto a = load_scenario(cfg("table4.3-notch.json"), a_sets);
+  const auto b = load_scenario(cfg("table4.3-notch.json"), b_sets);
+  const auto sa = piezo::sim::simulate(a), sb = piezo::sim::simulate(b);
+  ASSERT_EQ(sa.trace.size(), sb.trace.size());
+  double worst = 0;
+  for (size_t i = 0; i < sa.trace.size(); ++i) worst = std::max(worst, std::abs(sa.trace.x[i] - sb.trace.x[i]));
+  EXPECT_LT(worst, 1e-9 * 10e-6);
+  const auto ra = analyze(a, a.analysis), rb = analyze(b, b.analysis);
+  ASSERT_EQ(ra.step.y.size(), rb.step.y.size());
+  for (size_t k = 0; k < ra.step.y.size(); ++k) ASSERT_NEAR(ra.step.y[k], rb.step.y[k], 1e-9) << k;
+  EXPECT_NEAR(ra.margins.pm.value, rb.margins.pm.value, 1e-6);
+  EXPECT_NEAR(ra.margins.gm.value, rb.margins.gm.value, 1e-6);
+  EXPECT_NEAR(ra.max_pole_radius, rb.max_pole_radius, 1e-9);
+  // Tustin has no exact fractional delay, and the continuous domain none at all: refused.
+  AnalysisOptions t = a.analysis;
+  t.method = Method::tustin;
+  EXPECT_THROW(analyze(a, t), std::invalid_argument);
+  t.domain = Domain::continuous;
+  EXPECT_THROW(analyze(a, t), std::invalid_argument);
 }
 
 TEST(Analysis, ChainPolesAndDelayCostThePhaseTheyShould) {

@@ -23,6 +23,9 @@ check negative-mass "actuator.m: expected > 0" "$src/configs/default.json" --set
 check nan "actuator.b" "$src/configs/default.json" --set 'actuator.b="nan"'
 check out-of-range "chain.divider.ratio: expected <= 1" "$src/configs/default.json" --set chain.divider.ratio=3
 check bad-set "--set expects path=value" "$src/configs/default.json" --set actuator.m
+check computation-delay "controller.computation_delay: expected 0 <= delay <= one sample" "$src/configs/default.json" --set controller.computation_delay=30us
+check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
+check drive-at "reference.at" "$src/configs/default.json" --set 'reference={"type":"drive","file":"x.csv","at":"probe"}'
 # An unstable loop stops early with status diverged and exit code 2.
 "$bin" run "$src/configs/default.json" --out "$tmp/div" --json --set 'controller.tf="5 (z-0.7)/(z-1)"' \
   --set chain.dac.bits=0 --set chain.adc.bits=0 --set chain.amplifier.v_out_min=-1e4 \

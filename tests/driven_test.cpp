@@ -173,3 +173,20 @@ TEST(Driven, BadInputIsRefusedWithOneLine) {
     EXPECT_NE(std::string(e.what()).find("row 3"), std::string::npos) << e.what();
   }
 }
+
+TEST(Driven, MovesAreTheStepsBetweenPlateaus) {
+  // 0 -> 150 V over 1 ms, held, 150 -> 30 V over 150 us, held: two moves, levels T/k V = 0, 45, 9 um
+  // (T/k = 0.3 um/V), starting where a plateau ends; a 1 % ripple on a plateau is not a move.
+  Drive d;
+  d.t = {0.0, 1e-3, 4e-3, 6e-3, 10e-3, 10.15e-3, 20e-3};
+  d.v = {0.0, 150.0, 150.3, 149.8, 150.0, 30.0, 30.0};
+  const auto m = piezo::sim::drive_moves(d, 0.3e-6, 0.0);
+  ASSERT_EQ(m.size(), 2u);
+  EXPECT_DOUBLE_EQ(m[0].t_start, 0.0);
+  EXPECT_DOUBLE_EQ(m[0].t_ramp_end, 1e-3);
+  EXPECT_NEAR(m[0].x_start, 0.0, 1e-15);
+  EXPECT_NEAR(m[0].x_end, 0.3e-6 * (150.0 + 150.3 + 149.8 + 150.0) / 4, 1e-15);  // plateau mean
+  EXPECT_DOUBLE_EQ(m[1].t_start, 10e-3);
+  EXPECT_DOUBLE_EQ(m[1].t_ramp_end, 10.15e-3);
+  EXPECT_NEAR(m[1].x_end, 9e-6, 1e-15);
+}

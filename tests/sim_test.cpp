@@ -156,3 +156,41 @@ TEST(Sim, ExternalForceDeflectsByFOverK) {
     EXPECT_NEAR(r.trace.x.back(), 1e-6, 1e-9) << force;  // b = 550 N s/m: decayed by e^-10 at 30 ms
   }
 }
+
+TEST(Sim, ComputationDelayEventCvodeMatchesExact) {
+  // The MCU's 7.74 us from ADC sample to DAC update (ch. 6): an event inside every sample
+  // interval where both integrators stop and the held input changes. CVODE = exact to 1e-6 of the
+  // stroke, and the delay shifts the trace (by more than 1e-3 of the stroke) against tau = 0.
+  const auto tight = with(kLinear, {"simulation.rtol=1e-10", "simulation.atol=1e-12", "controller.computation_delay=7.74us"});
+  const auto sc_cv = load_scenario(cfg("default.json"), tight);
+  const auto sc_ex = load_scenario(cfg("default.json"), with(tight, {"simulation.integrator=exact"}));
+  const auto sc_0 = load_scenario(cfg("default.json"), with(kLinear, {"simulation.integrator=exact"}));
+  EXPECT_DOUBLE_EQ(sc_cv.controller.computation_delay(), 7.74e-6);
+  const auto cv = simulate(sc_cv), ex = simulate(sc_ex), ex0 = simulate(sc_0);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(cv.trace.size(), ex.trace.size());
+  const double stroke = sc_cv.actuator.stroke;
+  EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 1), 1e-6 * stroke);
+  EXPECT_GT(max_sample_diff(ex.trace, ex0.trace, 1), 1e-3 * stroke);
+  // More than one sample is refused by the loader with the field named.
+  EXPECT_THROW(load_scenario(cfg("default.json"), {"controller.computation_delay=25us"}), std::runtime_error);
+}
+
+TEST(Sim, ExplicitOptionsOverrideTheScenarios) {
+  // simulate(sc, opt, out) runs with opt, not sc.sim: a 2 ms run on a 10 us grid has 201 rows.
+  const auto sc = load_scenario(cfg("default.json"));
+  piezo::sim::SimOptions opt = sc.sim;
+  opt.t_end = 2e-3;
+  opt.output_dt = 10e-6;
+  opt.max_step = 5e-6;
+  opt.max_order = 3;
+  opt.initial_step = 1e-8;
+  piezo::sim::SimResult r;
+  simulate(sc, opt, r);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  EXPECT_EQ(r.trace.size(), 201u);
+  // max_step 5 us: at least 4 steps per 20 us sample interval over 2 ms.
+  EXPECT_GE(r.stats.integrator.steps, 400);
+  opt.max_order = 7;
+  EXPECT_THROW(simulate(sc, opt, r), std::invalid_argument);
+}

@@ -271,9 +271,13 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
       }
       sc.controller = control::Controller(gain, std::move(secs), Ts, control::Structure::feedback, sat, delay);
     }
-    sc.controller.set_computation_delay(num(cj, "computation_delay", 0.0));
   } catch (const std::invalid_argument& e) {
     throw ConfigError("controller", e.what());
+  }
+  try {
+    sc.controller.set_computation_delay(num(cj, "computation_delay", 0.0));
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("", e.what());  // the message names controller.computation_delay
   }
 
   // --- reference and triggers

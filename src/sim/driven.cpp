@@ -50,8 +50,35 @@ pl::InputAt input_at(const Drive& d) {
   return d.at == DriveAt::terminals ? pl::InputAt::terminals : pl::InputAt::amplifier_output;
 }
 
-/// The drive's event loop: calls out(k, t_out[k], y, h) at every requested time, h with the drive
-/// attached so that V(t) and dV/dt are read exactly at t. Returns "" or why it stopped.
+/// Reads a drive at non-decreasing times in O(1) amortised: the Held of the segment at t
+/// (V(s) = v + v_slope (s - t), right-continuous at the samples).
+class Cursor {
+ public:
+  Cursor(const Drive& d, Held base) : d_(d), base_(base) { base_.drive = nullptr; }
+  Held at(double t) {
+    const std::size_t n = d_.t.size();
+    while (i_ + 2 < n && d_.t[i_ + 1] <= t) ++i_;
+    Held h = base_;
+    h.t0 = t;
+    if (t < d_.t.front() || t >= d_.t.back()) {
+      h.v = t < d_.t.front() ? d_.v.front() : d_.v.back();
+    } else if (d_.hold == DriveHold::zoh) {
+      h.v = d_.v[i_];
+    } else {
+      h.v_slope = (d_.v[i_ + 1] - d_.v[i_]) / (d_.t[i_ + 1] - d_.t[i_]);
+      h.v = d_.v[i_] + h.v_slope * (t - d_.t[i_]);
+    }
+    return h;
+  }
+
+ private:
+  const Drive& d_;
+  Held base_;
+  std::size_t i_ = 0;
+};
+
+/// The drive's event loop: calls out(k, t_out[k], y, h) at every requested time, h giving V(t)
+/// and dV/dt exactly at t. Returns "" or why it stopped.
 template <class Out>
 std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ, bool exact, const Drive& drive,
                        std::span<const double> t_out, Out&& out) {
@@ -63,9 +90,10 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
   const double eps_t = 1e-12 * span;
   std::vector<double> breaks = sc.disturbance.force ? sc.disturbance.force->breakpoints() : std::vector<double>{};
   std::sort(breaks.begin(), breaks.end());
-  Held hout;  // for outputs: reads the drive itself
+  Held hout;  // CVODE on an interpolated drive reads the drive itself
   hout.drive = &drive;
   if (sc.disturbance.base && !sc.disturbance.base->start_at_release) hout.base_t0 = sc.disturbance.base->start;
+  Cursor cur(drive, hout);
   State y = plant.equilibrium(drive.v.front(), plant.force(t0));
   // A segment boundary is needed at every drive sample for the exact path (new slope) and for a
   // held drive (the input jumps); CVODE on an interpolated drive reads V(t) continuously.
@@ -76,7 +104,7 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
   bool first = true, at_break = false;
   while (k < n_out) {
     while (k < n_out && t_out[k] <= t + eps_t) {  // outputs at the current time
-      out(k, t_out[k], y, hout);
+      out(k, t_out[k], y, cur.at(t_out[k]));
       ++k;
     }
     if (k >= n_out) break;
@@ -86,13 +114,7 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
     if (split && j < drive.t.size() && drive.t[j] < t_stop) t_stop = drive.t[j];
     const bool next_is_break = ib < breaks.size() && breaks[ib] < t_stop;
     if (next_is_break) t_stop = breaks[ib];
-    Held h = hout;
-    if (split) {  // one segment of the drive: V(s) = v + v_slope (s - t)
-      h.drive = nullptr;
-      h.t0 = t;
-      h.v = drive.value(t);
-      h.v_slope = drive.slope(t);
-    }
+    const Held h = split ? cur.at(t) : hout;  // split: one segment, V(s) = v + v_slope (s - t)
     // Restart where the input may jump: the start, every held sample, every force breakpoint.
     integ.reset(t, y, h, t_stop, first || split || at_break);
     first = false;
@@ -101,7 +123,7 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
       while (k < n_out && t_out[k] < t_stop - eps_t) {
         integ.advance(t_out[k], y);
         if (!y.allFinite()) return fmt::format("the state is not finite at t = {}", units::format(t_out[k], "s"));
-        out(k, t_out[k], y, hout);
+        out(k, t_out[k], y, cur.at(t_out[k]));
         ++k;
       }
       integ.advance(t_stop, y);
@@ -170,6 +192,35 @@ DrivenRun run_driven(const Scenario& sc, const Drive& drive, std::span<const dou
   return r;
 }
 
+std::vector<reference::Move> drive_moves(const Drive& d, double x_per_volt, double x_offset) {
+  // Plateaus: maximal runs within 0.5 % of the drive's range of their first value, lasting at
+  // least 2 % of the drive (the first and the last run always count: the run starts at rest and
+  // ends where the drive leaves it). A move joins two consecutive plateaus at different levels.
+  struct Plateau {
+    double t0, t1, level;
+  };
+  double lo = d.v.front(), hi = d.v.front();
+  for (double v : d.v) lo = std::min(lo, v), hi = std::max(hi, v);
+  const double tol = 0.005 * (hi - lo);
+  const double min_len = 0.02 * (d.t.back() - d.t.front());
+  std::vector<Plateau> ps;
+  for (std::size_t i = 0; i < d.v.size();) {
+    std::size_t j = i;
+    double sum = 0.0;
+    while (j < d.v.size() && std::fabs(d.v[j] - d.v[i]) <= tol) sum += d.v[j++];
+    const bool edge = i == 0 || j == d.v.size();
+    if (edge || d.t[j - 1] - d.t[i] >= min_len) ps.push_back({d.t[i], d.t[j - 1], sum / static_cast<double>(j - i)});
+    i = j;
+  }
+  std::vector<reference::Move> moves;
+  if (!(hi > lo)) return moves;
+  for (std::size_t k = 0; k + 1 < ps.size(); ++k) {
+    if (std::fabs(ps[k + 1].level - ps[k].level) <= tol) continue;
+    moves.push_back({ps[k].t1, x_per_volt * ps[k].level + x_offset, x_per_volt * ps[k + 1].level + x_offset, ps[k + 1].t0});
+  }
+  return moves;
+}
+
 namespace detail {
 
 void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
@@ -216,22 +267,8 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   }
   res.t_end_reached = tr.t.empty() ? 0.0 : tr.t.back();
   res.stats.integrator = integ->stats();
-  // One move: from the static displacement of the first drive level to that of the last one,
-  // starting where the drive first leaves its first value.
-  res.moves.clear();
-  const double v0 = drive.v.front(), v1 = drive.v.back();
-  double lo = v0, hi = v0;
-  for (double v : drive.v) lo = std::min(lo, v), hi = std::max(hi, v);
-  const double tol = 1e-6 * std::max(hi - lo, 1e-300);
-  if (std::fabs(v1 - v0) > tol) {
-    std::size_t i = 0;
-    while (i + 1 < drive.v.size() && std::fabs(drive.v[i + 1] - v0) <= tol) ++i;
-    std::size_t e = drive.v.size() - 1;
-    while (e > i && std::fabs(drive.v[e - 1] - v1) <= tol) --e;
-    const double f0 = plant.force(drive.t[i]) / sc.actuator.k;
-    reference::Move m{drive.t[i], x_per_v * v0 + f0, x_per_v * v1 + f0, drive.t[e]};
-    if (m.t_start <= res.t_end_reached) res.moves.push_back(m);
-  }
+  res.moves = drive_moves(drive, sc.actuator.dc_gain(), plant.force(t_out.front()) / sc.actuator.k);
+  std::erase_if(res.moves, [&](const reference::Move& m) { return m.t_start > res.t_end_reached; });
   res.metrics = evaluate_moves(res.trace, res.moves, sc);
   if (over > 0)
     res.warnings.push_back(

@@ -45,8 +45,8 @@ struct SimResult {
 
 /// Runs the scenario with the given options: the digital loop, or the scenario's drive when it
 /// has one (reference.type "drive"; then x_ref is the static displacement T/k V of the drive
-/// voltage, u and v_dac are 0, x_sensed and v_adc are the unquantised chain outputs, and one
-/// move from the first to the last drive level is evaluated). Throws std::invalid_argument for
+/// voltage, u and v_dac are 0, x_sensed and v_adc are the unquantised chain outputs, and the
+/// moves are those of drive_moves()). Throws std::invalid_argument for
 /// options that cannot run (for example the exact integrator with a base vibration through the
 /// sensor filter); divergence is reported in the result. Reuses `out`'s buffers (no trace
 /// allocation once they are large enough): for loops that run thousands of simulations.
@@ -55,6 +55,11 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& out);
 void simulate(const Scenario& sc, SimResult& out);
 /// simulate(sc, sc.sim, result).
 SimResult simulate(const Scenario& sc);
+
+/// The moves of a drive, for the metrics: between consecutive plateaus (runs within 0.5 % of the
+/// drive's range lasting >= 2 % of its duration; the first and last runs always count), from the
+/// end of one plateau to the next, levels mapped to static displacements x_per_volt V + x_offset.
+std::vector<reference::Move> drive_moves(const Drive& d, double x_per_volt, double x_offset);
 
 /// Result of a driven run: the outputs at the requested times.
 struct DrivenRun {
