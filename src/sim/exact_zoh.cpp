@@ -32,10 +32,13 @@ class ExactZoh final : public Integrator {
     if (h > 0.0) {
       const Entry& e = lookup(h);
       const InputVector u0 = plant_.input(t_, held_);
-      InputVector du = InputVector::Zero();
-      du[piezo::plant::kInV] = held_.v_slope * h;
-      if (force_ramps_) du[piezo::plant::kInForce] = plant_.force(t_out) - u0[piezo::plant::kInForce];
-      y_ = e.phi * y_ + e.gam * u0 + e.ramp * du;
+      y_ = e.phi * y_ + e.gam * u0;
+      if (held_.v_slope != 0.0 || force_ramps_) {  // first-order hold: the ramp part of the input
+        InputVector du = InputVector::Zero();
+        du[piezo::plant::kInV] = held_.v_slope * h;
+        if (force_ramps_) du[piezo::plant::kInForce] = plant_.force(t_out) - u0[piezo::plant::kInForce];
+        y_ += e.ramp * du;
+      }
       t_ = t_out;
       ++stats_.steps;
     }

@@ -33,14 +33,19 @@ double Plant::raw_current(const State& y, const InputVector& u) const {
 }
 
 double Plant::current(double t, const State& y, const Held& h) const {
-  const InputVector u = input(t, h);
-  if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * voltage_slope(t, h);
+  return current(y, input(t, h), voltage_slope(t, h));
+}
+
+double Plant::current(const State& y, const InputVector& u, double v_slope) const {
+  if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
   return std::clamp(raw_current(y, u), i_lo_, i_hi_);
 }
 
-bool Plant::current_limited(double t, const State& y, const Held& h) const {
+bool Plant::current_limited(double t, const State& y, const Held& h) const { return current_limited(y, input(t, h)); }
+
+bool Plant::current_limited(const State& y, const InputVector& u) const {
   if (!has_current_limit()) return false;
-  const double raw = raw_current(y, input(t, h));
+  const double raw = raw_current(y, u);
   return raw > i_hi_ || raw < i_lo_;
 }
 

@@ -63,8 +63,11 @@ class Plant {
   /// Actuator current: the description's (V_amp - H - Vc)/R clipped to the amplifier's limits,
   /// or T v + C dV/dt at the terminals.
   double current(double t, const State& y, const Held& h) const;
+  /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given.
+  double current(const State& y, const InputVector& u, double v_slope) const;
   /// True when the unclipped current is beyond a limit.
   bool current_limited(double t, const State& y, const Held& h) const;
+  bool current_limited(const State& y, const InputVector& u) const;
   /// Any output of the description (plant::kOut...) at t.
   double output(int which, double t, const State& y, const Held& h) const;
   /// Typical magnitude of each state (absolute tolerances, divergence checks).

@@ -142,15 +142,17 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   auto record = [&](double t, const State& s) {
     auto& tr = res.trace;
     namespace pl = piezo::plant;
-    const double I = plant.current(t, s, held);
-    const double va = plant.output(pl::kOutVamp, t, s, held);
+    const auto& d = plant.description();
+    const InputVector u = plant.input(t, held);
+    const double I = plant.current(s, u, 0.0);
+    const double va = d.output(pl::kOutVamp, s, u);
     tr.t.push_back(t);
     tr.x_ref.push_back(loop.x_ref());
     tr.x.push_back(s[kPos]);
-    tr.x_travel.push_back(plant.output(pl::kOutTravel, t, s, held));
+    tr.x_travel.push_back(d.output(pl::kOutTravel, s, u));
     tr.v.push_back(s[kVel]);
     tr.x_sensed.push_back(loop.x_sensed());
-    tr.v_sensor.push_back(plant.output(pl::kOutVsensor, t, s, held));
+    tr.v_sensor.push_back(d.output(pl::kOutVsensor, s, u));
     tr.v_adc.push_back(loop.v_adc());
     tr.u.push_back(loop.u());
     tr.v_dac.push_back(loop.v_dac());
@@ -158,8 +160,8 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     tr.vc.push_back(s[kVc]);
     tr.i.push_back(I);
     tr.p.push_back(va * I);
-    tr.f_ext.push_back(plant.force(t));
-    if (plant.current_limited(t, s, held)) ++res.stats.current_limited;
+    tr.f_ext.push_back(u[pl::kInForce]);
+    if (plant.current_limited(s, u)) ++res.stats.current_limited;
   };
   auto diverged = [&](double t, const State& s) -> bool {
     std::string why;
