@@ -190,3 +190,22 @@ TEST(Driven, MovesAreTheStepsBetweenPlateaus) {
   EXPECT_DOUBLE_EQ(m[1].t_ramp_end, 10.15e-3);
   EXPECT_NEAR(m[1].x_end, 9e-6, 1e-15);
 }
+
+TEST(Driven, TerminalCurrentIncludesTheChargingCurrent) {
+  // At the terminals I = dq/dt = T v + C dV/dt (q = C Vc + T x): on a 0 -> 150 V ramp over 1 ms,
+  // I - T v = C 150 V / 1 ms = 1.44 A, and 0 once the voltage is held.
+  const std::string dir = ::testing::TempDir();
+  { std::ofstream(dir + "/ramp.csv") << "t,V\n0,0\n1e-3,150\n3e-3,150\n"; }
+  const auto sc = load_scenario(cfg("default.json"),
+                                {"reference={\"type\":\"drive\",\"file\":\"" + dir + "/ramp.csv\",\"at\":\"terminals\"}",
+                                 "simulation.t_end=2ms", "simulation.output_dt=10us", "simulation.integrator=exact"});
+  const auto r = piezo::sim::simulate(sc);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const double C = sc.actuator.C, T = sc.actuator.T;
+  for (std::size_t n = 0; n < r.trace.size(); ++n) {
+    const double t = r.trace.t[n];
+    const double expect = t < 1e-3 - 1e-9 ? C * 150.0 / 1e-3 : 0.0;
+    ASSERT_NEAR(r.trace.i[n] - T * r.trace.v[n], expect, 1e-12) << t;
+    ASSERT_NEAR(r.trace.vc[n], t < 1e-3 ? 150.0 * t / 1e-3 : 150.0, 1e-9) << t;
+  }
+}
