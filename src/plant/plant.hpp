@@ -45,8 +45,9 @@ using StateMatrix = Eigen::Matrix<double, kStates, kStates>;
 using InputVector = Eigen::Matrix<double, kInputs, 1>;
 using InputMatrix = Eigen::Matrix<double, kStates, kInputs>;
 using OutputVector = Eigen::Matrix<double, kOutputs, 1>;
-using OutputMatrix = Eigen::Matrix<double, kOutputs, kStates>;
-using FeedthroughMatrix = Eigen::Matrix<double, kOutputs, kInputs>;
+// Row-major: single outputs are read row by row in the hot loops.
+using OutputMatrix = Eigen::Matrix<double, kOutputs, kStates, Eigen::RowMajor>;
+using FeedthroughMatrix = Eigen::Matrix<double, kOutputs, kInputs, Eigen::RowMajor>;
 
 /// Where the driving voltage V (input 0) enters.
 enum class InputAt {

@@ -24,8 +24,6 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
   scale_ << v, v, p_.stroke * std::sqrt(p_.k / p_.m), p_.stroke, vs, dr * vs;
 }
 
-InputVector Plant::input(double t, const Held& h) const { return pl::input(voltage(t, h), force(t), base(t, h)); }
-
 double Plant::raw_current(const State& y, const InputVector& u) const {
   // Eq. 5.1: I = (V_amp - H(q) - Vc)/R, q = C Vc + T x (H = 0 unless a hysteresis model is set).
   const double q = p_.C * y[kVc] + p_.T * y[kPos];
@@ -36,9 +34,13 @@ double Plant::current(double t, const State& y, const Held& h) const {
   return current(y, input(t, h), voltage_slope(t, h));
 }
 
-double Plant::current(const State& y, const InputVector& u, double v_slope) const {
+double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited) const {
+  if (limited) *limited = false;
   if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
-  return std::clamp(raw_current(y, u), i_lo_, i_hi_);
+  const double raw = raw_current(y, u);
+  const double I = std::clamp(raw, i_lo_, i_hi_);
+  if (limited) *limited = I != raw;
+  return I;
 }
 
 bool Plant::current_limited(double t, const State& y, const Held& h) const { return current_limited(y, input(t, h)); }

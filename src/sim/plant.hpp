@@ -53,7 +53,7 @@ class Plant {
   double force(double t) const { return d_force_ ? d_force_->at(t) : 0.0; }
   double base(double t, const Held& h) const { return d_base_ ? d_base_->at(t, h.base_t0) : 0.0; }
   /// Input vector [V, F, 1, x_base] at t.
-  InputVector input(double t, const Held& h) const;
+  InputVector input(double t, const Held& h) const { return piezo::plant::input(voltage(t, h), force(t), base(t, h)); }
 
   /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2).
   void derivatives(double t, const State& y, const Held& h, State& dy) const;
@@ -63,8 +63,9 @@ class Plant {
   /// Actuator current: the description's (V_amp - H - Vc)/R clipped to the amplifier's limits,
   /// or T v + C dV/dt at the terminals.
   double current(double t, const State& y, const Held& h) const;
-  /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given.
-  double current(const State& y, const InputVector& u, double v_slope) const;
+  /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given;
+  /// `limited` (if given) says whether the clamp was active.
+  double current(const State& y, const InputVector& u, double v_slope, bool* limited = nullptr) const;
   /// True when the unclipped current is beyond a limit.
   bool current_limited(double t, const State& y, const Held& h) const;
   bool current_limited(const State& y, const InputVector& u) const;

@@ -144,7 +144,8 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     namespace pl = piezo::plant;
     const auto& d = plant.description();
     const InputVector u = plant.input(t, held);
-    const double I = plant.current(s, u, 0.0);
+    bool limited = false;
+    const double I = plant.current(s, u, 0.0, &limited);
     const double va = d.output(pl::kOutVamp, s, u);
     tr.t.push_back(t);
     tr.x_ref.push_back(loop.x_ref());
@@ -161,7 +162,7 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     tr.i.push_back(I);
     tr.p.push_back(va * I);
     tr.f_ext.push_back(u[pl::kInForce]);
-    if (plant.current_limited(s, u)) ++res.stats.current_limited;
+    if (limited) ++res.stats.current_limited;
   };
   auto diverged = [&](double t, const State& s) -> bool {
     std::string why;
