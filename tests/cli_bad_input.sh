@@ -25,6 +25,7 @@ check out-of-range "chain.divider.ratio: expected <= 1" "$src/configs/default.js
 check bad-set "--set expects path=value" "$src/configs/default.json" --set actuator.m
 check computation-delay "controller.computation_delay: expected 0 <= delay <= one sample" "$src/configs/default.json" --set controller.computation_delay=30us
 check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
+check at-without-drive "reference.at: applies to a drive reference only" "$src/configs/default.json" --set reference.at=terminals
 check drive-at "reference.at" "$src/configs/default.json" --set 'reference={"type":"drive","file":"x.csv","at":"probe"}'
 # An unstable loop stops early with status diverged and exit code 2.
 "$bin" run "$src/configs/default.json" --out "$tmp/div" --json --set 'controller.tf="5 (z-0.7)/(z-1)"' \

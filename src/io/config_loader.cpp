@@ -283,6 +283,8 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
   // --- reference and triggers
   const json& r = d["reference"];
   const auto rtype = r["type"].get<std::string>();
+  if (rtype != "drive" && (r.contains("at") || r.contains("hold")))
+    throw ConfigError(r.contains("at") ? "reference.at" : "reference.hold", "applies to a drive reference only");
   if (rtype == "trapezoid") {
     reference::Trapezoid tz;
     tz.x_start = num(r, "x_start", tz.x_start);
