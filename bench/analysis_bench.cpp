@@ -6,7 +6,7 @@
 #include "io/config_loader.hpp"
 #include "analysis/loop_analysis.hpp"
 #include "analysis/loop_evaluator.hpp"
-#include "lti/plant_model.hpp"
+#include "plant/state_space.hpp"
 
 namespace {
 const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/table4.3-notch.json";
@@ -74,7 +74,7 @@ void StepOnly(benchmark::State& state) {
 void C2dTustin(benchmark::State& state) {
   const auto cfg = piezo::io::load_config(kConfig);
   const auto& sc = cfg.scenario;
-  const auto ss = piezo::lti::plant_state_space(sc, false);
+  const auto ss = piezo::plant::plant_state_space(sc, false);
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::c2d_tf(ss, 20e-6, {}).den[1]);
 }
 }  // namespace

@@ -15,19 +15,23 @@ add_library(piezo
   control/controller.cpp
   control/tf_expression.cpp
   reference/trajectory.cpp
+  reference/drive.cpp
   disturbance/disturbance.cpp
   metrics/move_metrics.cpp
   lti/polynomial.cpp
   lti/system.cpp
   lti/discretize.cpp
   lti/margins.cpp
-  lti/plant_model.cpp
+  plant/plant.cpp
+  plant/state_space.cpp
   analysis/loop_evaluator.cpp
   analysis/loop_analysis.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp
   sim/exact_zoh.cpp
+  sim/options.cpp
+  sim/driven.cpp
   sim/simulator.cpp
   scenario/scenario.cpp
   config/schema.cpp

@@ -9,7 +9,7 @@
 #include <fmt/format.h>
 
 #include "lti/discretize.hpp"
-#include "lti/plant_model.hpp"
+#include "plant/state_space.hpp"
 #include "reference/trajectory.hpp"
 
 namespace piezo::analysis {
@@ -94,16 +94,19 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
     : loop_(loop), report_(report), hcb_(sc.hcb) {
   loop_.validate();
   report_.validate();
-  const lti::StateSpace ss = lti::plant_state_space(sc, loop_.chain_dynamics);
+  const lti::StateSpace ss = plant::plant_state_space(sc, loop_.chain_dynamics);
   plant_c_ = lti::to_rational(ss);
   plant_bw_hz_ = lti::bandwidth(plant_c_) / (2.0 * M_PI);
   plant_peak_ = lti::peak_gain(plant_c_);
   Ts_ = sc.controller.sample_time();
   if (loop_.domain == Domain::continuous) {
+    if (sc.controller.computation_delay() > 0.0)
+      throw std::invalid_argument("controller.computation_delay: a computation delay needs the discrete domain");
     plant_ = plant_c_;
     return;
   }
-  plant_ = lti::with_delay(lti::c2d_tf(ss, Ts_, lti::C2dOptions{loop_.method, loop_.prewarp_hz}),
+  // The computation delay (ADC sample to DAC update) is a fractional input delay of the plant.
+  plant_ = lti::with_delay(lti::c2d_tf(ss, Ts_, lti::C2dOptions{loop_.method, loop_.prewarp_hz, sc.controller.computation_delay()}),
                            loop_.plant_delay_samples);
 
   n_step_ = static_cast<std::size_t>(std::floor(report_.step_duration / Ts_ + 1e-9)) + 1;

@@ -21,6 +21,7 @@ Controller::Controller(const ControllerDesign& d) {
     gain *= sd.gain;
   }
   *this = Controller(gain, std::move(secs), d.sample_time(), d.structure, d.saturation, d.delay_samples);
+  set_computation_delay(d.computation_delay);
   design_ = d;
 }
 
@@ -49,6 +50,14 @@ Controller::Controller(double gain, std::vector<Section> sections, double Ts, St
   if (sat_.min && sat_.max && !(*sat_.max > *sat_.min))
     throw std::invalid_argument("controller.saturation: max must exceed min");
   reset();
+}
+
+void Controller::set_computation_delay(double tau) {
+  if (!(tau >= 0.0) || tau > Ts_ * (1.0 + 1e-12))
+    throw std::invalid_argument(
+        fmt::format("controller.computation_delay: expected 0 <= delay <= one sample ({:g} s), got {:g} s", Ts_, tau));
+  computation_delay_ = std::min(tau, Ts_);
+  design_.computation_delay = computation_delay_;
 }
 
 Controller Controller::open_loop(double Ts) { return Controller(1.0, {}, Ts, Structure::feedforward); }

@@ -309,6 +309,8 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
   // --- reference and triggers
   const json& r = d["reference"];
   const auto rtype = r["type"].get<std::string>();
+  if (rtype != "drive" && (r.contains("at") || r.contains("hold")))
+    throw ConfigError(r.contains("at") ? "reference.at" : "reference.hold", "applies to a drive reference only");
   if (rtype == "trapezoid") {
     reference::Trapezoid tz;
     tz.x_start = num(r, "x_start", tz.x_start);
@@ -326,6 +328,14 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     if (!r.contains("x1")) throw ConfigError("reference.x1", "required for a step");
     st.x1 = r["x1"].get<double>();
     sc.reference = st;
+  } else if (rtype == "drive") {  // a sampled voltage replayed instead of the digital loop
+    if (!r.contains("file")) throw ConfigError("reference.file", "required for a drive (CSV: t [s], V [V])");
+    reference::Drive dv;
+    dv.file = std::filesystem::absolute(resolve(r["file"].get<std::string>())).lexically_normal().string();
+    read_two_columns(dv.file, dv.t, dv.v);
+    dv.at = r.value("at", "amplifier_output") == "terminals" ? reference::DriveAt::terminals : reference::DriveAt::amplifier_output;
+    dv.hold = r.value("hold", "linear") == "zoh" ? reference::DriveHold::zoh : reference::DriveHold::linear;
+    sc.drive = std::move(dv);
   } else {
     if (!r.contains("file")) throw ConfigError("reference.file", "required for a pwl reference");
     reference::Pwl pw;
@@ -388,6 +398,9 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     cfg.sim.rtol = num(s, "rtol", cfg.sim.rtol);
     cfg.sim.atol = num(s, "atol", cfg.sim.atol);
     cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);
+    cfg.sim.max_step = num(s, "max_step", cfg.sim.max_step);
+    cfg.sim.max_order = s.value("max_order", cfg.sim.max_order);
+    cfg.sim.initial_step = num(s, "initial_step", cfg.sim.initial_step);
     cfg.sim.divergence_factor = num(s, "divergence_factor", cfg.sim.divergence_factor);
   }
   try {

@@ -107,6 +107,13 @@ json config_to_json(const Config& c, const std::string& target_dir) {
     const auto& pw = std::get<reference::Pwl>(sc.reference);
     j["reference"] = {{"type", "pwl"}, {"file", relative_to(pw.file, target_dir)}};
   }
+  if (sc.drive) {
+    const auto& dv = *sc.drive;
+    j["reference"] = {{"type", "drive"}, {"file", relative_to(dv.file, target_dir)},
+                      {"at", dv.at == reference::DriveAt::terminals ? "terminals" : "amplifier_output"},
+                      {"hold", dv.hold == reference::DriveHold::zoh ? "zoh" : "linear"}};
+    j.erase("triggers");
+  }
 
   json dist = json::object();
   if (const auto& b = sc.disturbance.base) {
@@ -130,7 +137,8 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   const auto& s = c.sim;
   j["simulation"] = {{"t_end", s.t_end}, {"output_dt", s.output_dt},
                      {"integrator", s.integrator == sim::IntegratorKind::exact ? "exact" : "cvode"},
-                     {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps},
+                     {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps}, {"max_step", s.max_step},
+                     {"max_order", s.max_order}, {"initial_step", s.initial_step},
                      {"divergence_factor", s.divergence_factor}};
   const auto& o = c.analysis.loop;
   const auto& rp = c.analysis.report;

@@ -34,7 +34,7 @@ std::vector<std::string> Scenario::problems() const {
 bool Scenario::same_as(const Scenario& o) const {
   return actuator == o.actuator && chain == o.chain && controller.design() == o.controller.design() &&
          reference == o.reference && triggers == o.triggers && disturbance == o.disturbance && hcb == o.hcb &&
-         metrics == o.metrics;
+         metrics == o.metrics && drive == o.drive;
 }
 
 }  // namespace piezo

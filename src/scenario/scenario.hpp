@@ -13,6 +13,7 @@
 #include "disturbance/disturbance.hpp"
 #include "metrics/move_metrics.hpp"
 #include "model/actuator.hpp"
+#include "reference/drive.hpp"
 #include "reference/trajectory.hpp"
 
 namespace piezo {
@@ -30,6 +31,10 @@ struct Scenario {
   disturbance::Disturbances disturbance;
   std::optional<metrics::Hcb> hcb;
   metrics::Options metrics;
+
+  /// reference.type "drive": a sampled voltage replayed through the plant instead of the digital
+  /// loop (controller, reference and triggers unused).
+  std::optional<reference::Drive> drive;
 
   /// The SAFETY/CHARGE/RELEASE schedule the controller sees (explicit signals, else the trapezoid's).
   reference::Triggers resolved_triggers() const { return triggers.resolve(reference); }
