@@ -1,6 +1,9 @@
 // One full linear analysis of the Table 4.3 PI + notch loop (Tustin plant, 50 kHz): c2d, every
 // margin, bandwidth, closed-loop poles and zeros, 10 ms step response with its metrics; no Bode
 // grid, no output. The parts are timed separately too. Run: build/bin/analysis_bench
+#include <array>
+#include <vector>
+
 #include <benchmark/benchmark.h>
 
 #include "io/config_loader.hpp"
@@ -47,6 +50,45 @@ void EvaluatePiNotch(benchmark::State& state) {
   state.counters["rise_us"] = s.step.rise * 1e6;
 }
 
+// The parts of one evaluate(C), on the loop the evaluator built (the split of EvaluatePiNotch).
+piezo::analysis::LoopEvaluator& evaluated() {
+  static const auto sc = piezo::io::load_scenario(kConfig);
+  static piezo::analysis::LoopEvaluator ev(sc, options(sc).loop, options(sc).report);
+  ev.evaluate(sc.controller);
+  return ev;
+}
+void EvalPartPoles(benchmark::State& state) {
+  auto& ev = evaluated();
+  std::array<piezo::lti::Complex, 32> z;
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::poly_roots_z_to(ev.closed().den, z));
+}
+void EvalPartMargins(benchmark::State& state) {
+  auto& ev = evaluated();
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::nearest_margins(ev.loop()).pm.value);
+}
+void EvalPartBandwidth(benchmark::State& state) {
+  auto& ev = evaluated();
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::bandwidth(ev.closed()));
+}
+void EvalPartSensitivityPeak(benchmark::State& state) {
+  auto& ev = evaluated();
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::peak_gain(ev.sensitivity()).value);
+}
+void EvalPartStepFilter(benchmark::State& state) {  // the difference equation over the 10 ms window
+  auto& ev = evaluated();
+  std::vector<double> u(ev.step_y().size(), 1.0), y(u.size());
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::filter(ev.closed(), u, y));
+}
+void EvalPartStepMetrics(benchmark::State& state) {  // one metrics::evaluate on that window
+  auto& ev = evaluated();
+  piezo::metrics::CurveView cv;
+  cv.t = ev.step_t().data();
+  cv.y = ev.step_y().data();
+  cv.n = ev.step_y().size();
+  for (auto _ : state)
+    benchmark::DoNotOptimize(piezo::metrics::evaluate(cv, 0.0, cv.t[cv.n - 1], 0.0, 1.0, {0.02}).rise);
+}
+
 void FullAnalysisPiNotchChainZoh(benchmark::State& state) {  // ch. 5 loop: 5 plant states, delay, ZOH
   const auto sc = piezo::io::load_scenario(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json");
   auto o = options(sc);
@@ -75,6 +117,12 @@ void C2dTustin(benchmark::State& state) {
 
 BENCHMARK(FullAnalysisPiNotch)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvaluatePiNotch)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartPoles)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartMargins)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartBandwidth)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartSensitivityPeak)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartStepFilter)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartStepMetrics)->Unit(benchmark::kMicrosecond);
 BENCHMARK(FullAnalysisPiNotchChainZoh)->Unit(benchmark::kMicrosecond);
 BENCHMARK(MarginsOnly)->Unit(benchmark::kMicrosecond);
 BENCHMARK(StepOnly)->Unit(benchmark::kMicrosecond);

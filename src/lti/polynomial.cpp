@@ -369,9 +369,10 @@ std::size_t poly_roots_z_to(PolyView p_in, std::span<Complex> z) {
   // Polish each root by Newton's method on p itself, evaluated in double-double, taking a step
   // only while it shrinks |p| and stays well inside the distance to the nearest other root.
   for (std::size_t i = 0; i < count; ++i) {
-    double sep = HUGE_VAL;
+    double sep2 = HUGE_VAL;  // squared distance to the nearest other root
     for (std::size_t j = 0; j < count; ++j)
-      if (j != i) sep = std::min(sep, std::abs(z[i] - z[j]));
+      if (j != i) sep2 = std::min(sep2, std::norm(z[i] - z[j]));
+    const double sep = std::sqrt(sep2);
     Complex v = poly_eval_accurate(p, z[i]);  // carried over from the accepted step
     for (int it = 0; it < 3; ++it) {
       Complex plain, d;

@@ -1,6 +1,8 @@
 #include "lti/system.hpp"
 
+#include <array>
 #include <cmath>
+#include <utility>
 #include <limits>
 #include <stdexcept>
 
@@ -80,6 +82,30 @@ Rational to_rational(const RationalView& v) {
   return r;
 }
 
+namespace {
+// The TDF-II recursion with the order known at compile time: the state stays in registers.
+template <std::size_t N>
+std::size_t filter_fixed(const double* b, const double* a, std::span<const double> u, std::span<double> y,
+                         std::size_t n, double limit) {
+  std::array<double, N + 1> st{};
+  for (std::size_t k = 0; k < n; ++k) {
+    const double uk = u[k];
+    const double yk = b[0] * uk + st[0];
+    for (std::size_t i = 0; i < N; ++i) st[i] = b[i + 1] * uk - a[i + 1] * yk + st[i + 1];
+    y[k] = yk;
+    if (!std::isfinite(yk) || std::abs(yk) > limit) return k + 1;
+  }
+  return n;
+}
+template <std::size_t... I>
+std::size_t filter_dispatch(std::size_t order, const double* b, const double* a, std::span<const double> u,
+                            std::span<double> y, std::size_t n, double limit, std::index_sequence<I...>) {
+  std::size_t r = 0;
+  const bool done = ((order == I && (r = filter_fixed<I>(b, a, u, y, n, limit), true)) || ...);
+  return done ? r : static_cast<std::size_t>(-1);
+}
+}  // namespace
+
 std::size_t filter(const RationalView& H, std::span<const double> u, std::span<double> y, double limit) {
   const PolyView den = poly_trim_view(H.den, 0.0), nt = poly_trim_view(H.num, 0.0);
   const std::size_t order = den.size() - 1;
@@ -87,10 +113,14 @@ std::size_t filter(const RationalView& H, std::span<const double> u, std::span<d
   for (std::size_t i = 0; i < nt.size(); ++i) num[num.size() - nt.size() + i] = nt[i] / den[0];
   for (std::size_t i = 0; i < den.size(); ++i) a[i] = den[i] / den[0];
   const std::size_t n = std::min(u.size(), y.size());
+  const double* b = num.data();
+  const double* af = a.data();
+  if (order <= 16) return filter_dispatch(order, b, af, u, y, n, limit, std::make_index_sequence<17>{});
+  double* st = s.data();
   for (std::size_t k = 0; k < n; ++k) {
     const double uk = u[k];
-    const double yk = num[0] * uk + s[0];
-    for (std::size_t i = 0; i < order; ++i) s[i] = num[i + 1] * uk - a[i + 1] * yk + s[i + 1];
+    const double yk = b[0] * uk + st[0];
+    for (std::size_t i = 0; i < order; ++i) st[i] = b[i + 1] * uk - af[i + 1] * yk + st[i + 1];
     y[k] = yk;
     if (!std::isfinite(yk) || std::abs(yk) > limit) return k + 1;
   }

@@ -34,11 +34,14 @@ MoveMetrics evaluate(const CurveView& c, double t0, double t_end, double y0, dou
   m.t_sw_from_ref = t100 - t0;
 
   std::size_t ipk = first;
-  for (std::size_t i = first; i < last; ++i)
-    if (p(i) > p(ipk)) ipk = i;
-  m.overshoot_pct = std::max(0.0, p(ipk) - 1.0) * 100.0;
+  double p_top = p(first);
+  for (std::size_t i = first; i < last; ++i) {
+    const double pv = p(i);
+    if (pv > p_top) ipk = i, p_top = pv;
+  }
+  m.overshoot_pct = std::max(0.0, p_top - 1.0) * 100.0;
   m.t_peak = c.t[ipk] - t0;
-  double pmin = p(ipk);
+  double pmin = p_top;
   for (std::size_t i = ipk; i < last; ++i) pmin = std::min(pmin, p(i));
   m.undershoot_pct = std::max(0.0, 1.0 - pmin) * 100.0;
 
