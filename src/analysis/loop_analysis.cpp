@@ -72,11 +72,12 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   res.stable = s.stable;
   res.max_pole_radius = s.max_pole_radius;
   res.max_pole_real = s.max_pole_real;
-  res.poles.assign(ev.poles().begin(), ev.poles().end());
+  res.poles = describe_roots(res.closed, res.closed.den);
+  double nearest = HUGE_VAL;  // the summary's dominant pole in the full list
   for (std::size_t i = 0; i < res.poles.size() && s.has_dominant; ++i)
-    if (res.poles[i].v == s.dominant.v) {
+    if (std::abs(res.poles[i].v - s.dominant.v) < nearest) {
+      nearest = std::abs(res.poles[i].v - s.dominant.v);
       res.dominant = static_cast<int>(i);
-      break;
     }
   res.zeros = describe_roots(res.closed, res.closed.num);
   res.plant_poles = describe_roots(res.plant, res.plant.den);

@@ -219,7 +219,16 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
   s.feedback = feedback_;
   const RationalView T = closed();
   // Closed-loop poles; stability from them, the dominant one decays slowest (largest Re s).
-  n_poles_ = discrete ? lti::poly_roots_z_to(T.den, roots_) : lti::poly_roots_to(T.den, roots_);
+  // Only the largest ones need the double-double polish: they set the radius and hold the
+  // dominant pole (Re s = ln|z| / Ts is largest there, and a conjugate has the same |z|).
+  n_poles_ = discrete ? lti::poly_roots_z_to(T.den, roots_, false) : lti::poly_roots_to(T.den, roots_);
+  if (discrete) {
+    double rmax = 0.0;
+    for (std::size_t i = 0; i < n_poles_; ++i) rmax = std::max(rmax, std::abs(roots_[i]));
+    const std::span<Complex> z(roots_.data(), n_poles_);
+    for (std::size_t i = 0; i < n_poles_; ++i)
+      if (std::abs(roots_[i]) >= (1.0 - 1e-6) * rmax) lti::poly_polish_root_z(T.den, z, i);
+  }
   for (std::size_t i = 0; i < n_poles_; ++i) poles_[i] = describe_root(T, roots_[i]);
   std::sort(poles_.begin(), poles_.begin() + static_cast<long>(n_poles_), root_order);
   double radius = 0.0, real = -HUGE_VAL, slowest = -HUGE_VAL;

@@ -112,7 +112,8 @@ class LoopEvaluator {
   lti::RationalView loop() const;         ///< L = C G
   lti::RationalView closed() const;       ///< r -> y: T = L/(1+L), or C G for a feed-forward C
   lti::RationalView sensitivity() const;  ///< S = 1/(1+L)
-  /// Closed-loop poles sorted by root_order.
+  /// Closed-loop poles sorted by root_order. Discrete: only those within 1e-6 of the largest
+  /// radius are polished in double-double (analyze() lists all poles polished).
   std::span<const Root> poles() const { return {poles_.data(), n_poles_}; }
   /// Unit-step response samples (t from 0) and the reference-move response (t from the move's first sample).
   std::span<const double> step_t() const;

@@ -353,7 +353,7 @@ Poly poly_bilinear(const Poly& p, std::size_t n) {
   return out;
 }
 
-std::size_t poly_roots_z_to(PolyView p_in, std::span<Complex> z) {
+std::size_t poly_roots_z_to(PolyView p_in, std::span<Complex> z, bool polish) {
   const PolyView p = poly_trim_view(p_in, 0.0);
   const int n = poly_degree(p);
   if (n <= 0) return 0;
@@ -366,29 +366,35 @@ std::size_t poly_roots_z_to(PolyView p_in, std::span<Complex> z) {
   for (std::size_t i = 0; i < nw; ++i) z[i] = (1.0 + z[i]) / (1.0 - z[i]);
   for (std::size_t i = nw; i < static_cast<std::size_t>(n); ++i) z[i] = Complex(-1.0, 0.0);
   const std::size_t count = static_cast<std::size_t>(n);
-  // Polish each root by Newton's method on p itself, evaluated in double-double, taking a step
-  // only while it shrinks |p| and stays well inside the distance to the nearest other root.
   for (std::size_t i = 0; i < count; ++i) {
-    double sep2 = HUGE_VAL;  // squared distance to the nearest other root
-    for (std::size_t j = 0; j < count; ++j)
-      if (j != i) sep2 = std::min(sep2, std::norm(z[i] - z[j]));
-    const double sep = std::sqrt(sep2);
-    Complex v = poly_eval_accurate(p, z[i]);  // carried over from the accepted step
-    for (int it = 0; it < 3; ++it) {
-      Complex plain, d;
-      poly_eval_d(p, z[i], plain, d);
-      if (d == 0.0) break;
-      const Complex step = v / d;
-      if (!(std::abs(step) < 0.1 * sep)) break;
-      const Complex next = z[i] - step;
-      const Complex v_next = poly_eval_accurate(p, next);
-      if (!(std::abs(v_next) < std::abs(v))) break;
-      z[i] = next;
-      v = v_next;
-    }
-    if (std::abs(z[i].imag()) <= 1e-14 * std::abs(z[i])) z[i].imag(0.0);
+    if (polish) poly_polish_root_z(p, z.first(count), i);
+    else if (std::abs(z[i].imag()) <= 1e-14 * std::abs(z[i])) z[i].imag(0.0);
   }
   return count;
+}
+
+void poly_polish_root_z(PolyView p_in, std::span<Complex> z, std::size_t i) {
+  const PolyView p = poly_trim_view(p_in, 0.0);
+  // Newton's method on p itself, evaluated in double-double, taking a step only while it shrinks
+  // |p| and stays well inside the distance to the nearest other root.
+  double sep2 = HUGE_VAL;  // squared distance to the nearest other root
+  for (std::size_t j = 0; j < z.size(); ++j)
+    if (j != i) sep2 = std::min(sep2, std::norm(z[i] - z[j]));
+  const double sep = std::sqrt(sep2);
+  Complex v = poly_eval_accurate(p, z[i]);  // carried over from the accepted step
+  for (int it = 0; it < 3; ++it) {
+    Complex plain, d;
+    poly_eval_d(p, z[i], plain, d);
+    if (d == 0.0) break;
+    const Complex step = v / d;
+    if (!(std::abs(step) < 0.1 * sep)) break;
+    const Complex next = z[i] - step;
+    const Complex v_next = poly_eval_accurate(p, next);
+    if (!(std::abs(v_next) < std::abs(v))) break;
+    z[i] = next;
+    v = v_next;
+  }
+  if (std::abs(z[i].imag()) <= 1e-14 * std::abs(z[i])) z[i].imag(0.0);
 }
 
 std::vector<Complex> poly_roots_z(const Poly& p) {

@@ -85,8 +85,13 @@ void poly_bilinear_to(PolyView p, std::size_t n, std::span<double> out);
 /// clusters near z = 1 that fast sampling produces. Roots the map sends to w = infinity are z = -1.
 std::vector<Complex> poly_roots_z(const Poly& p);
 /// The same into out (capacity >= degree of p); returns the number of roots. No allocation up to
-/// degree kStackDegree.
-std::size_t poly_roots_z_to(PolyView p, std::span<Complex> out);
+/// degree kStackDegree. With polish = false the roots are left as the w-plane solve gives them
+/// (for a caller that polishes only the few it needs).
+std::size_t poly_roots_z_to(PolyView p, std::span<Complex> out, bool polish = true);
+/// Polishes roots[i] of p by Newton's method in double-double (steps that shrink |p| and stay
+/// within a tenth of the distance to the nearest other root); snaps a rounding-level imaginary
+/// part to zero.
+void poly_polish_root_z(PolyView p, std::span<Complex> roots, std::size_t i);
 /// q(x) = p(-x).
 Poly poly_reflect_sign(const Poly& p);
 
