@@ -1,6 +1,7 @@
 // One full linear analysis of the Table 4.3 PI + notch loop (Tustin plant, 50 kHz): c2d, every
 // margin, bandwidth, closed-loop poles and zeros, 10 ms step response with its metrics; no Bode
-// grid, no output. The parts are timed separately too. Run: build/bin/analysis_bench
+// grid, no output. Then the loop evaluator's evaluate(C) on the same loop and its parts
+// (EvalPart*). Run: build/bin/analysis_bench --benchmark_repetitions=5
 #include <array>
 #include <vector>
 
@@ -57,10 +58,20 @@ piezo::analysis::LoopEvaluator& evaluated() {
   ev.evaluate(sc.controller);
   return ev;
 }
-void EvalPartPoles(benchmark::State& state) {
+void EvalPartPoles(benchmark::State& state) {  // closed-loop poles in the w-plane, unpolished
   auto& ev = evaluated();
   std::array<piezo::lti::Complex, 32> z;
-  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::poly_roots_z_to(ev.closed().den, z));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::poly_roots_z_to(ev.closed().den, z, false));
+}
+void EvalPartPolishOne(benchmark::State& state) {  // the double-double polish of one of them
+  auto& ev = evaluated();
+  std::array<piezo::lti::Complex, 32> z0, z;
+  const std::size_t n = piezo::lti::poly_roots_z_to(ev.closed().den, z0, false);
+  for (auto _ : state) {
+    z = z0;
+    piezo::lti::poly_polish_root_z(ev.closed().den, std::span(z.data(), n), 0);
+    benchmark::DoNotOptimize(z.data());
+  }
 }
 void EvalPartMargins(benchmark::State& state) {
   auto& ev = evaluated();
@@ -118,6 +129,7 @@ void C2dTustin(benchmark::State& state) {
 BENCHMARK(FullAnalysisPiNotch)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvaluatePiNotch)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartPoles)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartPolishOne)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartMargins)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartBandwidth)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartSensitivityPeak)->Unit(benchmark::kMicrosecond);

@@ -117,6 +117,18 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
                {"t_peak_s", num_or_null(m.t_peak)},
                {"settling_s", num_or_null(m.settling)},
                {"settling_band", r.options.report.settling_band}};
+  if (r.has_move) {
+    const auto& mm = r.move.m;
+    j["move"] = {{"t_start_s", mm.t_start},
+                 {"x_start_m", mm.x_start},
+                 {"x_end_m", mm.x_end},
+                 {"bounded", r.move.bounded},
+                 {"t_sw_s", num_or_null(mm.t_sw)},
+                 {"rise_s", num_or_null(mm.rise)},
+                 {"overshoot_pct", r.move.bounded ? json(mm.overshoot_pct) : json(nullptr)},
+                 {"undershoot_pct", r.move.bounded ? json(mm.undershoot_pct) : json(nullptr)},
+                 {"settling_s", num_or_null(mm.settling)}};
+  }
   lti::Poly gn, gd;
   lti::actuator_tf_s(sc.actuator, gn, gd);
   j["transfer_functions"] = {{"actuator_eq4_2", {{"num", gn}, {"den", gd}, {"variable", "s"}, {"unit", "m/V"}}},
@@ -180,6 +192,11 @@ std::string analysis_table(const analysis::AnalysisResult& r, const Scenario& sc
                      r.step.final_value);
   else
     s += "  step       unbounded (unstable loop)\n";
+  if (r.has_move && r.move.bounded) {
+    const auto& mm = r.move.m;
+    s += fmt::format("  move       {:.3g} -> {:.3g} um at {}: t_sw {}, overshoot {:.2f} %, undershoot {:.2f} % (linear)\n",
+                     mm.x_start * 1e6, mm.x_end * 1e6, ft(mm.t_start), ft(mm.t_sw), mm.overshoot_pct, mm.undershoot_pct);
+  }
   for (const auto& n : r.notes) s += "  note: " + n + "\n";
   return s;
 }
