@@ -114,26 +114,31 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
 
   // The reference as the co-simulation's controller samples it (the same generator, the same
   // t_n = n Ts): its last move that starts within simulation.t_end, then step_duration of it.
-  reference::Generator gen(sc.reference, sc.triggers, Ts_);
+  // A first pass finds the moves, a second one keeps the samples of the window.
   const double eps_t = 1e-9 * Ts_;
-  std::vector<double> xr;
-  long n = 0;
-  for (; static_cast<double>(n) * Ts_ <= sc.sim.t_end + eps_t; ++n) xr.push_back(gen.sample(static_cast<double>(n) * Ts_));
-  std::vector<reference::Move> moves = gen.moves();
+  std::vector<reference::Move> moves;
+  {
+    reference::Generator gen(sc.reference, sc.triggers, Ts_);
+    for (long n = 0; static_cast<double>(n) * Ts_ <= sc.sim.t_end + eps_t; ++n) gen.sample(static_cast<double>(n) * Ts_);
+    moves = gen.moves();
+  }
   std::erase_if(moves, [&](const reference::Move& m) { return m.t_start > sc.sim.t_end; });
   if (moves.empty() || moves.back().x_end == moves.back().x_start) return;
   move_ = moves.back();
   has_move_ = true;
   const auto n0 = static_cast<std::size_t>(std::ceil(move_.t_start / Ts_ - 1e-9));
-  for (; xr.size() < n0 + n_step_; ++n) xr.push_back(gen.sample(static_cast<double>(n) * Ts_));
   const double span = move_.x_end - move_.x_start;
   move_r_.resize(n_step_);
   move_t_.resize(n_step_);
   move_y_.assign(n_step_, 0.0);
   move_is_step_ = true;
-  for (std::size_t k = 0; k < n_step_; ++k) {
-    move_r_[k] = (xr[n0 + k] - move_.x_start) / span;
-    move_t_[k] = static_cast<double>(n0 + k) * Ts_;
+  reference::Generator gen(sc.reference, sc.triggers, Ts_);
+  for (std::size_t n = 0; n < n0 + n_step_; ++n) {
+    const double x = gen.sample(static_cast<double>(n) * Ts_);
+    if (n < n0) continue;
+    const std::size_t k = n - n0;
+    move_r_[k] = (x - move_.x_start) / span;
+    move_t_[k] = static_cast<double>(n) * Ts_;
     if (move_r_[k] != 1.0) move_is_step_ = false;
   }
 }

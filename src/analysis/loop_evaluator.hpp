@@ -24,6 +24,7 @@
 #include "lti/polynomial.hpp"
 #include "lti/system.hpp"
 #include "metrics/move_metrics.hpp"
+#include "reference/trajectory.hpp"
 #include "scenario/scenario.hpp"
 
 namespace piezo::analysis {
