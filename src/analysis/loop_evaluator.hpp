@@ -74,7 +74,8 @@ struct LoopSummary {
   bool move_bounded = false;
   /// Linear response to the reference's last move (trapezoid tail ramp, step, or pwl move) as the
   /// controller samples it, from rest at the move's start level, over step_duration: metrics from
-  /// move.x_start to move.x_end as the co-simulation reports them.
+  /// move.x_start to move.x_end as the co-simulation reports them. y is the loop's output, the
+  /// sensed position: the travel itself when the sensor and divider have no dynamics.
   metrics::MoveMetrics move;
 };
 
