@@ -117,26 +117,31 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
 
   // The reference as the co-simulation's controller samples it (the same generator, the same
   // t_n = n Ts): its last move that starts within simulation.t_end, then step_duration of it.
-  reference::Generator gen(sc.reference, sc.resolved_triggers(), Ts_);
+  // A first pass finds the moves, a second one keeps the samples of the window.
   const double eps_t = 1e-9 * Ts_;
-  std::vector<double> xr;
-  long n = 0;
-  for (; static_cast<double>(n) * Ts_ <= report_.reference_end + eps_t; ++n) xr.push_back(gen.sample(static_cast<double>(n) * Ts_));
-  std::vector<reference::Move> moves = gen.moves();
+  std::vector<reference::Move> moves;
+  {
+    reference::Generator gen(sc.reference, sc.resolved_triggers(), Ts_);
+    for (long n = 0; static_cast<double>(n) * Ts_ <= report_.reference_end + eps_t; ++n) gen.sample(static_cast<double>(n) * Ts_);
+    moves = gen.moves();
+  }
   std::erase_if(moves, [&](const reference::Move& m) { return m.t_start > report_.reference_end; });
   if (moves.empty() || moves.back().x_end == moves.back().x_start) return;
   move_ = moves.back();
   has_move_ = true;
   const auto n0 = static_cast<std::size_t>(std::ceil(move_.t_start / Ts_ - 1e-9));
-  for (; xr.size() < n0 + n_step_; ++n) xr.push_back(gen.sample(static_cast<double>(n) * Ts_));
   const double span = move_.x_end - move_.x_start;
   move_r_.resize(n_step_);
   move_t_.resize(n_step_);
   move_y_.assign(n_step_, 0.0);
   move_is_step_ = true;
-  for (std::size_t k = 0; k < n_step_; ++k) {
-    move_r_[k] = (xr[n0 + k] - move_.x_start) / span;
-    move_t_[k] = static_cast<double>(n0 + k) * Ts_;
+  reference::Generator gen(sc.reference, sc.resolved_triggers(), Ts_);
+  for (std::size_t n = 0; n < n0 + n_step_; ++n) {
+    const double x = gen.sample(static_cast<double>(n) * Ts_);
+    if (n < n0) continue;
+    const std::size_t k = n - n0;
+    move_r_[k] = (x - move_.x_start) / span;
+    move_t_[k] = static_cast<double>(n) * Ts_;
     if (move_r_[k] != 1.0) move_is_step_ = false;
   }
 }
@@ -222,7 +227,16 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
   s.feedback = feedback_;
   const RationalView T = closed();
   // Closed-loop poles; stability from them, the dominant one decays slowest (largest Re s).
-  n_poles_ = discrete ? lti::poly_roots_z_to(T.den, roots_) : lti::poly_roots_to(T.den, roots_);
+  // Only the largest ones need the double-double polish: they set the radius and hold the
+  // dominant pole (Re s = ln|z| / Ts is largest there, and a conjugate has the same |z|).
+  n_poles_ = discrete ? lti::poly_roots_z_to(T.den, roots_, false) : lti::poly_roots_to(T.den, roots_);
+  if (discrete) {
+    double rmax = 0.0;
+    for (std::size_t i = 0; i < n_poles_; ++i) rmax = std::max(rmax, std::abs(roots_[i]));
+    const std::span<Complex> z(roots_.data(), n_poles_);
+    for (std::size_t i = 0; i < n_poles_; ++i)
+      if (std::abs(roots_[i]) >= (1.0 - 1e-6) * rmax) lti::poly_polish_root_z(T.den, z, i);
+  }
   for (std::size_t i = 0; i < n_poles_; ++i) poles_[i] = describe_root(T, roots_[i]);
   std::sort(poles_.begin(), poles_.begin() + static_cast<long>(n_poles_), root_order);
   double radius = 0.0, real = -HUGE_VAL, slowest = -HUGE_VAL;

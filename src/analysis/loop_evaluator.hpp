@@ -24,6 +24,7 @@
 #include "lti/polynomial.hpp"
 #include "lti/system.hpp"
 #include "metrics/move_metrics.hpp"
+#include "reference/trajectory.hpp"
 #include "scenario/scenario.hpp"
 
 namespace piezo::analysis {
@@ -73,7 +74,8 @@ struct LoopSummary {
   bool move_bounded = false;
   /// Linear response to the reference's last move (trapezoid tail ramp, step, or pwl move) as the
   /// controller samples it, from rest at the move's start level, over step_duration: metrics from
-  /// move.x_start to move.x_end as the co-simulation reports them.
+  /// move.x_start to move.x_end as the co-simulation reports them. y is the loop's output, the
+  /// sensed position: the travel itself when the sensor and divider have no dynamics.
   metrics::MoveMetrics move;
 };
 
@@ -112,7 +114,8 @@ class LoopEvaluator {
   lti::RationalView loop() const;         ///< L = C G
   lti::RationalView closed() const;       ///< r -> y: T = L/(1+L), or C G for a feed-forward C
   lti::RationalView sensitivity() const;  ///< S = 1/(1+L)
-  /// Closed-loop poles sorted by root_order.
+  /// Closed-loop poles sorted by root_order. Discrete: only those within 1e-6 of the largest
+  /// radius are polished in double-double (analyze() lists all poles polished).
   std::span<const Root> poles() const { return {poles_.data(), n_poles_}; }
   /// Unit-step response samples (t from 0) and the reference-move response (t from the move's first sample).
   std::span<const double> step_t() const;
