@@ -41,10 +41,12 @@ add_library(piezo
   io/sim_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
+  fit/least_squares.cpp
+  fit/loading_curve.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(OpenMP REQUIRED)
 target_link_libraries(piezo PUBLIC OpenMP::OpenMP_CXX)
 target_link_libraries(piezo PUBLIC
-  Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
+  Eigen3::Eigen NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)

@@ -1,0 +1,684 @@
+#include "fit/least_squares.hpp"
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <numeric>
+#include <set>
+#include <stdexcept>
+
+#include <Eigen/Dense>
+#include <fmt/format.h>
+#include <nlopt.hpp>
+
+namespace piezo::fit {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// ---------------------------------------------------------------------------------------------
+// Sobol sequence (Bratley-Fox/Joe-Kuo construction, direction numbers of new-joe-kuo-6.21201,
+// dimensions 2..31; dimension 1 is van der Corput in base 2).
+struct JoeKuoRow {
+  int s;
+  unsigned a;
+  std::array<unsigned, 7> m;
+};
+constexpr std::array<JoeKuoRow, 30> kJoeKuo{{
+    {1, 0, {1}},
+    {2, 1, {1, 3}},
+    {3, 1, {1, 3, 1}},
+    {3, 2, {1, 1, 1}},
+    {4, 1, {1, 1, 3, 3}},
+    {4, 4, {1, 3, 5, 13}},
+    {5, 2, {1, 1, 5, 5, 17}},
+    {5, 4, {1, 1, 5, 5, 5}},
+    {5, 7, {1, 1, 7, 11, 19}},
+    {5, 11, {1, 1, 5, 1, 1}},
+    {5, 13, {1, 1, 1, 3, 11}},
+    {5, 14, {1, 3, 5, 5, 31}},
+    {6, 1, {1, 3, 3, 9, 7, 49}},
+    {6, 13, {1, 1, 1, 15, 21, 21}},
+    {6, 16, {1, 3, 1, 13, 27, 49}},
+    {6, 19, {1, 1, 1, 15, 7, 5}},
+    {6, 22, {1, 3, 1, 15, 13, 25}},
+    {6, 25, {1, 1, 5, 5, 19, 61}},
+    {7, 1, {1, 3, 7, 11, 23, 15, 103}},
+    {7, 4, {1, 3, 7, 13, 13, 15, 69}},
+    {7, 7, {1, 1, 3, 13, 7, 35, 63}},
+    {7, 8, {1, 3, 5, 9, 1, 25, 53}},
+    {7, 14, {1, 3, 1, 13, 9, 35, 107}},
+    {7, 19, {1, 3, 1, 5, 27, 61, 31}},
+    {7, 21, {1, 1, 5, 11, 19, 41, 61}},
+    {7, 28, {1, 3, 5, 3, 3, 13, 69}},
+    {7, 31, {1, 1, 7, 13, 1, 19, 1}},
+    {7, 32, {1, 3, 7, 5, 13, 19, 59}},
+    {7, 37, {1, 1, 3, 9, 25, 29, 41}},
+    {7, 41, {1, 3, 5, 13, 23, 1, 55}},
+}};
+constexpr int kSobolBits = 32;
+constexpr int kSobolMaxDim = 1 + static_cast<int>(kJoeKuo.size());
+
+std::uint64_t splitmix64(std::uint64_t& state) {
+  std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parameter transform: theta <-> u (log or linear) <-> z in [0, 1].
+struct Transform {
+  double lower, upper;  // theta bounds
+  double ulo, uhi;      // transformed bounds
+  bool log;
+  double theta(double z) const {
+    if (z <= 0.0) return lower;  // bounds exactly, not exp(log(bound))
+    if (z >= 1.0) return upper;
+    const double u = ulo + z * (uhi - ulo);
+    return std::clamp(log ? std::exp(u) : u, lower, upper);
+  }
+  double z(double theta) const {
+    const double u = log ? std::log(theta) : theta;
+    return std::clamp((u - ulo) / (uhi - ulo), 0.0, 1.0);
+  }
+  // d theta / d z
+  double dtheta_dz(double z) const { return log ? theta(z) * (uhi - ulo) : (uhi - ulo); }
+};
+
+// Evaluates the callback, counts, and turns failures into a fixed large cost.
+class Evaluator {
+ public:
+  Evaluator(const Problem& p, const Options& o) : prob_(p), opt_(o) {
+    for (const auto& q : p.parameters) {
+      const bool lg = q.scale == Scale::log || (q.scale == Scale::automatic && q.lower > 0);
+      tr_.push_back({q.lower, q.upper, lg ? std::log(q.lower) : q.lower, lg ? std::log(q.upper) : q.upper, lg});
+    }
+    theta_.resize(p.parameters.size());
+    r_.resize(p.num_residuals);
+  }
+  std::size_t p() const { return tr_.size(); }
+  std::size_t n() const { return r_.size(); }
+  const std::vector<Transform>& transforms() const { return tr_; }
+
+  /// Residuals at theta into r; false on failure. Counts one evaluation.
+  bool residuals(const double* theta, double* r, long& counter) {
+    ++counter;
+    bool ok = prob_.residuals(theta, r);
+    if (ok) {
+      for (std::size_t i = 0; i < n(); ++i)
+        if (!std::isfinite(r[i])) { ok = false; break; }
+    }
+    if (!ok) ++failed;
+    return ok;
+  }
+  void to_theta(const double* z, double* theta) const {
+    for (std::size_t j = 0; j < p(); ++j) theta[j] = tr_[j].theta(z[j]);
+  }
+  /// Cost 1/2 sum r^2 at a transformed point (failure_cost when it cannot be evaluated).
+  double cost_z(const double* z, long& counter) {
+    to_theta(z, theta_.data());
+    return cost_theta(theta_.data(), counter);
+  }
+  double cost_theta(const double* theta, long& counter) {
+    if (!residuals(theta, r_.data(), counter)) return opt_.failure_cost;
+    double s = 0;
+    for (double v : r_) s += v * v;
+    return std::isfinite(s) ? 0.5 * s : opt_.failure_cost;
+  }
+  long failed = 0;
+
+ private:
+  const Problem& prob_;
+  const Options& opt_;
+  std::vector<Transform> tr_;
+  std::vector<double> theta_, r_;
+};
+
+// NLopt objective context: counts into one stage, keeps the best point seen (NLopt may stop with
+// roundoff_limited after having seen a better point than the one it returns) and carries an
+// exception of the callback through NLopt's C code unchanged.
+struct NloptContext {
+  Evaluator* ev = nullptr;
+  long* counter = nullptr;
+  double best = kInf;
+  std::vector<double> best_z;
+  std::exception_ptr error;
+  nlopt::opt* opt = nullptr;
+};
+
+double nlopt_objective(unsigned n, const double* z, double* grad, void* data) {
+  auto* c = static_cast<NloptContext*>(data);
+  (void)grad;  // derivative-free algorithms only
+  try {
+    const double f = c->ev->cost_z(z, *c->counter);
+    if (f < c->best) {
+      c->best = f;
+      c->best_z.assign(z, z + n);
+    }
+    return f;
+  } catch (...) {
+    c->error = std::current_exception();
+    c->opt->force_stop();
+    return kInf;
+  }
+}
+
+struct LocalResult {
+  std::vector<double> z;
+  double cost = kInf;
+  nlopt::result code = nlopt::FAILURE;
+  std::string error;  // NLopt's own failure, if any
+};
+
+/// Bounded derivative-free local run in z space.
+LocalResult bobyqa(Evaluator& ev, const std::vector<double>& z0, double xtol, double initial_step, int max_evals,
+                   long& counter) {
+  const std::size_t p = ev.p();
+  // BOBYQA needs at least two variables; one-parameter problems use Subplex.
+  nlopt::opt opt(p >= 2 ? nlopt::LN_BOBYQA : nlopt::LN_SBPLX, static_cast<unsigned>(p));
+  opt.set_lower_bounds(std::vector<double>(p, 0.0));
+  opt.set_upper_bounds(std::vector<double>(p, 1.0));
+  opt.set_xtol_abs(xtol);
+  opt.set_ftol_rel(0.0);
+  opt.set_maxeval(max_evals);
+  std::vector<double> step(p);
+  for (std::size_t j = 0; j < p; ++j) {
+    // The initial trust region must fit into the box around z0.
+    const double room = std::max(z0[j], 1.0 - z0[j]);
+    step[j] = std::min(initial_step, 0.5 * room);
+  }
+  opt.set_initial_step(step);
+  NloptContext ctx;
+  ctx.ev = &ev;
+  ctx.counter = &counter;
+  ctx.opt = &opt;
+  opt.set_min_objective(nlopt_objective, &ctx);
+  LocalResult res;
+  std::vector<double> z = z0;
+  double f = kInf;
+  try {
+    res.code = opt.optimize(z, f);
+  } catch (const nlopt::forced_stop&) {
+    if (ctx.error) std::rethrow_exception(ctx.error);
+    res.code = nlopt::FORCED_STOP;
+  } catch (const nlopt::roundoff_limited&) {
+    res.code = nlopt::ROUNDOFF_LIMITED;
+  } catch (const std::exception& e) {
+    if (ctx.error) std::rethrow_exception(ctx.error);
+    res.code = nlopt::FAILURE;
+    res.error = e.what();
+  }
+  if (ctx.error) std::rethrow_exception(ctx.error);
+  if (ctx.best < kInf) {
+    res.z = ctx.best_z;
+    res.cost = ctx.best;
+  } else {
+    res.z = z0;
+  }
+  return res;
+}
+
+std::string nlopt_result_text(nlopt::result r) {
+  switch (r) {
+    case nlopt::SUCCESS: return "success";
+    case nlopt::STOPVAL_REACHED: return "stop value reached";
+    case nlopt::FTOL_REACHED: return "cost tolerance reached";
+    case nlopt::XTOL_REACHED: return "parameter tolerance reached";
+    case nlopt::MAXEVAL_REACHED: return "evaluation limit reached";
+    case nlopt::MAXTIME_REACHED: return "time limit reached";
+    case nlopt::ROUNDOFF_LIMITED: return "limited by round-off";
+    case nlopt::FORCED_STOP: return "forced stop";
+    default: return "failure";
+  }
+}
+
+/// Central-difference Jacobian d r / d theta (n x p). A parameter too close to a bound for a
+/// central step uses the one-sided second-order formula towards the inside. Returns false when
+/// the callback fails at one of the points.
+bool jacobian_theta(Evaluator& ev, const Options& o, const std::vector<double>& theta, Eigen::MatrixXd& J,
+                    long& counter) {
+  const std::size_t n = ev.n(), p = ev.p();
+  J.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(p));
+  std::vector<double> th = theta, r1(n), r2(n), r0;
+  bool have_r0 = false;
+  for (std::size_t j = 0; j < p; ++j) {
+    const auto& t = ev.transforms()[j];
+    const double h = o.jacobian_relative_step * std::max(std::abs(theta[j]), 1e-3 * (t.upper - t.lower));
+    const bool up_ok = theta[j] + h <= t.upper, down_ok = theta[j] - h >= t.lower;
+    const auto col = static_cast<Eigen::Index>(j);
+    if (up_ok && down_ok) {
+      th[j] = theta[j] + h;
+      if (!ev.residuals(th.data(), r1.data(), counter)) return false;
+      th[j] = theta[j] - h;
+      if (!ev.residuals(th.data(), r2.data(), counter)) return false;
+      const double dh = (theta[j] + h) - (theta[j] - h);
+      for (std::size_t i = 0; i < n; ++i) J(static_cast<Eigen::Index>(i), col) = (r1[i] - r2[i]) / dh;
+    } else {
+      if (!have_r0) {
+        r0.resize(n);
+        th[j] = theta[j];
+        if (!ev.residuals(th.data(), r0.data(), counter)) return false;
+        have_r0 = true;
+      }
+      const double s = up_ok ? h : -h;  // step into the box
+      th[j] = theta[j] + s;
+      if (!ev.residuals(th.data(), r1.data(), counter)) return false;
+      th[j] = theta[j] + 2 * s;
+      if (!ev.residuals(th.data(), r2.data(), counter)) return false;
+      for (std::size_t i = 0; i < n; ++i)
+        J(static_cast<Eigen::Index>(i), col) = (-3 * r0[i] + 4 * r1[i] - r2[i]) / (2 * s);
+    }
+    th[j] = theta[j];
+  }
+  return true;
+}
+
+struct PolishResult {
+  std::vector<double> z;
+  double cost = 0;
+  bool converged = false;
+  int iterations = 0;
+  std::string message;
+};
+
+/// Levenberg-Marquardt in z space, projected onto [0, 1]^p, Nielsen's damping update. Each
+/// iteration: a central-difference Jacobian (2p evaluations) and one trial per damping change.
+PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, double cost, long& counter) {
+  const std::size_t n = ev.n(), p = ev.p();
+  const auto N = static_cast<Eigen::Index>(n), P = static_cast<Eigen::Index>(p);
+  PolishResult out;
+  out.z = z;
+  out.cost = cost;
+  std::vector<double> theta(p), trial(p), r(n);
+  Eigen::MatrixXd Jt, Jz(N, P);
+  Eigen::VectorXd rv(N);
+  double lambda = 1e-3, nu = 2.0;
+  auto eval_r = [&](const std::vector<double>& zz, double& c) {
+    ev.to_theta(zz.data(), theta.data());
+    if (!ev.residuals(theta.data(), r.data(), counter)) return false;
+    double s = 0;
+    for (double v : r) s += v * v;
+    c = 0.5 * s;
+    return std::isfinite(c);
+  };
+  double c0;
+  if (!eval_r(z, c0)) {
+    out.message = "polish: the model cannot be evaluated at the refined point";
+    return out;
+  }
+  for (std::size_t i = 0; i < n; ++i) rv(static_cast<Eigen::Index>(i)) = r[i];
+  cost = c0;
+  for (int it = 0; it < o.polish_max_iterations; ++it) {
+    out.iterations = it + 1;
+    ev.to_theta(z.data(), theta.data());
+    if (!jacobian_theta(ev, o, theta, Jt, counter)) {
+      out.message = "polish: the model cannot be evaluated next to the point (Jacobian)";
+      break;
+    }
+    for (std::size_t j = 0; j < p; ++j) Jz.col(static_cast<Eigen::Index>(j)) = Jt.col(static_cast<Eigen::Index>(j)) * ev.transforms()[j].dtheta_dz(z[j]);
+    const Eigen::MatrixXd A = Jz.transpose() * Jz;
+    const Eigen::VectorXd g = Jz.transpose() * rv;
+    if (g.lpNorm<Eigen::Infinity>() <= 1e-300) {
+      out.converged = true;
+      out.message = "polish: gradient is zero";
+      break;
+    }
+    bool accepted = false, done = false;
+    for (int k = 0; k < 30 && !accepted; ++k) {
+      Eigen::MatrixXd M = A;
+      for (Eigen::Index j = 0; j < P; ++j) M(j, j) += lambda * std::max(A(j, j), 1e-30);
+      const Eigen::VectorXd dz = M.ldlt().solve(-g);
+      double step = 0;
+      for (std::size_t j = 0; j < p; ++j) {
+        trial[j] = std::clamp(z[j] + dz(static_cast<Eigen::Index>(j)), 0.0, 1.0);
+        step = std::max(step, std::abs(trial[j] - z[j]));
+      }
+      double ct;
+      const bool ok = eval_r(trial, ct);
+      if (ok && ct <= cost) {
+        const double rel = (cost - ct) / std::max(cost, 1e-300);
+        z = trial;
+        for (std::size_t i = 0; i < n; ++i) rv(static_cast<Eigen::Index>(i)) = r[i];
+        cost = ct;
+        lambda /= 3.0;
+        nu = 2.0;
+        accepted = true;
+        if (rel <= o.polish_tolerance && step <= std::sqrt(o.polish_tolerance)) done = true;
+        if (step == 0.0) done = true;
+      } else {
+        lambda *= nu;
+        nu *= 2.0;
+        if (lambda > 1e16) break;
+      }
+    }
+    if (!accepted) {
+      // No descent step exists at machine precision: the point is a (bounded) minimum.
+      out.converged = true;
+      out.message = "polish: no further decrease at machine precision";
+      break;
+    }
+    if (done) {
+      out.converged = true;
+      out.message = "polish: relative cost decrease below tolerance";
+      break;
+    }
+  }
+  if (out.message.empty()) out.message = "polish: iteration limit reached";
+  out.z = z;
+  out.cost = cost;
+  return out;
+}
+
+}  // namespace
+
+// -----------------------------------------------------------------------------------------------
+
+void Problem::validate() const {
+  if (parameters.empty()) throw std::invalid_argument("least squares: no parameters to estimate");
+  std::set<std::string> names;
+  for (const auto& q : parameters) {
+    if (q.name.empty()) throw std::invalid_argument("least squares: a parameter has no name");
+    if (!names.insert(q.name).second) throw std::invalid_argument(fmt::format("least squares: parameter {} is given twice", q.name));
+    if (!std::isfinite(q.lower) || !std::isfinite(q.upper) || !(q.lower < q.upper))
+      throw std::invalid_argument(fmt::format("least squares: parameter {} needs finite bounds lower < upper (got {} .. {})", q.name, q.lower, q.upper));
+    if (!std::isfinite(q.start) || q.start < q.lower || q.start > q.upper)
+      throw std::invalid_argument(fmt::format("least squares: start {} of parameter {} is outside its bounds {} .. {}", q.start, q.name, q.lower, q.upper));
+    if (q.scale == Scale::log && !(q.lower > 0))
+      throw std::invalid_argument(fmt::format("least squares: parameter {} is on a log scale but its lower bound {} is not > 0", q.name, q.lower));
+  }
+  if (num_residuals == 0) throw std::invalid_argument("least squares: no residuals");
+  if (!residuals) throw std::invalid_argument("least squares: no residual function");
+  for (const auto& b : blocks) {
+    if (b.measured.empty()) throw std::invalid_argument(fmt::format("least squares: residual block {} has no data", b.name));
+    if (b.begin + b.measured.size() > num_residuals)
+      throw std::invalid_argument(fmt::format("least squares: residual block {} ({} .. {}) exceeds the {} residuals", b.name, b.begin, b.begin + b.measured.size(), num_residuals));
+    if (b.sigma.size() != 1 && b.sigma.size() != b.measured.size())
+      throw std::invalid_argument(fmt::format("least squares: residual block {} needs 1 or {} sigma values, got {}", b.name, b.measured.size(), b.sigma.size()));
+    for (double s : b.sigma)
+      if (!(s > 0) || !std::isfinite(s)) throw std::invalid_argument(fmt::format("least squares: residual block {} has a sigma that is not > 0", b.name));
+    for (double y : b.measured)
+      if (!std::isfinite(y)) throw std::invalid_argument(fmt::format("least squares: residual block {} has non-finite data", b.name));
+  }
+}
+
+void Options::validate() const {
+  auto bad = [](const char* what, auto v) { throw std::invalid_argument(fmt::format("least squares options: {} = {} is not allowed", what, v)); };
+  if (global_samples < 0) bad("global_samples", global_samples);
+  if (global_starts < 0) bad("global_starts", global_starts);
+  if (global_max_evaluations < 0) bad("global_max_evaluations", global_max_evaluations);
+  if (!(global_xtol > 0 && global_xtol < 1)) bad("global_xtol", global_xtol);
+  if (!(refine_xtol > 0 && refine_xtol < 1)) bad("refine_xtol", refine_xtol);
+  if (refine_max_evaluations < 0) bad("refine_max_evaluations", refine_max_evaluations);
+  if (polish_max_iterations < 0) bad("polish_max_iterations", polish_max_iterations);
+  if (!(polish_tolerance > 0 && polish_tolerance < 1)) bad("polish_tolerance", polish_tolerance);
+  if (!(jacobian_relative_step > 0 && jacobian_relative_step < 0.1)) bad("jacobian_relative_step", jacobian_relative_step);
+  if (!(correlation_threshold > 0 && correlation_threshold <= 1)) bad("correlation_threshold", correlation_threshold);
+  if (!(bound_tolerance >= 0 && bound_tolerance < 0.5)) bad("bound_tolerance", bound_tolerance);
+  if (!(failure_cost > 0) || !std::isfinite(failure_cost)) bad("failure_cost", failure_cost);
+}
+
+std::vector<double> sobol_points(int dim, int count, std::uint64_t seed) {
+  if (dim < 1 || dim > kSobolMaxDim)
+    throw std::invalid_argument(fmt::format("sobol: {} dimensions requested, 1 .. {} supported", dim, kSobolMaxDim));
+  if (count < 0) throw std::invalid_argument("sobol: negative point count");
+  // Direction numbers v[d][k], left-justified in 32 bits.
+  std::vector<std::array<std::uint32_t, kSobolBits>> v(static_cast<std::size_t>(dim));
+  for (int k = 0; k < kSobolBits; ++k) v[0][static_cast<std::size_t>(k)] = 1u << (kSobolBits - 1 - k);
+  for (int d = 1; d < dim; ++d) {
+    const auto& row = kJoeKuo[static_cast<std::size_t>(d - 1)];
+    auto& vd = v[static_cast<std::size_t>(d)];
+    for (int k = 0; k < row.s; ++k) vd[static_cast<std::size_t>(k)] = row.m[static_cast<std::size_t>(k)] << (kSobolBits - 1 - k);
+    for (int k = row.s; k < kSobolBits; ++k) {
+      std::uint32_t x = vd[static_cast<std::size_t>(k - row.s)];
+      x ^= x >> row.s;
+      for (int j = 1; j < row.s; ++j)
+        if ((row.a >> (row.s - 1 - j)) & 1u) x ^= vd[static_cast<std::size_t>(k - j)];
+      vd[static_cast<std::size_t>(k)] = x;
+    }
+  }
+  std::vector<std::uint32_t> shift(static_cast<std::size_t>(dim), 0u);
+  if (seed != 0) {
+    std::uint64_t state = seed;
+    for (auto& s : shift) s = static_cast<std::uint32_t>(splitmix64(state) >> 32);
+  }
+  std::vector<double> out(static_cast<std::size_t>(dim) * static_cast<std::size_t>(count));
+  std::vector<std::uint32_t> x(static_cast<std::size_t>(dim), 0u);
+  for (int i = 0; i < count; ++i) {
+    // Gray-code order: point i+1 differs from point i in the direction of the lowest zero bit of i.
+    const auto idx = static_cast<std::uint32_t>(i);
+    const int c = std::countr_one(idx);
+    for (int d = 0; d < dim; ++d) {
+      x[static_cast<std::size_t>(d)] ^= v[static_cast<std::size_t>(d)][static_cast<std::size_t>(c)];
+      out[static_cast<std::size_t>(i) * static_cast<std::size_t>(dim) + static_cast<std::size_t>(d)] =
+          static_cast<double>(x[static_cast<std::size_t>(d)] ^ shift[static_cast<std::size_t>(d)]) * 0x1p-32;
+    }
+  }
+  return out;
+}
+
+double nrmse_fit_percent(const std::vector<double>& measured, const std::vector<double>& fitted) {
+  if (measured.size() != fitted.size())
+    throw std::invalid_argument(fmt::format("nrmse: {} measured and {} fitted samples", measured.size(), fitted.size()));
+  if (measured.empty()) throw std::invalid_argument("nrmse: no samples");
+  const double mean = std::accumulate(measured.begin(), measured.end(), 0.0) / static_cast<double>(measured.size());
+  double num = 0, den = 0;
+  for (std::size_t i = 0; i < measured.size(); ++i) {
+    num += (measured[i] - fitted[i]) * (measured[i] - fitted[i]);
+    den += (measured[i] - mean) * (measured[i] - mean);
+  }
+  if (!(den > 0)) throw std::invalid_argument("nrmse: the measured data are constant");
+  return 100.0 * (1.0 - std::sqrt(num / den));
+}
+
+Summary solve(const Problem& problem, const Options& options) {
+  problem.validate();
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  Evaluator ev(problem, options);
+  const std::size_t p = ev.p(), n = ev.n();
+  const int pi = static_cast<int>(p);
+  Summary S;
+  S.num_residuals = n;
+  auto& E = S.evaluations;
+
+  std::vector<double> z_start(p);
+  for (std::size_t j = 0; j < p; ++j) z_start[j] = ev.transforms()[j].z(problem.parameters[j].start);
+  S.initial_cost = ev.cost_z(z_start.data(), E.global_samples);
+
+  // ---- 1. global stage: Sobol samples of the transformed box, loose BOBYQA from the best ----
+  // Why this and not GN_MLSL_LDS / GN_CRS2_LM / GN_ISRES: the low-discrepancy samples cover the box
+  // evenly in log space, their number is fixed in advance (a known evaluation budget), the result
+  // depends on no global random state (NLopt's stochastic methods share one process-wide seed),
+  // each stage's evaluations are counted, and a start point from a preset is always one of the
+  // local starts. The local runs from several distinct good samples handle the several valleys a
+  // damped oscillation's frequency produces.
+  std::vector<double> z_best = z_start;
+  double c_best = S.initial_cost;
+  if (options.global_starts > 0) {
+    if (pi > kSobolMaxDim)
+      throw std::invalid_argument(fmt::format("least squares: the global stage supports at most {} parameters, got {}", kSobolMaxDim, pi));
+    const int ns = options.global_samples > 0 ? options.global_samples : std::max(128, 64 * pi);
+    const auto pts = sobol_points(pi, ns, options.seed);
+    std::vector<std::pair<double, int>> ranked;  // (cost, index); index -1 = start point
+    ranked.emplace_back(S.initial_cost, -1);
+    for (int i = 0; i < ns; ++i) ranked.emplace_back(ev.cost_z(&pts[static_cast<std::size_t>(i) * p], E.global_samples), i);
+    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    auto point = [&](int idx) {
+      return idx < 0 ? z_start : std::vector<double>(pts.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(idx) * p),
+                                                     pts.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(idx + 1) * p));
+    };
+    std::vector<std::vector<double>> starts{z_start};
+    for (const auto& [c, idx] : ranked) {
+      if (static_cast<int>(starts.size()) > options.global_starts) break;
+      if (idx < 0 || c >= options.failure_cost) continue;
+      auto z = point(idx);
+      bool distinct = true;
+      for (const auto& s : starts) {
+        double d = 0;
+        for (std::size_t j = 0; j < p; ++j) d = std::max(d, std::abs(s[j] - z[j]));
+        if (d < 0.02) distinct = false;
+      }
+      if (distinct) starts.push_back(std::move(z));
+    }
+    const int max_local = options.global_max_evaluations > 0 ? options.global_max_evaluations : 100 * (pi + 1);
+    for (const auto& s : starts) {
+      const auto res = bobyqa(ev, s, options.global_xtol, 0.1, max_local, E.global_local);
+      if (res.cost < c_best) {
+        c_best = res.cost;
+        z_best = res.z;
+      }
+    }
+  }
+
+  // ---- 2. refinement: BOBYQA with tight tolerances ----
+  const int max_refine = options.refine_max_evaluations > 0 ? options.refine_max_evaluations : 500 * (pi + 1);
+  const auto ref = bobyqa(ev, z_best, options.refine_xtol, 1e-3, max_refine, E.refine);
+  if (ref.cost <= c_best) {
+    c_best = ref.cost;
+    z_best = ref.z;
+  }
+  S.converged = (ref.code == nlopt::XTOL_REACHED || ref.code == nlopt::FTOL_REACHED || ref.code == nlopt::SUCCESS ||
+                 ref.code == nlopt::ROUNDOFF_LIMITED) &&
+                c_best < options.failure_cost;
+  S.message = "refine (BOBYQA): " + nlopt_result_text(ref.code) + (ref.error.empty() ? "" : " (" + ref.error + ")");
+
+  // ---- 3. Levenberg-Marquardt polish ----
+  if (options.polish && options.polish_max_iterations > 0 && c_best < options.failure_cost) {
+    const auto pol = polish(ev, options, z_best, c_best, E.polish);
+    if (pol.cost <= c_best) {
+      c_best = pol.cost;
+      z_best = pol.z;
+    }
+    S.converged = pol.converged;
+    S.message += fmt::format("; {} after {} iterations", pol.message, pol.iterations);
+  }
+  if (!(c_best < options.failure_cost)) {
+    S.converged = false;
+    S.message = "the model could not be evaluated at any point tried";
+  }
+
+  // ---- 4. statistics at the optimum ----
+  S.theta.resize(p);
+  ev.to_theta(z_best.data(), S.theta.data());
+  S.residuals.assign(n, kNaN);
+  long dummy_counter = 0;
+  const bool ok_final = ev.residuals(S.theta.data(), S.residuals.data(), dummy_counter);
+  E.jacobian += dummy_counter;
+  S.ssr = 0;
+  for (double v : S.residuals) S.ssr += v * v;
+  S.cost = ok_final ? 0.5 * S.ssr : options.failure_cost;
+  const auto P = static_cast<Eigen::Index>(p);
+  S.covariance = Eigen::MatrixXd::Constant(P, P, kNaN);
+  S.correlation = Eigen::MatrixXd::Constant(P, P, kNaN);
+  S.residual_variance = n > p ? S.ssr / static_cast<double>(n - p) : kNaN;
+  std::vector<double> se(p, kInf);
+  bool have_cov = false;
+  if (ok_final && jacobian_theta(ev, options, S.theta, S.jacobian, E.jacobian)) {
+    // SVD of the column-equilibrated Jacobian: J = Jn D with unit-norm columns of Jn.
+    Eigen::VectorXd d = S.jacobian.colwise().norm().transpose();
+    Eigen::MatrixXd Jn = S.jacobian;
+    for (Eigen::Index j = 0; j < P; ++j) Jn.col(j) /= (d(j) > 0 ? d(j) : 1.0);
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(Jn, Eigen::ComputeThinV);
+    const Eigen::VectorXd sv = svd.singularValues();
+    const double smax = sv(0), smin = sv(P - 1);
+    S.condition_number = smin > 0 ? smax / smin : kInf;
+    if (n > p && smax > 0 && d.minCoeff() > 0) {
+      // (J^T J)^-1 = D^-1 V S^-2 V^T D^-1; a zero singular value is floored at eps * smax so
+      // the near-null direction still dominates the correlations (and the warnings say why).
+      const double floor = std::numeric_limits<double>::epsilon() * smax;
+      Eigen::VectorXd inv2(P);
+      for (Eigen::Index j = 0; j < P; ++j) inv2(j) = 1.0 / std::pow(std::max(sv(j), floor), 2);
+      const Eigen::MatrixXd V = svd.matrixV();
+      Eigen::MatrixXd Cn = V * inv2.asDiagonal() * V.transpose();
+      for (Eigen::Index i = 0; i < P; ++i)
+        for (Eigen::Index j = 0; j < P; ++j) S.covariance(i, j) = S.residual_variance * Cn(i, j) / (d(i) * d(j));
+      for (Eigen::Index i = 0; i < P; ++i)
+        for (Eigen::Index j = 0; j < P; ++j) S.correlation(i, j) = Cn(i, j) / std::sqrt(Cn(i, i) * Cn(j, j));
+      for (std::size_t j = 0; j < p; ++j) se[j] = std::sqrt(S.covariance(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(j)));
+      have_cov = true;
+      if (smin <= 1e-8 * smax)
+        S.warnings.push_back(fmt::format("the Jacobian is rank-deficient (condition number {:.3g}): standard errors are not meaningful", S.condition_number));
+    }
+  }
+  if (!ok_final) S.warnings.push_back("the model cannot be evaluated at the optimum: no covariance");
+  else if (!have_cov && n <= p) S.warnings.push_back(fmt::format("{} residuals for {} parameters: no covariance", n, p));
+  else if (!have_cov) S.warnings.push_back("the Jacobian could not be evaluated or has a zero column: no covariance");
+
+  for (std::size_t j = 0; j < p; ++j) {
+    const auto& q = problem.parameters[j];
+    const auto& t = ev.transforms()[j];
+    Estimate e{q.name, S.theta[j], se[j], q.lower, q.upper, t.log, false};
+    const double zj = z_best[j];
+    if (zj <= options.bound_tolerance || zj >= 1.0 - options.bound_tolerance) {
+      e.at_bound = true;
+      S.warnings.push_back(fmt::format("parameter {} = {:.6g} is at its {} bound: the bound, not the data, sets it", q.name, e.value,
+                                       zj <= options.bound_tolerance ? "lower" : "upper"));
+    }
+    S.parameters.push_back(e);
+  }
+  if (have_cov) {
+    for (std::size_t i = 0; i < p; ++i)
+      for (std::size_t j = i + 1; j < p; ++j) {
+        const double rho = S.correlation(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+        if (std::abs(rho) > options.correlation_threshold)
+          S.warnings.push_back(fmt::format("parameters {} and {} are correlated (r = {:+.4f}): the data cannot separate them",
+                                           S.parameters[i].name, S.parameters[j].name, rho));
+      }
+  }
+  if (!S.converged) S.warnings.push_back("not converged: " + S.message);
+
+  // ---- NRMSE per block: ||y - yhat|| = ||sigma r|| ----
+  for (const auto& b : problem.blocks) {
+    BlockFit f{b.name, b.measured.size()};
+    const double mean = std::accumulate(b.measured.begin(), b.measured.end(), 0.0) / static_cast<double>(b.measured.size());
+    double num = 0, den = 0;
+    for (std::size_t i = 0; i < b.measured.size(); ++i) {
+      const double s = b.sigma.size() == 1 ? b.sigma[0] : b.sigma[i];
+      const double e = s * S.residuals[b.begin + i];
+      num += e * e;
+      den += (b.measured[i] - mean) * (b.measured[i] - mean);
+    }
+    f.rms = std::sqrt(num / static_cast<double>(b.measured.size()));
+    f.nrmse_pct = den > 0 ? 100.0 * (1.0 - std::sqrt(num / den)) : kNaN;
+    if (!(den > 0)) S.warnings.push_back(fmt::format("residual block {} has constant data: no NRMSE", b.name));
+    S.blocks.push_back(f);
+  }
+  E.failed = ev.failed;
+  S.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return S;
+}
+
+std::string Summary::brief_report() const {
+  return fmt::format("least squares: cost {:.6g} (start {:.6g}), {} evaluations ({} failed), {}, {:.3f} s", cost, initial_cost,
+                     evaluations.total(), evaluations.failed, converged ? "converged" : "NOT converged", seconds);
+}
+
+std::string Summary::full_report() const {
+  std::string s = brief_report() + "\n" + message + "\n";
+  for (const auto& e : parameters)
+    s += fmt::format("  {:<10} {:>14.8g} +- {:<12.4g}{}\n", e.name, e.value, e.std_error, e.at_bound ? "  (at bound)" : "");
+  s += fmt::format("  s^2 = {:.6g} (n = {}, p = {}), condition number {:.4g}\n", residual_variance, num_residuals, parameters.size(),
+                   condition_number);
+  if (!parameters.empty()) {
+    s += "  correlation:\n";
+    for (Eigen::Index i = 0; i < correlation.rows(); ++i) {
+      s += fmt::format("    {:<10}", parameters[static_cast<std::size_t>(i)].name);
+      for (Eigen::Index j = 0; j <= i; ++j) s += fmt::format(" {:+.3f}", correlation(i, j));
+      s += "\n";
+    }
+  }
+  for (const auto& b : blocks) s += fmt::format("  block {}: NRMSE fit {:.3f} %, rms error {:.4g}\n", b.name, b.nrmse_pct, b.rms);
+  s += fmt::format("  evaluations: global samples {}, global local {}, refine {}, polish {}, jacobian {}\n", evaluations.global_samples,
+                   evaluations.global_local, evaluations.refine, evaluations.polish, evaluations.jacobian);
+  for (const auto& w : warnings) s += "  warning: " + w + "\n";
+  return s;
+}
+
+}  // namespace piezo::fit
