@@ -12,3 +12,8 @@ add_executable(sweep_bench sweep_bench.cpp)
 target_link_libraries(sweep_bench PRIVATE piezo benchmark::benchmark)
 target_compile_definitions(sweep_bench PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(sweep_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+
+add_executable(fit_bench fit_bench.cpp)
+target_link_libraries(fit_bench PRIVATE piezo benchmark::benchmark)
+target_compile_definitions(fit_bench PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(fit_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -299,7 +299,7 @@ PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, doub
   std::vector<double> theta(p), trial(p), r(n);
   Eigen::MatrixXd Jt, Jz(N, P);
   Eigen::VectorXd rv(N);
-  double lambda = 1e-3, nu = 2.0;
+  double lambda = 1e-6, nu = 2.0;
   auto eval_r = [&](const std::vector<double>& zz, double& c) {
     ev.to_theta(zz.data(), theta.data());
     if (!ev.residuals(theta.data(), r.data(), counter)) return false;
@@ -331,27 +331,31 @@ PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, doub
       break;
     }
     bool accepted = false, done = false;
-    for (int k = 0; k < 30 && !accepted; ++k) {
+    // Rounding level of the cost: a change below it cannot be resolved, so a step that does not
+    // raise the cost beyond it is taken (near the optimum the Gauss-Newton step is the only
+    // information left), and the iteration stops once the predicted gain falls below it.
+    const double noise = 8.0 * std::numeric_limits<double>::epsilon() * std::max(cost, 1e-300);
+    for (int k = 0; k < 40 && !accepted; ++k) {
       Eigen::MatrixXd M = A;
       for (Eigen::Index j = 0; j < P; ++j) M(j, j) += lambda * std::max(A(j, j), 1e-30);
-      const Eigen::VectorXd dz = M.ldlt().solve(-g);
+      Eigen::VectorXd dz = M.ldlt().solve(-g);
       double step = 0;
       for (std::size_t j = 0; j < p; ++j) {
         trial[j] = std::clamp(z[j] + dz(static_cast<Eigen::Index>(j)), 0.0, 1.0);
-        step = std::max(step, std::abs(trial[j] - z[j]));
+        dz(static_cast<Eigen::Index>(j)) = trial[j] - z[j];
+        step = std::max(step, std::abs(dz(static_cast<Eigen::Index>(j))));
       }
+      const double predicted = -(g.dot(dz) + 0.5 * dz.dot(A * dz));
       double ct;
       const bool ok = eval_r(trial, ct);
-      if (ok && ct <= cost) {
-        const double rel = (cost - ct) / std::max(cost, 1e-300);
+      if (ok && ct <= cost + noise) {
         z = trial;
         for (std::size_t i = 0; i < n; ++i) rv(static_cast<Eigen::Index>(i)) = r[i];
         cost = ct;
-        lambda /= 3.0;
+        lambda = std::max(lambda / 3.0, 1e-12);
         nu = 2.0;
         accepted = true;
-        if (rel <= o.polish_tolerance && step <= std::sqrt(o.polish_tolerance)) done = true;
-        if (step == 0.0) done = true;
+        if (predicted <= noise || step <= o.polish_tolerance) done = true;
       } else {
         lambda *= nu;
         nu *= 2.0;
@@ -366,7 +370,7 @@ PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, doub
     }
     if (done) {
       out.converged = true;
-      out.message = "polish: relative cost decrease below tolerance";
+      out.message = "polish: predicted decrease below the rounding level of the cost";
       break;
     }
   }
@@ -552,7 +556,9 @@ Summary solve(const Problem& problem, const Options& options) {
   // ---- 3. Levenberg-Marquardt polish ----
   if (options.polish && options.polish_max_iterations > 0 && c_best < options.failure_cost) {
     const auto pol = polish(ev, options, z_best, c_best, E.polish);
-    if (pol.cost <= c_best) {
+    // The polish may end a rounding error above the refined cost: its point is then the better
+    // one (it solved the normal equations; the cost cannot tell the two apart).
+    if (pol.cost <= c_best * (1.0 + 8.0 * std::numeric_limits<double>::epsilon())) {
       c_best = pol.cost;
       z_best = pol.z;
     }

@@ -89,7 +89,7 @@ struct Options {
   int refine_max_evaluations = 0;    ///< 0 = 500 * (p + 1)
   bool polish = true;                ///< Levenberg-Marquardt polish after the refinement
   int polish_max_iterations = 100;
-  double polish_tolerance = 1e-14;   ///< stop when the relative cost decrease and step fall below it
+  double polish_tolerance = 1e-14;   ///< stop when the largest step ([0, 1] scale) falls below it, or the predicted decrease below the cost's rounding level
   double jacobian_relative_step = 1e-5;  ///< central-difference step, relative to max(|theta_j|, 1e-3 * box width)
   double correlation_threshold = 0.95;   ///< |correlation| above it is reported as a warning
   double bound_tolerance = 1e-6;     ///< a parameter within this fraction of the box of a bound is "at the bound"
