@@ -318,6 +318,34 @@ TEST(LeastSquares, ParameterAtBoundIsReported) {
   EXPECT_TRUE(has_warning(sum, "parameter c = 1.5 is at its upper bound")) << sum.full_report();
 }
 
+TEST(LeastSquares, OneParameterHasClosedFormAnswer) {
+  // y = c t: c = sum(t y) / sum(t^2), stderr = sqrt(s^2 / sum(t^2)) (unit weights).
+  std::vector<double> t, y;
+  Noise noise(11);
+  double sty = 0, stt = 0;
+  for (int i = 1; i <= 50; ++i) {
+    t.push_back(0.1 * i);
+    y.push_back(3.0 * t.back() + 0.2 * noise());
+    sty += t.back() * y.back();
+    stt += t.back() * t.back();
+  }
+  const double c = sty / stt;
+  double ssr = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) ssr += std::pow(y[i] - c * t[i], 2);
+  fit::Problem p;
+  p.parameters = {{"c", 1.0, 0.1, 10.0}};
+  p.num_residuals = t.size();
+  p.residuals = [&](const double* th, double* r) {
+    for (std::size_t i = 0; i < t.size(); ++i) r[i] = y[i] - th[0] * t[i];
+    return true;
+  };
+  const auto sum = fit::solve(p);
+  const double se = std::sqrt(ssr / 49.0 / stt);
+  EXPECT_NEAR(sum.theta[0], c, 1e-6 * se);
+  EXPECT_NEAR(sum.parameters[0].std_error, se, 1e-6 * se);
+  EXPECT_DOUBLE_EQ(sum.correlation(0, 0), 1.0);
+}
+
 TEST(LeastSquares, BadProblemsAndOptionsGiveOneLine) {
   const auto d = sinusoid_data(50, 0.05, 1);
   auto expect_error = [](const fit::Problem& p, const fit::Options& o, const std::string& text) {
