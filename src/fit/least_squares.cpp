@@ -285,6 +285,7 @@ struct PolishResult {
   double cost = 0;
   bool converged = false;
   int iterations = 0;
+  bool evaluation_failed = false;  // stopped because the model failed at or next to the point
   std::string message;
 };
 
@@ -311,6 +312,7 @@ PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, doub
   double c0;
   if (!eval_r(z, c0)) {
     out.message = "polish: the model cannot be evaluated at the refined point";
+    out.evaluation_failed = true;
     return out;
   }
   for (std::size_t i = 0; i < n; ++i) rv(static_cast<Eigen::Index>(i)) = r[i];
@@ -320,6 +322,7 @@ PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, doub
     ev.to_theta(z.data(), theta.data());
     if (!jacobian_theta(ev, o, theta, Jt, counter)) {
       out.message = "polish: the model cannot be evaluated next to the point (Jacobian)";
+      out.evaluation_failed = true;
       break;
     }
     for (std::size_t j = 0; j < p; ++j) Jz.col(static_cast<Eigen::Index>(j)) = Jt.col(static_cast<Eigen::Index>(j)) * ev.transforms()[j].dtheta_dz(z[j]);
@@ -562,7 +565,8 @@ Summary solve(const Problem& problem, const Options& options) {
       c_best = pol.cost;
       z_best = pol.z;
     }
-    S.converged = pol.converged;
+    // A polish the model could not support leaves the refinement's verdict standing.
+    if (!pol.evaluation_failed) S.converged = pol.converged;
     S.message += fmt::format("; {} after {} iterations", pol.message, pol.iterations);
   }
   if (!(c_best < options.failure_cost)) {
