@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <random>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
+#include "batch/random.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo {
@@ -33,7 +33,7 @@ class DigitalLoop {
         plant_(plant),
         ctrl_(sc.controller),
         gen_(sc.reference, sc.triggers, sc.controller.sample_time()),
-        rng_(sc.chain.sensor.seed) {}
+        noise_(sc.chain.sensor.seed) {}
 
   /// Executes sample n at t: ADC, reference, controller, DAC. Updates the held input.
   void sample(double t, State& y, Held& h, SimStats& st) {
@@ -49,7 +49,7 @@ class DigitalLoop {
     double v_in = plant_.adc_input(t, y, h);
     if (sc_.chain.sensor.enabled && sc_.chain.sensor.noise_rms > 0.0) {
       const double r = sc_.chain.divider.enabled ? sc_.chain.divider.ratio : 1.0;
-      v_in += r * sc_.chain.sensor.noise_rms * noise_(rng_);
+      v_in += r * sc_.chain.sensor.noise_rms * noise_.normal();
     }
     v_adc_ = sc_.chain.adc.convert(v_in);
     x_sensed_ = sc_.chain.position_from_adc(v_adc_);
@@ -82,8 +82,7 @@ class DigitalLoop {
   const Plant& plant_;
   control::Controller ctrl_;
   reference::Generator gen_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> noise_{0.0, 1.0};
+  batch::Rng noise_;  ///< portable: the same seed gives the same noise with every standard library
   double x_ref_ = 0.0, x_sensed_ = 0.0, v_adc_ = 0.0, u_ = 0.0, v_dac_ = 0.0;
 };
 
