@@ -33,6 +33,8 @@ add_library(piezo
   io/sim_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
+  io/metrics_json.cpp
+  io/csv_rows.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(piezo PUBLIC

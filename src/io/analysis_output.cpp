@@ -9,6 +9,7 @@
 
 #include "io/atomic_file.hpp"
 #include "io/gnuplot.hpp"
+#include "io/metrics_json.hpp"
 #include "lti/plant_model.hpp"
 #include "units/quantity.hpp"
 
@@ -107,15 +108,16 @@ json to_json(const lti::AnalysisResult& r, const Scenario& sc) {
   j["plant_zeros"] = roots_json(r.plant_zeros, disc);
   j["controller_poles"] = roots_json(r.controller_poles, disc);
   j["controller_zeros"] = roots_json(r.controller_zeros, disc);
-  const auto& m = r.step.m;
+  // The step's own subset of the move metrics; overshoot and undershoot mean nothing unbounded.
+  const json m = to_json(r.step.m);
   j["step"] = {{"duration_s", r.options.step_duration},
                {"bounded", r.step.bounded},
                {"final_value", num_or_null(r.step.final_value)},
-               {"rise_s", num_or_null(m.rise)},
-               {"overshoot_pct", r.step.bounded ? json(m.overshoot_pct) : json(nullptr)},
-               {"undershoot_pct", r.step.bounded ? json(m.undershoot_pct) : json(nullptr)},
-               {"t_peak_s", num_or_null(m.t_peak)},
-               {"settling_s", num_or_null(m.settling)},
+               {"rise_s", m["rise_s"]},
+               {"overshoot_pct", r.step.bounded ? m["overshoot_pct"] : json(nullptr)},
+               {"undershoot_pct", r.step.bounded ? m["undershoot_pct"] : json(nullptr)},
+               {"t_peak_s", m["t_peak_s"]},
+               {"settling_s", m["settling_s"]},
                {"settling_band", r.options.settling_band}};
   lti::Poly gn, gd;
   lti::actuator_tf_s(sc.actuator, gn, gd);

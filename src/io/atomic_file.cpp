@@ -1,5 +1,6 @@
 #include "io/atomic_file.hpp"
 
+#include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -11,7 +12,11 @@
 namespace piezo::io {
 
 void write_atomically(const std::string& path, const std::function<void(std::ostream&)>& fill) {
-  const std::string tmp = fmt::format("{}.tmp{}", path, static_cast<long>(::getpid()));
+  // A name no other call uses: the process id keeps processes apart, the counter calls within
+  // one process (any thread), so two writers of the same target never share a temporary.
+  static std::atomic<unsigned long long> counter{0};
+  const std::string tmp = fmt::format("{}.tmp{}.{}", path, static_cast<long>(::getpid()),
+                                      counter.fetch_add(1, std::memory_order_relaxed));
   try {
     {
       std::ofstream f(tmp, std::ios::binary | std::ios::trunc);

@@ -8,15 +8,12 @@
 
 #include "io/atomic_file.hpp"
 #include "io/gnuplot.hpp"
+#include "io/metrics_json.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::io {
 
 using nlohmann::json;
-
-namespace {
-json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-}  // namespace
 
 json to_json(const sim::SimResult& r, const Scenario& sc) {
   json j;
@@ -25,25 +22,7 @@ json to_json(const sim::SimResult& r, const Scenario& sc) {
   j["message"] = r.message;
   j["warnings"] = r.warnings;
   j["moves"] = json::array();
-  for (const auto& m : r.metrics) {
-    json o{{"t_start_s", m.t_start},
-           {"x_start_m", m.x_start},
-           {"x_end_m", m.x_end},
-           {"t_sw_s", num_or_null(m.t_sw)},
-           {"t_sw_from_ref_s", num_or_null(m.t_sw_from_ref)},
-           {"rise_s", num_or_null(m.rise)},
-           {"overshoot_pct", m.overshoot_pct},
-           {"undershoot_pct", m.undershoot_pct},
-           {"t_peak_s", num_or_null(m.t_peak)},
-           {"settling_s", num_or_null(m.settling)},
-           {"steady_state_error_m", num_or_null(m.ss_error)},
-           {"i_peak_a", num_or_null(m.i_peak)},
-           {"p_peak_w", num_or_null(m.p_peak)},
-           {"energy_j", num_or_null(m.energy)},
-           {"r_damp_loss_j", num_or_null(m.r_loss)}};
-    if (m.hcb_i_peak) o["hcb"] = {{"i_peak_a", *m.hcb_i_peak}, {"energy_j", *m.hcb_energy}};
-    j["moves"].push_back(o);
-  }
+  for (const auto& m : r.metrics) j["moves"].push_back(to_json(m));
   const auto& s = r.stats;
   j["stats"] = {{"samples", s.samples},
                 {"integrator", sc.sim.integrator == IntegratorKind::exact ? "exact" : "cvode"},

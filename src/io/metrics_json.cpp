@@ -1,0 +1,62 @@
+#include "io/metrics_json.hpp"
+
+#include <array>
+#include <cmath>
+
+namespace piezo::io {
+
+using nlohmann::json;
+using metrics::MoveMetrics;
+
+namespace {
+struct Field {
+  const char* key;
+  double MoveMetrics::*member;
+};
+
+// The order of the flat form; JSON objects sort their keys.
+constexpr std::array<Field, 15> kFields{{{"t_start_s", &MoveMetrics::t_start},
+                                         {"x_start_m", &MoveMetrics::x_start},
+                                         {"x_end_m", &MoveMetrics::x_end},
+                                         {"t_sw_s", &MoveMetrics::t_sw},
+                                         {"t_sw_from_ref_s", &MoveMetrics::t_sw_from_ref},
+                                         {"rise_s", &MoveMetrics::rise},
+                                         {"overshoot_pct", &MoveMetrics::overshoot_pct},
+                                         {"undershoot_pct", &MoveMetrics::undershoot_pct},
+                                         {"t_peak_s", &MoveMetrics::t_peak},
+                                         {"settling_s", &MoveMetrics::settling},
+                                         {"steady_state_error_m", &MoveMetrics::ss_error},
+                                         {"i_peak_a", &MoveMetrics::i_peak},
+                                         {"p_peak_w", &MoveMetrics::p_peak},
+                                         {"energy_j", &MoveMetrics::energy},
+                                         {"r_damp_loss_j", &MoveMetrics::r_loss}}};
+
+json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+}  // namespace
+
+json to_json(const MoveMetrics& m) {
+  json o = json::object();
+  for (const auto& f : kFields) o[f.key] = num_or_null(m.*f.member);
+  if (m.hcb_i_peak) o["hcb"] = {{"i_peak_a", *m.hcb_i_peak}, {"energy_j", *m.hcb_energy}};
+  return o;
+}
+
+std::vector<std::string> move_metrics_columns(std::string_view prefix) {
+  std::vector<std::string> c;
+  c.reserve(kFields.size() + 2);
+  for (const auto& f : kFields) c.push_back(std::string(prefix) + f.key);
+  c.push_back(std::string(prefix) + "hcb_i_peak_a");
+  c.push_back(std::string(prefix) + "hcb_energy_j");
+  return c;
+}
+
+std::vector<double> move_metrics_values(const MoveMetrics& m) {
+  std::vector<double> v;
+  v.reserve(kFields.size() + 2);
+  for (const auto& f : kFields) v.push_back(m.*f.member);
+  v.push_back(m.hcb_i_peak.value_or(NAN));
+  v.push_back(m.hcb_energy.value_or(NAN));
+  return v;
+}
+
+}  // namespace piezo::io
