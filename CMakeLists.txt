@@ -19,6 +19,7 @@ find_package(NLopt REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(fmt REQUIRED)
+find_package(OpenMP REQUIRED)  # GCC's libgomp: batch runs over variants
 
 add_subdirectory(src)
 add_subdirectory(apps)

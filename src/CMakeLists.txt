@@ -35,8 +35,13 @@ add_library(piezo
   io/gnuplot.cpp
   io/metrics_json.cpp
   io/csv_rows.cpp
+  batch/batch.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
-  SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)
+  SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
+  OpenMP::OpenMP_CXX)
+# Batch runs are parallel over variants; the small matrices inside one variant stay serial
+# (and every translation unit sees the same Eigen configuration).
+target_compile_definitions(piezo PUBLIC EIGEN_DONT_PARALLELIZE)
