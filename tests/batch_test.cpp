@@ -3,6 +3,7 @@
 // 1000 noisy variants of the default scenario that give the same CSV bytes with 1 and 2 threads
 // and in 3 shards concatenated.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -212,6 +213,24 @@ TEST(Run, ProgressFromTheCallingThreadOnlyEndingWithAll) {
     EXPECT_EQ(calls.back(), (std::pair<std::size_t, std::size_t>{500, 500}));
     EXPECT_EQ(std::count(calls.begin(), calls.end(), calls.back()), 1);
     for (std::size_t k = 1; k < calls.size(); ++k) EXPECT_LT(calls[k - 1].first, calls[k].first);
+  }
+}
+
+TEST(Run, AThrowingProgressCallbackStopsReportingAndIsRethrownAfterAllVariants) {
+  for (int threads : {1, 2}) {
+    std::atomic<int> evaluated{0};
+    int calls = 0;
+    batch::RunOptions opt{threads, [&](std::size_t, std::size_t) {
+                            if (++calls == 1) throw std::runtime_error("terminal closed");
+                          }};
+    try {
+      batch::run<int>({0, 300}, [&](std::size_t) { return ++evaluated; }, opt);
+      ADD_FAILURE() << "no exception";
+    } catch (const std::runtime_error& e) {
+      EXPECT_STREQ(e.what(), "terminal closed");
+    }
+    EXPECT_EQ(evaluated, 300);
+    EXPECT_EQ(calls, 1);  // not called again, not even at the end
   }
 }
 

@@ -52,10 +52,20 @@ RunSummary run_indices(IndexRange r, const RunOptions& opt, const std::function<
   const int threads = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(std::max(want, 1)), std::max<std::size_t>(n, 1)));
   sum.threads = threads;
 
+  // A progress callback that throws is not called again; its exception is rethrown at the end.
+  std::exception_ptr progress_error;
+  auto report = [&](std::size_t done) {
+    if (!opt.progress || progress_error) return;
+    try {
+      opt.progress(done, n);
+    } catch (...) {
+      progress_error = std::current_exception();
+    }
+  };
   if (threads == 1) {
     for (std::size_t k = 0; k < n; ++k) {
       errors[k] = guarded(body, r.begin + k);
-      if (opt.progress) opt.progress(k + 1, n);
+      report(k + 1);
     }
   } else {
     std::atomic<std::size_t> done{0};
@@ -66,11 +76,12 @@ RunSummary run_indices(IndexRange r, const RunOptions& opt, const std::function<
       const auto kk = static_cast<std::size_t>(k);
       errors[kk] = guarded(body, r.begin + kk);
       const std::size_t d = done.fetch_add(1, std::memory_order_relaxed) + 1;
-      if (opt.progress && omp_get_thread_num() == 0 && d < n) opt.progress(d, n);
+      if (omp_get_thread_num() == 0 && d < n) report(d);
     }
-    if (opt.progress) opt.progress(n, n);
+    report(n);
   }
   sum.failed = static_cast<std::size_t>(std::count_if(errors.begin(), errors.end(), [](const std::string& e) { return !e.empty(); }));
+  if (progress_error) std::rethrow_exception(progress_error);
   return sum;
 }
 

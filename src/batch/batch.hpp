@@ -36,7 +36,9 @@ struct IndexRange {
 IndexRange shard_range(std::size_t n_total, int shard, int n_shards);
 
 /// Called with (variants done, variants in the range), only from the thread that called run:
-/// after some of its own variants and once at the end with done == total. It must not throw.
+/// after some of its own variants, with done increasing, and once at the end with done ==
+/// total (not at all for an empty range). If it throws, it is not called again, every variant
+/// still runs, and its exception is rethrown once they have.
 using Progress = std::function<void(std::size_t done, std::size_t total)>;
 
 struct RunOptions {
