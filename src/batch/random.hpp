@@ -92,7 +92,7 @@ class Rng {
   std::uint64_t bits() { return bits_.next(); }
   /// Uniform in [0, 1): (bits >> 11) * 2^-53.
   double uniform() { return static_cast<double>(bits_.next() >> 11) * 0x1.0p-53; }
-  /// Uniform in [a, b): a + (b - a) * uniform().
+  /// a + (b - a) * uniform(): uniform in [a, b) (b itself only through rounding).
   double uniform(double a, double b) { return a + (b - a) * uniform(); }
   /// Standard normal, Marsaglia's polar method; the second value of each accepted pair is
   /// returned by the next call.
