@@ -167,9 +167,7 @@ TEST(Sim, ComputationDelayEventCvodeMatchesExact) {
   const auto sc_cv_cf = load_config(cfg("default.json"), tight);
   const auto& sc_cv = sc_cv_cf.scenario;
   const auto sc_ex_cf = load_config(cfg("default.json"), with(tight, {"simulation.integrator=exact"}));
-  const auto& sc_ex = sc_ex_cf.scenario;
   const auto sc_0_cf = load_config(cfg("default.json"), with(kLinear, {"simulation.integrator=exact"}));
-  const auto& sc_0 = sc_0_cf.scenario;
   EXPECT_DOUBLE_EQ(sc_cv.controller.computation_delay(), 7.74e-6);
   const auto cv = run_config(sc_cv_cf), ex = run_config(sc_ex_cf), ex0 = run_config(sc_0_cf);
   ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;

@@ -9,6 +9,7 @@
 
 #include "io/atomic_file.hpp"
 #include "io/gnuplot.hpp"
+#include "io/metrics_json.hpp"
 #include "plant/state_space.hpp"
 #include "units/quantity.hpp"
 
@@ -107,27 +108,28 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
   j["plant_zeros"] = roots_json(r.plant_zeros, disc);
   j["controller_poles"] = roots_json(r.controller_poles, disc);
   j["controller_zeros"] = roots_json(r.controller_zeros, disc);
-  const auto& m = r.step.m;
+  // The step's own subset of the move metrics; overshoot and undershoot mean nothing unbounded.
+  const json m = to_json(r.step.m);
   j["step"] = {{"duration_s", r.options.report.step_duration},
                {"bounded", r.step.bounded},
                {"final_value", num_or_null(r.step.final_value)},
-               {"rise_s", num_or_null(m.rise)},
-               {"overshoot_pct", r.step.bounded ? json(m.overshoot_pct) : json(nullptr)},
-               {"undershoot_pct", r.step.bounded ? json(m.undershoot_pct) : json(nullptr)},
-               {"t_peak_s", num_or_null(m.t_peak)},
-               {"settling_s", num_or_null(m.settling)},
+               {"rise_s", m["rise_s"]},
+               {"overshoot_pct", r.step.bounded ? m["overshoot_pct"] : json(nullptr)},
+               {"undershoot_pct", r.step.bounded ? m["undershoot_pct"] : json(nullptr)},
+               {"t_peak_s", m["t_peak_s"]},
+               {"settling_s", m["settling_s"]},
                {"settling_band", r.options.report.settling_band}};
   if (r.has_move) {
-    const auto& mm = r.move.m;
-    j["move"] = {{"t_start_s", mm.t_start},
-                 {"x_start_m", mm.x_start},
-                 {"x_end_m", mm.x_end},
+    const json mm = to_json(r.move.m);
+    j["move"] = {{"t_start_s", mm["t_start_s"]},
+                 {"x_start_m", mm["x_start_m"]},
+                 {"x_end_m", mm["x_end_m"]},
                  {"bounded", r.move.bounded},
-                 {"t_sw_s", num_or_null(mm.t_sw)},
-                 {"rise_s", num_or_null(mm.rise)},
-                 {"overshoot_pct", r.move.bounded ? json(mm.overshoot_pct) : json(nullptr)},
-                 {"undershoot_pct", r.move.bounded ? json(mm.undershoot_pct) : json(nullptr)},
-                 {"settling_s", num_or_null(mm.settling)}};
+                 {"t_sw_s", mm["t_sw_s"]},
+                 {"rise_s", mm["rise_s"]},
+                 {"overshoot_pct", r.move.bounded ? mm["overshoot_pct"] : json(nullptr)},
+                 {"undershoot_pct", r.move.bounded ? mm["undershoot_pct"] : json(nullptr)},
+                 {"settling_s", mm["settling_s"]}};
   }
   lti::Poly gn, gd;
   plant::actuator_tf_s(sc.actuator, gn, gd);
