@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.hpp"
+#include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
 
 namespace piezo::io {
@@ -42,7 +43,7 @@ std::vector<std::string> columns(const RunInfo& info) {
   return c;
 }
 
-std::string num(double v) { return std::isfinite(v) ? fmt::format("{}", v) : std::string("nan"); }  // shortest round-trip
+std::string num(double v) { return format_number(v); }  // the CSV module's shortest round-trip form
 
 /// Text cells may not hold the separator or quotes: they are replaced so that a row is one line.
 std::string cell(std::string s) {
@@ -130,6 +131,8 @@ json row_json(const RunInfo& info, const Row& r) {
 
 double parse_num(const std::string& t) {
   if (t == "nan") return NAN;
+  if (t == "inf") return HUGE_VAL;
+  if (t == "-inf") return -HUGE_VAL;
   double v = 0;
   const auto res = std::from_chars(t.data(), t.data() + t.size(), v);
   if (res.ec != std::errc() || res.ptr != t.data() + t.size()) throw std::runtime_error("'" + t + "' is not a number");

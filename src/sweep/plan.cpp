@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "batch/random.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::sweep {
@@ -73,24 +74,6 @@ std::vector<std::string> split(const std::string& s, char sep) {
   }
   return out;
 }
-
-// Portable pseudo-random numbers: SplitMix64 (Steele, Lea, Flood 2014) seeded from (seed, index),
-// 53-bit doubles and Box-Muller normals, so every platform and thread count draws the same values.
-struct Draws {
-  std::uint64_t state;
-  Draws(std::uint64_t seed, std::uint64_t index) : state(seed ^ (0x9E3779B97F4A7C15ull * (index + 1))) {}
-  std::uint64_t next() {
-    std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
-  double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }  // [0, 1)
-  double normal() {
-    const double u1 = 1.0 - uniform(), u2 = uniform();  // u1 in (0, 1]
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
-  }
-};
 
 }  // namespace
 
@@ -206,7 +189,7 @@ Variant Plan::variant(std::size_t i) const {
       break;
     }
     case Mode::montecarlo: {
-      Draws g(seed, i);
+      batch::Rng g(batch::derive_seed(seed, i));  // sample i depends on (seed, i) only
       for (std::size_t j = 0; j < dists.size(); ++j) {
         const auto& d = dists[j];
         switch (d.kind) {

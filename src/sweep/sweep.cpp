@@ -8,13 +8,11 @@
 
 #include <fmt/format.h>
 
-#include "analysis/loop_analysis.hpp"
+#include "analysis/loop_evaluator.hpp"
+#include "batch/batch.hpp"
 #include "sim/simulator.hpp"
 #include "units/quantity.hpp"
 
-#ifdef _OPENMP
-#include <omp.h>
-#endif
 
 namespace piezo::sweep {
 
@@ -28,32 +26,31 @@ Row evaluate_row(const Plan& plan, const Config& base, std::size_t index, const 
   row.error = make_variant(plan, base, row.controller, row.variant, cfg);
   if (!row.error.empty()) return row;
   try {
-    analysis::AnalysisOptions ao = cfg.analysis;
-    ao.report.bode_points = 0;
-    ao.report.root_locus = false;
-    const analysis::AnalysisResult r = analysis::analyze(cfg.scenario, ao);
-    row.stable = r.stable;
-    row.max_pole_radius = r.max_pole_radius;
+    // The variant's plant is modelled and discretised once, then its controller evaluated.
+    analysis::LoopEvaluator ev(cfg.scenario, cfg.analysis.loop, cfg.analysis.report);
+    const analysis::LoopSummary& s = ev.evaluate(cfg.scenario.controller);
+    row.stable = s.stable;
+    row.max_pole_radius = s.max_pole_radius;
     double best = -1.0;
-    for (const auto& p : r.poles) {
+    for (const auto& p : ev.poles()) {
       if (std::abs(p.v) > best) {
         best = std::abs(p.v);
         row.max_pole_freq_hz = p.wn_hz;
       }
       if (opt.keep_poles) row.poles.push_back(p.v);
     }
-    if (r.dominant >= 0) {
-      row.dominant_wn_hz = r.poles[static_cast<std::size_t>(r.dominant)].wn_hz;
-      row.dominant_zeta = r.poles[static_cast<std::size_t>(r.dominant)].zeta;
+    if (s.has_dominant) {
+      row.dominant_wn_hz = s.dominant.wn_hz;
+      row.dominant_zeta = s.dominant.zeta;
     }
-    row.gm_db = r.margins.gm.value;
-    row.pm_deg = r.margins.pm.value;
-    row.ms = r.sensitivity_peak.value;
-    if (r.stable && r.step.bounded) {
-      row.rise_s = r.step.m.rise;
-      row.overshoot_pct = r.step.m.overshoot_pct;
-      row.undershoot_pct = r.step.m.undershoot_pct;
-      row.settling_s = r.step.m.settling;
+    row.gm_db = s.gm.value;
+    row.pm_deg = s.pm.value;
+    row.ms = s.sensitivity_peak.value;
+    if (s.stable && s.step_bounded) {
+      row.rise_s = s.step.rise;
+      row.overshoot_pct = s.step.overshoot_pct;
+      row.undershoot_pct = s.step.undershoot_pct;
+      row.settling_s = s.step.settling;
     }
   } catch (const std::exception& e) {
     row.error = e.what();
@@ -83,27 +80,24 @@ Result run(const Plan& plan, const Config& base, const Options& opt) {
   Result res;
   res.total = plan.size();
   res.first = std::min(opt.first, res.total);
-  res.last = std::min(opt.last, res.total);
-  if (res.last < res.first) res.last = res.first;
-  const std::size_t n = res.last - res.first;
-  res.rows.resize(n);
-  std::atomic<std::size_t> done{0};
-  const long long count = static_cast<long long>(n);
-#ifdef _OPENMP
-  const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
-#pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-#endif
-  for (long long k = 0; k < count; ++k) {
-    const std::size_t i = static_cast<std::size_t>(k);
-    res.rows[i] = evaluate_row(plan, base, res.first + i, opt);
-    const std::size_t d = ++done;
-#ifdef _OPENMP
-    if (opt.progress && omp_get_thread_num() == 0) opt.progress(d, n);
-#else
-    if (opt.progress) opt.progress(d, n);
-#endif
+  res.last = std::max(res.first, std::min(opt.last, res.total));
+  batch::RunOptions ro;
+  ro.threads = opt.threads;
+  ro.progress = opt.progress;
+  // Rows are stored by index: the bytes do not depend on the thread count.
+  auto outcomes = batch::run<Row>(batch::IndexRange{res.first, res.last},
+                                  [&](std::size_t i) { return evaluate_row(plan, base, i, opt); }, ro);
+  res.rows.reserve(outcomes.size());
+  for (auto& o : outcomes) {
+    if (!o.ok()) {  // evaluate_row reports its own failures; anything else lands here
+      const std::size_t per = plan.variants();
+      o.row.index = o.index;
+      o.row.controller = per ? o.index / per : 0;
+      o.row.variant = plan.variant(per ? o.index % per : 0);
+      o.row.error = o.error;
+    }
+    res.rows.push_back(std::move(o.row));
   }
-  if (opt.progress) opt.progress(n, n);
   return res;
 }
 
@@ -119,10 +113,9 @@ std::pair<std::size_t, std::size_t> shard_rows(const std::string& shard, std::si
   const long n = slash == std::string::npos ? -1 : whole(shard.substr(slash + 1));
   if (n < 1 || n > 1000000 || i < 1 || i > n)
     throw std::invalid_argument(fmt::format("--shard '{}': expected I/N with 1 <= I <= N, e.g. 3/8", shard));
-  // Shard I of N gets rows [floor((I-1) total / N), floor(I total / N)).
-  const auto lo = static_cast<std::size_t>((static_cast<std::uint64_t>(i - 1) * total) / static_cast<unsigned long>(n));
-  const auto hi = static_cast<std::size_t>((static_cast<std::uint64_t>(i) * total) / static_cast<unsigned long>(n));
-  return {lo, hi};
+  // Shard I of N (1-based, as Slurm array task ids) is batch shard I-1 of N.
+  const batch::IndexRange r = batch::shard_range(total, static_cast<int>(i - 1), static_cast<int>(n));
+  return {r.begin, r.end};
 }
 
 RunInfo run_info(const Plan& plan, const Config& base, bool cosim) {
