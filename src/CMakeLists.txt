@@ -7,7 +7,21 @@ add_custom_command(
   DEPENDS ${SCHEMA_JSON} ${PROJECT_SOURCE_DIR}/cmake/embed_schema.cmake
   COMMENT "Embedding configs/schema.json")
 
+# Git revision at configure time, for --version.
+set(PIEZO_GIT_REVISION unknown)
+find_package(Git QUIET)
+if(GIT_FOUND)
+  execute_process(COMMAND ${GIT_EXECUTABLE} describe --always --dirty --abbrev=10
+                  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE _rev OUTPUT_STRIP_TRAILING_WHITESPACE
+                  RESULT_VARIABLE _rc ERROR_QUIET)
+  if(_rc EQUAL 0 AND _rev)
+    set(PIEZO_GIT_REVISION ${_rev})
+  endif()
+endif()
+configure_file(version/build_info.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/piezo_build_info.hpp @ONLY)
+
 add_library(piezo
+  version/version.cpp
   units/quantity.cpp
   model/actuator.cpp
   chain/signal_chain.cpp
@@ -30,11 +44,14 @@ add_library(piezo
   io/schema_validator.cpp
   io/config_loader.cpp
   io/atomic_file.cpp
+  io/input_file.cpp
+  io/output_set.cpp
   io/sim_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(piezo PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)

@@ -1,5 +1,5 @@
 include(GoogleTest)
-set(PIEZO_TESTS units_test controller_test metrics_test config_test sim_test lti_test analysis_test)
+set(PIEZO_TESTS units_test controller_test metrics_test config_test sim_test lti_test analysis_test hardening_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)

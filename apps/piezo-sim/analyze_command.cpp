@@ -10,6 +10,7 @@
 #include "io/analysis_output.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config_loader.hpp"
+#include "io/output_set.hpp"
 #include "lti/loop_analysis.hpp"
 #include "units/quantity.hpp"
 
@@ -61,35 +62,44 @@ int analyze(const AnalyzeArgs& a) {
     lti::AnalysisResult r;
     try {
       opt = options_from(a, sc);
-      r = lti::analyze(sc, opt);  // validates the options
+      opt.validate();
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
     namespace fs = std::filesystem;
     std::vector<std::string> wrote;
     const std::string out = a.out.empty() && a.plot ? (fs::path("out") / sc.name).string() : a.out;
-    if (!out.empty()) fs::create_directories(out);
     auto in_out = [&](const std::string& explicit_path, const char* name) {
       if (!explicit_path.empty()) return explicit_path;
       return out.empty() ? std::string() : (fs::path(out) / name).string();
     };
     const std::string bode = in_out(a.bode, "bode.csv"), pz = in_out(a.pz, "pz.csv"),
-                      step = in_out(a.step, "step.csv"), rl = in_out(a.rlocus, "root_locus.csv");
+                      step = in_out(a.step, "step.csv"), rl = opt.root_locus ? in_out(a.rlocus, "root_locus.csv") : std::string(),
+                      js = out.empty() ? std::string() : (fs::path(out) / "analysis.json").string();
+    // Every output is checked (and its temporary created) before anything is written.
+    io::OutputSet outputs(out);
+    for (const auto* p : {&bode, &pz, &step, &rl, &js})
+      if (!p->empty()) outputs.add(*p);
+    try {
+      r = lti::analyze(sc, opt);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+    }
     auto write = [&](const std::string& path, void (*writer)(const std::string&, const lti::AnalysisResult&)) {
       if (path.empty()) return;
-      writer(path, r);
+      writer(outputs.staging(path), r);
       wrote.push_back(path);
     };
     write(bode, io::write_bode_csv);
     write(pz, io::write_pz_csv);
     write(step, io::write_step_csv);
-    if (opt.root_locus) write(rl, io::write_root_locus_csv);
+    write(rl, io::write_root_locus_csv);
     const auto j = io::to_json(r, sc);
-    if (!out.empty()) {
-      const std::string js = (fs::path(out) / "analysis.json").string();
-      io::write_atomically(js, [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+    if (!js.empty()) {
+      io::write_atomically(outputs.staging(js), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
       wrote.push_back(js);
     }
+    outputs.commit();
     if (a.plot) {  // out is set whenever --plot is, so the three CSVs were written above
       io::plot_analysis(out, bode, pz, step, r, sc.name);
       for (const char* png : {"bode.png", "pz.png", "step.png"}) wrote.push_back((fs::path(out) / png).string());
@@ -116,6 +126,9 @@ int analyze(const AnalyzeArgs& a) {
 void add_analyze_command(CLI::App& app, int& exit_code) {
   auto a = std::make_shared<AnalyzeArgs>();
   auto* cmd = app.add_subcommand("analyze", "linear analysis: G(s), c2d, C(z), all margins, bandwidth, poles, step");
+  cmd->footer(
+      "Example:\n  piezo-sim analyze configs/dissertation/table4.3-notch.json --out out/notch --rlocus out/notch/rl.csv\n"
+      "Exit code 3: the loop is unstable (all outputs are still written).");
   cmd->add_option("config", a->config, "scenario JSON (see configs/schema.json)")->required();
   cmd->add_option("--discretize", a->method, "G(s) -> G_d(z): tustin | zoh | matched (default: config, else tustin)");
   cmd->add_option("--prewarp", a->prewarp, "Tustin prewarp frequency, e.g. 1.68kHz");

@@ -1,5 +1,6 @@
 // `piezo-sim run`: load a scenario, simulate, write trace.csv + metrics.json, print metrics.
 #include <algorithm>
+#include <stdexcept>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -10,6 +11,7 @@
 #include "commands.hpp"
 #include "io/atomic_file.hpp"
 #include "io/config_loader.hpp"
+#include "io/output_set.hpp"
 #include "io/sim_output.hpp"
 #include "sim/simulator.hpp"
 
@@ -27,13 +29,22 @@ struct RunArgs {
 int run(const RunArgs& a) {
   try {
     const Scenario sc = io::load_scenario(a.config, a.sets);
-    const sim::SimResult r = sim::simulate(sc);
-    const auto j = io::to_json(r, sc);
-    std::filesystem::create_directories(a.out);
+    // The output folder is checked (and the temporaries created) before the simulation starts.
     const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
-    io::write_trace_csv(trace, r.trace);
-    io::write_atomically((std::filesystem::path(a.out) / "metrics.json").string(),
-                         [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+    const std::string metrics = (std::filesystem::path(a.out) / "metrics.json").string();
+    io::OutputSet outputs(a.out);
+    outputs.add(trace);
+    outputs.add(metrics);
+    sim::SimResult r;
+    try {
+      r = sim::simulate(sc);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+    }
+    const auto j = io::to_json(r, sc);
+    io::write_trace_csv(outputs.staging(trace), r.trace);
+    io::write_atomically(outputs.staging(metrics), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+    outputs.commit();
     if (a.json) std::fputs((j.dump() + "\n").c_str(), stdout);
     else std::fputs((io::metrics_table(r, sc) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
     if (a.plot) {
@@ -58,6 +69,9 @@ int run(const RunArgs& a) {
 void add_run_command(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<RunArgs>();
   auto* cmd = app.add_subcommand("run", "simulate a scenario: CVODE plant + 50 kHz ZOH controller");
+  cmd->footer(
+      "Example:\n  piezo-sim run configs/default.json --out out/default --set reference.t_tail=140us\n"
+      "Writes trace.csv, metrics.json and manifest.json (written last) into --out.");
   cmd->add_option("config", args->config, "scenario JSON (see configs/schema.json)")->required();
   cmd->add_option("--out", args->out, "output folder for trace.csv and metrics.json")->capture_default_str();
   cmd->add_option("--set", args->sets, "override a config value, e.g. --set reference.t_tail=140us");

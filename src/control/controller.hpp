@@ -8,6 +8,7 @@
 /// transposed direct form II (numerically equivalent to the direct-form-I eq. 5.5-5.7).
 
 #include <array>
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <vector>
@@ -90,9 +91,13 @@ class Controller {
 
 /// Parses the dissertation's printed form, e.g.
 /// "0.296 (z-0.7)/(z-1) * (z^2-1.922z+0.966)/(z^2-1.719z+0.757)", into a gain and sections:
-/// the i-th numerator factor is paired with the i-th denominator factor. Factors are polynomials
-/// in z of degree <= 2. Throws std::invalid_argument with the position of the problem, or for an
-/// improper section.
+/// the i-th numerator factor is paired with the i-th denominator factor; when that leaves a
+/// section improper, numerator factors are regrouped onto the denominators so every section is
+/// proper (e.g. "(z-0.5)*(z-0.6)/(z^2-1.5z+0.5)"). Factors are polynomials in z of degree <= 2;
+/// at most kMaxTfFactors per side and kMaxTfLength characters. Throws std::invalid_argument with
+/// the position of the problem, or when the function is improper.
+inline constexpr std::size_t kMaxTfLength = 1024;
+inline constexpr std::size_t kMaxTfFactors = 16;
 struct ParsedTf {
   double gain = 1.0;
   std::vector<Section> sections;

@@ -3,12 +3,15 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
+#include "io/input_file.hpp"
 #include "io/schema_validator.hpp"
+#include "units/quantity.hpp"
 
 namespace piezo::io {
 
@@ -74,26 +77,34 @@ control::Section section(const json& j, double Ts, size_t i, double& gain) {
 }  // namespace
 
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
-  std::string line;
-  size_t row = 0;
-  while (std::getline(f, line)) {
+  const std::string text = read_input_file(path, kMaxTableBytes);
+  // One number filling a whole cell (spaces around it allowed), in the one number grammar.
+  auto cell = [](std::string_view c, double& v) {
+    while (!c.empty() && (c.front() == ' ')) c.remove_prefix(1);
+    while (!c.empty() && (c.back() == ' ')) c.remove_suffix(1);
+    return !c.empty() && units::scan_number(c, v) == c.size();
+  };
+  auto shown = [](const std::string& l) { return l.size() <= 60 ? l : l.substr(0, 60) + "..."; };
+  size_t row = 0, begin = 0;
+  while (begin < text.size()) {
+    size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(begin, end - begin);
+    begin = end + 1;
     ++row;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
+    if (line.find('\0') != std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: contains a NUL byte", path, row));
     for (char& c : line)
       if (c == ';' || c == '\t') c = ',';
     const auto comma = line.find(',');
     if (comma == std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: expected two columns", path, row));
-    const std::string s0 = line.substr(0, comma), s1 = line.substr(comma + 1);
-    char* e0 = nullptr;
-    char* e1 = nullptr;
-    const double v0 = std::strtod(s0.c_str(), &e0), v1 = std::strtod(s1.c_str(), &e1);
-    const bool ok0 = e0 != s0.c_str(), ok1 = e1 != s1.c_str();
+    double v0 = 0.0, v1 = 0.0;
+    const bool ok0 = cell(std::string_view(line).substr(0, comma), v0);
+    const bool ok1 = cell(std::string_view(line).substr(comma + 1), v1);
     if (!ok0 && !ok1 && a.empty()) continue;  // header
     if (!ok0 || !ok1 || !std::isfinite(v0) || !std::isfinite(v1))
-      throw std::runtime_error(fmt::format("{}: row {}: expected two finite numbers, got '{}'", path, row, line));
+      throw std::runtime_error(fmt::format("{}: row {}: expected two finite numbers, got '{}'", path, row, shown(line)));
     if (!a.empty() && !(v0 > a.back()))
       throw std::runtime_error(fmt::format("{}: row {}: time must increase", path, row));
     a.push_back(v0);
@@ -102,23 +113,141 @@ void read_two_columns(const std::string& path, std::vector<double>& a, std::vect
   if (a.size() < 2) throw std::runtime_error(fmt::format("{}: expected at least two rows", path));
 }
 
+namespace {
+
+// First pass over config text: tracks the key path so that a syntax error, an overflowing
+// number or a duplicate key is reported with line, column and key. The DOM is built afterwards.
+class StrictSax {
+ public:
+  using number_integer_t = json::number_integer_t;
+  using number_unsigned_t = json::number_unsigned_t;
+  using number_float_t = json::number_float_t;
+  using string_t = json::string_t;
+  using binary_t = json::binary_t;
+
+  bool null() { return value(); }
+  bool boolean(bool) { return value(); }
+  bool number_integer(number_integer_t) { return value(); }
+  bool number_unsigned(number_unsigned_t) { return value(); }
+  bool number_float(number_float_t, const string_t&) { return value(); }
+  bool string(string_t&) { return value(); }
+  bool binary(binary_t&) { return value(); }
+  bool start_object(std::size_t) {
+    frames_.push_back({false, 0, {}, {}});
+    return true;
+  }
+  bool key(string_t& k) {
+    auto& f = frames_.back();
+    f.key = k;
+    if (!f.keys.insert(k).second) {
+      error_ = "duplicate key";
+      return false;
+    }
+    return true;
+  }
+  bool end_object() {
+    frames_.pop_back();
+    return value();
+  }
+  bool start_array(std::size_t) {
+    frames_.push_back({true, 0, {}, {}});
+    return true;
+  }
+  bool end_array() {
+    frames_.pop_back();
+    return value();
+  }
+  bool parse_error(std::size_t pos, const std::string&, const nlohmann::detail::exception& ex) {
+    position_ = pos;
+    std::string w = ex.what();
+    if (ex.id == 406) {
+      error_ = "number out of range (overflows a double)";
+    } else {  // "[json.exception.parse_error.101] parse error at line 3, column 5: syntax error ..."
+      const auto colon = w.find(": ", w.find("parse error"));
+      error_ = colon == std::string::npos ? w : w.substr(colon + 2);
+      if (error_.size() > 160) error_ = error_.substr(0, 160) + "...";
+    }
+    return false;
+  }
+
+  std::string path() const {
+    std::string p;
+    for (const auto& f : frames_) {
+      if (f.array) p += fmt::format("[{}]", f.index);
+      else if (!f.key.empty() || !f.keys.empty()) p += (p.empty() ? "" : ".") + f.key;
+    }
+    return p;
+  }
+  const std::string& error() const { return error_; }
+  std::size_t position() const { return position_; }
+
+ private:
+  struct Frame {
+    bool array;
+    std::size_t index;
+    std::string key;
+    std::set<std::string> keys;
+  };
+  bool value() {
+    if (!frames_.empty() && frames_.back().array) ++frames_.back().index;
+    return true;
+  }
+  std::vector<Frame> frames_;
+  std::string error_;
+  std::size_t position_ = 0;
+};
+
+std::string line_column(const std::string& text, std::size_t pos) {
+  pos = std::min(pos, text.size());
+  std::size_t line = 1, col = 1;
+  for (std::size_t i = 0; i < pos; ++i) {
+    if (text[i] == '\n') ++line, col = 1;
+    else ++col;
+  }
+  return fmt::format("line {}, column {}", line, col);
+}
+
+}  // namespace
+
+json parse_config_text(const std::string& text, const std::string& source) {
+  if (const auto nul = text.find('\0'); nul != std::string::npos)
+    throw std::runtime_error(fmt::format("{}: invalid JSON: NUL byte at {}", source, line_column(text, nul)));
+  StrictSax sax;
+  if (!json::sax_parse(text, &sax)) {
+    const std::string key = sax.path();
+    throw std::runtime_error(fmt::format("{}: invalid JSON: {} at {}{}", source, sax.error(),
+                                         line_column(text, sax.position() > 0 ? sax.position() - 1 : 0),
+                                         key.empty() ? "" : fmt::format(" (key {})", key)));
+  }
+  return json::parse(text);
+}
+
 void apply_overrides(json& doc, const std::vector<std::string>& sets) {
   for (const auto& s : sets) {
     const auto eq = s.find('=');
     if (eq == std::string::npos || eq == 0)
       throw ConfigError(s, "--set expects path=value, e.g. reference.t_tail=150us");
     const std::string path = s.substr(0, eq), text = s.substr(eq + 1);
-    json value;
-    try {
-      value = json::parse(text);
-    } catch (const json::parse_error&) {
-      value = text;
-    }
-    json* node = &doc;
-    std::stringstream ss(path);
-    std::string key;
     std::vector<std::string> keys;
-    while (std::getline(ss, key, '.')) keys.push_back(key);
+    for (size_t b = 0;;) {
+      const size_t dot = path.find('.', b);
+      keys.push_back(path.substr(b, dot == std::string::npos ? std::string::npos : dot - b));
+      if (keys.back().empty())
+        throw ConfigError(path, "--set path has an empty key (expected keys separated by single dots, e.g. actuator.m)");
+      if (dot == std::string::npos) break;
+      b = dot + 1;
+    }
+    json value;
+    bool is_json = false;
+    {
+      StrictSax probe;  // valid JSON (strictly, as in a config file) is taken as JSON, else as a string
+      is_json = text.find('\0') == std::string::npos && json::sax_parse(text, &probe);
+      if (!is_json && probe.error().rfind("number out of range", 0) == 0)
+        throw ConfigError(path, fmt::format("--set value: {}", probe.error()));
+    }
+    if (is_json) value = json::parse(text);
+    else value = text;
+    json* node = &doc;
     for (size_t i = 0; i < keys.size(); ++i) {
       const auto& k = keys[i];
       if (node->is_array()) {
@@ -299,7 +428,11 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
   } else {
     if (!r.contains("file")) throw ConfigError("reference.file", "required for a pwl reference");
     reference::Pwl pw;
-    read_two_columns(resolve(r["file"].get<std::string>()), pw.t, pw.x);
+    try {
+      read_two_columns(resolve(r["file"].get<std::string>()), pw.t, pw.x);
+    } catch (const std::runtime_error& e) {
+      throw ConfigError("reference.file", e.what());
+    }
     sc.reference = pw;
   }
   if (d.contains("triggers")) {
@@ -336,7 +469,11 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
       fo.t = num(f, "t", 0.0);
       if (fo.kind == disturbance::Force::Kind::pwl) {
         if (!f.contains("file")) throw ConfigError("disturbance.force.file", "required for a pwl force");
-        read_two_columns(resolve(f["file"].get<std::string>()), fo.curve.t, fo.curve.x);
+        try {
+          read_two_columns(resolve(f["file"].get<std::string>()), fo.curve.t, fo.curve.x);
+        } catch (const std::runtime_error& e) {
+          throw ConfigError("disturbance.force.file", e.what());
+        }
       }
       sc.disturbance.force = fo;
     }
@@ -359,7 +496,7 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
     sc.sim.divergence_factor = num(s, "divergence_factor", sc.sim.divergence_factor);
   }
   try {
-    sc.sim.validate();
+    sc.sim.validate(sc.controller.sample_time());
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
@@ -395,24 +532,12 @@ Scenario scenario_from_json(const json& raw, const std::string& base_dir, const 
 }
 
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& sets) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
-  json doc;
-  try {
-    doc = json::parse(f);
-  } catch (const json::parse_error& e) {
-    // e.what() looks like "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
-    std::string w = e.what();
-    const auto p = w.find("parse error");
-    throw std::runtime_error(fmt::format("{}: invalid JSON: {}", path, p == std::string::npos ? w : w.substr(p)));
-  }
+  json doc = parse_config_text(read_input_file(path, kMaxConfigBytes), path);
   try {
     apply_overrides(doc, sets);
     return scenario_from_json(doc, std::filesystem::path(path).parent_path().string(), path);
   } catch (const ConfigError& e) {
     throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
-  } catch (const std::runtime_error&) {
-    throw;
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
   }

@@ -12,7 +12,13 @@
 
 namespace piezo::io {
 
+/// Parses config text strictly: a NUL byte, a duplicate key, a number that overflows a double or
+/// any syntax error is refused. Throws std::runtime_error("<source>: invalid JSON: <problem> at
+/// line L, column C (key <path>)").
+nlohmann::json parse_config_text(const std::string& text, const std::string& source);
+
 /// Applies "a.b.c=value" overrides (value parsed as JSON when it is valid JSON, else a string).
+/// Every key of the path must be non-empty. Throws ConfigError naming the override.
 void apply_overrides(nlohmann::json& doc, const std::vector<std::string>& sets);
 
 /// Builds a Scenario from an already parsed document; `base_dir` resolves relative CSV paths.
@@ -21,8 +27,8 @@ Scenario scenario_from_json(const nlohmann::json& doc, const std::string& base_d
 /// Reads, overrides, validates and builds. Throws std::runtime_error("<file>: <path>: <problem>").
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& sets = {});
 
-/// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated). Throws with the
-/// file name and row number on a bad row.
+/// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated) from a regular file
+/// of at most kMaxTableBytes. Throws with the file name and row number on a bad row.
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b);
 
 }  // namespace piezo::io

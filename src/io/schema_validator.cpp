@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include <fmt/format.h>
@@ -76,6 +77,57 @@ void check_range(double x, const json& s, const std::string& path, const std::st
     throw ConfigError(path, fmt::format("expected < {}, got {}", fmtv(s["exclusiveMaximum"]), fmtv(x)));
 }
 
+// An integer-typed value as an exact integer: integer JSON numbers as they are, a float only when
+// it is whole and inside [-2^63, 2^64). The range is then checked without rounding through a
+// double, so 2^63 is refused by a maximum of 2^63 - 1.
+json check_integer(const json& v, const json& s, const std::string& path) {
+  auto bound = [&](const char* key) -> std::string {
+    if (!s.contains(key)) return {};
+    const json& b = s[key];
+    return b.is_number_float() ? fmt::format("{:g}", b.get<double>()) : b.dump();
+  };
+  auto range_text = [&] {
+    const std::string lo = bound("minimum"), hi = bound("maximum");
+    if (!lo.empty() && !hi.empty()) return fmt::format("an integer in [{}, {}]", lo, hi);
+    if (!lo.empty()) return fmt::format("an integer >= {}", lo);
+    if (!hi.empty()) return fmt::format("an integer <= {}", hi);
+    return std::string("an integer");
+  };
+  auto shown = [](const json& x) {
+    std::string d = x.dump();
+    return d.size() <= 24 ? d : x.is_number() ? fmt::format("{:.6g}", x.get<double>()) : d.substr(0, 24) + "...";
+  };
+  json n = v;
+  if (v.is_number_float()) {
+    const double x = v.get<double>();
+    if (!(x >= -9223372036854775808.0 && x < 18446744073709551616.0) || std::floor(x) != x)
+      throw ConfigError(path, fmt::format("expected {}, got {}", range_text(), shown(v)));
+    n = x < 0 ? json(static_cast<std::int64_t>(x)) : json(static_cast<std::uint64_t>(x));
+  }
+  // Compare exactly: as signed when either side is negative, else as unsigned.
+  auto less = [](const json& a, const json& b) {
+    // is_number_integer() is also true for unsigned values: only a signed one can be negative.
+    const bool an = !a.is_number_unsigned() && a.get<std::int64_t>() < 0;
+    const bool bn = !b.is_number_unsigned() && b.get<std::int64_t>() < 0;
+    if (an || bn) {
+      if (an && !bn) return true;
+      if (!an && bn) return false;
+      return a.get<std::int64_t>() < b.get<std::int64_t>();
+    }
+    return a.get<std::uint64_t>() < b.get<std::uint64_t>();
+  };
+  auto as_int = [](const json& b) {
+    if (!b.is_number_float()) return b;
+    const double x = b.get<double>();
+    return x < 0 ? json(static_cast<std::int64_t>(std::ceil(x))) : json(static_cast<std::uint64_t>(std::floor(x)));
+  };
+  if (s.contains("minimum") && less(n, as_int(s["minimum"])))
+    throw ConfigError(path, fmt::format("expected >= {}, got {}", bound("minimum"), shown(v)));
+  if (s.contains("maximum") && less(as_int(s["maximum"]), n))
+    throw ConfigError(path, fmt::format("expected <= {}, got {}", bound("maximum"), shown(v)));
+  return n;
+}
+
 json walk(const json& v, const json& s, const std::string& path) {
   if (s.contains("x-kind")) {
     const auto& k = units::kind(s["x-kind"].get<std::string>());
@@ -125,6 +177,12 @@ json walk(const json& v, const json& s, const std::string& path) {
     }
     if (!ok) throw ConfigError(path, fmt::format("expected one of {}, got {}", list, v.dump()));
   }
+
+  if (v.is_string() && s.contains("maxLength") && v.get_ref<const std::string&>().size() > s["maxLength"].get<size_t>())
+    throw ConfigError(path, fmt::format("expected at most {} characters, got {}", s["maxLength"].get<size_t>(),
+                                        v.get_ref<const std::string&>().size()));
+
+  if (v.is_number() && s.value("type", json()) == "integer") return check_integer(v, s, path);
 
   if (v.is_number()) {
     const double x = v.get<double>();

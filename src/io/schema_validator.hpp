@@ -3,7 +3,9 @@
 /// Validates a config against configs/schema.json (embedded at build time) and normalises every
 /// quantity ("x-kind" in the schema) to an SI number. Supports the JSON Schema subset the
 /// schema uses: type, properties, additionalProperties, required, enum, items, minItems,
-/// maxItems, minimum, maximum, exclusiveMinimum, exclusiveMaximum, plus x-kind / x-allow.
+/// maxItems, maxLength, minimum, maximum, exclusiveMinimum, exclusiveMaximum, plus x-kind /
+/// x-allow. Integers ("type": "integer") are range-checked exactly (no rounding through a
+/// double) and returned as JSON integers; this schema is the one place config ranges live.
 
 #include <stdexcept>
 #include <string>

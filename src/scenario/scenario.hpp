@@ -27,8 +27,14 @@ struct SimOptions {
   double atol = 1e-8;        ///< fraction of each state's full scale
   long max_steps = 100000;   ///< per sample interval
   double divergence_factor = 100.0;
-  /// Throws std::invalid_argument naming the offending option.
-  void validate() const;
+  /// Largest trace a run may hold: rows x columns x 8 bytes (256 MiB).
+  static constexpr double kMaxTraceBytes = 256.0 * 1024 * 1024;
+  /// Most controller samples (t_end / Ts) a run may take; bounds the work of one run.
+  static constexpr double kMaxSamples = 2e6;
+  /// Throws std::invalid_argument naming the offending option. With `sample_time` > 0 (the
+  /// controller's Ts) the work is estimated too and a run past kMaxTraceBytes or kMaxSamples is
+  /// refused before it starts, with the size it would need.
+  void validate(double sample_time = 0.0) const;
 };
 
 struct Scenario {

@@ -7,6 +7,8 @@
 
 #include <array>
 #include <cmath>
+#include <cstdlib>
+#include <string>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -15,6 +17,14 @@
 
 namespace piezo::sim {
 namespace {
+
+// CVodeGetReturnFlagName returns a malloc'd string: copy it and free it.
+std::string flag_name(int flag) {
+  char* name = CVodeGetReturnFlagName(flag);
+  std::string s = name ? name : fmt::format("flag {}", flag);
+  std::free(name);
+  return s;
+}
 
 struct UserData {
   const Plant* plant = nullptr;
@@ -93,7 +103,7 @@ class Cvode final : public Integrator {
       sunrealtype tret = t_;
       const int flag = CVode(mem_, t_out, y_, &tret, CV_NORMAL);
       if (flag < 0)
-        throw std::runtime_error(fmt::format("CVODE failed at t = {:.9g} s ({})", tret, CVodeGetReturnFlagName(flag)));
+        throw std::runtime_error(fmt::format("CVODE failed at t = {:.9g} s ({})", tret, flag_name(flag)));
       t_ = t_out;
       sunrealtype h = 0;
       CVodeGetLastStep(mem_, &h);

@@ -11,13 +11,31 @@
 #include "units/quantity.hpp"
 
 namespace piezo {
-void SimOptions::validate() const {
+namespace {
+std::string bytes_text(double b) {
+  return b < 1024.0 * 1024 * 1024 ? fmt::format("{:.3g} MiB", b / (1024.0 * 1024)) : fmt::format("{:.3g} GiB", b / (1024.0 * 1024 * 1024));
+}
+}  // namespace
+
+void SimOptions::validate(double sample_time) const {
   if (!(t_end > 0.0 && std::isfinite(t_end))) throw std::invalid_argument("simulation.t_end: expected > 0");
-  if (!(output_dt > 0.0)) throw std::invalid_argument("simulation.output_dt: expected > 0");
-  if (t_end / output_dt > 5e7)
-    throw std::invalid_argument(fmt::format("simulation.output_dt: {} over {} is more than 5e7 rows",
-                                            units::format(output_dt, "s"), units::format(t_end, "s")));
+  if (!(output_dt > 0.0 && std::isfinite(output_dt))) throw std::invalid_argument("simulation.output_dt: expected > 0");
   if (!(rtol > 0.0) || !(atol > 0.0)) throw std::invalid_argument("simulation.rtol/atol: expected > 0");
+  if (max_steps < 1) throw std::invalid_argument("simulation.max_steps: expected >= 1");
+  // Work estimate: the trace is held in memory (rows x columns doubles) before it is written.
+  const double rows = std::floor(t_end / output_dt) + 1;
+  const double cols = static_cast<double>(sim::Trace::names().size());
+  const double bytes = rows * cols * 8.0;
+  if (bytes > kMaxTraceBytes)
+    throw std::invalid_argument(fmt::format(
+        "simulation.output_dt: {} over {} is {:.3g} rows x {} columns x 8 bytes = {} of trace (limit {}); "
+        "raise output_dt or shorten t_end",
+        units::format(output_dt, "s"), units::format(t_end, "s"), rows, cols, bytes_text(bytes), bytes_text(kMaxTraceBytes)));
+  if (sample_time > 0.0 && t_end / sample_time > kMaxSamples)
+    throw std::invalid_argument(fmt::format(
+        "simulation.t_end: {} at a {} sample time is {:.3g} controller samples (limit {:.3g}); shorten t_end or "
+        "lower controller.sample_rate",
+        units::format(t_end, "s"), units::format(sample_time, "s"), t_end / sample_time, kMaxSamples));
 }
 
 }  // namespace piezo
@@ -109,7 +127,7 @@ SimResult simulate(const Scenario& sc) {
 
 void simulate(const Scenario& sc, SimResult& res) {
   const auto wall0 = std::chrono::steady_clock::now();
-  sc.sim.validate();
+  sc.sim.validate(sc.controller.sample_time());
   res.status = Status::ok;
   res.message.clear();
   res.warnings.clear();

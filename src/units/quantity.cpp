@@ -71,32 +71,68 @@ bool parse_symbol(std::string_view t, Factor& out) {
   return false;
 }
 
-// One token may be a run of symbols without separator ("Ns"): split it where both parts parse.
-bool parse_token(std::string_view t, Factor& out) {
-  int power = 1;
+// Longest prefixed symbol in bytes ("µOhm" = 2 + 3).
+constexpr std::size_t kMaxSymbolBytes = 5;
+
+// Parses the power of a token: "^n" with an optional sign and |n| <= kMaxUnitPower, or a
+// trailing '2' / '3'. Returns false for a malformed power; strips it from `t`.
+bool split_power(std::string_view& t, int& power) {
+  power = 1;
   if (auto caret = t.find('^'); caret != std::string_view::npos) {
-    std::string e(t.substr(caret + 1));
-    char* end = nullptr;
-    long v = std::strtol(e.c_str(), &end, 10);
-    if (e.empty() || *end != '\0') return false;
-    power = static_cast<int>(v);
+    std::string_view e = t.substr(caret + 1);
     t = t.substr(0, caret);
+    int sign = 1;
+    if (!e.empty() && (e[0] == '-' || e[0] == '+')) {
+      sign = e[0] == '-' ? -1 : 1;
+      e.remove_prefix(1);
+    }
+    if (e.empty() || e.size() > 2) return false;  // |n| <= 9 needs at most one digit (two with a 0)
+    int v = 0;
+    for (char c : e) {
+      if (c < '0' || c > '9') return false;
+      v = v * 10 + (c - '0');
+    }
+    if (v > kMaxUnitPower) return false;
+    power = sign * v;
   } else if (!t.empty() && (t.back() == '2' || t.back() == '3')) {
     power = t.back() - '0';
     t = t.substr(0, t.size() - 1);
   }
-  Factor f;
-  bool ok = parse_symbol(t, f);
-  if (!ok) {
-    for (size_t cut = 1; cut < t.size() && !ok; ++cut) {
-      Factor a, b;
-      if (parse_symbol(t.substr(0, cut), a) && parse_token(t.substr(cut), b)) {
-        f = mul(a, b, 1);
-        ok = true;
-      }
+  return true;
+}
+
+// One token may be a run of symbols without separator ("Ns", "mmmm"). The whole token as one
+// prefixed symbol wins; otherwise the shortest leading symbol whose remainder still parses.
+// Dynamic programming from the right: ok[i] says t[i..] is a run of symbols. O(n) work, no
+// recursion, since a symbol is at most kMaxSymbolBytes long.
+bool parse_token(std::string_view t, Factor& out) {
+  int power = 1;
+  if (!split_power(t, power) || t.empty()) return false;
+  const std::size_t n = t.size();
+  std::vector<char> ok(n + 1, 0);
+  ok[n] = 1;
+  Factor tmp;
+  for (std::size_t i = n; i-- > 0;) {
+    if (n - i <= kMaxSymbolBytes && parse_symbol(t.substr(i), tmp)) {
+      ok[i] = 1;
+      continue;
     }
+    for (std::size_t len = 1; len <= kMaxSymbolBytes && i + len < n && !ok[i]; ++len)
+      if (ok[i + len] && parse_symbol(t.substr(i, len), tmp)) ok[i] = 1;
   }
-  if (!ok) return false;
+  if (!ok[0]) return false;
+  Factor f;
+  for (std::size_t i = 0; i < n;) {
+    Factor a;
+    if (n - i <= kMaxSymbolBytes && parse_symbol(t.substr(i), a)) {
+      f = mul(f, a, 1);
+      break;
+    }
+    std::size_t len = 1;
+    while (!(i + len < n && ok[i + len] && parse_symbol(t.substr(i, len), a))) ++len;
+    f = mul(f, a, 1);
+    i += len;
+  }
   out = Factor{};
   for (int i = 0; i < std::abs(power); ++i) out = mul(out, f, power > 0 ? 1 : -1);
   return true;
@@ -143,6 +179,12 @@ std::string trim(std::string_view s) {
   return std::string(s.substr(a, b - a));
 }
 
+// Text as echoed in an error message: long input is cut, so the message stays one short line.
+std::string shown(std::string_view t) {
+  constexpr std::size_t kShow = 40;
+  return t.size() <= kShow ? std::string(t) : fmt::format("{}... ({} characters)", t.substr(0, kShow), t.size());
+}
+
 std::string unit_text(const Dimension& d) {
   for (const auto& s : symbols())
     if (s.dim == d && s.scale == 1.0) return std::string(s.text);
@@ -176,15 +218,44 @@ const Kind& kind(std::string_view name) {
   throw std::invalid_argument("unknown quantity kind '" + std::string(name) + "'");
 }
 
+std::size_t scan_number(std::string_view t, double& value) {
+  std::size_t i = 0;
+  auto digits = [&] {
+    const std::size_t b = i;
+    while (i < t.size() && t[i] >= '0' && t[i] <= '9') ++i;
+    return i - b;
+  };
+  if (i < t.size() && (t[i] == '+' || t[i] == '-')) ++i;
+  std::size_t mant = digits();
+  if (i < t.size() && t[i] == '.') {
+    ++i;
+    mant += digits();
+  }
+  if (mant == 0) return 0;
+  if (i < t.size() && (t[i] == 'e' || t[i] == 'E')) {
+    std::size_t j = i + 1;
+    if (j < t.size() && (t[j] == '+' || t[j] == '-')) ++j;
+    if (j < t.size() && t[j] >= '0' && t[j] <= '9') {
+      i = j;
+      digits();
+    }
+  }
+  // strtod on the scanned copy only: the grammar above excludes its hex/inf/nan forms.
+  const std::string copy(t.substr(0, i));
+  value = std::strtod(copy.c_str(), nullptr);
+  return i;
+}
+
 Quantity parse(std::string_view text) {
+  if (text.size() > kMaxQuantityLength)
+    throw std::invalid_argument(fmt::format("value is {} characters long (at most {})", text.size(), kMaxQuantityLength));
   std::string s = trim(text);
   if (s.empty()) throw std::invalid_argument("empty value");
-  const char* begin = s.c_str();
-  char* end = nullptr;
-  double v = std::strtod(begin, &end);
-  if (end == begin) throw std::invalid_argument("'" + s + "' does not start with a number");
+  double v = 0.0;
+  const std::size_t used = scan_number(s, v);
+  if (used == 0) throw std::invalid_argument("'" + s + "' does not start with a number");
   if (!std::isfinite(v)) throw std::invalid_argument("'" + s + "' is not a finite number");
-  std::string unit = trim(std::string_view(end));
+  std::string unit = trim(std::string_view(s).substr(used));
   Factor f = parse_unit(unit);
   return {v * f.scale, f.dim, unit.empty()};
 }
@@ -196,13 +267,13 @@ double parse_as(std::string_view text, const Kind& k) {
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("expected a {} in {}, got '{}' ({})", k.name,
                                             k.si_unit.empty() ? "plain numbers" : k.si_unit,
-                                            std::string(text), e.what()));
+                                            shown(text), e.what()));
   }
   // A bare number is SI; "%" and "ppm" pass only where the kind is dimensionless.
   if (!q.bare && !(q.dim == k.dim)) {
     throw std::invalid_argument(fmt::format("expected a {} in {}, got '{}' (a quantity in {})", k.name,
                                             k.si_unit.empty() ? "plain numbers" : k.si_unit,
-                                            std::string(text), unit_text(q.dim)));
+                                            shown(text), unit_text(q.dim)));
   }
   return q.si;
 }

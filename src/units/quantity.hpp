@@ -4,6 +4,7 @@
 /// numbers with a dimension check, and format SI numbers back with a readable unit.
 
 #include <array>
+#include <cstddef>
 #include <string>
 #include <string_view>
 
@@ -32,9 +33,22 @@ struct Quantity {
   bool bare = false;  ///< no unit was given
 };
 
+/// Longest quantity text parse() accepts (characters); longer text is refused, not scanned.
+inline constexpr std::size_t kMaxQuantityLength = 128;
+/// Largest |n| accepted in a unit power "^n".
+inline constexpr int kMaxUnitPower = 9;
+
+/// Scans a decimal number at the start of `text`: [+-] digits [. digits] [(e|E) [+-] digits]
+/// (at least one digit before the exponent). No hexadecimal, "inf", "nan" or leading spaces.
+/// Returns the number of characters consumed (0 when `text` does not start with a number) and
+/// stores the value; a value that overflows a double is returned as +-infinity.
+/// This is the one number grammar of configs, quantities and transfer functions.
+std::size_t scan_number(std::string_view text, double& value);
+
 /// Parses "<number>[ ]<unit>" where unit is a product/quotient of prefixed SI symbols
-/// (N, V, A, F, H, Ohm/Ω, W, J, C, Hz, g, m, s, %, ppm). Throws std::invalid_argument with a
-/// short reason on malformed text.
+/// (N, V, A, F, H, Ohm/Ω, W, J, C, Hz, g, m, s, %, ppm), with optional powers "^n" (|n| <= 9) or
+/// a trailing 2 / 3. Linear in the length of the text; text longer than kMaxQuantityLength is
+/// refused. Throws std::invalid_argument with a short reason on malformed text.
 Quantity parse(std::string_view text);
 
 /// Parses text and checks it has the dimension of `kind`; a bare number is taken as SI.
