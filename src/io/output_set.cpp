@@ -133,7 +133,11 @@ void OutputSet::commit() {
     }
     unregister_temporary(e.staging);
     e.staging.clear();
-    if (!manifest.empty()) files.push_back({{"file", e.path}, {"bytes", ec ? 0 : bytes}});
+    if (!manifest.empty()) {
+      const fs::path rel = fs::path(e.target).lexically_relative(manifest_dir_);
+      const bool inside = !e.target.empty() && !rel.empty() && *rel.begin() != "..";
+      files.push_back({{"file", inside ? rel.string() : e.path}, {"bytes", ec ? 0 : bytes}});
+    }
   }
   for (const auto& d : dirs) fsync_path(d);
   committed_ = true;
