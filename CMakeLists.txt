@@ -11,6 +11,21 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 
 option(PIEZO_BUILD_TESTS "Build the unit tests" ON)
 option(PIEZO_BUILD_BENCH "Build the benchmarks" ON)
+option(PIEZO_BUILD_APPS "Build the command-line tools" ON)
+option(PIEZO_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
+set(PIEZO_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined (errors are fatal)")
+
+if(PIEZO_SANITIZE)
+  add_compile_options(-fsanitize=${PIEZO_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${PIEZO_SANITIZE} -fno-sanitize-recover=all)
+endif()
+if(PIEZO_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "PIEZO_BUILD_FUZZ needs clang (scripts/fuzz.sh uses clang++-14)")
+  endif()
+  # Library code gets coverage instrumentation; the fuzz executables link the libFuzzer driver.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # All dependencies come from Debian packages (scripts/setup.sh installs them).
 find_package(SUNDIALS 6.4 REQUIRED)
@@ -21,7 +36,12 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(fmt REQUIRED)
 
 add_subdirectory(src)
-add_subdirectory(apps)
+if(PIEZO_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+if(PIEZO_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 
 if(PIEZO_BUILD_TESTS)
   enable_testing()

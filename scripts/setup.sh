@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages piezo-fms needs to build and test, skipping what is present.
 # Runs as root, or through sudo when the user is not root. Safe to run repeatedly.
+# Usage: scripts/setup.sh [--fuzz]   (--fuzz adds clang-14 + libFuzzer for scripts/fuzz.sh)
 set -euo pipefail
 
 packages=(
@@ -15,6 +16,9 @@ packages=(
   libbenchmark-dev                                       # benchmarks
   gnuplot-nox                                            # --plot
 )
+# Only for fuzzing (scripts/fuzz.sh); the sanitizer build of the tests uses gcc.
+fuzz_packages=(clang-14 libfuzzer-14-dev)
+if [ "${1:-}" = "--fuzz" ]; then packages+=("${fuzz_packages[@]}"); fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -1,7 +1,27 @@
 #!/usr/bin/env bash
-# Set-up, build, and run the whole test suite.
+# The whole check, as CI runs it: set-up, Release build + tests, the same tests under
+# AddressSanitizer + UndefinedBehaviorSanitizer (own build dir, nothing shared with Release),
+# then every fuzz target for a bounded time.
+# Usage: scripts/test.sh   (PIEZO_FUZZ_SECONDS: seconds per fuzz target, default 30)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
+jobs=${PIEZO_JOBS:-$(nproc)}
+step() { echo "== $* ($(date -u +%H:%M:%S))"; }
+
+step setup
+scripts/setup.sh --fuzz
+
+step "Release build + tests"
 scripts/build.sh
-ctest --test-dir build --output-on-failure -j "$(nproc)"
+ctest --test-dir build --output-on-failure -j "$jobs"
+
+step "ASan + UBSan build + tests (build-asan)"
+cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPIEZO_SANITIZE=address,undefined \
+  -DPIEZO_BUILD_BENCH=OFF >/dev/null
+cmake --build build-asan -j "$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+  ctest --test-dir build-asan --output-on-failure -j "$jobs"
+
+step "fuzzing"
+scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-30}"
+step done

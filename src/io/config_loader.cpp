@@ -77,7 +77,10 @@ control::Section section(const json& j, double Ts, size_t i, double& gain) {
 }  // namespace
 
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b) {
-  const std::string text = read_input_file(path, kMaxTableBytes);
+  parse_two_columns(read_input_file(path, kMaxTableBytes), path, a, b);
+}
+
+void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b) {
   // One number filling a whole cell (spaces around it allowed), in the one number grammar.
   auto cell = [](std::string_view c, double& v) {
     while (!c.empty() && (c.front() == ' ')) c.remove_prefix(1);

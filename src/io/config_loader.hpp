@@ -30,5 +30,8 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
 /// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated) from a regular file
 /// of at most kMaxTableBytes. Throws with the file name and row number on a bad row.
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b);
+/// The parsing step of read_two_columns: `text` is the file's content, `path` names it in errors.
+/// Linear in the text; every number uses units::scan_number's grammar.
+void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b);
 
 }  // namespace piezo::io
