@@ -35,6 +35,7 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(fmt REQUIRED)
 
+include(GNUInstallDirs)
 add_subdirectory(src)
 if(PIEZO_BUILD_APPS)
   add_subdirectory(apps)
@@ -42,6 +43,33 @@ endif()
 if(PIEZO_BUILD_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
+
+# --- install: tools, library, headers (src/<module>/ under include/piezo/), schema and configs,
+# and a CMake package: find_package(piezo) + target_link_libraries(x piezo::piezo).
+include(CMakePackageConfigHelpers)
+set(PIEZO_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/piezo)
+install(EXPORT piezoTargets NAMESPACE piezo:: DESTINATION ${PIEZO_CMAKE_DIR})
+configure_package_config_file(cmake/piezoConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/piezoConfig.cmake
+                              INSTALL_DESTINATION ${PIEZO_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/piezoConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/piezoConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/piezoConfigVersion.cmake
+        DESTINATION ${PIEZO_CMAKE_DIR})
+install(DIRECTORY configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/piezo-fms/configs)
+install(DIRECTORY data/ DESTINATION ${CMAKE_INSTALL_DATADIR}/piezo-fms/data)
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+# --- cpack -G DEB: Depends from the linked shared libraries (dpkg-shlibdeps).
+set(CPACK_PACKAGE_NAME piezo-fms)
+set(CPACK_PACKAGE_VENDOR "piezo-fms")
+set(CPACK_PACKAGE_CONTACT "piezo-fms maintainers <piezo-fms@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "simulate and analyse controllers of piezo-actuated fast mechanical switches")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "gnuplot-nox")
+set(CPACK_DEBIAN_PACKAGE_SUGGESTS "libsundials-dev, libeigen3-dev, nlohmann-json3-dev, libfmt-dev")
+include(CPack)
 
 if(PIEZO_BUILD_TESTS)
   enable_testing()

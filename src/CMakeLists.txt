@@ -50,8 +50,17 @@ add_library(piezo
   io/analysis_output.cpp
   io/gnuplot.cpp
   ${SCHEMA_CPP})
-target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(piezo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                        $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/piezo>)
 target_include_directories(piezo PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared)
+
+# Installed as a static library: the tools carry it, so the package ships no private shared
+# library (no soname to keep stable while the API is 0.x); consumers get its dependencies
+# through piezoConfig.cmake.
+add_library(piezo::piezo ALIAS piezo)
+install(TARGETS piezo EXPORT piezoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/piezo
+        FILES_MATCHING PATTERN "*.hpp")

@@ -2,14 +2,19 @@
 # piezo-sim on bad input: one line on stderr, non-zero exit, no output files left behind.
 set -u
 bin=$1; src=$2; tmp=$(mktemp -d); fail=0
+now_ms() { echo $(( $(date +%s%N) / 1000000 )); }
 check_cmd() {  # subcommand, file it must not leave behind, name, expected substring, args...
+  # Contract: exit 1, one line on stderr containing `want`, within 2 s, and the output folder
+  # neither created nor left with the artefact or any temporary.
   local sub=$1 artefact=$2 name=$3 want=$4; shift 4
+  local t0; t0=$(now_ms)
   "$bin" "$sub" "$@" --out "$tmp/$sub-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+  local ms=$(( $(now_ms) - t0 ))
   lines=$(wc -l <"$tmp/stderr")
-  if [ $rc -eq 0 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/$sub-$name/$artefact" ]; then
-    echo "FAIL $sub $name: rc=$rc lines=$lines stderr=$(cat "$tmp/stderr")"; fail=1
+  if [ $rc -ne 1 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/$sub-$name" ] || [ $ms -gt 2000 ]; then
+    echo "FAIL $sub $name: rc=$rc lines=$lines ${ms}ms left=$(ls -A "$tmp/$sub-$name" 2>/dev/null | tr '\n' ' ') stderr=$(head -c 400 "$tmp/stderr")"; fail=1
   else
-    echo "ok   $sub $name: $(cat "$tmp/stderr")"
+    echo "ok   $sub $name (${ms} ms): $(cat "$tmp/stderr")"
   fi
 }
 check() { check_cmd run trace.csv "$@"; }
@@ -27,7 +32,7 @@ check bad-set "--set expects path=value" "$src/configs/default.json" --set actua
 "$bin" run "$src/configs/default.json" --out "$tmp/div" --json --set 'controller.tf="5 (z-0.7)/(z-1)"' \
   --set chain.dac.bits=0 --set chain.adc.bits=0 --set chain.amplifier.v_out_min=-1e4 \
   --set chain.amplifier.v_out_max=1e4 --set chain.amplifier.i_source_max=0 --set chain.amplifier.i_sink_max=0 \
-  >"$tmp/div.json" 2>"$tmp/div.err"; rc=$?
+  >"$tmp/div.json" 2>"$tmp/div.err"; rc=$?; div_rc=$rc
 if [ $rc -ne 2 ] || ! grep -q '"status":"diverged"' "$tmp/div.json"; then
   echo "FAIL diverged: rc=$rc $(cat "$tmp/div.err")"; fail=1
 else
@@ -51,5 +56,109 @@ if [ $rc -ne 3 ] || ! grep -q '"stable":false' "$tmp/u.json" || [ ! -s "$tmp/uns
 else
   echo "ok   analyze unstable: exit 3, stable=false"
 fi
+
+# --- hardening: every input class of the issue, exit 1 and one line naming file and key
+C=$src/configs/default.json
+check tf-exponent "default.json: controller.tf: transfer function '(z^1e300)/(z^2-1)': factors of degree > 2" "$C" --set 'controller.tf="(z^1e300)/(z^2-1)"'
+check tf-int-exponent "default.json: controller.tf" "$C" --set 'controller.tf="(z^2147483648)/(z^2-1)"'
+many=""; for i in $(seq 500); do many="$many(z-0.5)/(z-0.4)"; done
+check tf-500-factors "controller.tf: expected at most 1024 characters, got 7500" "$C" --set "controller.tf=\"$many\""
+check long-unit "default.json: actuator.m: expected a mass in kg" "$C" --set "actuator.m=1$(head -c 100000 /dev/zero | tr '\0' m)"
+check unit-backtracking "actuator.m: expected a mass in kg" "$C" --set "actuator.m=1$(head -c 40 /dev/zero | tr '\0' m)q"
+check unit-power-max "unknown unit 'kg^2147483647'" "$C" --set actuator.m=1kg^2147483647
+check unit-power-long "unknown unit 'kg^99999999999'" "$C" --set actuator.m=1kg^99999999999
+check unit-power-min "unknown unit 'kg^-2147483648'" "$C" --set actuator.m=1kg^-2147483648
+check unit-hex "unknown unit 'x10'" "$C" --set actuator.m=0x10
+check trace-size "simulation.output_dt: 1 ns over 40 ms is 4e+07 rows x 15 columns x 8 bytes = 4.47 GiB of trace (limit 256 MiB)" "$C" --set simulation.output_dt=1ns
+check ten-minutes "1 us over 600 s is 6e+08 rows x 15 columns x 8 bytes = 67.1 GiB of trace" "$C" --set simulation.t_end=600s
+check pwl-dev-zero "default.json: reference.file: /dev/zero: not a regular file" "$C" --set reference.type=pwl --set reference.file=/dev/zero
+for seed in 1e30 2e30 18446744073709551616; do
+  check "seed-$seed" "chain.sensor.seed: expected an integer in [0, 9223372036854775807]" "$C" --set chain.sensor.seed=$seed
+done
+check max-steps "simulation.max_steps: expected an integer in [10, 10000000], got 1e+300" "$C" --set simulation.max_steps=1e300
+check sample-rate "controller.sample_rate: expected <= 1 MHz, got 100 MHz" "$C" --set controller.sample_rate=1e8
+check set-overflow "actuator.load: --set value: number out of range" "$C" --set actuator.load=1e999
+{ echo '{"actuator": {'; echo "  \"load\": 1$(head -c 999 /dev/zero | tr '\0' 0)"; echo '}}'; } >"$tmp/big.json"
+check json-overflow "big.json: invalid JSON: number out of range (overflows a double) at line 2, column 11 (key actuator.load)" "$tmp/big.json"
+check rlocus-range "analysis.root_locus.gain_max: expected <= 1e+09, got 1e+300" "$C" --set analysis.root_locus.gain_min=1e-300 --set analysis.root_locus.gain_max=1e300
+{ cat "$C"; printf '\0{{{garbage'; } >"$tmp/nul.json"
+check json-nul "nul.json: invalid JSON: NUL byte at line" "$tmp/nul.json"
+printf '{"actuator": {"m": 1, "m": 2}}' >"$tmp/dup.json"
+check json-duplicate "dup.json: invalid JSON: key actuator.m appears twice" "$tmp/dup.json"
+check json-nul-file-name "file name contains a NUL character" "$C" --set reference.type=pwl --set 'reference.file="x.csv\u0000.json"'
+check set-empty-key "actuator.m.: --set path has an empty key" "$C" --set actuator.m.=1
+printf 't,x\n0,0\n1e-3,zz\n' >"$tmp/bad.csv"
+check pwl-row "default.json: reference.file: $tmp/bad.csv: row 3: expected two finite numbers" "$C" --set reference.type=pwl --set "reference.file=$tmp/bad.csv"
+printf '0,0\n1e-3,1\n' >"$tmp/force.csv"
+check exact-force "default.json: simulation.integrator: 'exact' needs a piecewise-constant force" "$C" --set simulation.integrator=exact --set disturbance.force.type=pwl --set "disturbance.force.file=$tmp/force.csv"
+# A proper function whose printed factors do not pair up is accepted (grouped into one section).
+"$bin" analyze "$d/table4.3-notch.json" --json --set 'controller.tf="0.01 (z-0.5)*(z-0.6)/(z^2-1.5z+0.5)"' >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -eq 1 ]; then echo "FAIL proper-regrouped: $(cat "$tmp/e")"; fail=1; else echo "ok   proper-regrouped: exit $rc"; fi
+
+# --- outputs: non-regular paths refused, symlinks and stdout written through, nothing half-done
+a=$d/table4.3-notch.json
+out_check() {  # name, expected substring, args...
+  local name=$1 want=$2; shift 2
+  "$bin" analyze "$a" "$@" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+  if [ $rc -ne 1 ] || [ "$(wc -l <"$tmp/stderr")" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr"; then
+    echo "FAIL out $name: rc=$rc $(cat "$tmp/stderr")"; fail=1
+  else echo "ok   out $name: $(cat "$tmp/stderr")"; fi
+}
+mkfifo "$tmp/fifo"
+out_check fifo "$tmp/fifo: not a regular file (refusing to replace it)" --bode "$tmp/fifo"
+[ -p "$tmp/fifo" ] || { echo "FAIL out fifo replaced"; fail=1; }
+if [ "$(id -u)" -eq 0 ] && mknod "$tmp/full" c 1 7 2>/dev/null; then  # a /dev/full node
+  out_check device "$tmp/full: not a regular file" --bode "$tmp/full"
+  [ -c "$tmp/full" ] || { echo "FAIL out device replaced"; fail=1; }
+fi
+out_check folder "is a folder, expected a file name" --bode "$tmp"
+out_check proc "/proc/x.csv: cannot create a file in /proc" --out "$tmp/proc-out" --rlocus /proc/x.csv
+[ -e "$tmp/proc-out" ] && { echo "FAIL out proc: $tmp/proc-out left behind: $(ls -A "$tmp/proc-out")"; fail=1; }
+echo old >"$tmp/target.csv"; ln -s target.csv "$tmp/link.csv"
+"$bin" analyze "$a" --bode "$tmp/link.csv" >/dev/null 2>&1
+if [ -L "$tmp/link.csv" ] && head -1 "$tmp/target.csv" | grep -q '^f_hz,'; then echo "ok   out symlink: written to its target";
+else echo "FAIL out symlink"; fail=1; fi
+for s in - /dev/stdout; do
+  "$bin" analyze "$a" --json --pz "$s" >"$tmp/stdout" 2>"$tmp/stderr"
+  if grep -q '^kind,' "$tmp/stdout" || grep -q '^re,' "$tmp/stdout" || grep -q 'pole' "$tmp/stdout"; then echo "ok   out stdout '$s'";
+  else echo "FAIL out stdout '$s': $(head -c 200 "$tmp/stdout") $(cat "$tmp/stderr")"; fail=1; fi
+done
+mkdir -p "$tmp/keep/metrics.json"; echo keep >"$tmp/keep/trace.csv"
+"$bin" run "$C" --out "$tmp/keep" >/dev/null 2>"$tmp/stderr"; rc=$?
+if [ $rc -eq 1 ] && [ "$(cat "$tmp/keep/trace.csv")" = keep ] && [ "$(ls -A "$tmp/keep" | wc -l)" -eq 2 ]; then
+  echo "ok   out metrics-folder: $(cat "$tmp/stderr"), trace.csv kept"
+else echo "FAIL out metrics-folder: rc=$rc $(ls -A "$tmp/keep")"; fail=1; fi
+for sig in TERM INT; do  # interrupted: no temporaries, no folder it created
+  "$bin" run "$C" --out "$tmp/int-$sig/sub" --set simulation.t_end=30s --set simulation.output_dt=1ms >/dev/null 2>&1 &
+  pid=$!
+  for _ in $(seq 100); do [ -n "$(ls -A "$tmp/int-$sig/sub" 2>/dev/null)" ] && break; sleep 0.05; done
+  kill -$sig $pid; wait $pid 2>/dev/null
+  if [ -e "$tmp/int-$sig" ]; then echo "FAIL out SIG$sig: left $(find "$tmp/int-$sig")"; fail=1; else echo "ok   out SIG$sig: nothing left"; fi
+done
+"$bin" run "$C" --out "$tmp/set" >/dev/null 2>&1
+if [ -s "$tmp/set/manifest.json" ] && grep -q '"trace.csv"' "$tmp/set/manifest.json" && [ -z "$(ls -A "$tmp/set" | grep -v -e '^trace.csv$' -e '^metrics.json$' -e '^manifest.json$')" ]; then
+  echo "ok   out manifest: written last, no temporaries"
+else echo "FAIL out manifest: $(ls -A "$tmp/set")"; fail=1; fi
+
+# --- --version, --help, and the README's exit-code table
+"$bin" --version >"$tmp/v" 2>&1; rc=$?
+if [ $rc -eq 0 ] && grep -q '^piezo-sim (piezo-fms) [0-9]' "$tmp/v" && grep -q '^SUNDIALS 6' "$tmp/v" && grep -q '^NLopt ' "$tmp/v" && grep -q '^Eigen 3' "$tmp/v"; then
+  echo "ok   --version: $(head -1 "$tmp/v")"
+else echo "FAIL --version: rc=$rc $(cat "$tmp/v")"; fail=1; fi
+for sub in run analyze; do
+  "$bin" $sub --help >"$tmp/h" 2>&1
+  if grep -q "^  piezo-sim $sub configs/" "$tmp/h"; then echo "ok   $sub --help has an example"; else echo "FAIL $sub --help: no example"; fail=1; fi
+done
+# Each code in the README table is produced by the command this script gives for it.
+declare -A demo
+"$bin" analyze "$d/table4.3-notch.json" >/dev/null 2>&1; demo[0]=$?
+"$bin" run "$tmp/none.json" >/dev/null 2>&1; demo[1]=$?
+"$bin" run --bogus >/dev/null 2>&1; usage=$?
+demo[2]=$div_rc
+"$bin" analyze "$d/table4.3-integrator.json" --json >/dev/null 2>&1; demo[3]=$?
+codes=$(sed -n '/^## Exit codes/,/^## /p' "$src/README.md" | sed -n 's/^| *\([0-9][0-9]*\) *|.*/\1/p' | tr '\n' ' ')
+if [ "$codes" != "0 1 2 3 " ] || [ "${demo[0]}" -ne 0 ] || [ "${demo[1]}" -ne 1 ] || [ $usage -ne 1 ] || [ "${demo[2]}" -ne 2 ] || [ "${demo[3]}" -ne 3 ]; then
+  echo "FAIL exit-code table: README lists '$codes'; got ok=${demo[0]} bad=${demo[1]} usage=$usage diverged=${demo[2]} unstable=${demo[3]}"; fail=1
+else echo "ok   exit-code table: README lists $codes and each is produced"; fi
 rm -rf "$tmp"
 exit $fail

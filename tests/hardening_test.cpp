@@ -194,15 +194,14 @@ TEST(HardenConfig, NulByteAndDuplicateKeysAreErrors) {
   EXPECT_NE(e.find("nul.json: invalid JSON: NUL byte at line"), std::string::npos) << e;
   const auto dup = write_temp("dup.json", R"({"actuator": {"m": 1, "m": 2}})");
   const auto d = error_of(dup);
-  EXPECT_NE(d.find("dup.json: invalid JSON: duplicate key at line 1"), std::string::npos) << d;
-  EXPECT_NE(d.find("(key actuator.m)"), std::string::npos) << d;
+  EXPECT_NE(d.find("dup.json: invalid JSON: key actuator.m appears twice"), std::string::npos) << d;
 }
 
 TEST(HardenConfig, OverflowingNumberNamesLineAndKeyWithoutEchoingIt) {
   const auto p = write_temp("big.json", "{\"actuator\": {\n  \"load\": 1" + std::string(500, '0') + "\n}}");
   const auto e = error_of(p);
   EXPECT_NE(e.find("big.json: invalid JSON: number out of range"), std::string::npos) << e;
-  EXPECT_NE(e.find("line 2"), std::string::npos) << e;
+  EXPECT_NE(e.find("at line 2, column 11 (key actuator.load)"), std::string::npos) << e;
   EXPECT_NE(e.find("actuator.load"), std::string::npos) << e;
   EXPECT_LT(e.size(), 200u);
   const auto s = error_of(kDefault, {"actuator.load=1e999"});

@@ -143,7 +143,7 @@ class StrictSax {
     auto& f = frames_.back();
     f.key = k;
     if (!f.keys.insert(k).second) {
-      error_ = "duplicate key";
+      duplicate_ = true;
       return false;
     }
     return true;
@@ -160,8 +160,8 @@ class StrictSax {
     frames_.pop_back();
     return value();
   }
-  bool parse_error(std::size_t pos, const std::string&, const nlohmann::detail::exception& ex) {
-    position_ = pos;
+  bool parse_error(std::size_t pos, const std::string& token, const nlohmann::detail::exception& ex) {
+    position_ = pos >= token.size() ? pos - token.size() : 0;  // where the offending token starts
     std::string w = ex.what();
     if (ex.id == 406) {
       error_ = "number out of range (overflows a double)";
@@ -182,6 +182,7 @@ class StrictSax {
     return p;
   }
   const std::string& error() const { return error_; }
+  bool duplicate() const { return duplicate_; }
   std::size_t position() const { return position_; }
 
  private:
@@ -198,6 +199,7 @@ class StrictSax {
   std::vector<Frame> frames_;
   std::string error_;
   std::size_t position_ = 0;
+  bool duplicate_ = false;
 };
 
 std::string line_column(const std::string& text, std::size_t pos) {
@@ -218,8 +220,9 @@ json parse_config_text(const std::string& text, const std::string& source) {
   StrictSax sax;
   if (!json::sax_parse(text, &sax)) {
     const std::string key = sax.path();
+    if (sax.duplicate()) throw std::runtime_error(fmt::format("{}: invalid JSON: key {} appears twice", source, key));
     throw std::runtime_error(fmt::format("{}: invalid JSON: {} at {}{}", source, sax.error(),
-                                         line_column(text, sax.position() > 0 ? sax.position() - 1 : 0),
+                                         line_column(text, sax.position()),
                                          key.empty() ? "" : fmt::format(" (key {})", key)));
   }
   return json::parse(text);
