@@ -91,6 +91,8 @@ printf 't,x\n0,0\n1e-3,zz\n' >"$tmp/bad.csv"
 check pwl-row "default.json: reference.file: $tmp/bad.csv: row 3: expected two finite numbers" "$C" --set reference.type=pwl --set "reference.file=$tmp/bad.csv"
 printf '0,0\n1e-3,1\n' >"$tmp/force.csv"
 check exact-force "default.json: simulation.integrator: 'exact' needs a piecewise-constant force" "$C" --set simulation.integrator=exact --set disturbance.force.type=pwl --set "disturbance.force.file=$tmp/force.csv"
+check_analyze bode-points "analysis.bode_points: expected <= 100000, got 1000000" "$d/table4.3-notch.json" --set analysis.bode_points=1000000
+check_analyze points-flag "--points: expected <= 100000, got 1000000" "$d/table4.3-notch.json" --points 1000000
 # A proper function whose printed factors do not pair up is accepted (grouped into one section).
 "$bin" analyze "$d/table4.3-notch.json" --json --set 'controller.tf="0.01 (z-0.5)*(z-0.6)/(z^2-1.5z+0.5)"' >/dev/null 2>"$tmp/e"; rc=$?
 if [ $rc -eq 1 ]; then echo "FAIL proper-regrouped: $(cat "$tmp/e")"; fail=1; else echo "ok   proper-regrouped: exit $rc"; fi

@@ -11,6 +11,7 @@
 #include "io/atomic_file.hpp"
 #include "io/config_loader.hpp"
 #include "io/output_set.hpp"
+#include "io/schema_validator.hpp"
 #include "lti/loop_analysis.hpp"
 #include "units/quantity.hpp"
 
@@ -47,7 +48,17 @@ lti::AnalysisOptions options_from(const AnalyzeArgs& a, const Scenario& sc) {
   if (!a.step_time.empty()) o.step_duration = quantity("--step-time", a.step_time, "time");
   if (a.continuous) o.domain = lti::Domain::continuous;
   if (a.no_chain) o.chain_dynamics = false;
-  if (a.delay >= 0) o.plant_delay_samples = a.delay;
+  // Integer flags are range-checked by the same schema entries as their config keys.
+  auto schema_checked = [](const std::string& flag, int v, const char* key) {
+    try {
+      io::validate_and_normalise(v, io::scenario_schema()["properties"]["analysis"]["properties"][key]);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(fmt::format("{}: {}", flag, e.what()));
+    }
+    return v;
+  };
+  if (a.delay >= 0) o.plant_delay_samples = schema_checked("--delay", a.delay, "delay_samples");
+  if (a.points > 0) schema_checked("--points", a.points, "bode_points");
   const bool want_bode = !a.bode.empty() || !a.out.empty() || a.plot;
   if (a.points > 0) o.bode_points = a.points;
   else if (want_bode && o.bode_points == 0) o.bode_points = 1000;
