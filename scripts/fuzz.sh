@@ -18,7 +18,7 @@ for f in tests/fuzz/fuzz_*.cpp; do
 done
 [ ${#names[@]} -gt 0 ] || { echo "fuzz: no targets in tests/fuzz" >&2; exit 1; }
 
-cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER="$CC_FUZZ" -DCMAKE_CXX_COMPILER="$CXX_FUZZ" \
+cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DCMAKE_C_COMPILER="$CC_FUZZ" -DCMAKE_CXX_COMPILER="$CXX_FUZZ" \
   -DPIEZO_BUILD_FUZZ=ON -DPIEZO_SANITIZE=address,undefined -DPIEZO_BUILD_TESTS=OFF -DPIEZO_BUILD_BENCH=OFF \
   -DPIEZO_BUILD_APPS=OFF >/dev/null
 cmake --build build-fuzz -j "$jobs" --target "${names[@]/#/fuzz_}" >/dev/null
