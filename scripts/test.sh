@@ -2,7 +2,7 @@
 # The whole check, as CI runs it: set-up, Release build + tests, the same tests under
 # AddressSanitizer + UndefinedBehaviorSanitizer (own build dir, nothing shared with Release),
 # then every fuzz target for a bounded time.
-# Usage: scripts/test.sh   (PIEZO_FUZZ_SECONDS: seconds per fuzz target, default 30)
+# Usage: scripts/test.sh   (PIEZO_FUZZ_SECONDS: seconds per fuzz target, default 20: 5 targets gave 2.4e6 executions in 30 s each on the shared 2-core machine, so 20 s keeps well above 1e6)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${PIEZO_JOBS:-$(nproc)}
@@ -24,5 +24,5 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 UBSAN_OPTION
   ctest --test-dir build-asan --output-on-failure -j "$jobs"
 
 step "fuzzing"
-scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-30}"
+scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-20}"
 step done

@@ -197,6 +197,13 @@ TEST(HardenConfig, NulByteAndDuplicateKeysAreErrors) {
   EXPECT_NE(d.find("dup.json: invalid JSON: key actuator.m appears twice"), std::string::npos) << d;
 }
 
+TEST(HardenConfig, DeepNestingIsRefusedBeforeItCostsMemory) {
+  const auto p = write_temp("deep.json", "{\"a\": " + std::string(1 << 20, '['));
+  const auto e = error_of(p);
+  EXPECT_NE(e.find("deep.json: invalid JSON: nested deeper than 32 levels (at a[0][0]"), std::string::npos) << e;
+  EXPECT_LT(e.size(), 200u);
+}
+
 TEST(HardenConfig, OverflowingNumberNamesLineAndKeyWithoutEchoingIt) {
   const auto p = write_temp("big.json", "{\"actuator\": {\n  \"load\": 1" + std::string(500, '0') + "\n}}");
   const auto e = error_of(p);

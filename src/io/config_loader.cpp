@@ -135,10 +135,7 @@ class StrictSax {
   bool number_float(number_float_t, const string_t&) { return value(); }
   bool string(string_t&) { return value(); }
   bool binary(binary_t&) { return value(); }
-  bool start_object(std::size_t) {
-    frames_.push_back({false, 0, {}, {}});
-    return true;
-  }
+  bool start_object(std::size_t) { return push(false); }
   bool key(string_t& k) {
     auto& f = frames_.back();
     f.key = k;
@@ -152,10 +149,7 @@ class StrictSax {
     frames_.pop_back();
     return value();
   }
-  bool start_array(std::size_t) {
-    frames_.push_back({true, 0, {}, {}});
-    return true;
-  }
+  bool start_array(std::size_t) { return push(true); }
   bool end_array() {
     frames_.pop_back();
     return value();
@@ -183,6 +177,7 @@ class StrictSax {
   }
   const std::string& error() const { return error_; }
   bool duplicate() const { return duplicate_; }
+  bool too_deep() const { return deep_; }
   std::size_t position() const { return position_; }
 
  private:
@@ -196,10 +191,21 @@ class StrictSax {
     if (!frames_.empty() && frames_.back().array) ++frames_.back().index;
     return true;
   }
+  // Configs nest a few levels; a deeper document is refused before it costs memory.
+  bool push(bool array) {
+    if (frames_.size() >= kMaxDepth) {
+      deep_ = true;
+      return false;
+    }
+    frames_.push_back({array, 0, {}, {}});
+    return true;
+  }
+  static constexpr std::size_t kMaxDepth = 32;
   std::vector<Frame> frames_;
   std::string error_;
   std::size_t position_ = 0;
   bool duplicate_ = false;
+  bool deep_ = false;
 };
 
 std::string line_column(const std::string& text, std::size_t pos) {
@@ -221,6 +227,9 @@ json parse_config_text(const std::string& text, const std::string& source) {
   if (!json::sax_parse(text, &sax)) {
     const std::string key = sax.path();
     if (sax.duplicate()) throw std::runtime_error(fmt::format("{}: invalid JSON: key {} appears twice", source, key));
+    if (sax.too_deep())
+      throw std::runtime_error(fmt::format("{}: invalid JSON: nested deeper than 32 levels (at {})", source,
+                                           key.size() <= 80 ? key : key.substr(0, 80) + "..."));
     throw std::runtime_error(fmt::format("{}: invalid JSON: {} at {}{}", source, sax.error(),
                                          line_column(text, sax.position()),
                                          key.empty() ? "" : fmt::format(" (key {})", key)));
@@ -250,6 +259,7 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
       is_json = text.find('\0') == std::string::npos && json::sax_parse(text, &probe);
       if (!is_json && probe.error().rfind("number out of range", 0) == 0)
         throw ConfigError(path, fmt::format("--set value: {}", probe.error()));
+      if (!is_json && probe.too_deep()) throw ConfigError(path, "--set value: nested deeper than 32 levels");
     }
     if (is_json) value = json::parse(text);
     else value = text;

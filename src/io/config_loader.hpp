@@ -12,8 +12,8 @@
 
 namespace piezo::io {
 
-/// Parses config text strictly: a NUL byte, a duplicate key, a number that overflows a double or
-/// any syntax error is refused. Throws std::runtime_error("<source>: invalid JSON: <problem> at
+/// Parses config text strictly: a NUL byte, a duplicate key, a number that overflows a double,
+/// nesting deeper than 32 levels or any syntax error is refused. Throws std::runtime_error("<source>: invalid JSON: <problem> at
 /// line L, column C (key <path>)").
 nlohmann::json parse_config_text(const std::string& text, const std::string& source);
 
