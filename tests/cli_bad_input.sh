@@ -97,6 +97,13 @@ check_analyze points-flag "--points: expected <= 100000, got 1000000" "$d/table4
 "$bin" analyze "$d/table4.3-notch.json" --json --set 'controller.tf="0.01 (z-0.5)*(z-0.6)/(z^2-1.5z+0.5)"' >/dev/null 2>"$tmp/e"; rc=$?
 if [ $rc -eq 1 ]; then echo "FAIL proper-regrouped: $(cat "$tmp/e")"; fail=1; else echo "ok   proper-regrouped: exit $rc"; fi
 
+# A CVODE failure stops the run (exit 2) with the flag's name; under the sanitizer job a leak of
+# that name (CVodeGetReturnFlagName's malloc'd string) would fail the run at exit.
+"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 4.002e-05 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
+  echo "FAIL cvode-failure: rc=$rc $(cat "$tmp/e")"; fail=1
+else echo "ok   cvode-failure: $(cat "$tmp/e")"; fi
+
 # --- outputs: non-regular paths refused, symlinks and stdout written through, nothing half-done
 a=$d/table4.3-notch.json
 out_check() {  # name, expected substring, args...
