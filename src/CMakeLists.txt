@@ -7,7 +7,21 @@ add_custom_command(
   DEPENDS ${SCHEMA_JSON} ${PROJECT_SOURCE_DIR}/cmake/embed_schema.cmake
   COMMENT "Embedding configs/schema.json")
 
+# Git revision at configure time, for --version.
+set(PIEZO_GIT_REVISION unknown)
+find_package(Git QUIET)
+if(GIT_FOUND)
+  execute_process(COMMAND ${GIT_EXECUTABLE} describe --always --dirty --abbrev=10
+                  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} OUTPUT_VARIABLE _rev OUTPUT_STRIP_TRAILING_WHITESPACE
+                  RESULT_VARIABLE _rc ERROR_QUIET)
+  if(_rc EQUAL 0 AND _rev)
+    set(PIEZO_GIT_REVISION ${_rev})
+  endif()
+endif()
+configure_file(version/build_info.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/piezo_build_info.hpp @ONLY)
+
 add_library(piezo
+  version/version.cpp
   units/quantity.cpp
   model/actuator.cpp
   chain/signal_chain.cpp
@@ -43,6 +57,8 @@ add_library(piezo
   sweep/plan.cpp
   sweep/sweep.cpp
   io/atomic_file.cpp
+  io/input_file.cpp
+  io/output_set.cpp
   io/sim_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
@@ -54,9 +70,10 @@ add_library(piezo
   io/csv_rows.cpp
   batch/batch.cpp
   ${SCHEMA_CPP})
-target_include_directories(piezo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(piezo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                        $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/piezo>)
+target_include_directories(piezo PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 find_package(OpenMP REQUIRED)
-target_link_libraries(piezo PUBLIC OpenMP::OpenMP_CXX)
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
@@ -64,3 +81,11 @@ target_link_libraries(piezo PUBLIC
 # Batch runs are parallel over variants; the small matrices inside one variant stay serial
 # (and every translation unit sees the same Eigen configuration).
 target_compile_definitions(piezo PUBLIC EIGEN_DONT_PARALLELIZE)
+
+# Installed as a static library: the tools carry it, so the package ships no private shared
+# library (no soname to keep stable while the API is 0.x); consumers get its dependencies
+# through piezoConfig.cmake.
+add_library(piezo::piezo ALIAS piezo)
+install(TARGETS piezo EXPORT piezoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/piezo
+        FILES_MATCHING PATTERN "*.hpp")

@@ -1,7 +1,7 @@
 include(GoogleTest)
 set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
-  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test batch_test io_test)
+  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test batch_test io_test hardening_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
@@ -16,3 +16,9 @@ add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_para
 # The library's folders form a layered graph (docs/architecture.md): no folder includes back.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME include_cycles COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py ${PROJECT_SOURCE_DIR})
+# Install into a scratch prefix and build a consumer with find_package(piezo).
+set(_consumer_flags "")
+if(PIEZO_SANITIZE)
+  set(_consumer_flags "-fsanitize=${PIEZO_SANITIZE}")
+endif()
+add_test(NAME install_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} "${_consumer_flags}")

@@ -7,7 +7,7 @@ namespace piezo {
 std::vector<std::string> Config::problems() const {
   std::vector<std::string> p = scenario.problems();
   try {
-    sim.validate();
+    sim.validate(scenario.controller.sample_time());
   } catch (const std::invalid_argument& e) {
     p.emplace_back(e.what());
   }

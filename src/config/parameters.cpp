@@ -329,6 +329,31 @@ std::string Param::check(double v) const {
   return {};
 }
 
+void Param::set_json(Config& c, const nlohmann::json& value) const {
+  nlohmann::json si = value;
+  if (info_.schema) {
+    try {
+      si = validate_and_normalise(value, *info_.schema);  // units, bounds, exact integer ranges
+    } catch (const ConfigError& e) {
+      throw std::invalid_argument(fmt::format("{}: {}", info_.path, e.what()));
+    }
+  }
+  if (!si.is_number()) throw std::invalid_argument(fmt::format("{}: expected a number", info_.path));
+  // Integers go to their field exactly (a seed of 2^63 - 1 is not rounded through a double).
+  if (ref_ && (si.is_number_integer() || si.is_number_unsigned())) {
+    const Ref r = ref_(c, index_);
+    if (auto* u = std::get_if<std::uint64_t*>(&r); u && si.is_number_unsigned()) {
+      **u = si.get<std::uint64_t>();
+      return;
+    }
+    if (auto* l = std::get_if<long*>(&r); l && si.is_number_integer()) {
+      **l = si.get<long>();
+      return;
+    }
+  }
+  set(c, si.get<double>());
+}
+
 std::string Param::try_set(Config& c, double v) const {
   if (std::string why = check(v); !why.empty()) return why;
   if (dref_) {
@@ -444,6 +469,16 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
   std::string canonical;
   const auto [pattern, index] = normalise(path, canonical);
   (void)index;
+  // Text parameters are checked by their schema entry first (length, accepted values).
+  for (const char* t : kTextParams)
+    if (pattern == t)
+      if (const nlohmann::json* node = schema_node(schema_keys(pattern))) {
+        try {
+          (void)validate_and_normalise(nlohmann::json(text), *node);
+        } catch (const ConfigError& e) {
+          throw std::invalid_argument(fmt::format("{}: {}", pattern, e.what()));
+        }
+      }
   if (pattern == "controller.tf") {
     control::ParsedTf p;
     try {
@@ -493,19 +528,28 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
     p.set(c, text == "true" ? 1.0 : 0.0);
     return;
   }
-  double v = NAN;
+  // As the loader reads a config value: a JSON number, else a quantity with a unit suffix.
+  nlohmann::json value;
+  bool number = false;
   try {
-    if (!p.info().kind.empty()) {
-      v = units::parse_as(text, units::kind(p.info().kind));
-    } else {
-      const units::Quantity q = units::parse(text);
-      if (q.dim != units::Dimension{}) throw std::invalid_argument("expected a plain number");
-      v = q.si;
-    }
-  } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(fmt::format("{}: {}", p.path(), e.what()));
+    value = nlohmann::json::parse(text);
+    number = value.is_number();
+  } catch (const nlohmann::json::exception&) {
   }
-  p.set(c, v);
+  if (!number) {
+    if (!p.info().kind.empty()) {
+      value = text;  // the schema's x-kind parses the suffix
+    } else {
+      try {
+        const units::Quantity q = units::parse(text);
+        if (q.dim != units::Dimension{}) throw std::invalid_argument("expected a plain number");
+        value = q.si;
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(fmt::format("{}: {}", p.path(), e.what()));
+      }
+    }
+  }
+  p.set_json(c, value);
 }
 
 std::pair<std::string, std::string> split_assignment(const std::string& a) {

@@ -46,6 +46,10 @@ class Param {
   void set(Config& c, double v) const;
   /// Same without throwing: returns the problem (and leaves `c` unchanged) or an empty string.
   std::string try_set(Config& c, double v) const;
+  /// Sets a config value as it would appear in a file: a JSON number (integers kept exact) or a
+  /// string with a unit suffix, checked by the schema validator exactly as the loader checks it.
+  /// Throws std::invalid_argument naming the path.
+  void set_json(Config& c, const nlohmann::json& value) const;
 
   // Internal: how to reach the value.
   using Ref = std::variant<double*, int*, long*, std::uint64_t*, std::optional<double>*, bool*>;

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -10,6 +11,8 @@
 
 #include "config/parameters.hpp"
 #include "config/schema.hpp"
+#include "io/input_file.hpp"
+#include "units/quantity.hpp"
 
 namespace piezo::io {
 
@@ -87,32 +90,164 @@ control::SectionDesign section(const json& j, size_t i) {
 }  // namespace
 
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
-  std::string line;
-  size_t row = 0;
-  while (std::getline(f, line)) {
+  parse_two_columns(read_input_file(path, kMaxTableBytes), path, a, b);
+}
+
+void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b) {
+  // One number filling a whole cell (spaces around it allowed), in the one number grammar.
+  auto cell = [](std::string_view c, double& v) {
+    while (!c.empty() && (c.front() == ' ')) c.remove_prefix(1);
+    while (!c.empty() && (c.back() == ' ')) c.remove_suffix(1);
+    return !c.empty() && units::scan_number(c, v) == c.size();
+  };
+  auto shown = [](const std::string& l) { return l.size() <= 60 ? l : l.substr(0, 60) + "..."; };
+  size_t row = 0, begin = 0;
+  while (begin < text.size()) {
+    size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(begin, end - begin);
+    begin = end + 1;
     ++row;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
+    if (line.find('\0') != std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: contains a NUL byte", path, row));
     for (char& c : line)
       if (c == ';' || c == '\t') c = ',';
     const auto comma = line.find(',');
     if (comma == std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: expected two columns", path, row));
-    const std::string s0 = line.substr(0, comma), s1 = line.substr(comma + 1);
-    char* e0 = nullptr;
-    char* e1 = nullptr;
-    const double v0 = std::strtod(s0.c_str(), &e0), v1 = std::strtod(s1.c_str(), &e1);
-    const bool ok0 = e0 != s0.c_str(), ok1 = e1 != s1.c_str();
+    double v0 = 0.0, v1 = 0.0;
+    const bool ok0 = cell(std::string_view(line).substr(0, comma), v0);
+    const bool ok1 = cell(std::string_view(line).substr(comma + 1), v1);
     if (!ok0 && !ok1 && a.empty()) continue;  // header
     if (!ok0 || !ok1 || !std::isfinite(v0) || !std::isfinite(v1))
-      throw std::runtime_error(fmt::format("{}: row {}: expected two finite numbers, got '{}'", path, row, line));
+      throw std::runtime_error(fmt::format("{}: row {}: expected two finite numbers, got '{}'", path, row, shown(line)));
     if (!a.empty() && !(v0 > a.back()))
       throw std::runtime_error(fmt::format("{}: row {}: time must increase", path, row));
     a.push_back(v0);
     b.push_back(v1);
   }
   if (a.size() < 2) throw std::runtime_error(fmt::format("{}: expected at least two rows", path));
+}
+
+namespace {
+
+// First pass over config text: tracks the key path so that a syntax error, an overflowing
+// number or a duplicate key is reported with line, column and key. The DOM is built afterwards.
+class StrictSax {
+ public:
+  using number_integer_t = json::number_integer_t;
+  using number_unsigned_t = json::number_unsigned_t;
+  using number_float_t = json::number_float_t;
+  using string_t = json::string_t;
+  using binary_t = json::binary_t;
+
+  bool null() { return value(); }
+  bool boolean(bool) { return value(); }
+  bool number_integer(number_integer_t) { return value(); }
+  bool number_unsigned(number_unsigned_t) { return value(); }
+  bool number_float(number_float_t, const string_t&) { return value(); }
+  bool string(string_t&) { return value(); }
+  bool binary(binary_t&) { return value(); }
+  bool start_object(std::size_t) { return push(false); }
+  bool key(string_t& k) {
+    auto& f = frames_.back();
+    f.key = k;
+    if (!f.keys.insert(k).second) {
+      duplicate_ = true;
+      return false;
+    }
+    return true;
+  }
+  bool end_object() {
+    frames_.pop_back();
+    return value();
+  }
+  bool start_array(std::size_t) { return push(true); }
+  bool end_array() {
+    frames_.pop_back();
+    return value();
+  }
+  bool parse_error(std::size_t pos, const std::string& token, const nlohmann::detail::exception& ex) {
+    position_ = pos >= token.size() ? pos - token.size() : 0;  // where the offending token starts
+    std::string w = ex.what();
+    if (ex.id == 406) {
+      error_ = "number out of range (overflows a double)";
+    } else {  // "[json.exception.parse_error.101] parse error at line 3, column 5: syntax error ..."
+      const auto colon = w.find(": ", w.find("parse error"));
+      error_ = colon == std::string::npos ? w : w.substr(colon + 2);
+      if (error_.size() > 160) error_ = error_.substr(0, 160) + "...";
+    }
+    return false;
+  }
+
+  std::string path() const {
+    std::string p;
+    for (const auto& f : frames_) {
+      if (f.array) p += fmt::format("[{}]", f.index);
+      else if (!f.key.empty() || !f.keys.empty()) p += (p.empty() ? "" : ".") + f.key;
+    }
+    return p;
+  }
+  const std::string& error() const { return error_; }
+  bool duplicate() const { return duplicate_; }
+  bool too_deep() const { return deep_; }
+  std::size_t position() const { return position_; }
+
+ private:
+  struct Frame {
+    bool array;
+    std::size_t index;
+    std::string key;
+    std::set<std::string> keys;
+  };
+  bool value() {
+    if (!frames_.empty() && frames_.back().array) ++frames_.back().index;
+    return true;
+  }
+  // Configs nest a few levels; a deeper document is refused before it costs memory.
+  bool push(bool array) {
+    if (frames_.size() >= kMaxDepth) {
+      deep_ = true;
+      return false;
+    }
+    frames_.push_back({array, 0, {}, {}});
+    return true;
+  }
+  static constexpr std::size_t kMaxDepth = 32;
+  std::vector<Frame> frames_;
+  std::string error_;
+  std::size_t position_ = 0;
+  bool duplicate_ = false;
+  bool deep_ = false;
+};
+
+std::string line_column(const std::string& text, std::size_t pos) {
+  pos = std::min(pos, text.size());
+  std::size_t line = 1, col = 1;
+  for (std::size_t i = 0; i < pos; ++i) {
+    if (text[i] == '\n') ++line, col = 1;
+    else ++col;
+  }
+  return fmt::format("line {}, column {}", line, col);
+}
+
+}  // namespace
+
+json parse_config_text(const std::string& text, const std::string& source) {
+  if (const auto nul = text.find('\0'); nul != std::string::npos)
+    throw std::runtime_error(fmt::format("{}: invalid JSON: NUL byte at {}", source, line_column(text, nul)));
+  StrictSax sax;
+  if (!json::sax_parse(text, &sax)) {
+    const std::string key = sax.path();
+    if (sax.duplicate()) throw std::runtime_error(fmt::format("{}: invalid JSON: key {} appears twice", source, key));
+    if (sax.too_deep())
+      throw std::runtime_error(fmt::format("{}: invalid JSON: nested deeper than 32 levels (at {})", source,
+                                           key.size() <= 80 ? key : key.substr(0, 80) + "..."));
+    throw std::runtime_error(fmt::format("{}: invalid JSON: {} at {}{}", source, sax.error(),
+                                         line_column(text, sax.position()),
+                                         key.empty() ? "" : fmt::format(" (key {})", key)));
+  }
+  return json::parse(text);
 }
 
 void apply_overrides(json& doc, const std::vector<std::string>& sets) {
@@ -125,11 +260,16 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
     }
     const auto& [path, text] = kv;
     json value;
-    try {
-      value = json::parse(text);
-    } catch (const json::parse_error&) {
-      value = text;
+    bool is_json = false;
+    {
+      StrictSax probe;  // valid JSON (strictly, as in a config file) is taken as JSON, else as a string
+      is_json = text.find('\0') == std::string::npos && json::sax_parse(text, &probe);
+      if (!is_json && probe.error().rfind("number out of range", 0) == 0)
+        throw ConfigError(path, fmt::format("--set value: {}", probe.error()));
+      if (!is_json && probe.too_deep()) throw ConfigError(path, "--set value: nested deeper than 32 levels");
     }
+    if (is_json) value = json::parse(text);
+    else value = text;
     // Keys separated by '.', array indices as [i] (or .i); empty keys are refused.
     std::vector<std::string> keys;
     std::string cur;
@@ -137,7 +277,7 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
       const char ch = i < path.size() ? path[i] : '.';
       if (ch == '.' || ch == '[') {
         if (cur.empty() && !(ch == '[' || (i > 0 && path[i - 1] == ']')))
-          throw ConfigError(path, "empty key in the --set path");
+          throw ConfigError(path, "--set path has an empty key (expected keys separated by single dots, e.g. actuator.m)");
         if (!cur.empty()) keys.push_back(cur);
         cur.clear();
       } else if (ch == ']') {
@@ -332,7 +472,11 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     if (!r.contains("file")) throw ConfigError("reference.file", "required for a drive (CSV: t [s], V [V])");
     reference::Drive dv;
     dv.file = std::filesystem::absolute(resolve(r["file"].get<std::string>())).lexically_normal().string();
-    read_two_columns(dv.file, dv.t, dv.v);
+    try {
+      read_two_columns(dv.file, dv.t, dv.v);
+    } catch (const std::runtime_error& e) {
+      throw ConfigError("reference.file", e.what());
+    }
     dv.at = r.value("at", "amplifier_output") == "terminals" ? reference::DriveAt::terminals : reference::DriveAt::amplifier_output;
     dv.hold = r.value("hold", "linear") == "zoh" ? reference::DriveHold::zoh : reference::DriveHold::linear;
     sc.drive = std::move(dv);
@@ -340,7 +484,11 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     if (!r.contains("file")) throw ConfigError("reference.file", "required for a pwl reference");
     reference::Pwl pw;
     pw.file = std::filesystem::absolute(resolve(r["file"].get<std::string>())).lexically_normal().string();
-    read_two_columns(pw.file, pw.t, pw.x);
+    try {
+      read_two_columns(pw.file, pw.t, pw.x);
+    } catch (const std::runtime_error& e) {
+      throw ConfigError("reference.file", e.what());
+    }
     sc.reference = pw;
   }
   if (d.contains("triggers")) {
@@ -378,7 +526,11 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
       if (fo.kind == disturbance::Force::Kind::pwl) {
         if (!f.contains("file")) throw ConfigError("disturbance.force.file", "required for a pwl force");
         fo.curve.file = std::filesystem::absolute(resolve(f["file"].get<std::string>())).lexically_normal().string();
-        read_two_columns(fo.curve.file, fo.curve.t, fo.curve.x);
+        try {
+          read_two_columns(fo.curve.file, fo.curve.t, fo.curve.x);
+        } catch (const std::runtime_error& e) {
+          throw ConfigError("disturbance.force.file", e.what());
+        }
       }
       sc.disturbance.force = fo;
     }
@@ -404,7 +556,7 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     cfg.sim.divergence_factor = num(s, "divergence_factor", cfg.sim.divergence_factor);
   }
   try {
-    cfg.sim.validate();
+    cfg.sim.validate(sc.controller.sample_time());
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
@@ -442,17 +594,7 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
 }
 
 Config load_config(const std::string& path, const std::vector<std::string>& sets) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
-  json doc;
-  try {
-    doc = json::parse(f);
-  } catch (const json::parse_error& e) {
-    // e.what() looks like "[json.exception.parse_error.101] parse error at line 3, column 5: ..."
-    std::string w = e.what();
-    const auto p = w.find("parse error");
-    throw std::runtime_error(fmt::format("{}: invalid JSON: {}", path, p == std::string::npos ? w : w.substr(p)));
-  }
+  json doc = parse_config_text(read_input_file(path, kMaxConfigBytes), path);
   try {
     // Values the parameter layer knows are set on the built config (drifts of the plant keep the
     // controller's x -> V map); anything structural (types, files, presets) edits the document.
@@ -470,15 +612,13 @@ Config load_config(const std::string& path, const std::vector<std::string>& sets
       try {
         config::apply_assignment(cfg, s);
       } catch (const std::invalid_argument& e) {
-        throw ConfigError("--set", e.what());
+        throw ConfigError("", e.what());
       }
     }
     if (const auto problems = cfg.problems(); !problems.empty()) throw ConfigError("", problems.front());
     return cfg;
   } catch (const ConfigError& e) {
     throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
-  } catch (const std::runtime_error&) {
-    throw;
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
   }

@@ -13,7 +13,13 @@
 
 namespace piezo::io {
 
+/// Parses config text strictly: a NUL byte, a duplicate key, a number that overflows a double,
+/// nesting deeper than 32 levels or any syntax error is refused. Throws std::runtime_error("<source>: invalid JSON: <problem> at
+/// line L, column C (key <path>)").
+nlohmann::json parse_config_text(const std::string& text, const std::string& source);
+
 /// Applies "a.b.c=value" overrides (value parsed as JSON when it is valid JSON, else a string).
+/// Every key of the path must be non-empty. Throws ConfigError naming the override.
 void apply_overrides(nlohmann::json& doc, const std::vector<std::string>& sets);
 
 using config::ConfigError;
@@ -26,8 +32,11 @@ Config config_from_json(const nlohmann::json& doc, const std::string& base_dir, 
 /// built. Throws std::runtime_error("<file>: <path>: <problem>").
 Config load_config(const std::string& path, const std::vector<std::string>& sets = {});
 
-/// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated). Throws with the
-/// file name and row number on a bad row.
+/// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated) from a regular file
+/// of at most kMaxTableBytes. Throws with the file name and row number on a bad row.
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b);
+/// The parsing step of read_two_columns: `text` is the file's content, `path` names it in errors.
+/// Linear in the text; every number uses units::scan_number's grammar.
+void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b);
 
 }  // namespace piezo::io

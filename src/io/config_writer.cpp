@@ -23,7 +23,8 @@ json trigger(const reference::TriggerSignal& s) {
   using K = reference::TriggerSignal::Kind;
   const char* type = s.kind == K::high ? "high" : s.kind == K::low ? "low" : s.kind == K::step ? "step"
                      : s.kind == K::square ? "square" : "edges";
-  json j = {{"type", type}, {"t", s.t}, {"period", s.period}, {"duty", s.duty}, {"until", s.until}};
+  json j = {{"type", type}, {"t", s.t}, {"period", s.period}, {"duty", s.duty}};
+  if (s.until < 1e300) j["until"] = s.until;  // 1e300: the default, "never"
   if (s.kind == K::edges) j["times"] = s.times;
   return j;
 }

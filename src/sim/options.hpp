@@ -26,8 +26,14 @@ struct SimOptions {
   double initial_step = 0.0;
   double divergence_factor = 100.0;  ///< |x| beyond this many strokes stops the run as diverged
   bool operator==(const SimOptions&) const = default;
-  /// Throws std::invalid_argument naming the offending option ("simulation.<name>: ...").
-  void validate() const;
+  /// Largest trace a run may hold: rows x columns x 8 bytes (256 MiB).
+  static constexpr double kMaxTraceBytes = 256.0 * 1024 * 1024;
+  /// Most controller samples (t_end / Ts) a run may take; bounds the work of one run.
+  static constexpr double kMaxSamples = 2e6;
+  /// Throws std::invalid_argument naming the offending option ("simulation.<name>: ..."). With
+  /// `sample_time` > 0 (the controller's Ts) the work is estimated too and a run past
+  /// kMaxTraceBytes or kMaxSamples is refused before it starts, with the size it would need.
+  void validate(double sample_time = 0.0) const;
 };
 
 }  // namespace piezo::sim

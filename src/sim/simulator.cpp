@@ -102,7 +102,7 @@ SimResult simulate(const Scenario& sc, const SimOptions& opt) {
 
 void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const auto wall0 = std::chrono::steady_clock::now();
-  opt.validate();
+  opt.validate(sc.controller.sample_time());
   res.status = Status::ok;
   res.message.clear();
   res.warnings.clear();
