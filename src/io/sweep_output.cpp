@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <stdexcept>
 
@@ -13,6 +14,7 @@
 #include "io/atomic_file.hpp"
 #include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
+#include "io/output_set.hpp"
 
 namespace piezo::io {
 
@@ -231,26 +233,33 @@ void write_files(const std::string& dir, const RunInfo& info, const std::vector<
                  bool have_poles, std::size_t first, std::size_t last, const std::string& shard) {
   namespace fs = std::filesystem;
   fs::create_directories(dir);
-  write_atomically((fs::path(dir) / "results.csv").string(), [&](std::ostream& o) { o << header(info) << rows_csv(info, rows); });
+  // The files of a run are one set: checked first, renamed into place together, manifest last.
+  const auto path = [&](const char* name) { return (fs::path(dir) / name).string(); };
+  OutputSet set(dir);
+  for (const char* f : {"results.csv", "results.json", "summary.txt", "run.json"}) set.add(path(f));
+  if (have_poles) set.add(path("poles.csv"));
+  auto put = [&](const char* name, const std::function<void(std::ostream&)>& fill) {
+    write_atomically(set.staging(path(name)), fill);
+  };
+  put("results.csv", [&](std::ostream& o) { o << header(info) << rows_csv(info, rows); });
   const auto words = sweep::summary(info, rows);
   json j = info_json(info);
   j["summary"] = words;
   j["rows"] = json::array();
   for (const Row& r : rows) j["rows"].push_back(row_json(info, r));
   if (!shard.empty()) j["shard"] = {{"shard", shard}, {"first", first}, {"last", last}};
-  write_atomically((fs::path(dir) / "results.json").string(), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
-  write_atomically((fs::path(dir) / "summary.txt").string(), [&](std::ostream& o) {
+  put("results.json", [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+  put("summary.txt", [&](std::ostream& o) {
     for (const auto& w : words) o << w << '\n';
   });
-  if (have_poles)
-    write_atomically((fs::path(dir) / "poles.csv").string(),
-                     [&](std::ostream& o) { o << "controller,index,param,factor,z_re,z_im\n" << poles; });
+  if (have_poles) put("poles.csv", [&](std::ostream& o) { o << "controller,index,param,factor,z_re,z_im\n" << poles; });
   json run = info_json(info);
   run["first"] = first;
   run["last"] = last;
   run["poles"] = have_poles;
   if (!shard.empty()) run["shard"] = shard;
-  write_atomically((fs::path(dir) / "run.json").string(), [&](std::ostream& o) { o << run.dump(2) << '\n'; });
+  put("run.json", [&](std::ostream& o) { o << run.dump(2) << '\n'; });
+  set.commit();
 }
 
 }  // namespace
