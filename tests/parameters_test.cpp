@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "config/parameters.hpp"
 #include "control/controller.hpp"
 #include "io/config_loader.hpp"
@@ -37,14 +39,6 @@ const char* kDesigned = R"({"name": "designed", "actuator": {"preset": "PPA40L",
                  {"type": "lag", "zero": 0.85, "pole": 0.97}]},
   "reference": {"type": "step", "x1": "10um"}})";
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
 }  // namespace
 
 TEST(Parameters, GetAndSetByPathAndShortName) {

@@ -9,6 +9,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "io/config_loader.hpp"
 #include "io/sweep_output.hpp"
 #include "sweep/sweep.hpp"
@@ -27,14 +29,6 @@ std::string slurp(const std::filesystem::path& p) {
   return s.str();
 }
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
 
 sweep::Plan section43(const Config& base) {
   sweep::Plan p = sweep::sensitivity_plan(base, {"m", "k", "T", "b"}, "50%:150%", 5);

@@ -1,4 +1,5 @@
 #include "scope/capture.hpp"
+#include "scope/text.hpp"
 
 #include <fmt/format.h>
 
@@ -20,20 +21,12 @@ constexpr std::array<std::pair<Format, std::string_view>, 9> kNames = {{
     {Format::semicolon, "semicolon"},
 }};
 
-char lower(char c) noexcept { return static_cast<char>(std::tolower(static_cast<unsigned char>(c))); }
+using text::lower;
 bool is_digit(char c) noexcept { return c >= '0' && c <= '9'; }
 bool is_alpha(char c) noexcept { return std::isalpha(static_cast<unsigned char>(c)) != 0; }
 
-bool iequal(std::string_view a, std::string_view b) noexcept {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    if (lower(a[i]) != lower(b[i])) return false;
-  return true;
-}
-
-bool istarts(std::string_view s, std::string_view prefix) noexcept {
-  return s.size() >= prefix.size() && iequal(s.substr(0, prefix.size()), prefix);
-}
+using text::iequal;
+using text::istarts;
 
 // Digits at the start of s (at most 3, value >= 1); `used` receives how many characters.
 int leading_number(std::string_view s, std::size_t& used) noexcept {

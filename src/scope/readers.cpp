@@ -1,4 +1,5 @@
 #include "scope/readers.hpp"
+#include "scope/text.hpp"
 
 #include <fmt/format.h>
 
@@ -21,18 +22,10 @@ namespace {
 constexpr std::string_view kTried = "plain, semicolon, tek, tds, keysight, rigol, lecroy, siglent";
 constexpr std::size_t kMetaRows = 200;  // longest metadata block searched for the header row
 
-char lower(char c) noexcept { return static_cast<char>(std::tolower(static_cast<unsigned char>(c))); }
+using text::lower;
 
-bool iequal(std::string_view a, std::string_view b) noexcept {
-  if (a.size() != b.size()) return false;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    if (lower(a[i]) != lower(b[i])) return false;
-  return true;
-}
-
-bool istarts(std::string_view s, std::string_view prefix) noexcept {
-  return s.size() >= prefix.size() && iequal(s.substr(0, prefix.size()), prefix);
-}
+using text::iequal;
+using text::istarts;
 
 bool is_space(char c) noexcept { return c == ' ' || c == '\t'; }
 
