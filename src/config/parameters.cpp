@@ -430,7 +430,7 @@ Param param(const Config& c, const std::string& path) {
   Param p(std::move(info), e->ref, e->dref, indexed ? index : 0);
   if (e->ref) {
     try {
-      e->ref(const_cast<Config&>(c), p.info().integer ? 0 : 0);  // probes that the value exists
+      e->ref(const_cast<Config&>(c), 0);  // probes that the value exists (a base vibration, a trapezoid)
     } catch (const std::invalid_argument& ex) {
       throw std::invalid_argument(fmt::format("{}: {}", canonical, ex.what()));
     }

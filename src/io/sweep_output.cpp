@@ -173,7 +173,6 @@ std::vector<Row> parse_rows(const RunInfo& info, const std::string& file, const 
       if (c == info.controllers.end()) throw std::runtime_error("unknown controller '" + f[0] + "'");
       r.controller = static_cast<std::size_t>(c - info.controllers.begin());
       r.index = static_cast<std::size_t>(parse_num(f[k++]));
-      r.variant.index = r.index % std::max<std::size_t>(1, info.total / std::max<std::size_t>(1, info.controllers.size()));
       if (info.mode == Mode::sensitivity) {
         const std::string p = f[k++];
         for (std::size_t j = 0; j < info.params.size(); ++j)
@@ -264,22 +263,23 @@ void write_files(const std::string& dir, const RunInfo& info, const std::vector<
 
 }  // namespace
 
-std::vector<std::string> sweep_columns(const sweep::Plan& plan, bool cosim) {
-  RunInfo i;
-  i.mode = plan.mode;
-  for (const auto& p : plan.params) i.params.push_back(p.path());
-  i.cosim = cosim;
-  return columns(i);
-}
-
-std::string sweep_rows_csv(const sweep::Plan& plan, const std::vector<Row>& rows, bool cosim) {
+namespace {
+// What the writers need of a plan (run_info without the base config's name and fingerprint).
+RunInfo plan_info(const sweep::Plan& plan, bool cosim) {
   RunInfo i;
   i.mode = plan.mode;
   for (const auto& p : plan.params) i.params.push_back(p.path());
   i.nominal = plan.nominal;
   for (const auto& c : plan.controllers) i.controllers.push_back(c.name);
   i.cosim = cosim;
-  return rows_csv(i, rows);
+  return i;
+}
+}  // namespace
+
+std::vector<std::string> sweep_columns(const sweep::Plan& plan, bool cosim) { return columns(plan_info(plan, cosim)); }
+
+std::string sweep_rows_csv(const sweep::Plan& plan, const std::vector<Row>& rows, bool cosim) {
+  return rows_csv(plan_info(plan, cosim), rows);
 }
 
 void write_sweep(const std::string& dir, const sweep::Plan& plan, const Config& base, const sweep::Result& res,
