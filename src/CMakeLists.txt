@@ -54,8 +54,11 @@ add_library(piezo
   io/config_loader.cpp
   io/config_writer.cpp
   io/sweep_output.cpp
+  io/fit_output.cpp
   sweep/plan.cpp
   sweep/sweep.cpp
+  identify/measurement.cpp
+  identify/identify.cpp
   io/atomic_file.cpp
   io/input_file.cpp
   io/output_set.cpp

@@ -195,7 +195,9 @@ TEST(LeastSquares, LinearModelCovarianceEqualsClosedForm) {
     return true;
   };
   p.blocks = {{"y", 0, y, sig}};
-  const auto sum = fit::solve(p);
+  fit::Options o;
+  o.correlated_residuals = false;  // the closed form is the one for independent residuals
+  const auto sum = fit::solve(p, o);
   ASSERT_TRUE(sum.converged) << sum.full_report();
   EXPECT_TRUE(sum.parameters[1].log_scale);
   EXPECT_FALSE(sum.parameters[0].log_scale);
@@ -495,4 +497,60 @@ TEST(LoadingCurve, BadCapturesGiveOneClearLine) {
   fit::LoadingCurveOptions badf;
   badf.top_fraction = 0.0;
   expect_error(v, x, 90e6, badf, "top_fraction");
+}
+
+// Residuals correlated in time: AR(1) noise e_k = phi e_{k-1} + w_k. The mean of n samples has
+// the standard error sigma / sqrt(n) * sqrt((1 + phi) / (1 - phi)) (long-run variance of an
+// AR(1)); the independent formula is too small by that factor, the default (Newey-West) is not.
+TEST(LeastSquares, CorrelatedResidualsWidenTheStandardError) {
+  const std::size_t n = 20000;
+  const double phi = 0.9, sigma_w = 0.1;
+  const double sigma_e = sigma_w / std::sqrt(1 - phi * phi);
+  Noise noise(5);
+  std::vector<double> y(n);
+  double e = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    e = phi * e + sigma_w * noise();
+    y[k] = 3.0 + e;
+  }
+  fit::Problem p;
+  p.parameters = {{"level", 2.0, 0.0, 10.0}, {"slope", 0.0, -1.0, 1.0}};
+  p.num_residuals = n;
+  p.residuals = [&](const double* th, double* r) {
+    for (std::size_t k = 0; k < n; ++k) r[k] = (y[k] - th[0] - th[1] * (static_cast<double>(k) / n - 0.5)) / sigma_e;
+    return true;
+  };
+  p.blocks = {{"y", 0, y, {sigma_e}}};
+  const auto robust = fit::solve(p);
+  fit::Options iid;
+  iid.correlated_residuals = false;
+  const auto plain = fit::solve(p, iid);
+  const double expected = sigma_e / std::sqrt(static_cast<double>(n)) * std::sqrt((1 + phi) / (1 - phi));
+  // Bartlett-window estimates of a long-run variance carry a few % of sampling error at n = 20000.
+  EXPECT_NEAR(robust.parameters[0].std_error, expected, 0.15 * expected);
+  EXPECT_NEAR(plain.parameters[0].std_error, expected / std::sqrt((1 + phi) / (1 - phi)), 0.05 * expected);
+  EXPECT_GT(robust.blocks[0].correlation_time, 5.0);  // tau = (1 + phi) / (1 - phi) = 19 for the residuals
+  EXPECT_EQ(robust.theta, plain.theta);  // only the statistics differ
+}
+
+// A reading quantised far more coarsely than its noise sits on one level: its rounding error is
+// one unknown number, uniform over a step, not n independent draws. The level's standard error
+// is then at least step / sqrt(12), however many samples there are.
+TEST(LeastSquares, QuantisedReadingsCarryTheirRoundingError) {
+  const std::size_t n = 5000;
+  const double step = 0.1;
+  std::vector<double> y(n, std::round(1.234 / step) * step);  // 1.2: the true 1.234 rounded
+  fit::Problem p;
+  p.parameters = {{"level", 1.0, 0.0, 10.0}};
+  p.num_residuals = n;
+  const double sigma = step / std::sqrt(12.0);
+  p.residuals = [&](const double* th, double* r) {
+    for (std::size_t k = 0; k < n; ++k) r[k] = (y[k] - th[0]) / sigma;
+    return true;
+  };
+  p.blocks = {{"y", 0, y, {sigma}, step}};
+  const auto s = fit::solve(p);
+  EXPECT_NEAR(s.theta[0], 1.2, 1e-9);
+  EXPECT_NEAR(s.parameters[0].std_error, step / std::sqrt(12.0), 1e-6);
+  EXPECT_LT(std::fabs(s.theta[0] - 1.234), 2 * s.parameters[0].std_error);  // the truth is covered
 }

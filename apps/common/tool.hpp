@@ -14,8 +14,11 @@
 namespace piezo::app {
 
 /// Adds --version (the tool's and the libraries' versions) and the one-line usage-error format.
-inline void setup_tool(CLI::App& app, const std::string& tool) {
-  app.require_subcommand(1);
+/// `subcommand_required`: false for a tool whose main command takes its arguments directly
+/// (piezo-fit FILES...) and has further subcommands beside it.
+inline void setup_tool(CLI::App& app, const std::string& tool, bool subcommand_required = true) {
+  if (subcommand_required) app.require_subcommand(1);
+  else app.require_subcommand(0, 1);
   app.set_version_flag("--version", [tool] { return piezo::version_text(tool); },
                        "print the versions of " + tool + " and of the libraries it uses, then exit");
   app.failure_message([tool](const CLI::App* a, const CLI::Error& e) {

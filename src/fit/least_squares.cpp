@@ -19,6 +19,33 @@ namespace piezo::fit {
 
 namespace {
 
+/// Integrated autocorrelation time of r[0..n) in samples, tau = 1 + 2 sum_{l=1}^{W} rho(l), with
+/// Sokal's window: the smallest W >= 5 tau(W) (capped at n / 2), stored in *window. Never below 1.
+double correlation_time(const double* r, std::size_t n, std::size_t* window = nullptr) {
+  if (window) *window = 0;
+  if (n < 4) return 1.0;
+  double mean = 0;
+  for (std::size_t k = 0; k < n; ++k) mean += r[k];
+  mean /= static_cast<double>(n);
+  std::vector<double> c(n);
+  double c0 = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    c[k] = r[k] - mean;
+    c0 += c[k] * c[k];
+  }
+  if (!(c0 > 0)) return 1.0;
+  double tau = 1.0;
+  const std::size_t w_max = n / 2;
+  for (std::size_t l = 1; l <= w_max; ++l) {
+    double s = 0;
+    for (std::size_t k = 0; k + l < n; ++k) s += c[k] * c[k + l];
+    tau += 2.0 * s / c0;
+    if (window) *window = l;
+    if (static_cast<double>(l) >= 5.0 * tau) break;
+  }
+  return std::max(tau, 1.0);
+}
+
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
@@ -338,10 +365,26 @@ PolishResult polish(Evaluator& ev, const Options& o, std::vector<double> z, doub
     // raise the cost beyond it is taken (near the optimum the Gauss-Newton step is the only
     // information left), and the iteration stops once the predicted gain falls below it.
     const double noise = 8.0 * std::numeric_limits<double>::epsilon() * std::max(cost, 1e-300);
+    // Active set: a coordinate on its bound whose descent direction points out of the box is
+    // held there, and the step is solved for the others (a projected full step would spoil
+    // their Gauss-Newton direction and stall the iteration in a flat valley).
+    std::vector<bool> held(p, false);
+    for (std::size_t j = 0; j < p; ++j) {
+      const double gj = g(static_cast<Eigen::Index>(j));
+      held[j] = (z[j] <= 0.0 && gj > 0) || (z[j] >= 1.0 && gj < 0);
+    }
     for (int k = 0; k < 40 && !accepted; ++k) {
       Eigen::MatrixXd M = A;
+      Eigen::VectorXd rhs = -g;
       for (Eigen::Index j = 0; j < P; ++j) M(j, j) += lambda * std::max(A(j, j), 1e-30);
-      Eigen::VectorXd dz = M.ldlt().solve(-g);
+      for (Eigen::Index j = 0; j < P; ++j) {
+        if (!held[static_cast<std::size_t>(j)]) continue;
+        M.row(j).setZero();
+        M.col(j).setZero();
+        M(j, j) = 1.0;
+        rhs(j) = 0.0;
+      }
+      Eigen::VectorXd dz = M.ldlt().solve(rhs);
       double step = 0;
       for (std::size_t j = 0; j < p; ++j) {
         trial[j] = std::clamp(z[j] + dz(static_cast<Eigen::Index>(j)), 0.0, 1.0);
@@ -590,6 +633,7 @@ Summary solve(const Problem& problem, const Options& options) {
   S.residual_variance = n > p ? S.ssr / static_cast<double>(n - p) : kNaN;
   std::vector<double> se(p, kInf);
   bool have_cov = false;
+  std::vector<double> taus(problem.blocks.size(), 1.0);
   if (ok_final && jacobian_theta(ev, options, S.theta, S.jacobian, E.jacobian)) {
     // SVD of the column-equilibrated Jacobian: J = Jn D with unit-norm columns of Jn.
     Eigen::VectorXd d = S.jacobian.colwise().norm().transpose();
@@ -606,9 +650,69 @@ Summary solve(const Problem& problem, const Options& options) {
       Eigen::VectorXd inv2(P);
       for (Eigen::Index j = 0; j < P; ++j) inv2(j) = 1.0 / std::pow(std::max(sv(j), floor), 2);
       const Eigen::MatrixXd V = svd.matrixV();
-      Eigen::MatrixXd Cn = V * inv2.asDiagonal() * V.transpose();
+      const Eigen::MatrixXd Ainv = V * inv2.asDiagonal() * V.transpose();  // (Jn^T Jn)^-1
+      Eigen::MatrixXd Cn = S.residual_variance * Ainv;                      // independent residuals
+      // (Not for a rank-deficient Jacobian: its covariance is not meaningful either way.)
+      if (options.correlated_residuals && !problem.blocks.empty() && smin > 1e-8 * smax) {
+        // Newey-West: Cov = A^-1 S A^-1, S = sum over blocks of the Bartlett-weighted long-run
+        // covariance of the scores g_k = Jn_k r_k (zero-mean at the optimum: J^T r = 0), so
+        // errors that are correlated in time (coarse quantisation, unmodelled dynamics) count
+        // as fewer independent samples, where they occur. Residuals outside every block count
+        // as independent. The standard error is never below the independent one.
+        Eigen::MatrixXd Sl = Eigen::MatrixXd::Zero(P, P), Sq = Eigen::MatrixXd::Zero(P, P);
+        std::vector<bool> in_block(n, false);
+        for (std::size_t ib = 0; ib < problem.blocks.size(); ++ib) {
+          const auto& b = problem.blocks[ib];
+          const auto b0 = static_cast<Eigen::Index>(b.begin), nb = static_cast<Eigen::Index>(b.measured.size());
+          // Scores summed over each run of equal readings: the error of a quantised reading
+          // that does not change is one unknown rounding error, not independent draws (a
+          // cluster-robust sum, Liang-Zeger); an unquantised channel has runs of one sample.
+          Eigen::Index runs = 0;
+          for (Eigen::Index k = 0; k < nb; ++k)
+            runs += k == 0 || b.measured[static_cast<std::size_t>(k)] != b.measured[static_cast<std::size_t>(k - 1)];
+          Eigen::MatrixXd G = Eigen::MatrixXd::Zero(runs, P), U = Eigen::MatrixXd::Zero(runs, P);
+          Eigen::Index row = -1;
+          for (Eigen::Index k = 0; k < nb; ++k) {
+            if (k == 0 || b.measured[static_cast<std::size_t>(k)] != b.measured[static_cast<std::size_t>(k - 1)]) ++row;
+            G.row(row) += Jn.row(b0 + k) * S.residuals[b.begin + static_cast<std::size_t>(k)];
+            const double sk = b.sigma.size() == 1 ? b.sigma[0] : b.sigma[static_cast<std::size_t>(k)];
+            U.row(row) += Jn.row(b0 + k) * (b.resolution / sk);
+            in_block[b.begin + static_cast<std::size_t>(k)] = true;
+          }
+          // The rounding error of each run: sum over runs of u u^T step^2 / 12 (in weighted units).
+          if (b.resolution > 0) Sq += (U.transpose() * U) / 12.0;
+          const Eigen::Index ng = runs;
+          std::size_t window = 0;
+          double tau = 1.0;
+          for (Eigen::Index j = 0; j < P; ++j) {
+            std::size_t w = 0;
+            const Eigen::VectorXd gj = G.col(j);
+            tau = std::max(tau, correlation_time(gj.data(), static_cast<std::size_t>(ng), &w));
+            window = std::max(window, w);
+          }
+          taus[ib] = tau;
+          Sl += G.transpose() * G;
+          for (std::size_t l = 1; l <= window; ++l) {
+            const double wl = 1.0 - static_cast<double>(l) / static_cast<double>(window + 1);
+            const auto L = static_cast<Eigen::Index>(l);
+            const Eigen::MatrixXd Gl = G.topRows(ng - L).transpose() * G.bottomRows(ng - L);
+            Sl += wl * (Gl + Gl.transpose());
+          }
+        }
+        for (std::size_t i = 0; i < n; ++i)
+          if (!in_block[i]) Sl += S.residuals[i] * S.residuals[i] * Jn.row(static_cast<Eigen::Index>(i)).transpose() * Jn.row(static_cast<Eigen::Index>(i));
+        // The larger of the two estimates of the long-run score covariance: from the residuals
+        // themselves (Newey-West over runs) and from the rounding errors the readings allow.
+        Eigen::MatrixXd Ch = Ainv * Sl * Ainv;
+        const Eigen::MatrixXd Cq = Ainv * Sq * Ainv;
+        if (Cq.diagonal().sum() > Ch.diagonal().sum()) Ch = Cq;
+        if (!Ch.allFinite()) Ch = Cn;
+        Eigen::VectorXd scale(P);
+        for (Eigen::Index j = 0; j < P; ++j) scale(j) = std::sqrt(std::max(Ch(j, j), Cn(j, j)) / std::max(Ch(j, j), 1e-300));
+        Cn = scale.asDiagonal() * Ch * scale.asDiagonal();
+      }
       for (Eigen::Index i = 0; i < P; ++i)
-        for (Eigen::Index j = 0; j < P; ++j) S.covariance(i, j) = S.residual_variance * Cn(i, j) / (d(i) * d(j));
+        for (Eigen::Index j = 0; j < P; ++j) S.covariance(i, j) = Cn(i, j) / (d(i) * d(j));
       for (Eigen::Index i = 0; i < P; ++i)
         for (Eigen::Index j = 0; j < P; ++j) S.correlation(i, j) = Cn(i, j) / std::sqrt(Cn(i, i) * Cn(j, j));
       for (std::size_t j = 0; j < p; ++j) se[j] = std::sqrt(S.covariance(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(j)));
@@ -634,19 +738,48 @@ Summary solve(const Problem& problem, const Options& options) {
     S.parameters.push_back(e);
   }
   if (have_cov) {
+    // Groups of parameters linked by |r| above the threshold (connected components), one
+    // warning per group naming its members and its strongest pair.
+    std::vector<std::size_t> group(p);
+    for (std::size_t i = 0; i < p; ++i) group[i] = i;
+    auto root = [&](std::size_t i) {
+      while (group[i] != i) i = group[i];
+      return i;
+    };
+    auto rho = [&](std::size_t i, std::size_t j) { return S.correlation(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)); };
     for (std::size_t i = 0; i < p; ++i)
-      for (std::size_t j = i + 1; j < p; ++j) {
-        const double rho = S.correlation(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
-        if (std::abs(rho) > options.correlation_threshold)
-          S.warnings.push_back(fmt::format("parameters {} and {} are correlated (r = {:+.4f}): the data cannot separate them",
-                                           S.parameters[i].name, S.parameters[j].name, rho));
+      for (std::size_t j = i + 1; j < p; ++j)
+        if (std::abs(rho(i, j)) > options.correlation_threshold) group[root(j)] = root(i);
+    for (std::size_t g = 0; g < p; ++g) {
+      std::vector<std::size_t> members;
+      for (std::size_t i = 0; i < p; ++i)
+        if (root(i) == g) members.push_back(i);
+      if (members.size() < 2) continue;
+      std::size_t bi = members[0], bj = members[1];
+      std::string names;
+      for (std::size_t a = 0; a < members.size(); ++a) {
+        names += (a == 0 ? "" : a + 1 == members.size() ? " and " : ", ") + S.parameters[members[a]].name;
+        for (std::size_t b = a + 1; b < members.size(); ++b)
+          if (std::abs(rho(members[a], members[b])) > std::abs(rho(bi, bj))) bi = members[a], bj = members[b];
       }
+      S.warnings.push_back(fmt::format(
+          "parameters {} are correlated (|r| > {:g}; strongest r({}, {}) = {:+.4f}): the data determine combinations of them "
+          "better than each one",
+          names, options.correlation_threshold, S.parameters[bi].name, S.parameters[bj].name, rho(bi, bj)));
+    }
   }
   if (!S.converged) S.warnings.push_back("not converged: " + S.message);
 
   // ---- NRMSE per block: ||y - yhat|| = ||sigma r|| ----
-  for (const auto& b : problem.blocks) {
+  for (std::size_t ib = 0; ib < problem.blocks.size(); ++ib) {
+    const auto& b = problem.blocks[ib];
     BlockFit f{b.name, b.measured.size()};
+    f.correlation_time = taus[ib];
+    if (taus[ib] > 10)
+      S.warnings.push_back(fmt::format(
+          "the residuals of {} are correlated over about {:.0f} samples where they matter (coarse quantisation or "
+          "dynamics the model lacks): the standard errors allow for it (Newey-West)",
+          b.name, taus[ib]));
     const double mean = std::accumulate(b.measured.begin(), b.measured.end(), 0.0) / static_cast<double>(b.measured.size());
     double num = 0, den = 0;
     for (std::size_t i = 0; i < b.measured.size(); ++i) {

@@ -21,7 +21,8 @@
 ///  3. polish: Levenberg-Marquardt (Eigen, central-difference Jacobian, projected on the box),
 ///     which takes the estimate to full precision (BOBYQA alone stops a few digits short);
 ///  4. statistics at the optimum: Jacobian by central differences, covariance s^2 (J^T J)^-1
-///     with s^2 = SSR / (n - p), standard errors, correlations, condition number, NRMSE fit % per
+///     with s^2 = SSR / (n - p), or the Newey-West sandwich for residuals correlated in time,
+///     standard errors, correlations, condition number, NRMSE fit % per
 ///     residual block, warnings.
 /// Everything is deterministic: same problem, same options (seed), bit-identical Summary apart
 /// from `seconds`.
@@ -67,6 +68,12 @@ struct ResidualBlock {
   std::size_t begin = 0;          ///< index of the first residual of the block
   std::vector<double> measured;   ///< y, its size is the block's length
   std::vector<double> sigma{1.0}; ///< size 1 or measured.size(), all > 0
+  /// Quantisation step of the readings (unit of `measured`), 0 if none. With
+  /// Options::correlated_residuals, every run of equal readings is taken to carry one unknown
+  /// rounding error, uniform over one step (variance step^2 / 12) and the same for the whole
+  /// run: a reading that sits on one level for a long time gives one piece of information about
+  /// that level, not one per sample.
+  double resolution = 0;
 };
 
 /// The estimation problem.
@@ -92,6 +99,12 @@ struct Options {
   double polish_tolerance = 1e-14;   ///< stop when the largest step ([0, 1] scale) falls below it, or the predicted decrease below the cost's rounding level
   double jacobian_relative_step = 1e-5;  ///< central-difference step, relative to max(|theta_j|, 1e-3 * box width)
   double correlation_threshold = 0.95;   ///< |correlation| above it is reported as a warning
+  /// Covariance robust to residuals correlated in time (coarse quantisation, unmodelled
+  /// dynamics): the Newey-West sandwich (J^T J)^-1 S (J^T J)^-1, S the Bartlett-weighted
+  /// long-run covariance of the scores J_k r_k within each block, its window chosen per block by
+  /// Sokal's rule on the scores (BlockFit::correlation_time). A standard error is never reported
+  /// below the one for independent residuals. Residuals outside every block count as independent.
+  bool correlated_residuals = true;
   double bound_tolerance = 1e-6;     ///< a parameter within this fraction of the box of a bound is "at the bound"
   double failure_cost = 1e30;        ///< cost of a point the callback cannot evaluate
   std::uint64_t seed = 0;            ///< 0 = plain Sobol points; otherwise a digital shift derived from it
@@ -128,6 +141,10 @@ struct BlockFit {
   std::size_t size = 0;
   double nrmse_pct = 0;    ///< 100 (1 - ||y - yhat|| / ||y - mean(y)||); 100 = perfect, can be < 0
   double rms = 0;          ///< RMS of the unweighted error y - yhat, in the block's unit
+  /// Largest integrated autocorrelation time of the block's scores J_kj r_k in samples,
+  /// tau = 1 + 2 sum rho(l) over Sokal's window (the smallest W >= 5 tau(W)); 1 for white
+  /// residuals (Options::correlated_residuals).
+  double correlation_time = 1;
   bool operator==(const BlockFit&) const = default;
 };
 

@@ -1,0 +1,5 @@
+add_executable(piezo-fit main.cpp fit_command.cpp loading_curve_command.cpp)
+target_link_libraries(piezo-fit PRIVATE piezo CLI11::CLI11)
+target_include_directories(piezo-fit PRIVATE ${PROJECT_SOURCE_DIR}/apps)
+set_target_properties(piezo-fit PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+install(TARGETS piezo-fit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

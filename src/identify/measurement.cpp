@@ -1,0 +1,198 @@
+// A capture made ready for identification: edge, window, SI channels, noise floors.
+#include "identify/measurement.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "units/quantity.hpp"
+
+namespace piezo::identify {
+
+namespace {
+
+std::string files_of(const scope::Capture& c) {
+  std::string s;
+  for (const auto& f : c.files) s += (s.empty() ? "" : ", ") + f;
+  return s.empty() ? std::string("capture") : s;
+}
+
+struct Stats {
+  double mean = 0, std = 0;
+};
+
+Stats stats(const std::vector<double>& v, std::size_t begin, std::size_t end) {
+  Stats s;
+  if (end <= begin) return s;
+  double sum = 0;
+  for (std::size_t k = begin; k < end; ++k) sum += v[k];
+  s.mean = sum / static_cast<double>(end - begin);
+  double ss = 0;
+  for (std::size_t k = begin; k < end; ++k) ss += (v[k] - s.mean) * (v[k] - s.mean);
+  s.std = end - begin > 1 ? std::sqrt(ss / static_cast<double>(end - begin - 1)) : 0.0;
+  return s;
+}
+
+/// Smallest non-zero step between consecutive samples: the quantisation step of a quantised
+/// record (a multiple of it at worst), a tiny value for an unquantised one.
+double smallest_step(const std::vector<double>& v, std::size_t begin, std::size_t end) {
+  double lsb = HUGE_VAL;
+  for (std::size_t k = begin + 1; k < end; ++k) {
+    const double d = std::fabs(v[k] - v[k - 1]);
+    if (d > 0 && d < lsb) lsb = d;
+  }
+  return std::isfinite(lsb) ? lsb : 0.0;
+}
+
+}  // namespace
+
+void ChannelMap::validate() const {
+  if (input.empty()) throw std::invalid_argument("input: a channel name is required (e.g. CH2)");
+  if (displacement.empty() && current.empty())
+    throw std::invalid_argument("nothing to fit: neither a displacement nor a current channel is given");
+  if (!displacement.empty() && !(std::isfinite(sensor_gain) && sensor_gain > 0))
+    throw std::invalid_argument(fmt::format("sensor-gain: expected a positive gain such as 8mV/um, got {:g} V/m", sensor_gain));
+  if (offset && !std::isfinite(*offset)) throw std::invalid_argument("offset: expected a finite voltage or auto");
+  if (!(std::isfinite(pre_edge) && pre_edge >= 0)) throw std::invalid_argument("pre_edge: expected a time >= 0");
+  if (input_smoothing && !(std::isfinite(*input_smoothing) && *input_smoothing >= 0))
+    throw std::invalid_argument("input-smoothing: expected auto or a time >= 0");
+  if (window_start && window_end && !(*window_start < *window_end))
+    throw std::invalid_argument(fmt::format("window: the start {} is not before the end {}", units::format(*window_start, "s"),
+                                            units::format(*window_end, "s")));
+}
+
+Measurement prepare(const scope::Capture& cap, const ChannelMap& map) {
+  map.validate();
+  const std::string where = files_of(cap);
+  const std::size_t n = cap.time.size();
+  if (n < 10) throw std::invalid_argument(fmt::format("{}: {} samples; at least 10 are needed for a fit", where, n));
+  auto find = [&](const std::string& name, const char* what) -> const scope::Channel& {
+    const scope::Channel* ch = cap.find(name);
+    if (!ch)
+      throw std::invalid_argument(
+          fmt::format("{}: no channel '{}' for the {} (the capture has {})", where, name, what, cap.channel_list()));
+    return *ch;
+  };
+  const scope::Channel& vin = find(map.input, "input");
+  const scope::Channel* xch = map.displacement.empty() ? nullptr : &find(map.displacement, "displacement");
+  const scope::Channel* ich = map.current.empty() ? nullptr : &find(map.current, "current");
+
+  Measurement m;
+  m.files = cap.files;
+  m.input = map.input;
+
+  // The falling edge of the drive.
+  const auto& v = vin.values;
+  const std::size_t head = std::max<std::size_t>(10, n / 100);
+  const Stats lead = stats(v, 0, head);
+  const double v_low = *std::min_element(v.begin(), v.end());
+  const double drop = lead.mean - v_low;
+  const double scale = std::max(std::fabs(lead.mean), std::fabs(v_low));
+  if (!(drop > 0.1 * scale) || !(drop > 0))
+    throw std::invalid_argument(fmt::format(
+        "{}: no falling edge on {}: it starts at {} and its lowest value is {} (expected a drop of at least 10 %)", where,
+        map.input, units::format(lead.mean, "V"), units::format(v_low, "V")));
+  std::size_t k50 = 0;
+  while (k50 < n && v[k50] > lead.mean - 0.5 * drop) ++k50;
+  const double tol = std::max(3.0 * lead.std, 0.005 * drop);
+  std::size_t ke = k50;
+  while (ke > 0 && v[ke] < lead.mean - tol) --ke;
+  m.t_edge = cap.time[ke];
+  m.v_high = lead.mean;
+  m.v_low = v_low;
+
+  // The window.
+  const double t_first = cap.time.front(), t_last = cap.time.back();
+  const double w0 = map.window_start.value_or(std::max(t_first, m.t_edge - map.pre_edge));
+  const double w1 = map.window_end.value_or(t_last);
+  if (w0 < t_first - 1e-12 * (t_last - t_first) || w1 > t_last + 1e-12 * (t_last - t_first) || !(w0 < w1))
+    throw std::invalid_argument(fmt::format("{}: window {} : {} lies outside the capture ({} : {})", where,
+                                            units::format(w0, "s"), units::format(w1, "s"), units::format(t_first, "s"),
+                                            units::format(t_last, "s")));
+  const auto i0 = static_cast<std::size_t>(std::lower_bound(cap.time.begin(), cap.time.end(), w0) - cap.time.begin());
+  const auto i1 = static_cast<std::size_t>(std::upper_bound(cap.time.begin(), cap.time.end(), w1) - cap.time.begin());
+  if (i1 < i0 + 10)
+    throw std::invalid_argument(fmt::format("{}: window {} : {} holds {} samples; at least 10 are needed", where,
+                                            units::format(w0, "s"), units::format(w1, "s"), i1 - i0));
+  if (!(m.t_edge >= cap.time[i0]) || m.t_edge > cap.time[i1 - 1])
+    m.warnings.push_back(fmt::format(
+        "{}: the window starts {} after the falling edge: the model starts from rest at the window's first sample", where,
+        units::format(cap.time[i0] - m.t_edge, "s")));
+  m.window_start = cap.time[i0];
+  m.window_end = cap.time[i1 - 1];
+  m.t.assign(cap.time.begin() + static_cast<std::ptrdiff_t>(i0), cap.time.begin() + static_cast<std::ptrdiff_t>(i1));
+  m.drive.t = m.t;
+  m.drive.v.assign(v.begin() + static_cast<std::ptrdiff_t>(i0), v.begin() + static_cast<std::ptrdiff_t>(i1));
+  m.drive.hold = reference::DriveHold::linear;
+
+  // De-quantise the drive: one step period of the staircase on the edge.
+  const double dt = (cap.time.back() - cap.time.front()) / static_cast<double>(n - 1);
+  m.input_lsb = smallest_step(v, 0, n);
+  double width = 0;
+  if (map.input_smoothing) {
+    width = *map.input_smoothing;
+  } else if (m.input_lsb > 0) {
+    std::size_t k_end = k50;
+    while (k_end + 1 < n && v[k_end] > v_low + tol) ++k_end;
+    std::size_t changes = 0;
+    for (std::size_t k = ke + 1; k <= k_end; ++k) changes += v[k] != v[k - 1];
+    const double period = changes > 0 ? (cap.time[k_end] - cap.time[ke]) / static_cast<double>(changes) : 0.0;
+    if (period >= 2 * dt) width = period;
+  }
+  const auto half = static_cast<std::size_t>(std::llround(0.5 * width / dt));
+  if (half > 0) {
+    m.input_smoothing = static_cast<double>(2 * half + 1) * dt;
+    const std::vector<double> raw = m.drive.v;
+    const std::size_t nw = raw.size();
+    std::vector<double> prefix(nw + 1, 0.0);
+    for (std::size_t k = 0; k < nw; ++k) prefix[k + 1] = prefix[k] + raw[k];
+    for (std::size_t k = 0; k < nw; ++k) {
+      const std::size_t a = k >= half ? k - half : 0, b = std::min(nw, k + half + 1);
+      m.drive.v[k] = (prefix[b] - prefix[a]) / static_cast<double>(b - a);
+    }
+  }
+  m.drive.at = map.input_at;
+
+  // Samples before the edge (the whole capture's, not only the window's) give the noise floor.
+  const auto n_pre = static_cast<std::size_t>(std::lower_bound(cap.time.begin(), cap.time.end(), m.t_edge) - cap.time.begin());
+  auto measure = [&](const scope::Channel& ch, const std::string& name, const char* role, const char* unit, double gain,
+                     double offset) {
+    MeasuredChannel mc;
+    mc.name = name;
+    mc.role = role;
+    mc.unit = unit;
+    mc.values.resize(i1 - i0);
+    for (std::size_t k = i0; k < i1; ++k) mc.values[k - i0] = (ch.values[k] - offset) / gain;
+    std::vector<double> si(ch.values.size());
+    for (std::size_t k = 0; k < si.size(); ++k) si[k] = (ch.values[k] - offset) / gain;
+    mc.pre_edge_samples = n_pre;
+    mc.pre_edge_std = stats(si, 0, n_pre).std;
+    mc.lsb = smallest_step(si, 0, si.size());
+    mc.sigma = std::max(mc.pre_edge_std, mc.lsb / std::sqrt(12.0));
+    if (n_pre < 20)
+      m.warnings.push_back(fmt::format("{}: only {} samples before the falling edge: the noise floor of {} is {}", where,
+                                       n_pre, name, n_pre < 2 ? "taken from its quantisation step" : "uncertain"));
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    for (double y : mc.values) lo = std::min(lo, y), hi = std::max(hi, y);
+    if (!(mc.sigma > 0)) {
+      mc.sigma = 1e-6 * std::max(hi - lo, 1e-300);
+      m.warnings.push_back(fmt::format("{}: {} shows no noise and no quantisation step: weighted with 1e-6 of its range", where, name));
+    }
+    if (!(hi - lo > 10 * mc.sigma))
+      throw std::invalid_argument(fmt::format("{}: {} ({}) does not move inside the window: its range {} {} is within "
+                                              "10 noise sigma",
+                                              where, name, role, fmt::format("{:.3g}", hi - lo), unit));
+    return mc;
+  };
+  if (xch) {
+    const double gain = map.invert ? -map.sensor_gain : map.sensor_gain;
+    m.offset_auto = !map.offset.has_value();
+    m.displacement = measure(*xch, map.displacement, "displacement", "m", gain, map.offset.value_or(0.0));
+  }
+  if (ich) m.current = measure(*ich, map.current, "current", "A", 1.0, 0.0);
+  return m;
+}
+
+}  // namespace piezo::identify

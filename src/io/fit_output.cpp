@@ -1,0 +1,186 @@
+// piezo-fit's report, residuals, summary table and plot.
+#include "io/fit_output.hpp"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "io/csv_rows.hpp"
+#include "io/gnuplot.hpp"
+#include "units/quantity.hpp"
+
+namespace piezo::io {
+
+namespace {
+
+using nlohmann::json;
+
+/// A number for JSON: non-finite values (a standard error the data cannot give) become null.
+json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json param_json(const identify::ParameterEstimate& p) {
+  json j = {{"value", p.value}, {"stderr", num(p.std_error)}, {"unit", p.unit}, {"fixed", p.fixed}};
+  if (!p.fixed) {
+    j["lower"] = p.lower;
+    j["upper"] = p.upper;
+    j["at_bound"] = p.at_bound;
+    j["rel_stderr_pct"] = num(100.0 * p.std_error / std::fabs(p.value));
+  }
+  return j;
+}
+
+json derived_json(const identify::DerivedQuantities& d) {
+  auto one = [](const identify::Derived& x, const char* unit) {
+    return json{{"value", x.value}, {"stderr", num(x.std_error)}, {"unit", unit}};
+  };
+  return {{"resonance_hz", one(d.resonance_hz, "Hz")},
+          {"damping_ratio", one(d.damping_ratio, "")},
+          {"t_p_min_s", one(d.t_p_min, "s")},
+          {"static_gain_m_per_v", one(d.static_gain, "m/V")}};
+}
+
+std::string with_se(double v, double se, const std::string& unit) {
+  if (!std::isfinite(se)) return units::format(v, unit) + " +- (undetermined)";
+  return fmt::format("{} +- {} ({:.2g} %)", units::format(v, unit), units::format(se, unit), 100 * se / std::fabs(v));
+}
+
+}  // namespace
+
+json fit_json(const identify::Result& r) {
+  const auto& s = r.summary;
+  json j;
+  j["converged"] = s.converged;
+  j["message"] = s.message;
+  j["params"] = json::object();
+  for (const auto& p : r.params) j["params"][p.name] = param_json(p);
+  std::vector<std::string> names;
+  for (const auto& e : s.parameters) names.push_back(e.name);
+  json m = json::array();
+  for (Eigen::Index i = 0; i < s.correlation.rows(); ++i) {
+    json row = json::array();
+    for (Eigen::Index k = 0; k < s.correlation.cols(); ++k) row.push_back(num(s.correlation(i, k)));
+    m.push_back(row);
+  }
+  j["correlation"] = {{"names", names}, {"matrix", m}};
+  j["nrmse_pct"] = json::object();
+  if (r.captures.size() == 1) {
+    for (const auto& [ch, v] : r.captures.front().nrmse_pct) j["nrmse_pct"][ch] = v;
+  } else {
+    for (const auto& [role, v] : r.nrmse_pct) j["nrmse_pct"][role] = v;
+  }
+  j["derived"] = derived_json(r.captures.front().derived);
+  json caps = json::array();
+  for (const auto& c : r.captures) {
+    json cj;
+    cj["files"] = c.files;
+    cj["params"] = json::object();
+    for (const auto& p : c.params) cj["params"][p.name] = param_json(p);
+    cj["nrmse_pct"] = c.nrmse_pct;
+    cj["rms"] = c.rms;
+    cj["noise_sigma"] = c.sigma;
+    cj["derived"] = derived_json(c.derived);
+    if (c.vibration) {
+      cj["vibration"] = {{"frequency_hz", param_json(c.vibration->frequency)},
+                         {"decay_s", param_json(c.vibration->decay)},
+                         {"amplitude_m", c.vibration->amplitude},
+                         {"phase_rad", c.vibration->phase}};
+    }
+    if (c.offset) cj["offset_m"] = *c.offset;
+    caps.push_back(cj);
+  }
+  j["captures"] = caps;
+  j["evaluations"] = r.evaluations;
+  j["evaluations_by_stage"] = {{"global_samples", s.evaluations.global_samples},
+                               {"global_local", s.evaluations.global_local},
+                               {"refine", s.evaluations.refine},
+                               {"polish", s.evaluations.polish},
+                               {"jacobian", s.evaluations.jacobian},
+                               {"failed", s.evaluations.failed}};
+  j["blocks"] = json::array();
+  for (const auto& b : s.blocks)
+    j["blocks"].push_back({{"name", b.name}, {"samples", b.size}, {"nrmse_pct", num(b.nrmse_pct)}, {"rms", b.rms},
+                           {"correlation_time_samples", b.correlation_time}});
+  j["residual_variance"] = num(s.residual_variance);
+  j["condition_number"] = num(s.condition_number);
+  j["num_residuals"] = s.num_residuals;
+  j["warnings"] = r.warnings;
+  return j;
+}
+
+std::string residuals_csv(const identify::Result& r) {
+  CsvTable t({"capture", "t_s", "x_measured_m", "x_fitted_m", "x_residual_m", "x_nuisance_m", "i_measured_a", "i_fitted_a",
+              "i_residual_a"});
+  const double nan = std::nan("");
+  for (std::size_t c = 0; c < r.captures.size(); ++c) {
+    const auto& cr = r.captures[c];
+    const bool x = !cr.x_measured.empty(), i = !cr.i_measured.empty();
+    for (std::size_t k = 0; k < cr.t.size(); ++k) {
+      t.add_row({static_cast<std::int64_t>(c + 1), cr.t[k], x ? cr.x_measured[k] : nan, x ? cr.x_fitted[k] : nan,
+                 x ? cr.x_measured[k] - cr.x_fitted[k] : nan, x ? cr.x_nuisance[k] : nan, i ? cr.i_measured[k] : nan,
+                 i ? cr.i_fitted[k] : nan, i ? cr.i_measured[k] - cr.i_fitted[k] : nan});
+    }
+  }
+  return t.str();
+}
+
+std::string fit_table(const identify::Result& r) {
+  const auto& s = r.summary;
+  std::string o = fmt::format("fit: {} ({} model evaluations, cost {:.6g}, s^2 = {:.3g})\n",
+                              s.converged ? "converged" : "NOT converged: " + s.message, r.evaluations, s.cost,
+                              s.residual_variance);
+  for (const auto& p : r.params) {
+    if (p.fixed) o += fmt::format("  {:<3} {}  (fixed)\n", p.name, units::format(p.value, p.unit));
+    else o += fmt::format("  {:<3} {}{}\n", p.name, with_se(p.value, p.std_error, p.unit), p.at_bound ? "  AT BOUND" : "");
+  }
+  for (std::size_t c = 0; c < r.captures.size(); ++c) {
+    const auto& cr = r.captures[c];
+    std::string files;
+    for (const auto& f : cr.files) files += (files.empty() ? "" : ", ") + f;
+    o += fmt::format("capture {}: {}\n", c + 1, files);
+    for (const auto& p : cr.params) o += fmt::format("  {:<3} {}\n", p.name, with_se(p.value, p.std_error, p.unit));
+    for (const auto& [ch, v] : cr.nrmse_pct)
+      o += fmt::format("  fit {:<6} {:6.2f} %   (rms error {}, noise floor {})\n", ch, v,
+                       units::format(cr.rms.at(ch), ch == cr.x_channel ? "m" : "A"),
+                       units::format(cr.sigma.at(ch), ch == cr.x_channel ? "m" : "A"));
+    const auto& d = cr.derived;
+    o += fmt::format("  resonance {}, damping ratio {}, t_p,min {} (eq. 2.10), T/k {}\n",
+                     with_se(d.resonance_hz.value, d.resonance_hz.std_error, "Hz"),
+                     with_se(d.damping_ratio.value, d.damping_ratio.std_error, ""),
+                     with_se(d.t_p_min.value, d.t_p_min.std_error, "s"),
+                     with_se(d.static_gain.value, d.static_gain.std_error, "m/V"));
+    if (cr.vibration)
+      o += fmt::format("  base vibration (nuisance): {} peak at {}, decay {}\n", units::format(cr.vibration->amplitude, "m"),
+                       with_se(cr.vibration->frequency.value, cr.vibration->frequency.std_error, "Hz"),
+                       with_se(cr.vibration->decay.value, cr.vibration->decay.std_error, "s"));
+    if (cr.offset) o += fmt::format("  displacement offset (auto): {}\n", units::format(*cr.offset, "m"));
+  }
+  for (const auto& w : r.warnings) o += "warning: " + w + "\n";
+  return o;
+}
+
+void plot_fit(const std::string& png, const std::string& csv, const identify::Result& r) {
+  const std::size_t nc = r.captures.size();
+  std::string body = fmt::format("set datafile separator ','\nset key top right\nset grid\nset multiplot layout 2,{}\n", nc);
+  for (int row = 0; row < 2; ++row) {
+    for (std::size_t c = 0; c < nc; ++c) {
+      const bool x = row == 0;
+      const auto& cr = r.captures[c];
+      if ((x && cr.x_measured.empty()) || (!x && cr.i_measured.empty())) {
+        body += "set multiplot next\n";
+        continue;
+      }
+      const int col = x ? 3 : 7;
+      const double scale = x ? 1e6 : 1.0;
+      body += fmt::format("set title 'capture {} - {}'\nset xlabel 't [ms]'\nset ylabel '{}'\n", c + 1,
+                          x ? "displacement" : "current", x ? "x [um]" : "I [A]");
+      body += fmt::format(
+          "plot '{0}' every ::1 using ($1=={1} ? $2*1e3 : 1/0):(${2}*{3}) with lines lc rgb '#999999' title 'measured', "
+          "'' every ::1 using ($1=={1} ? $2*1e3 : 1/0):(${4}*{3}) with lines lw 2 lc rgb '#c00000' title 'fitted'\n",
+          csv, c + 1, col, scale, col + 1);
+    }
+  }
+  body += "unset multiplot\n";
+  draw_png(png, 700 * static_cast<int>(nc), 800, body);
+}
+
+}  // namespace piezo::io
