@@ -4,6 +4,7 @@
 // refinement, Levenberg-Marquardt polish, covariance).
 // Also: the precision of the refinement with and without the polish, and the calibration of the
 // reported standard errors over 300 noise realisations.
+// And the whole piezo-fit identification of one shared 25 000-sample capture (FitSharedCapture).
 // Run: build/bin/fit_bench
 #include <benchmark/benchmark.h>
 
@@ -14,7 +15,11 @@
 
 #include <Eigen/Dense>
 
+#include "config/parameters.hpp"
 #include "fit/least_squares.hpp"
+#include "identify/identify.hpp"
+#include "io/config_loader.hpp"
+#include "scope/readers.hpp"
 
 namespace {
 
@@ -145,6 +150,29 @@ void DampedSinusoidFit(benchmark::State& state) {
 
 }  // namespace
 
+// The acceptance benchmark of piezo-fit: one shared capture (Keysight, 415 g, 25 000 samples,
+// -1 ms .. 9 ms; the fit window holds the 23 000 from 100 us before the edge), fitted from the
+// 415 g PPA40L preset with R fixed, C T m k b free and the base-vibration nuisance: the whole
+// identify() call including the global stage and the statistics. Counters: model evaluations,
+// |k / k_true - 1|.
+static void FitSharedCapture(benchmark::State& state) {
+  piezo::Config base = piezo::io::load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/default.json");
+  piezo::config::set_text(base, "R", "1ohm");
+  const auto cap = piezo::scope::read_file(std::string(PIEZO_SOURCE_DIR) + "/../shared/data/scope/ppa40l-415g-tail150us.keysight.csv");
+  const auto m = piezo::identify::prepare(cap, {});
+  long evals = 0;
+  double k = 0;
+  for (auto _ : state) {
+    const auto r = piezo::identify::identify(base, {m});
+    evals = r.evaluations;
+    k = r.captures[0].actuator.k;
+  }
+  state.counters["evaluations"] = static_cast<double>(evals);
+  state.counters["samples"] = static_cast<double>(m.t.size());
+  state.counters["k_rel_error"] = std::fabs(k / 88e6 - 1);
+}
+
+BENCHMARK(FitSharedCapture)->Unit(benchmark::kSecond)->Iterations(3)->UseRealTime();
 BENCHMARK(DampedSinusoidFit)->Arg(25000)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(RefinePrecision)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(StderrCalibration)->Unit(benchmark::kSecond)->Iterations(1);

@@ -13,6 +13,7 @@ endforeach()
 target_compile_definitions(controller_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
 
 add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR})
+add_test(NAME cli_fit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_fit.sh $<TARGET_FILE:piezo-fit> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR})
 add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_parallel.sh $<TARGET_FILE:piezo-sweep> ${PROJECT_SOURCE_DIR})
 # The library's folders form a layered graph (docs/architecture.md): no folder includes back.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)

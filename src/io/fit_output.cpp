@@ -40,8 +40,10 @@ json derived_json(const identify::DerivedQuantities& d) {
 }
 
 std::string with_se(double v, double se, const std::string& unit) {
-  if (!std::isfinite(se)) return units::format(v, unit) + " +- (undetermined)";
-  return fmt::format("{} +- {} ({:.2g} %)", units::format(v, unit), units::format(se, unit), 100 * se / std::fabs(v));
+  // Dimensionless values (a damping ratio) print as plain numbers: "35.8 m" would read as metres.
+  auto f = [&](double x) { return unit.empty() ? fmt::format("{:.4g}", x) : units::format(x, unit); };
+  if (!std::isfinite(se)) return f(v) + " +- (undetermined)";
+  return fmt::format("{} +- {} ({:.2g} %)", f(v), f(se), 100 * se / std::fabs(v));
 }
 
 }  // namespace

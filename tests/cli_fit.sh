@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# piezo-fit from the command line: a fit of a shared capture whose fitted.json piezo-sim takes as
+# it is, the loading-curve estimate on a synthetic ramp, and every class of bad input (one line on
+# stderr, exit 1, nothing written).
+set -u
+fit=$1; sim=$2; src=$3; tmp=$(mktemp -d); fail=0
+cap="$src/../shared/data/scope/ppa40l-415g-tail150us.keysight.csv"
+
+# --- a fit, its outputs, and piezo-sim on the fitted scenario
+"$fit" "$cap" --fix R=1ohm --out "$tmp/fit" --json >"$tmp/fit.json" 2>"$tmp/fit.err"; rc=$?
+k=$(python3 -c "import json; j=json.load(open('$tmp/fit.json')); print(j['params']['k']['value'])" 2>/dev/null)
+if [ $rc -eq 0 ] && python3 -c "import sys; k=float('$k'); sys.exit(0 if abs(k/88e6-1) < 0.02 else 1)" 2>/dev/null \
+   && [ -s "$tmp/fit/fit.json" ] && [ -s "$tmp/fit/residuals.csv" ] && [ -s "$tmp/fit/fitted.json" ] && [ -s "$tmp/fit/manifest.json" ]; then
+  echo "ok   fit: k = $k N/m (true 88e6), fit.json residuals.csv fitted.json manifest.json"
+else echo "FAIL fit: rc=$rc k=$k $(cat "$tmp/fit.err") $(ls -A "$tmp/fit" 2>/dev/null | tr '\n' ' ')"; fail=1; fi
+"$sim" run "$tmp/fit/fitted.json" --out "$tmp/run" >/dev/null 2>"$tmp/run.err"; rc=$?
+if [ $rc -eq 0 ] && [ -s "$tmp/run/trace.csv" ]; then echo "ok   piezo-sim run fitted.json"; else echo "FAIL piezo-sim run fitted.json: rc=$rc $(cat "$tmp/run.err")"; fail=1; fi
+"$sim" analyze "$tmp/fit/fitted.json" --json >/dev/null 2>"$tmp/an.err"; rc=$?
+if [ $rc -eq 0 ]; then echo "ok   piezo-sim analyze fitted.json (stable)"; else echo "FAIL piezo-sim analyze fitted.json: rc=$rc $(cat "$tmp/an.err")"; fail=1; fi
+
+# --- loading curve: x = (T/k) V on a slow ramp 0 -> 150 V, T = 27 N/V, k = 90 N/um, 8 mV/um
+awk 'BEGIN{print "time_s,v_piezo,v_sensor"; for(i=0;i<=1000;i++){t=i*1e-3; v=0.15*i; printf "%.6g,%.6g,%.9g\n", t, v, 8e3*27/90e6*v}}' >"$tmp/ramp.csv"
+out=$("$fit" loading-curve "$tmp/ramp.csv" --input CH1 --displacement CH2 --k 90N/um --json 2>"$tmp/lc.err"); rc=$?
+if [ $rc -eq 0 ] && python3 -c "import json,sys; j=json.loads('''$out'''); sys.exit(0 if abs(j['T_em']['value']-27) < 1e-4 else 1)"; then
+  echo "ok   loading-curve: T_em = 27 N/V from the slope"
+else echo "FAIL loading-curve: rc=$rc $out $(cat "$tmp/lc.err")"; fail=1; fi
+
+# --- bad input: exit 1, one line naming the problem, the output folder not created
+check() {  # name, expected substring, args...
+  local name=$1 want=$2; shift 2
+  "$fit" "$@" --out "$tmp/bad-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+  lines=$(wc -l <"$tmp/stderr")
+  if [ $rc -ne 1 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/bad-$name" ]; then
+    echo "FAIL $name: rc=$rc lines=$lines left=$(ls -A "$tmp/bad-$name" 2>/dev/null | tr '\n' ' ') stderr=$(head -c 400 "$tmp/stderr")"; fail=1
+  else echo "ok   $name: $(cat "$tmp/stderr")"; fi
+}
+awk -F, 'NR<=2{print; next} {$3="1.50000E+02"; print}' OFS=, "$cap" >"$tmp/flat.csv"
+check missing-channel "no channel 'CH7' for the displacement" "$cap" --displacement CH7
+check other-format "(Rigol header)" "$cap" --format rigol
+check no-edge "no falling edge on CH2" "$tmp/flat.csv"
+check window-outside "lies outside the capture" "$cap" --window 20ms:30ms
+check bounds-exclude-start "bounds m: the start value" "$cap" --bounds m=1kg:2kg
+check bad-gain "--sensor-gain '8mV'" "$cap" --sensor-gain 8mV
+check bad-free "'q' is not an actuator parameter" "$cap" --free C,q
+check missing-file "no-such.csv" "$tmp/no-such.csv"
+check no-file "no capture file given"
+check bad-fix "--fix 'R=1kg'" "$cap" --fix R=1kg
+
+# --- --version and --help
+"$fit" --version >"$tmp/v" 2>&1; rc=$?
+if [ $rc -eq 0 ] && grep -q '^piezo-fit (piezo-fms) [0-9]' "$tmp/v"; then echo "ok   --version: $(head -1 "$tmp/v")"; else echo "FAIL --version: $(cat "$tmp/v")"; fail=1; fi
+"$fit" --help >"$tmp/h" 2>&1
+if grep -q "^  piezo-fit capture.csv" "$tmp/h"; then echo "ok   --help has examples"; else echo "FAIL --help: no example"; fail=1; fi
+rm -rf "$tmp"
+exit $fail
