@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/lists.hpp"
 #include "config/parameters.hpp"
 #include "identify/identify.hpp"
 #include "io/atomic_file.hpp"
@@ -39,19 +40,6 @@ struct Args {
   std::string out;
   bool plot = false, json = false;
 };
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::size_t i = 0;
-  while (i <= s.size()) {
-    const auto j = s.find(',', i);
-    const std::string item = s.substr(i, j == std::string::npos ? std::string::npos : j - i);
-    if (!item.empty()) out.push_back(item);
-    if (j == std::string::npos) break;
-    i = j + 1;
-  }
-  return out;
-}
 
 bool none(const std::string& s) { return s.empty() || s == "none" || s == "-"; }
 

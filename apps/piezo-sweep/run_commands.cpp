@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/lists.hpp"
 #include "io/config_loader.hpp"
 #include "io/sweep_output.hpp"
 #include "sweep/sweep.hpp"
@@ -32,19 +33,6 @@ struct Args {
   int threads = 0;
   std::string shard, out = "out/sweep";
 };
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::size_t i = 0;
-  while (i <= s.size()) {
-    const auto j = s.find(',', i);
-    const std::string item = s.substr(i, j == std::string::npos ? std::string::npos : j - i);
-    if (!item.empty()) out.push_back(item);
-    if (j == std::string::npos) break;
-    i = j + 1;
-  }
-  return out;
-}
 
 int run(const Args& a) {
   try {
