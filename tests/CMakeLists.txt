@@ -1,13 +1,19 @@
 include(GoogleTest)
 set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
-  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test
+  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test identify_shared_test
   batch_test io_test hardening_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
   target_compile_definitions(${t} PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(${t} DISCOVERY_TIMEOUT 30)
+  if(t STREQUAL "identify_shared_test")
+    # Fits of the shared captures take seconds each: Release job only (the sanitizer job runs
+    # ctest -LE slow; identify_test exercises the same code on a synthetic capture).
+    gtest_discover_tests(${t} DISCOVERY_TIMEOUT 30 PROPERTIES LABELS slow)
+  else()
+    gtest_discover_tests(${t} DISCOVERY_TIMEOUT 30)
+  endif()
 endforeach()
 # The exported C code is compiled with the system C compiler and compared with Controller::step().
 target_compile_definitions(controller_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")

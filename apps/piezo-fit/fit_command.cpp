@@ -28,7 +28,7 @@ namespace {
 struct Args {
   std::vector<std::string> files;
   std::string format = "auto";
-  std::string config = "configs/default.json";
+  std::string config = io::default_config_path();
   std::vector<std::string> sets;
   std::string input = "CH2", input_at = "amplifier", displacement = "CH3", current = "CH4";
   std::string sensor_gain = "8mV/um", offset = "0V", window, smoothing = "auto";

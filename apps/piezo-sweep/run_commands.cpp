@@ -22,7 +22,7 @@ namespace {
 
 struct Args {
   std::string mode;
-  std::string config = "configs/default.json";
+  std::string config = io::default_config_path();
   std::vector<std::string> sets, controllers;
   std::string params = "m,k,T,b", range = "50%:150%";
   int steps = 5;

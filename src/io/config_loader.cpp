@@ -13,8 +13,20 @@
 #include "config/schema.hpp"
 #include "io/input_file.hpp"
 #include "units/quantity.hpp"
+#include "piezo_build_info.hpp"
 
 namespace piezo::io {
+
+std::string default_config_path() {
+  namespace fs = std::filesystem;
+  const std::string local = "configs/default.json";
+  std::error_code ec;
+  for (const std::string& p : {local, std::string(PIEZO_INSTALL_DATA_DIR) + "/configs/default.json",
+                               std::string(PIEZO_SOURCE_TREE) + "/configs/default.json"})
+    if (fs::is_regular_file(p, ec)) return p;
+  return local;
+}
+
 
 using nlohmann::json;
 using config::ConfigError;

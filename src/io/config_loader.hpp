@@ -32,6 +32,12 @@ Config config_from_json(const nlohmann::json& doc, const std::string& base_dir, 
 /// built. Throws std::runtime_error("<file>: <path>: <problem>").
 Config load_config(const std::string& path, const std::vector<std::string>& sets = {});
 
+/// The default scenario the tools use without --config: `configs/default.json` in the working
+/// directory if it exists, else the installed copy (<datadir>/piezo-fms/configs/default.json),
+/// else the one in the source tree of this build; "configs/default.json" when none exists (the
+/// loader then says it cannot open it).
+std::string default_config_path();
+
 /// Reads a two-column numeric CSV (header optional, ',' ';' or tab separated) from a regular file
 /// of at most kMaxTableBytes. Throws with the file name and row number on a bad row.
 void read_two_columns(const std::string& path, std::vector<double>& a, std::vector<double>& b);
