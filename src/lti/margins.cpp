@@ -1,6 +1,7 @@
 #include "lti/margins.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -329,50 +330,200 @@ void derivative(PolyView p, std::span<double> d) {
 }
 }  // namespace
 
+namespace {
+// e = P'Q - PQ' for |H|^2 = P(u)/Q(u) (u = nu^2, section comment of peak_gain in the header):
+// its positive real roots are the stationary points of |H| on the curve. Trimmed like the other
+// crossing polynomials (the leading terms cancel when P and Q have the same degree).
+struct StationaryPoly {
+  SmallBuf<double> e;
+  PolyView et;
+  explicit StationaryPoly(const SigmaPolys& sp) : e(2 * sp.N.size(), 0.0) {
+    const std::size_t n = sp.N.size();  // |N|^2 and |D|^2 have n coefficients in u
+    SmallBuf<double> P(n), Q(n), dP(std::max<std::size_t>(n - 1, 1)), dQ(std::max<std::size_t>(n - 1, 1));
+    magnitude_poly(sp.N.span(), P.span());
+    magnitude_poly(sp.D.span(), Q.span());
+    derivative(P.span(), dP.span());
+    derivative(Q.span(), dQ.span());
+    e.shrink(dP.size() + n - 1);
+    SmallBuf<double> t(e.size(), 0.0);
+    poly_mul_to(dP.span(), Q.span(), e.span());
+    poly_mul_to(P.span(), dQ.span(), t.span());
+    for (std::size_t i = 0; i < e.size(); ++i) e[i] -= t[i];
+    et = poly_trim_view(e.span(), 1e-14);
+  }
+  // A function of u > 0 with the sign of e(u): e(u) for u <= 1, e(u) / u^deg (Horner on the
+  // reversed coefficients in 1/u) above, which neither overflows nor loses the leading terms.
+  double sign_value(double u) const {
+    double v = 0.0;
+    if (u <= 1.0) {
+      for (double c : et) v = v * u + c;
+    } else {
+      const double r = 1.0 / u;
+      for (auto it = et.rbegin(); it != et.rend(); ++it) v = v * r + *it;
+    }
+    return v;
+  }
+  // sign_value at n ascending points u[] into v[], the Horner loops running over the points
+  // (independent, so they vectorise).
+  void sign_values(const double* u, double* v, std::size_t n) const {
+    const std::size_t split = static_cast<std::size_t>(std::partition_point(u, u + n, [](double x) { return x <= 1.0; }) - u);
+    std::array<double, 64> x{};
+    for (std::size_t j = 0; j < n; ++j) {
+      x[j] = j < split ? u[j] : 1.0 / u[j];
+      v[j] = 0.0;
+    }
+    for (double c : et)
+      for (std::size_t j = 0; j < split; ++j) v[j] = v[j] * x[j] + c;
+    for (auto it = et.rbegin(); it != et.rend(); ++it)
+      for (std::size_t j = split; j < n; ++j) v[j] = v[j] * x[j] + *it;
+  }
+  // The root of e in [a, b] (fa = value at a, fb at b, opposite signs) by the Illinois variant of
+  // regula falsi, to the last bits of u.
+  double root_in(double a, double b, double fa, double fb) const {
+    int side = 0;
+    for (int it = 0; it < 100; ++it) {
+      if (fa == 0.0) return a;
+      if (fb == 0.0) return b;
+      if (b - a <= 1e-15 * b) break;
+      double c = (a * fb - b * fa) / (fb - fa);
+      if (!(c > a && c < b)) c = 0.5 * (a + b);
+      const double fc = sign_value(c);
+      if ((fc > 0.0) == (fa > 0.0)) {
+        a = c;
+        fa = fc;
+        if (side == -1) fb *= 0.5;
+        side = -1;
+      } else {
+        b = c;
+        fb = fc;
+        if (side == 1) fa *= 0.5;
+        side = 1;
+      }
+    }
+    return std::abs(fa) < std::abs(fb) ? a : b;
+  }
+};
+
+// The largest |H| over the candidate thetas, DC, Nyquist (discrete) and infinity (continuous, a
+// biproper H); infinite at a pole on the curve. A candidate within 1e-9 of one already seen (the
+// same maximum bracketed by two sub-grids) is not evaluated again.
+class PeakTracker {
+ public:
+  explicit PeakTracker(const Curve& c) : c_(c) {
+    add(0.0);
+    if (c.discrete()) add(M_PI);
+  }
+  void add_u(double u) {
+    const double nu = std::sqrt(u);
+    add(c_.discrete() ? 2.0 * std::atan(nu) : nu);
+  }
+  Peak result() const {
+    Peak best = best_;
+    if (!c_.discrete() && !std::isinf(best.value)) {  // sigma -> infinity: |H| -> |n0/d0| for a biproper H
+      const PolyView nn = poly_trim_view(c_.r.num), d = poly_trim_view(c_.r.den);
+      const double inf = nn.size() == d.size() ? std::abs(nn[0] / d[0]) : 0.0;
+      if (inf > best.value) best = {inf, std::numeric_limits<double>::infinity()};
+    }
+    return best;
+  }
+
+ private:
+  void add(double th) {
+    if (std::isinf(best_.value)) return;
+    for (std::size_t i = 0; i < n_seen_; ++i)
+      if (std::abs(seen_[i] - th) <= 1e-9 * th) return;
+    if (n_seen_ < seen_.size()) seen_[n_seen_++] = th;
+    Complex nv, dv;
+    c_.values(th, nv, dv);
+    if (vanishes(c_.r.den, dv, c_.point(th))) {
+      best_ = {std::numeric_limits<double>::infinity(), c_.to_w(th) / (2.0 * M_PI)};
+      return;
+    }
+    const double v = std::abs(nv / dv);
+    if (v > best_.value) best_ = {v, c_.to_w(th) / (2.0 * M_PI)};
+  }
+  const Curve& c_;
+  Peak best_{-1.0, NAN};
+  std::array<double, 64> seen_{};
+  std::size_t n_seen_ = 0;
+};
+}  // namespace
+
 Peak peak_gain(const RationalView& H) {
   H.validate("transfer function");
   const Curve c{H};
   const SigmaPolys sp(c);
-  const std::size_t n = sp.N.size();  // |N|^2 and |D|^2 have n coefficients in u
-  SmallBuf<double> P(n), Q(n), dP(std::max<std::size_t>(n - 1, 1)), dQ(std::max<std::size_t>(n - 1, 1));
-  magnitude_poly(sp.N.span(), P.span());
-  magnitude_poly(sp.D.span(), Q.span());
-  derivative(P.span(), dP.span());
-  derivative(Q.span(), dQ.span());
-  // e = P'Q - PQ' (size dP + Q - 1).
-  SmallBuf<double> e(dP.size() + n - 1, 0.0), t(dP.size() + n - 1, 0.0);
-  poly_mul_to(dP.span(), Q.span(), e.span());
-  poly_mul_to(P.span(), dQ.span(), t.span());
-  for (std::size_t i = 0; i < e.size(); ++i) e[i] -= t[i];
-  const PolyView et = poly_trim_view(e.span(), 1e-14);
-  SmallBuf<double> th(et.size() + 2);
-  std::size_t nt = 0;
-  th[nt++] = 0.0;
-  if (c.discrete()) th[nt++] = M_PI;
-  if (poly_degree(et) > 0) {
-    SmallBuf<Complex> u(et.size());
-    const std::size_t nu_count = poly_roots_to(et, u.span());
+  const StationaryPoly st(sp);
+  PeakTracker best(c);
+  if (poly_degree(st.et) > 0) {
+    SmallBuf<Complex> u(st.et.size());
+    const std::size_t nu_count = poly_roots_to(st.et, u.span());
     for (std::size_t i = 0; i < nu_count; ++i)
       if (u[i].real() > 0.0 && std::abs(u[i].imag()) <= 1e-6 * std::abs(u[i])) {
-        const double nu = std::sqrt(u[i].real());
-        th[nt++] = c.discrete() ? 2.0 * std::atan(nu) : nu;
+        best.add_u(u[i].real());
       }
   }
-  Peak best{-1.0, NAN};
-  for (std::size_t i = 0; i < nt; ++i) {
-    const double tt = th[i];
-    Complex nv, dv;
-    c.values(tt, nv, dv);
-    if (vanishes(H.den, dv, c.point(tt))) return {std::numeric_limits<double>::infinity(), c.to_w(tt) / (2.0 * M_PI)};
-    const double v = std::abs(nv / dv);
-    if (v > best.value) best = {v, c.to_w(tt) / (2.0 * M_PI)};
+  return best.result();
+}
+
+Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features) {
+  H.validate("transfer function");
+  const Curve c{H};
+  const SigmaPolys sp(c);
+  const StationaryPoly st(sp);
+  PeakTracker best(c);
+  if (poly_degree(st.et) <= 0) return best.result();
+  // Scans sorted nu values (one sub-grid) and refines every change of sign of e from + to - (a
+  // maximum of |H|^2 in u, hence in theta). Points go in blocks: the Horner loops over a block are
+  // independent and vectorise.
+  constexpr std::size_t kBlock = 32;
+  std::array<double, kBlock> ub{}, vb{};
+  auto scan = [&](auto&& point, std::size_t count) {
+    double pu = NAN, pv = NAN;
+    for (std::size_t k0 = 0; k0 < count; k0 += kBlock) {
+      const std::size_t m = std::min(kBlock, count - k0);
+      for (std::size_t j = 0; j < m; ++j) {
+        const double nu = point(k0 + j);
+        ub[j] = nu * nu;
+      }
+      st.sign_values(ub.data(), vb.data(), m);
+      for (std::size_t j = 0; j < m; ++j) {
+        if (pv > 0.0 && vb[j] <= 0.0 && ub[j] > pu) best.add_u(st.root_in(pu, ub[j], pv, vb[j]));
+        pu = ub[j];
+        pv = vb[j];
+      }
+    }
+  };
+  double rmin = HUGE_VAL, rmax = 0.0;
+  std::size_t nf = 0;
+  for (const Complex& r : features) {
+    const double a = std::abs(r);
+    if (!std::isfinite(a) || a == 0.0) continue;
+    rmin = std::min(rmin, a);
+    rmax = std::max(rmax, a);
+    // Around a lightly damped feature: |Re r| / 2 apart within 4 |Re r| of its frequency.
+    const double damp = std::abs(r.real());
+    if (damp >= 0.5 * a || nf >= kPeakMaxFeatures) continue;
+    ++nf;
+    const double centre = std::abs(r.imag()), h = 0.5 * std::max(damp, 1e-12 * a);
+    scan([&](std::size_t i) { return std::max(centre + h * (static_cast<double>(i) - 8.0), 1e-12 * a); }, 17);
   }
-  if (!c.discrete()) {  // sigma -> infinity: |H| -> |n0/d0| for a biproper H
-    const PolyView nn = poly_trim_view(H.num), d = poly_trim_view(H.den);
-    const double inf = nn.size() == d.size() ? std::abs(nn[0] / d[0]) : 0.0;
-    if (inf > best.value) best = {inf, std::numeric_limits<double>::infinity()};
-  }
-  return best;
+  if (rmax == 0.0) rmin = rmax = 1.0;
+  const double lo = std::max(1e-8, 1e-4 * rmin), hi = std::min(1e8, 1e4 * rmax);
+  // kPeakGridPerDecade a decade within a decade of the features, 3 a decade beyond.
+  const double in_lo = std::max(lo, 0.1 * rmin), in_hi = std::min(hi, 10.0 * rmax);
+  const double fine = std::pow(10.0, 1.0 / kPeakGridPerDecade), coarse = std::pow(10.0, 1.0 / 3.0);
+  std::size_t count = 1;
+  for (double x = lo; x < hi; x *= x < in_lo || x >= in_hi ? coarse : fine) ++count;
+  double x = lo;  // scan asks for the points in order
+  scan(
+      [&](std::size_t) {
+        const double v = std::min(x, hi);
+        x *= x < in_lo || x >= in_hi ? coarse : fine;
+        return v;
+      },
+      count);
+  return best.result();
 }
 
 double bandwidth(const RationalView& H, double drop_db) {

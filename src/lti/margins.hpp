@@ -11,6 +11,7 @@
 /// Crossings below 1e-7 of Nyquist (or of w0) and gain margins beyond +-150 dB are not reported.
 
 #include <cmath>
+#include <span>
 #include <vector>
 
 #include "lti/system.hpp"
@@ -55,6 +56,26 @@ struct Peak {
   double freq_hz = NAN;
 };
 Peak peak_gain(const RationalView& H);
+
+/// The same peak without the roots of P'Q - PQ' (degree 2n - 4 in u): P'Q - PQ' is sampled on a
+/// grid of nu (the w-plane frequency of a discrete H, z = (1+j nu)/(1-j nu); sigma = j nu for a
+/// continuous one), each change of sign from + to - (a maximum of |H|) is refined by safeguarded
+/// Newton steps in u, and |H| is evaluated there, at DC and at Nyquist (or infinity) as peak_gain
+/// does. The grid is logarithmic from 1e-4 of the smallest to 1e4 times the largest non-zero |r|
+/// of `features` (clamped to 1e-8..1e8), kPeakGridPerDecade points a decade within a decade of
+/// them and 3 a decade beyond (where every term below is within 1 % of its asymptote), plus, around every
+/// feature r with |Re r| < 0.5 |r|, points spaced |Re r| / 2 within 4 |Re r| of nu = |Im r|.
+/// `features` are the poles and zeros of H in that plane (w = (z-1)/(z+1) for a discrete H,
+/// sigma = s/w0 for a continuous one); non-finite ones are ignored. Why this grid suffices:
+/// log|H(j nu)| = c + sum over zeros - sum over poles of log|j nu - r|, and each term varies on
+/// the scale |Re r| near nu = |Im r| and on a logarithmic scale elsewhere; outside the grid's span
+/// |H|^2 differs from its limit by a relative O((span margin)^-2) = 1e-8. No allocation up to
+/// kPeakMaxFeatures features and degree kStackDegree / 2.
+Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features);
+/// Points a decade of peak_gain_grid's logarithmic grid.
+constexpr int kPeakGridPerDecade = 12;
+/// Features peak_gain_grid refines around (further ones are ignored).
+constexpr std::size_t kPeakMaxFeatures = 64;
 
 /// First frequency [rad/s] where |H| falls `drop_db` below its DC value (bandwidth at 3 dB);
 /// NaN when it never does below Nyquist or H has a pole or zero at DC.
