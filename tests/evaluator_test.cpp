@@ -110,7 +110,9 @@ void check_against_analyze(const Scenario& sc, const AnalysisOptions& o, const s
     if (r.feedback) {
       const auto ms = piezo::lti::peak_gain(r.sens);
       expect_same(s.sensitivity_peak.value, ms.value, what + " Ms");
-      expect_same(s.sensitivity_peak.freq_hz, ms.freq_hz, what + " Ms freq");
+      // The frequency of a flat maximum: the evaluator's grid refinement and the eigenvalues of
+      // P'Q - PQ' locate it within ~2e-6 of each other (the values agree to 1e-9).
+      expect_same(s.sensitivity_peak.freq_hz, ms.freq_hz, what + " Ms freq", 1e-5);
     }
   }
   const StepResult st = step_response(r.closed, o.report.step_duration, o.report.settling_band);
@@ -285,4 +287,135 @@ TEST(LoopEvaluator, ReferenceMoveEqualsTheCoSimulationAtEverySample) {
     EXPECT_NEAR(s.move.overshoot_pct, cm.overshoot_pct, 1e-3) << c;
     EXPECT_NEAR(s.move.undershoot_pct, cm.undershoot_pct, 1e-3) << c;
   }
+}
+
+namespace {
+// Brute force on n points of the frequency axis (log-spaced from 1e-3 Hz to just below Nyquist,
+// plus DC and Nyquist): max |H| refined by golden section around the best point, and the first
+// crossing of |H| = level by bisection. Independent of lti's crossing polynomials.
+struct Dense {
+  double peak = -1.0, peak_w = NAN;
+};
+Dense dense_peak(const piezo::lti::Rational& H, int n = 200000) {
+  const double w_lo = 2 * M_PI * 1e-3, w_hi = H.nyquist() * (1 - 1e-12);
+  auto mag = [&](double w) { return std::abs(H.at(w)); };
+  auto at = [&](int i) { return w_lo * std::pow(w_hi / w_lo, double(i) / n); };
+  Dense d;
+  int best = 0;
+  for (int i = 0; i <= n; ++i) {
+    const double m = mag(at(i));
+    if (m > d.peak) d = {m, at(i)}, best = i;
+  }
+  double a = at(std::max(best - 1, 0)), b = at(std::min(best + 1, n));
+  const double g = (std::sqrt(5.0) - 1) / 2;
+  for (int k = 0; k < 200 && b - a > 1e-15 * b; ++k) {
+    const double c = b - g * (b - a), e = a + g * (b - a);
+    (mag(c) > mag(e) ? b : a) = mag(c) > mag(e) ? e : c;
+  }
+  const double w = 0.5 * (a + b);
+  if (mag(w) > d.peak) d = {mag(w), w};
+  for (double w_end : {0.0, H.nyquist()})
+    if (mag(w_end) > d.peak) d = {mag(w_end), w_end};
+  return d;
+}
+double dense_first_crossing(const piezo::lti::Rational& H, double level, int n = 200000) {
+  const double w_lo = 2 * M_PI * 1e-3, w_hi = H.nyquist() * (1 - 1e-12);
+  auto f = [&](double w) { return std::abs(H.at(w)) - level; };
+  double pw = w_lo, pf = f(pw);
+  for (int i = 1; i <= n; ++i) {
+    const double w = w_lo * std::pow(w_hi / w_lo, double(i) / n), fw = f(w);
+    if (pf * fw < 0) {
+      double a = pw, b = w;
+      for (int k = 0; k < 200 && b - a > 1e-15 * b; ++k) {
+        const double c = 0.5 * (a + b);
+        (f(a) * f(c) <= 0 ? b : a) = c;
+      }
+      return 0.5 * (a + b);
+    }
+    pw = w, pf = fw;
+  }
+  return NAN;
+}
+// The nearest gain and phase margins from sign changes of Im L and |L| - 1 on the same grid.
+std::pair<double, double> dense_margins(const piezo::lti::Rational& L, int n = 200000) {
+  const double w_lo = 2 * M_PI * 1e-3, w_hi = L.nyquist() * (1 - 1e-12);
+  auto mag = [&](double w) { return std::abs(L.at(w)) - 1.0; };
+  auto im = [&](double w) { return L.at(w).imag(); };
+  auto bisect = [](auto f, double a, double b) {
+    for (int k = 0; k < 200 && b - a > 1e-15 * b; ++k) {
+      const double c = 0.5 * (a + b);
+      (f(a) * f(c) <= 0 ? b : a) = c;
+    }
+    return 0.5 * (a + b);
+  };
+  double gm = HUGE_VAL, pm = HUGE_VAL;
+  double pw = w_lo, pmag = mag(pw), pim = im(pw);
+  for (int i = 1; i <= n; ++i) {
+    const double w = w_lo * std::pow(w_hi / w_lo, double(i) / n), m = mag(w), q = im(w);
+    if (pmag * m < 0) {
+      const double x = bisect(mag, pw, w);
+      const double v = std::remainder(180.0 + std::arg(L.at(x)) * 180 / M_PI, 360.0);
+      if (std::abs(v) < std::abs(pm)) pm = v;
+    }
+    if (pim * q < 0) {
+      const double x = bisect(im, pw, w);
+      const Complex v = L.at(x);
+      if (v.real() < 0 && std::abs(20 * std::log10(std::abs(v))) <= 150) {
+        const double g = -20 * std::log10(std::abs(v));
+        if (std::abs(g) < std::abs(gm)) gm = g;
+      }
+    }
+    pw = w, pmag = m, pim = q;
+  }
+  return {gm, pm};
+}
+}  // namespace
+
+TEST(LoopEvaluator, MsBandwidthAndMarginsAgreeWithADenseGrid) {
+  // Ms from the refined grid (lti::peak_gain_grid), bandwidth and margins against 200 000-point
+  // brute force, to 1e-6 relative: PI, PI + notch, PI + lag, PI + lead, and drifted plants
+  // (m x 1.5, k x 0.5; b x 1.5 keeps them stable, the unstable ones check S directly).
+  struct Case {
+    const char* cfg;
+    double m, k, b;
+  };
+  const Case cases[] = {{"table4.3-pi.json", 1, 1, 1},    {"table4.3-notch.json", 1, 1, 1},
+                        {"table4.3-lag.json", 1, 1, 1},   {"table4.3-lead.json", 1, 1, 1},
+                        {"table4.3-notch.json", 1.5, 1, 1}, {"table4.3-notch.json", 1, 0.5, 1},
+                        {"table4.3-notch.json", 1.5, 1, 1.5}, {"table4.3-notch.json", 1, 0.5, 1.5},
+                        {"table4.3-lead.json", 1.5, 1, 1.5},  {"table4.3-pi.json", 1, 0.5, 1},
+                        {"ch5-case2-notch.json", 1, 1, 1}};
+  int stable_count = 0;
+  for (const auto& c : cases) {
+    auto cf = load_config(cfg(c.cfg));
+    Scenario& sc = cf.scenario;
+    sc.actuator.m *= c.m;
+    sc.actuator.k *= c.k;
+    sc.actuator.b *= c.b;
+    const std::string what = std::string(c.cfg) + " m x" + std::to_string(c.m) + " k x" + std::to_string(c.k) +
+                             " b x" + std::to_string(c.b);
+    LoopEvaluator ev(sc, cf.analysis.loop, cf.analysis.report);
+    const LoopSummary& s = ev.evaluate(sc.controller);
+    const piezo::lti::Rational L = piezo::lti::to_rational(ev.loop()), T = piezo::lti::to_rational(ev.closed()),
+                               S = piezo::lti::to_rational(ev.sensitivity());
+    const auto [gm, pm] = dense_margins(L);
+    expect_same(s.gm.value, gm, what + " GM", 1e-6);
+    expect_same(s.pm.value, pm, what + " PM", 1e-6);
+    // Ms of S itself with its poles and zeros as features, stable or not.
+    std::vector<piezo::lti::Complex> f;
+    for (const auto& z : piezo::lti::poly_roots_z(S.den)) f.push_back((z - 1.0) / (z + 1.0));
+    for (const auto& z : piezo::lti::poly_roots_z(S.num)) f.push_back((z - 1.0) / (z + 1.0));
+    const Dense ds = dense_peak(S);
+    const auto grid = piezo::lti::peak_gain_grid(S, f);
+    expect_same(grid.value, ds.peak, what + " Ms of S", 1e-6);
+    expect_same(grid.freq_hz * 2 * M_PI, ds.peak_w, what + " Ms freq of S", 1e-3);  // flat at the peak
+    // peak_gain's unpolished eigenvalues of P'Q - PQ' land up to ~2e-6 below the peak here.
+    expect_same(grid.value, piezo::lti::peak_gain(S).value, what + " Ms of S, all roots", 1e-5);
+    if (!s.stable) continue;
+    ++stable_count;
+    expect_same(s.sensitivity_peak.value, ds.peak, what + " Ms", 1e-6);
+    const double bw = dense_first_crossing(T, std::abs(T.dc_gain()) * std::pow(10.0, -3.0 / 20.0));
+    expect_same(s.bandwidth_hz * 2 * M_PI, bw, what + " bandwidth", 1e-6);
+  }
+  EXPECT_GE(stable_count, 6);
 }

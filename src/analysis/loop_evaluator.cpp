@@ -108,6 +108,7 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
   // The computation delay (ADC sample to DAC update) is a fractional input delay of the plant.
   plant_ = lti::with_delay(lti::c2d_tf(ss, Ts_, lti::C2dOptions{loop_.method, loop_.prewarp_hz, sc.controller.computation_delay()}),
                            loop_.plant_delay_samples);
+  plant_poles_z_ = lti::poly_roots_z(plant_.den);
 
   n_step_ = static_cast<std::size_t>(std::floor(report_.step_duration / Ts_ + 1e-9)) + 1;
   ones_.assign(n_step_, 1.0);
@@ -263,7 +264,23 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
   s.dm = m.dm;
   if (s.stable) {
     s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
-    if (s.feedback) s.sensitivity_peak = lti::peak_gain(sensitivity());
+    if (s.feedback && discrete) {
+      // Ms on a grid refined around the poles and zeros of S in the w-plane: the closed-loop
+      // poles just found and the open-loop poles (the plant's, cached, and C(z)'s).
+      std::array<Complex, 3 * kCap> f{};
+      std::size_t nf = 0;
+      auto add_w = [&](Complex z) {
+        if (nf < f.size()) f[nf++] = (z - 1.0) / (z + 1.0);  // z = -1 maps to infinity: ignored
+      };
+      for (std::size_t i = 0; i < n_poles_; ++i) add_w(roots_[i]);
+      for (const Complex& z : plant_poles_z_) add_w(z);
+      std::array<Complex, kCap> cp{};
+      const std::size_t ncp = lti::poly_roots_z_to(cd, cp, false);
+      for (std::size_t i = 0; i < ncp; ++i) add_w(cp[i]);
+      s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), std::span<const Complex>(f.data(), nf));
+    } else if (s.feedback) {
+      s.sensitivity_peak = lti::peak_gain(sensitivity());
+    }
   }
 
   // Unit step of T, then the reference move (a step move is the same curve, scaled).

@@ -65,7 +65,9 @@ struct LoopSummary {
   bool has_dominant = false;
   Root dominant;                 ///< slowest-decaying closed-loop pole with Im >= 0
   lti::MarginPoint gm, pm, dm;   ///< nearest gain [dB] / phase [deg] margins, smallest delay margin [s]
-  lti::Peak sensitivity_peak;    ///< Ms = max |S| (NaN when unstable or feed-forward)
+  /// Ms = max |S| (NaN when unstable or feed-forward). Discrete: lti::peak_gain_grid with the
+  /// poles and zeros of S as features; continuous: lti::peak_gain.
+  lti::Peak sensitivity_peak;
   double bandwidth_hz = NAN;     ///< |T| 3 dB below its DC value (NaN when unstable)
   double final_value = NAN;      ///< DC gain of T
   bool step_bounded = false;     ///< false when unstable or the response blew up (metrics NaN)
@@ -130,6 +132,7 @@ class LoopEvaluator {
   LoopOptions loop_;
   ReportOptions report_;
   lti::Rational plant_c_, plant_;
+  std::vector<lti::Complex> plant_poles_z_;  // roots of G_d(z)'s denominator (discrete domain)
   double plant_bw_hz_ = NAN;
   lti::Peak plant_peak_;
   double Ts_ = 0.0;
