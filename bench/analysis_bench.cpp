@@ -88,6 +88,13 @@ void EvalPartSensitivityPeak(benchmark::State& state) {
   auto& ev = evaluated();
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::peak_gain(ev.sensitivity()).value);
 }
+void EvalPartSensitivityPeakGrid(benchmark::State& state) {  // the same on the refined grid (what evaluate uses)
+  auto& ev = evaluated();
+  std::vector<piezo::lti::Complex> f;
+  for (const auto& z : piezo::lti::poly_roots_z(piezo::lti::to_rational(ev.sensitivity()).den)) f.push_back((z - 1.0) / (z + 1.0));
+  for (const auto& z : piezo::lti::poly_roots_z(piezo::lti::to_rational(ev.sensitivity()).num)) f.push_back((z - 1.0) / (z + 1.0));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::peak_gain_grid(ev.sensitivity(), f).value);
+}
 void EvalPartStepFilter(benchmark::State& state) {  // the difference equation over the 10 ms window
   auto& ev = evaluated();
   std::vector<double> u(ev.step_y().size(), 1.0), y(u.size());
@@ -140,6 +147,7 @@ BENCHMARK(EvalPartPolishOne)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartMargins)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartBandwidth)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartSensitivityPeak)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartSensitivityPeakGrid)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartStepFilter)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartStepMetrics)->Unit(benchmark::kMicrosecond);
 BENCHMARK(FullAnalysisPiNotchChainZoh)->Unit(benchmark::kMicrosecond);
