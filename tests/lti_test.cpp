@@ -230,3 +230,53 @@ TEST(Fixture, EveryCrossingAgreesWithBruteForce) {
   std::printf("loops with more than one gain or phase crossing: %d; Octave margin() wrong on %d\n", several,
               octave_wrong);
 }
+
+namespace {
+// The poles and zeros of H in the plane of its curve: w = (z-1)/(z+1) (discrete) or sigma.
+std::vector<Complex> curve_features(const Rational& H) {
+  std::vector<Complex> f;
+  for (const Poly* p : {&H.den, &H.num})
+    for (const Complex& x : H.domain == Domain::discrete ? poly_roots_z(*p) : poly_roots(*p))
+      f.push_back(H.domain == Domain::discrete ? (x - 1.0) / (x + 1.0) : x);
+  return f;
+}
+void expect_same_point(const MarginPoint& a, const MarginPoint& b, const std::string& what) {
+  if (std::isinf(b.value)) {
+    EXPECT_EQ(a.value, b.value) << what;
+    return;
+  }
+  EXPECT_NEAR(a.value, b.value, 1e-9 * std::max(1.0, std::abs(b.value))) << what;
+  EXPECT_NEAR(a.freq_hz, b.freq_hz, 1e-9 * b.freq_hz) << what << " freq";
+}
+}  // namespace
+
+TEST(Fixture, GridMarginsAndBandwidthEqualTheRootBasedOnes) {
+  // nearest_margins_grid / bandwidth_grid on the FeatureGrid of the poles and zeros against
+  // nearest_margins / bandwidth (companion eigenvalues), on every fixture loop, its closed loop
+  // and its continuous plant.
+  const json fx = fixture();
+  int bandwidths = 0;
+  for (const auto& c : fx["cases"]) {
+    const std::string name = c["name"];
+    const Rational L = disc(vec(c["loop"]["num"]), vec(c["loop"]["den"]), c["Ts"]);
+    const Rational G = cont(vec(c["plant"]["num"]), vec(c["plant"]["den"]), c["w0"]);
+    for (const Rational* H : {&L, &G}) {
+      const std::string what = name + (H == &L ? " loop" : " plant");
+      const NearestMargins a = nearest_margins_grid(*H, FeatureGrid(curve_features(*H)));
+      const NearestMargins b = nearest_margins(*H);
+      expect_same_point(a.gm, b.gm, what + " GM");
+      expect_same_point(a.pm, b.pm, what + " PM");
+      expect_same_point(a.dm, b.dm, what + " DM");
+    }
+    const Rational T = closed_loop(L);
+    const double bw = bandwidth(T);
+    const double bw_grid = bandwidth_grid(T, FeatureGrid(curve_features(T)));
+    if (std::isnan(bw)) {
+      EXPECT_TRUE(std::isnan(bw_grid)) << name;
+      continue;
+    }
+    EXPECT_NEAR(bw_grid, bw, 1e-9 * bw) << name << " bandwidth";
+    ++bandwidths;
+  }
+  EXPECT_GE(bandwidths, 10);
+}

@@ -94,20 +94,148 @@ struct SigmaPolys {
   }
 };
 
+// A function of u > 0 with the sign of q(u) (descending coefficients): q(u) for u <= 1,
+// q(u) / u^deg (Horner on the reversed coefficients in 1/u) above, which neither overflows nor
+// loses the leading terms.
+double sign_value(PolyView q, double u) {
+  double v = 0.0;
+  if (u <= 1.0) {
+    for (double c : q) v = v * u + c;
+  } else {
+    const double r = 1.0 / u;
+    for (auto it = q.rbegin(); it != q.rend(); ++it) v = v * r + *it;
+  }
+  return v;
+}
+
+// sign_value at n <= 64 ascending points u[] into v[], the Horner loops running over the points
+// (independent, so they vectorise).
+void sign_values(PolyView q, const double* u, double* v, std::size_t n) {
+  const std::size_t split = static_cast<std::size_t>(std::partition_point(u, u + n, [](double x) { return x <= 1.0; }) - u);
+  std::array<double, 64> x{};
+  for (std::size_t j = 0; j < n; ++j) {
+    x[j] = j < split ? u[j] : 1.0 / u[j];
+    v[j] = 0.0;
+  }
+  for (double c : q)
+    for (std::size_t j = 0; j < split; ++j) v[j] = v[j] * x[j] + c;
+  for (auto it = q.rbegin(); it != q.rend(); ++it)
+    for (std::size_t j = split; j < n; ++j) v[j] = v[j] * x[j] + *it;
+}
+
+// The root of q in [a, b] (fa = sign_value at a, fb at b, opposite signs) by the Illinois variant
+// of regula falsi, to the last bits of u.
+double root_in(PolyView q, double a, double b, double fa, double fb) {
+  int side = 0;
+  for (int it = 0; it < 100; ++it) {
+    if (fa == 0.0) return a;
+    if (fb == 0.0) return b;
+    if (b - a <= 1e-15 * b) break;
+    double c = (a * fb - b * fa) / (fb - fa);
+    if (!(c > a && c < b)) c = 0.5 * (a + b);
+    const double fc = sign_value(q, c);
+    if ((fc > 0.0) == (fa > 0.0)) {
+      a = c;
+      fa = fc;
+      if (side == -1) fb *= 0.5;
+      side = -1;
+    } else {
+      b = c;
+      fb = fc;
+      if (side == 1) fa *= 0.5;
+      side = 1;
+    }
+  }
+  return std::abs(fa) < std::abs(fb) ? a : b;
+}
+
+// Every distinct root of q (descending in u) bracketed by a change of sign between consecutive
+// points of a sub-grid of g (only from + to - with falling_only): on_root(u). A bracket that holds
+// a root already found is skipped: when the grid isolates every root in some interval (the
+// premise of FeatureGrid), an interval that isolates a root and holds a found one holds that root.
+// The signs are computed in blocks: the Horner loops over a block are independent and vectorise.
+template <class OnRoot>
+void grid_roots(PolyView q, const FeatureGrid& g, bool falling_only, OnRoot&& on_root) {
+  constexpr std::size_t kBlock = 64;
+  std::array<double, kBlock> vb{};
+  std::array<double, 2 * kStackDegree + 2> found{};
+  std::size_t nfound = 0;
+  const std::span<const double> u = g.u();
+  std::size_t seg = 0, next_seg = g.segment_end(0);
+  double pu = NAN, pv = NAN;
+  for (std::size_t k0 = 0; k0 < u.size(); k0 += kBlock) {
+    const std::size_t m = std::min(kBlock, u.size() - k0);
+    sign_values(q, u.data() + k0, vb.data(), m);
+    for (std::size_t j = 0; j < m; ++j) {
+      const std::size_t k = k0 + j;
+      if (k == next_seg) {  // a new sub-grid: no bracket across the boundary
+        ++seg;
+        next_seg = g.segment_end(seg);
+        pu = pv = NAN;
+      }
+      const double uk = u[k], vk = vb[j];
+      const bool change = (pv > 0.0 && vk <= 0.0) || (!falling_only && pv < 0.0 && vk >= 0.0);
+      if (change && uk > pu) {
+        bool seen = false;
+        for (std::size_t i = 0; i < nfound && !seen; ++i) seen = found[i] >= pu && found[i] <= uk;
+        if (!seen) {
+          const double r = root_in(q, pu, uk, pv, vk);
+          if (nfound < found.size()) found[nfound++] = r;
+          on_root(r);
+        }
+      }
+      pu = uk;
+      pv = vk;
+    }
+  }
+}
+
+// True when q (descending in u) has no root in [0, u_lo] nor in [u_hi, infinity): its constant
+// (leading) term exceeds twice the sum of the other terms' bounds there (Cauchy-type bounds).
+bool no_roots_beyond(PolyView q, double u_lo, double u_hi) {
+  const std::size_t d = q.size() - 1;
+  double low = 0.0, high = 0.0, x = u_lo, y = 1.0 / u_hi;
+  for (std::size_t k = 1; k <= d; ++k, x *= u_lo, y /= u_hi) {
+    low += std::abs(q[d - k]) * x;
+    high += std::abs(q[k]) * y;
+  }
+  return std::abs(q[d]) > 2.0 * low && std::abs(q[0]) > 2.0 * high;
+}
+
 // Candidate thetas: the positive real roots u of the crossing polynomial, built from L(sigma)
 // (continuous) or from L in the w-plane (discrete; theta = 2 atan(nu)). Returns the count.
-std::size_t candidates(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> th) {
+// Without a grid, the roots come from the companion eigenvalues. With one, from grid_roots, in
+// ascending order; the companion eigenvalues are used after all when the bounds of
+// no_roots_beyond cannot exclude a root outside the grid's span. `gridded` tells which way they
+// came.
+std::size_t candidates(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> th,
+                       const FeatureGrid* grid, bool& gridded) {
+  gridded = false;
   SmallBuf<double> q(sp.N.size(), 0.0);
   crossing_poly(sp.N.span(), sp.D.span(), phase, level, q.span());
   const PolyView qt = poly_trim_view(q.span(), 1e-14);
   if (poly_degree(qt) <= 0) return 0;
+  auto to_theta = [&](double u) {
+    const double nu = std::sqrt(u);
+    return c.discrete() ? 2.0 * std::atan(nu) : nu;
+  };
+  if (grid != nullptr && no_roots_beyond(qt, grid->lo() * grid->lo(), grid->hi() * grid->hi())) {
+    // At most deg q distinct roots, fewer than th holds.
+    std::size_t k = 0;
+    grid_roots(qt, *grid, false, [&](double u) {
+      if (k < th.size() && u > 0.0) th[k++] = u;
+    });
+    std::sort(th.data(), th.data() + k);
+    for (std::size_t i = 0; i < k; ++i) th[i] = to_theta(th[i]);
+    gridded = true;
+    return k;
+  }
   SmallBuf<Complex> u(qt.size());
   const std::size_t nu_count = poly_roots_to(qt, u.span());
   std::size_t k = 0;
   for (std::size_t i = 0; i < nu_count; ++i) {
     if (!(u[i].real() > 0.0) || std::abs(u[i].imag()) > 1e-3 * std::abs(u[i])) continue;
-    const double nu = std::sqrt(u[i].real());
-    th[k++] = c.discrete() ? 2.0 * std::atan(nu) : nu;
+    th[k++] = to_theta(u[i].real());
   }
   return k;
 }
@@ -145,17 +273,20 @@ double refine(const Curve& c, double th, bool phase, double level, Complex& n_ou
   };
   const double tmax = c.theta_max();
   double val = 0, der = 0, size = 0;
+  // A step below 1e-15 of theta is not taken: theta has converged and f's values are at it.
+  bool current = false;
   for (int it = 0; it < 60; ++it) {
     f(th, val, der, size);
+    current = true;
     if (val == 0.0 || der == 0.0) break;
     double next = th - val / der;
     if (next <= 0.0) next = th / 2.0;
     if (next > tmax) next = (th + tmax) / 2.0;
-    const double moved = std::abs(next - th);
+    if (std::abs(next - th) <= 1e-15 * std::max(next, 1e-300)) break;
     th = next;
-    if (moved <= 1e-15 * std::max(th, 1e-300)) break;
+    current = false;
   }
-  f(th, val, der, size);
+  if (!current) f(th, val, der, size);
   if (!(size > 0.0) || std::abs(val) > size) return NAN;
   return th;
 }
@@ -186,20 +317,31 @@ MarginPoint nearest_zero(const std::vector<MarginPoint>& v) {
 // touches the level without crossing it). Points where N or D vanish (zeros or poles on the
 // curve, e.g. Tustin's zeros at z = -1) are not crossings.
 // The function's value at each crossing goes to val (same size as out).
+// With a grid, the candidates come from it (candidates()); with first_only as well, only
+// the lowest crossing is wanted and the refinement stops at the first candidate accepted (they
+// come in ascending order, and Newton's method started on a root stays on it). dc: N and D at
+// theta = 0 when the caller has them.
 std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> out,
-                           std::span<Complex> val) {
+                           std::span<Complex> val, const FeatureGrid* grid = nullptr, bool first_only = false,
+                           const std::array<Complex, 2>* dc = nullptr) {
   double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
   if (!phase) {
     // |L(0)| at the level (a normalised plant under unity feedback) is a touch, not a crossing; its
     // rounding error alone makes a spurious root near theta0 = sqrt(|f(0)| / f''(0)).
     Complex n0, d0;
-    c.values(0.0, n0, d0);
+    if (dc != nullptr) {
+      n0 = (*dc)[0];
+      d0 = (*dc)[1];
+    } else {
+      c.values(0.0, n0, d0);
+    }
     const double f0 = std::norm(n0) - level * level * std::norm(d0), s0 = std::norm(n0) + level * level * std::norm(d0);
     if (s0 > 0.0 && std::abs(f0) <= 1e-9 * s0) th_min = std::max(th_min, 1e3 * std::sqrt(std::abs(f0) / s0));
   }
   SmallBuf<double> th(sp.N.size());
   SmallBuf<Complex> v(sp.N.size());
-  const std::size_t nc = candidates(c, sp, phase, level, th.span());
+  bool gridded = false;
+  const std::size_t nc = candidates(c, sp, phase, level, th.span(), grid, gridded);
   std::size_t k = 0;
   for (std::size_t i = 0; i < nc; ++i) {
     Complex n, d;
@@ -209,6 +351,7 @@ std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, dou
     if (vanishes(c.r.num, n, x) || vanishes(c.r.den, d, x)) continue;
     th[k] = t;
     v[k++] = n / d;
+    if (first_only && gridded) break;
   }
   // Sort by theta (insertion sort: a handful of entries, values follow their theta).
   for (std::size_t i = 1; i < k; ++i)
@@ -227,8 +370,9 @@ std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, dou
 
 // Every gain and phase crossing of L: gain(w, GM) at each -180 deg point, phase(w, PM) at each
 // |L| = 1, in increasing frequency; both lists are what all_margins and nearest_margins report.
+// With a grid (FeatureGrid of the poles and zeros of L) the crossings come from it.
 template <class OnGain, class OnPhase>
-void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
+void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase, const FeatureGrid* grid = nullptr) {
   L.validate("loop transfer function");
   const Curve c{L};
   const SigmaPolys sp(c);
@@ -245,17 +389,19 @@ void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
     }
   };
   // DC and Nyquist: a finite, non-zero, real negative L there is a -180 deg point too.
+  std::array<Complex, 2> dc{};  // N and D at DC, for roots_on_curve too
   for (double th : {0.0, c.discrete() ? M_PI : -1.0}) {
     if (th < 0.0) continue;
     const Complex x = c.point(th);
     Complex nv, dv;
     c.values(th, nv, dv);
+    if (th == 0.0) dc = {nv, dv};
     if (vanishes(L.den, dv, x) || vanishes(L.num, nv, x)) continue;
     add_gain(c.to_w(th), nv / dv);
   }
   SmallBuf<double> th(sp.N.size());
   SmallBuf<Complex> val(sp.N.size());
-  std::size_t n = roots_on_curve(c, sp, true, 1.0, th.span(), val.span());
+  std::size_t n = roots_on_curve(c, sp, true, 1.0, th.span(), val.span(), grid);
   for (std::size_t i = 0; i < n; ++i) add_gain(c.to_w(th[i]), val[i]);
   // DC first, then the crossings in (0, Nyquist) in order, then Nyquist: sort by frequency.
   for (std::size_t i = 1; i < ng; ++i)
@@ -264,7 +410,7 @@ void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
       std::swap(gv[j], gv[j - 1]);
     }
   for (std::size_t i = 0; i < ng; ++i) gain(MarginPoint{gv[i], gw[i]});
-  n = roots_on_curve(c, sp, false, 1.0, th.span(), val.span());
+  n = roots_on_curve(c, sp, false, 1.0, th.span(), val.span(), grid, false, &dc);
   for (std::size_t i = 0; i < n; ++i) {
     const double w = c.to_w(th[i]);
     const Complex v = val[i];
@@ -274,6 +420,48 @@ void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase) {
 }
 
 }  // namespace
+
+FeatureGrid::FeatureGrid(std::span<const Complex> features) {
+  double rmin = HUGE_VAL, rmax = 0.0;
+  std::size_t nf = 0;
+  for (std::size_t i = 0; i < features.size(); ++i) {
+    const Complex r = features[i];
+    const double a = std::abs(r);
+    // |r| <= 1e-12 counts as r = 0 (an integrator's pole at z = 1 after rounding): on the grid,
+    // nu >= 1e-8, log|j nu - r| = log nu to 1e-4, a term without a scale of its own.
+    if (!std::isfinite(a) || a <= 1e-12) continue;
+    rmin = std::min(rmin, a);
+    rmax = std::max(rmax, a);
+    // Around a lightly damped feature: |Re r| / 2 apart within 4 |Re r| of its frequency; an
+    // earlier feature equal to r or to its conjugate has given the same sub-grid.
+    const double damp = std::abs(r.real());
+    if (damp >= 0.5 * a || nf >= kPeakMaxFeatures) continue;
+    bool twin = false;
+    for (std::size_t j = 0; j < i && !twin; ++j)
+      twin = std::abs(features[j].real() - r.real()) + std::abs(std::abs(features[j].imag()) - std::abs(r.imag())) <=
+             1e-12 * a;
+    if (twin) continue;
+    ++nf;
+    const double centre = std::abs(r.imag()), h = 0.5 * std::max(damp, 1e-12 * a);
+    for (int k = -8; k <= 8; ++k) {
+      const double nu = std::max(centre + h * k, 1e-12 * a);
+      u_[n_++] = nu * nu;
+    }
+    seg_end_[n_seg_++] = n_;
+  }
+  if (rmax == 0.0) rmin = rmax = 1.0;
+  lo_ = std::max(1e-8, 1e-4 * rmin);
+  hi_ = std::min(1e8, 1e4 * rmax);
+  // kPeakGridPerDecade a decade within a decade of the features, 3 a decade beyond.
+  const double in_lo = std::max(lo_, 0.1 * rmin), in_hi = std::min(hi_, 10.0 * rmax);
+  const double fine = std::pow(10.0, 1.0 / kPeakGridPerDecade), coarse = std::pow(10.0, 1.0 / 3.0);
+  for (double x = lo_; n_ < u_.size(); x *= x < in_lo || x >= in_hi ? coarse : fine) {
+    const double v = std::min(x, hi_);
+    u_[n_++] = v * v;
+    if (x >= hi_) break;
+  }
+  seg_end_[n_seg_++] = n_;
+}
 
 std::vector<double> magnitude_crossings(const Rational& H, double level) {
   const Curve c{H};
@@ -298,6 +486,19 @@ Margins all_margins(const Rational& L) {
   m.dm = MarginPoint{std::numeric_limits<double>::infinity(), NAN};
   for (const auto& d : m.delay)
     if (d.value < m.dm.value) m.dm = d;
+  return m;
+}
+
+NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid) {
+  const double inf = std::numeric_limits<double>::infinity();
+  NearestMargins m{{inf, NAN}, {inf, NAN}, {inf, NAN}};
+  margin_points(
+      L, [&](const MarginPoint& g) { if (std::abs(g.value) < std::abs(m.gm.value)) m.gm = g; },
+      [&](const MarginPoint& p, const MarginPoint& d) {
+        if (std::abs(p.value) < std::abs(m.pm.value)) m.pm = p;
+        if (d.value < m.dm.value) m.dm = d;
+      },
+      &grid);
   return m;
 }
 
@@ -350,57 +551,6 @@ struct StationaryPoly {
     poly_mul_to(P.span(), dQ.span(), t.span());
     for (std::size_t i = 0; i < e.size(); ++i) e[i] -= t[i];
     et = poly_trim_view(e.span(), 1e-14);
-  }
-  // A function of u > 0 with the sign of e(u): e(u) for u <= 1, e(u) / u^deg (Horner on the
-  // reversed coefficients in 1/u) above, which neither overflows nor loses the leading terms.
-  double sign_value(double u) const {
-    double v = 0.0;
-    if (u <= 1.0) {
-      for (double c : et) v = v * u + c;
-    } else {
-      const double r = 1.0 / u;
-      for (auto it = et.rbegin(); it != et.rend(); ++it) v = v * r + *it;
-    }
-    return v;
-  }
-  // sign_value at n ascending points u[] into v[], the Horner loops running over the points
-  // (independent, so they vectorise).
-  void sign_values(const double* u, double* v, std::size_t n) const {
-    const std::size_t split = static_cast<std::size_t>(std::partition_point(u, u + n, [](double x) { return x <= 1.0; }) - u);
-    std::array<double, 64> x{};
-    for (std::size_t j = 0; j < n; ++j) {
-      x[j] = j < split ? u[j] : 1.0 / u[j];
-      v[j] = 0.0;
-    }
-    for (double c : et)
-      for (std::size_t j = 0; j < split; ++j) v[j] = v[j] * x[j] + c;
-    for (auto it = et.rbegin(); it != et.rend(); ++it)
-      for (std::size_t j = split; j < n; ++j) v[j] = v[j] * x[j] + *it;
-  }
-  // The root of e in [a, b] (fa = value at a, fb at b, opposite signs) by the Illinois variant of
-  // regula falsi, to the last bits of u.
-  double root_in(double a, double b, double fa, double fb) const {
-    int side = 0;
-    for (int it = 0; it < 100; ++it) {
-      if (fa == 0.0) return a;
-      if (fb == 0.0) return b;
-      if (b - a <= 1e-15 * b) break;
-      double c = (a * fb - b * fa) / (fb - fa);
-      if (!(c > a && c < b)) c = 0.5 * (a + b);
-      const double fc = sign_value(c);
-      if ((fc > 0.0) == (fa > 0.0)) {
-        a = c;
-        fa = fc;
-        if (side == -1) fb *= 0.5;
-        side = -1;
-      } else {
-        b = c;
-        fb = fc;
-        if (side == 1) fa *= 0.5;
-        side = 1;
-      }
-    }
-    return std::abs(fa) < std::abs(fb) ? a : b;
   }
 };
 
@@ -466,64 +616,32 @@ Peak peak_gain(const RationalView& H) {
   return best.result();
 }
 
-Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features) {
+Peak peak_gain_grid(const RationalView& H, const FeatureGrid& grid) {
   H.validate("transfer function");
   const Curve c{H};
   const SigmaPolys sp(c);
   const StationaryPoly st(sp);
   PeakTracker best(c);
   if (poly_degree(st.et) <= 0) return best.result();
-  // Scans sorted nu values (one sub-grid) and refines every change of sign of e from + to - (a
-  // maximum of |H|^2 in u, hence in theta). Points go in blocks: the Horner loops over a block are
-  // independent and vectorise.
-  constexpr std::size_t kBlock = 32;
-  std::array<double, kBlock> ub{}, vb{};
-  auto scan = [&](auto&& point, std::size_t count) {
-    double pu = NAN, pv = NAN;
-    for (std::size_t k0 = 0; k0 < count; k0 += kBlock) {
-      const std::size_t m = std::min(kBlock, count - k0);
-      for (std::size_t j = 0; j < m; ++j) {
-        const double nu = point(k0 + j);
-        ub[j] = nu * nu;
-      }
-      st.sign_values(ub.data(), vb.data(), m);
-      for (std::size_t j = 0; j < m; ++j) {
-        if (pv > 0.0 && vb[j] <= 0.0 && ub[j] > pu) best.add_u(st.root_in(pu, ub[j], pv, vb[j]));
-        pu = ub[j];
-        pv = vb[j];
-      }
-    }
-  };
-  double rmin = HUGE_VAL, rmax = 0.0;
-  std::size_t nf = 0;
-  for (const Complex& r : features) {
-    const double a = std::abs(r);
-    if (!std::isfinite(a) || a == 0.0) continue;
-    rmin = std::min(rmin, a);
-    rmax = std::max(rmax, a);
-    // Around a lightly damped feature: |Re r| / 2 apart within 4 |Re r| of its frequency.
-    const double damp = std::abs(r.real());
-    if (damp >= 0.5 * a || nf >= kPeakMaxFeatures) continue;
-    ++nf;
-    const double centre = std::abs(r.imag()), h = 0.5 * std::max(damp, 1e-12 * a);
-    scan([&](std::size_t i) { return std::max(centre + h * (static_cast<double>(i) - 8.0), 1e-12 * a); }, 17);
-  }
-  if (rmax == 0.0) rmin = rmax = 1.0;
-  const double lo = std::max(1e-8, 1e-4 * rmin), hi = std::min(1e8, 1e4 * rmax);
-  // kPeakGridPerDecade a decade within a decade of the features, 3 a decade beyond.
-  const double in_lo = std::max(lo, 0.1 * rmin), in_hi = std::min(hi, 10.0 * rmax);
-  const double fine = std::pow(10.0, 1.0 / kPeakGridPerDecade), coarse = std::pow(10.0, 1.0 / 3.0);
-  std::size_t count = 1;
-  for (double x = lo; x < hi; x *= x < in_lo || x >= in_hi ? coarse : fine) ++count;
-  double x = lo;  // scan asks for the points in order
-  scan(
-      [&](std::size_t) {
-        const double v = std::min(x, hi);
-        x *= x < in_lo || x >= in_hi ? coarse : fine;
-        return v;
-      },
-      count);
+  // Every change of sign of e from + to - (a maximum of |H|^2 in u, hence in theta) is refined.
+  grid_roots(st.et, grid, true, [&](double u) { best.add_u(u); });
   return best.result();
+}
+
+Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features) {
+  return peak_gain_grid(H, FeatureGrid(features));
+}
+
+double bandwidth_grid(const RationalView& H, const FeatureGrid& grid, double drop_db) {
+  const double dc = H.dc_gain();
+  if (!std::isfinite(dc) || dc == 0.0) return NAN;
+  const double level = std::abs(dc) * std::pow(10.0, -drop_db / 20.0);
+  const Curve c{H};
+  const SigmaPolys sp(c);
+  SmallBuf<double> th(sp.N.size());
+  SmallBuf<Complex> val(sp.N.size());
+  const std::size_t n = roots_on_curve(c, sp, false, level, th.span(), val.span(), &grid, true);
+  return n == 0 ? NAN : c.to_w(th[0]);
 }
 
 double bandwidth(const RationalView& H, double drop_db) {

@@ -9,7 +9,10 @@
 /// refined by Newton's method on the frequency and checked on L itself. Discrete polynomials are
 /// solved in the w-plane (z = (1+w)/(1-w)), where fast sampling does not crowd the roots at z = 1.
 /// Crossings below 1e-7 of Nyquist (or of w0) and gain margins beyond +-150 dB are not reported.
+/// The *_grid variants take the roots of the same polynomials from their sign changes on a
+/// FeatureGrid built from the poles and zeros instead of from companion eigenvalues.
 
+#include <array>
 #include <cmath>
 #include <span>
 #include <vector>
@@ -57,28 +60,66 @@ struct Peak {
 };
 Peak peak_gain(const RationalView& H);
 
-/// The same peak without the roots of P'Q - PQ' (degree 2n - 4 in u): P'Q - PQ' is sampled on a
-/// grid of nu (the w-plane frequency of a discrete H, z = (1+j nu)/(1-j nu); sigma = j nu for a
-/// continuous one), each change of sign from + to - (a maximum of |H|) is refined by safeguarded
-/// Newton steps in u, and |H| is evaluated there, at DC and at Nyquist (or infinity) as peak_gain
-/// does. The grid is logarithmic from 1e-4 of the smallest to 1e4 times the largest non-zero |r|
-/// of `features` (clamped to 1e-8..1e8), kPeakGridPerDecade points a decade within a decade of
-/// them and 3 a decade beyond (where every term below is within 1 % of its asymptote), plus, around every
-/// feature r with |Re r| < 0.5 |r|, points spaced |Re r| / 2 within 4 |Re r| of nu = |Im r|.
-/// `features` are the poles and zeros of H in that plane (w = (z-1)/(z+1) for a discrete H,
-/// sigma = s/w0 for a continuous one); non-finite ones are ignored. Why this grid suffices:
-/// log|H(j nu)| = c + sum over zeros - sum over poles of log|j nu - r|, and each term varies on
-/// the scale |Re r| near nu = |Im r| and on a logarithmic scale elsewhere; outside the grid's span
-/// |H|^2 differs from its limit by a relative O((span margin)^-2) = 1e-8. No allocation up to
-/// kPeakMaxFeatures features and degree kStackDegree / 2.
-Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features);
-/// Points a decade of peak_gain_grid's logarithmic grid.
+/// Points a decade of FeatureGrid's logarithmic grid.
 constexpr int kPeakGridPerDecade = 12;
-/// Features peak_gain_grid refines around (further ones are ignored).
+/// Lightly damped features FeatureGrid refines around (further ones are ignored).
 constexpr std::size_t kPeakMaxFeatures = 64;
+
+/// A grid of nu (the w-plane frequency of a discrete H, z = (1+j nu)/(1-j nu); sigma = j nu for a
+/// continuous one) fine enough to resolve every extremum and every crossing of a level of |H|
+/// and of arg H, for the H whose poles and zeros are among `features` (in that plane: w =
+/// (z-1)/(z+1) for a discrete H, sigma = s/w0 for a continuous one; non-finite ones are ignored,
+/// |r| <= 1e-12 counts as 0). Logarithmic from 1e-4 of the smallest to 1e4 times the largest
+/// non-zero |r| (clamped to 1e-8..1e8), kPeakGridPerDecade points a decade within a decade of
+/// them and 3 a decade beyond (where every term below is within 1 % of its asymptote), plus,
+/// around every feature r with |Re r| < 0.5 |r|, a sub-grid of 17 points spaced |Re r| / 2 within
+/// 4 |Re r| of nu = |Im r| (once for a conjugate pair). Why this grid suffices: log|H(j nu)| =
+/// c + sum over zeros - sum over poles of log|j nu - r|, and arg H likewise with arg(j nu - r);
+/// each term varies on the scale |Re r| near nu = |Im r| and on a logarithmic scale elsewhere.
+/// Outside the grid's span |H|^2 differs from its limit by a relative O((span margin)^-2) = 1e-8.
+/// Built once, it serves every function of the same loop (a superset of H's features only
+/// refines it).
+class FeatureGrid {
+ public:
+  explicit FeatureGrid(std::span<const Complex> features);
+  /// u = nu^2 at every point, sub-grid after sub-grid, each ascending.
+  std::span<const double> u() const { return {u_.data(), n_}; }
+  /// One past the last point of sub-grid i (n of them; u().size() beyond).
+  std::size_t segment_end(std::size_t i) const { return i < n_seg_ ? seg_end_[i] : n_; }
+  double lo() const { return lo_; }  ///< smallest nu of the logarithmic grid
+  double hi() const { return hi_; }  ///< largest nu of the logarithmic grid
+
+ private:
+  std::array<double, 17 * kPeakMaxFeatures + 16 * kPeakGridPerDecade + 16> u_;
+  std::array<std::size_t, kPeakMaxFeatures + 1> seg_end_;
+  std::size_t n_ = 0, n_seg_ = 0;
+  double lo_ = 1e-8, hi_ = 1e8;
+};
+
+/// The same peak without the roots of P'Q - PQ' (degree 2n - 4 in u): P'Q - PQ' is sampled on
+/// `grid`, each change of sign from + to - (a maximum of |H|) is refined by regula falsi in u,
+/// and |H| is evaluated there, at DC and at Nyquist (or infinity) as peak_gain does. No
+/// allocation up to degree kStackDegree / 2.
+Peak peak_gain_grid(const RationalView& H, const FeatureGrid& grid);
+/// The same on the grid of H's poles and zeros `features` (FeatureGrid).
+Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features);
+
+/// nearest_margins with the crossing polynomials' positive roots u = nu^2 taken from their sign
+/// changes on `grid` (a FeatureGrid of the poles and zeros of L, or of a superset), each bracketed
+/// root refined by regula falsi and then by the same Newton steps and checks on L: the same
+/// margins. The grid resolves every root for the reason given at FeatureGrid: sign(|L| - 1) and
+/// sign(Im L) follow log|L| and arg L. Beyond the grid's span a root is excluded when the
+/// constant (leading) coefficient outweighs the bound of the other terms there; when it does not,
+/// the companion eigenvalues are used as in nearest_margins. A crossing that only touches the
+/// level (a double root) has no sign change and is not reported.
+NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid);
 
 /// First frequency [rad/s] where |H| falls `drop_db` below its DC value (bandwidth at 3 dB);
 /// NaN when it never does below Nyquist or H has a pole or zero at DC.
 double bandwidth(const RationalView& H, double drop_db = 3.0);
+/// The same first crossing from the sign changes of |N|^2 - l^2 |D|^2 on `grid` (a FeatureGrid of
+/// the poles and zeros of H, or of a superset), found as nearest_margins_grid finds its crossings;
+/// only the lowest accepted candidate is refined on H.
+double bandwidth_grid(const RationalView& H, const FeatureGrid& grid, double drop_db = 3.0);
 
 }  // namespace piezo::lti
