@@ -84,16 +84,40 @@ void EvalPartBandwidth(benchmark::State& state) {
   auto& ev = evaluated();
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::bandwidth(ev.closed()));
 }
+// The features of evaluate()'s grid: the closed-loop poles and the poles and zeros of L, in the
+// w-plane (the evaluator takes L's from the cached plant and from C(z)).
+std::vector<piezo::lti::Complex> loop_features(piezo::analysis::LoopEvaluator& ev) {
+  std::vector<piezo::lti::Complex> f;
+  for (const piezo::lti::PolyView p : {ev.closed().den, ev.loop().den, ev.loop().num})
+    for (const auto& z : piezo::lti::poly_roots_z(piezo::lti::Poly(p.begin(), p.end()))) f.push_back((z - 1.0) / (z + 1.0));
+  return f;
+}
+void EvalPartFeatureGrid(benchmark::State& state) {  // building that grid
+  auto& ev = evaluated();
+  const auto f = loop_features(ev);
+  for (auto _ : state) {
+    const piezo::lti::FeatureGrid g(f);
+    benchmark::DoNotOptimize(g.u().data());
+  }
+}
+void EvalPartMarginsGrid(benchmark::State& state) {  // the margins on it (what evaluate uses)
+  auto& ev = evaluated();
+  const piezo::lti::FeatureGrid g(loop_features(ev));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::nearest_margins_grid(ev.loop(), g).pm.value);
+}
+void EvalPartBandwidthGrid(benchmark::State& state) {  // likewise
+  auto& ev = evaluated();
+  const piezo::lti::FeatureGrid g(loop_features(ev));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::bandwidth_grid(ev.closed(), g));
+}
 void EvalPartSensitivityPeak(benchmark::State& state) {
   auto& ev = evaluated();
   for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::peak_gain(ev.sensitivity()).value);
 }
-void EvalPartSensitivityPeakGrid(benchmark::State& state) {  // the same on the refined grid (what evaluate uses)
+void EvalPartSensitivityPeakGrid(benchmark::State& state) {  // the same on that grid (what evaluate uses)
   auto& ev = evaluated();
-  std::vector<piezo::lti::Complex> f;
-  for (const auto& z : piezo::lti::poly_roots_z(piezo::lti::to_rational(ev.sensitivity()).den)) f.push_back((z - 1.0) / (z + 1.0));
-  for (const auto& z : piezo::lti::poly_roots_z(piezo::lti::to_rational(ev.sensitivity()).num)) f.push_back((z - 1.0) / (z + 1.0));
-  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::peak_gain_grid(ev.sensitivity(), f).value);
+  const piezo::lti::FeatureGrid g(loop_features(ev));
+  for (auto _ : state) benchmark::DoNotOptimize(piezo::lti::peak_gain_grid(ev.sensitivity(), g).value);
 }
 void EvalPartStepFilter(benchmark::State& state) {  // the difference equation over the 10 ms window
   auto& ev = evaluated();
@@ -146,6 +170,9 @@ BENCHMARK(EvalPartPoles)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartPolishOne)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartMargins)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartBandwidth)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartFeatureGrid)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartMarginsGrid)->Unit(benchmark::kMicrosecond);
+BENCHMARK(EvalPartBandwidthGrid)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartSensitivityPeak)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartSensitivityPeakGrid)->Unit(benchmark::kMicrosecond);
 BENCHMARK(EvalPartStepFilter)->Unit(benchmark::kMicrosecond);

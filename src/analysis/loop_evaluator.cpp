@@ -109,6 +109,7 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
   plant_ = lti::with_delay(lti::c2d_tf(ss, Ts_, lti::C2dOptions{loop_.method, loop_.prewarp_hz, sc.controller.computation_delay()}),
                            loop_.plant_delay_samples);
   plant_poles_z_ = lti::poly_roots_z(plant_.den);
+  plant_zeros_z_ = lti::poly_roots_z(plant_.num);
 
   n_step_ = static_cast<std::size_t>(std::floor(report_.step_duration / Ts_ + 1e-9)) + 1;
   ones_.assign(n_step_, 1.0);
@@ -258,28 +259,41 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
     s.max_pole_real = real;
     s.stable = real < 0.0;
   }
-  const lti::NearestMargins m = lti::nearest_margins(L);
-  s.gm = m.gm;
-  s.pm = m.pm;
-  s.dm = m.dm;
-  if (s.stable) {
-    s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
-    if (s.feedback && discrete) {
-      // Ms on a grid refined around the poles and zeros of S in the w-plane: the closed-loop
-      // poles just found and the open-loop poles (the plant's, cached, and C(z)'s).
-      std::array<Complex, 3 * kCap> f{};
-      std::size_t nf = 0;
-      auto add_w = [&](Complex z) {
-        if (nf < f.size()) f[nf++] = (z - 1.0) / (z + 1.0);  // z = -1 maps to infinity: ignored
-      };
-      for (std::size_t i = 0; i < n_poles_; ++i) add_w(roots_[i]);
-      for (const Complex& z : plant_poles_z_) add_w(z);
-      std::array<Complex, kCap> cp{};
-      const std::size_t ncp = lti::poly_roots_z_to(cd, cp, false);
-      for (std::size_t i = 0; i < ncp; ++i) add_w(cp[i]);
-      s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), std::span<const Complex>(f.data(), nf));
-    } else if (s.feedback) {
-      s.sensitivity_peak = lti::peak_gain(sensitivity());
+  if (!discrete) {
+    const lti::NearestMargins m = lti::nearest_margins(L);
+    s.gm = m.gm;
+    s.pm = m.pm;
+    s.dm = m.dm;
+    if (s.stable) {
+      s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
+      if (s.feedback) s.sensitivity_peak = lti::peak_gain(sensitivity());
+    }
+  } else {
+    // Margins, bandwidth and Ms on one grid refined around the poles and zeros, in the w-plane,
+    // of L, T and S: the closed-loop poles just found, the open-loop poles (the plant's, cached,
+    // and C(z)'s) and the open-loop zeros (likewise). Each function's own poles and zeros are
+    // among them (lti::FeatureGrid).
+    std::array<Complex, 5 * kCap> f{};
+    std::size_t nf = 0;
+    auto add_w = [&](Complex z) {
+      if (nf < f.size()) f[nf++] = (z - 1.0) / (z + 1.0);  // z = -1 maps to infinity: ignored
+    };
+    std::array<Complex, kCap> cr{};
+    for (std::size_t i = 0; i < n_poles_; ++i) add_w(roots_[i]);
+    for (const Complex& z : plant_poles_z_) add_w(z);
+    const std::size_t ncp = lti::poly_roots_z_to(cd, cr, false);
+    for (std::size_t i = 0; i < ncp; ++i) add_w(cr[i]);
+    for (const Complex& z : plant_zeros_z_) add_w(z);
+    const std::size_t ncz = lti::poly_roots_z_to(cn, cr, false);
+    for (std::size_t i = 0; i < ncz; ++i) add_w(cr[i]);
+    const lti::FeatureGrid grid(std::span<const Complex>(f.data(), nf));
+    const lti::NearestMargins m = lti::nearest_margins_grid(L, grid);
+    s.gm = m.gm;
+    s.pm = m.pm;
+    s.dm = m.dm;
+    if (s.stable) {
+      s.bandwidth_hz = lti::bandwidth_grid(T, grid) / (2.0 * M_PI);
+      if (s.feedback) s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), grid);
     }
   }
 

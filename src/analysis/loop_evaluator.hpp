@@ -64,11 +64,17 @@ struct LoopSummary {
   double max_pole_real = NAN;    ///< continuous: largest Re(s) [rad/s]
   bool has_dominant = false;
   Root dominant;                 ///< slowest-decaying closed-loop pole with Im >= 0
-  lti::MarginPoint gm, pm, dm;   ///< nearest gain [dB] / phase [deg] margins, smallest delay margin [s]
-  /// Ms = max |S| (NaN when unstable or feed-forward). Discrete: lti::peak_gain_grid with the
-  /// poles and zeros of S as features; continuous: lti::peak_gain.
+  /// Nearest gain [dB] / phase [deg] margins, smallest delay margin [s]. Discrete:
+  /// lti::nearest_margins_grid on one lti::FeatureGrid of the closed-loop poles and the poles and
+  /// zeros of L (those of T and S are among them), shared with Ms and the bandwidth; continuous:
+  /// lti::nearest_margins.
+  lti::MarginPoint gm, pm, dm;
+  /// Ms = max |S| (NaN when unstable or feed-forward). Discrete: lti::peak_gain_grid on that
+  /// grid; continuous: lti::peak_gain.
   lti::Peak sensitivity_peak;
-  double bandwidth_hz = NAN;     ///< |T| 3 dB below its DC value (NaN when unstable)
+  /// |T| 3 dB below its DC value (NaN when unstable). Discrete: lti::bandwidth_grid on that grid;
+  /// continuous: lti::bandwidth.
+  double bandwidth_hz = NAN;
   double final_value = NAN;      ///< DC gain of T
   bool step_bounded = false;     ///< false when unstable or the response blew up (metrics NaN)
   metrics::MoveMetrics step;     ///< unit step of T, from 0 to T's DC gain, over ReportOptions::step_duration
@@ -133,6 +139,7 @@ class LoopEvaluator {
   ReportOptions report_;
   lti::Rational plant_c_, plant_;
   std::vector<lti::Complex> plant_poles_z_;  // roots of G_d(z)'s denominator (discrete domain)
+  std::vector<lti::Complex> plant_zeros_z_;  // and of its numerator
   double plant_bw_hz_ = NAN;
   lti::Peak plant_peak_;
   double Ts_ = 0.0;
