@@ -287,13 +287,24 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
     const std::size_t ncz = lti::poly_roots_z_to(cn, cr, false);
     for (std::size_t i = 0; i < ncz; ++i) add_w(cr[i]);
     const lti::FeatureGrid grid(std::span<const Complex>(f.data(), nf));
-    const lti::NearestMargins m = lti::nearest_margins_grid(L, grid);
+    // L = N/D in the w-plane once; T = N/(N+D) and S = D/(N+D) have the same size and map linearly.
+    const lti::CurvePolys pl(L);
+    const lti::NearestMargins m = lti::nearest_margins_grid(L, grid, &pl);
     s.gm = m.gm;
     s.pm = m.pm;
     s.dm = m.dm;
     if (s.stable) {
-      s.bandwidth_hz = lti::bandwidth_grid(T, grid) / (2.0 * M_PI);
-      if (s.feedback) s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), grid);
+      std::array<double, kCap> nd{};
+      const std::size_t n = pl.N.size();
+      for (std::size_t i = 0; i < n; ++i) nd[i] = pl.N[i] + pl.D[i];
+      const PolyView sum(nd.data(), n);
+      if (s.feedback) {
+        const lti::CurvePolys pt(pl.N.span(), sum), ps(pl.D.span(), sum);
+        s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pt) / (2.0 * M_PI);
+        s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), grid, &ps);
+      } else {
+        s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pl) / (2.0 * M_PI);  // T = L
+      }
     }
   }
 

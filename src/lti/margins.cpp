@@ -4,6 +4,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <stdexcept>
 
 namespace piezo::lti {
 
@@ -77,22 +79,13 @@ void crossing_poly(PolyView N, PolyView D, bool phase, double level, std::span<d
   for (std::size_t m = 0; m < m_count && m < out.size(); ++m) out[out.size() - 1 - m] = by_power[m];
 }
 
-// N and D of the curve's function as polynomials of sigma with the same size: padded (continuous)
-// or mapped to the w-plane (discrete).
-struct SigmaPolys {
-  SmallBuf<double> N, D;
-  explicit SigmaPolys(const Curve& c)
-      : N(std::max(c.r.num.size(), c.r.den.size()), 0.0), D(std::max(c.r.num.size(), c.r.den.size()), 0.0) {
-    const std::size_t n = N.size();
-    if (c.discrete()) {
-      poly_bilinear_to(c.r.num, n - 1, N.span());
-      poly_bilinear_to(c.r.den, n - 1, D.span());
-    } else {
-      for (std::size_t i = 0; i < c.r.num.size(); ++i) N[n - c.r.num.size() + i] = c.r.num[i];
-      for (std::size_t i = 0; i < c.r.den.size(); ++i) D[n - c.r.den.size() + i] = c.r.den[i];
-    }
-  }
-};
+// The caller's CurvePolys of H, or H's own built into `own`.
+const CurvePolys& curve_polys(const RationalView& H, const CurvePolys* given, std::optional<CurvePolys>& own) {
+  if (given == nullptr) return own.emplace(H);
+  if (given->N.size() != std::max(H.num.size(), H.den.size()))
+    throw std::invalid_argument("CurvePolys: size differs from the transfer function's");
+  return *given;
+}
 
 // A function of u > 0 with the sign of q(u) (descending coefficients): q(u) for u <= 1,
 // q(u) / u^deg (Horner on the reversed coefficients in 1/u) above, which neither overflows nor
@@ -208,7 +201,7 @@ bool no_roots_beyond(PolyView q, double u_lo, double u_hi) {
 // ascending order; the companion eigenvalues are used after all when the bounds of
 // no_roots_beyond cannot exclude a root outside the grid's span. `gridded` tells which way they
 // came.
-std::size_t candidates(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> th,
+std::size_t candidates(const Curve& c, const CurvePolys& sp, bool phase, double level, std::span<double> th,
                        const FeatureGrid* grid, bool& gridded) {
   gridded = false;
   SmallBuf<double> q(sp.N.size(), 0.0);
@@ -321,7 +314,7 @@ MarginPoint nearest_zero(const std::vector<MarginPoint>& v) {
 // the lowest crossing is wanted and the refinement stops at the first candidate accepted (they
 // come in ascending order, and Newton's method started on a root stays on it). dc: N and D at
 // theta = 0 when the caller has them.
-std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, double level, std::span<double> out,
+std::size_t roots_on_curve(const Curve& c, const CurvePolys& sp, bool phase, double level, std::span<double> out,
                            std::span<Complex> val, const FeatureGrid* grid = nullptr, bool first_only = false,
                            const std::array<Complex, 2>* dc = nullptr) {
   double th_min = 1e-7 * std::min(c.theta_max(), 1.0);
@@ -372,10 +365,12 @@ std::size_t roots_on_curve(const Curve& c, const SigmaPolys& sp, bool phase, dou
 // |L| = 1, in increasing frequency; both lists are what all_margins and nearest_margins report.
 // With a grid (FeatureGrid of the poles and zeros of L) the crossings come from it.
 template <class OnGain, class OnPhase>
-void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase, const FeatureGrid* grid = nullptr) {
+void margin_points(const RationalView& L, OnGain&& gain, OnPhase&& phase, const FeatureGrid* grid = nullptr,
+                   const CurvePolys* polys = nullptr) {
   L.validate("loop transfer function");
   const Curve c{L};
-  const SigmaPolys sp(c);
+  std::optional<CurvePolys> own;
+  const CurvePolys& sp = curve_polys(L, polys, own);
   const double hz = 1.0 / (2.0 * M_PI);
   // A phase crossing more than 150 dB from 0 dB is not reported: |L| is then below the rounding
   // level of its own evaluation (typically at Nyquist after a ZOH, where |L| -> 0).
@@ -463,9 +458,27 @@ FeatureGrid::FeatureGrid(std::span<const Complex> features) {
   seg_end_[n_seg_++] = n_;
 }
 
+CurvePolys::CurvePolys(const RationalView& H)
+    : N(std::max(H.num.size(), H.den.size()), 0.0), D(std::max(H.num.size(), H.den.size()), 0.0) {
+  const std::size_t n = N.size();
+  if (H.domain == Domain::discrete) {
+    poly_bilinear_to(H.num, n - 1, N.span());
+    poly_bilinear_to(H.den, n - 1, D.span());
+  } else {
+    for (std::size_t i = 0; i < H.num.size(); ++i) N[n - H.num.size() + i] = H.num[i];
+    for (std::size_t i = 0; i < H.den.size(); ++i) D[n - H.den.size() + i] = H.den[i];
+  }
+}
+
+CurvePolys::CurvePolys(PolyView n, PolyView d) : N(n.size()), D(d.size()) {
+  if (n.size() != d.size()) throw std::invalid_argument("CurvePolys: N and D of different sizes");
+  std::copy(n.begin(), n.end(), N.data());
+  std::copy(d.begin(), d.end(), D.data());
+}
+
 std::vector<double> magnitude_crossings(const Rational& H, double level) {
   const Curve c{H};
-  const SigmaPolys sp(c);
+  const CurvePolys sp(c.r);
   std::vector<double> w(sp.N.size());
   SmallBuf<Complex> val(sp.N.size());
   w.resize(roots_on_curve(c, sp, false, level, w, val.span()));
@@ -489,7 +502,7 @@ Margins all_margins(const Rational& L) {
   return m;
 }
 
-NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid) {
+NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid, const CurvePolys* polys) {
   const double inf = std::numeric_limits<double>::infinity();
   NearestMargins m{{inf, NAN}, {inf, NAN}, {inf, NAN}};
   margin_points(
@@ -498,7 +511,7 @@ NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& gr
         if (std::abs(p.value) < std::abs(m.pm.value)) m.pm = p;
         if (d.value < m.dm.value) m.dm = d;
       },
-      &grid);
+      &grid, polys);
   return m;
 }
 
@@ -538,7 +551,7 @@ namespace {
 struct StationaryPoly {
   SmallBuf<double> e;
   PolyView et;
-  explicit StationaryPoly(const SigmaPolys& sp) : e(2 * sp.N.size(), 0.0) {
+  explicit StationaryPoly(const CurvePolys& sp) : e(2 * sp.N.size(), 0.0) {
     const std::size_t n = sp.N.size();  // |N|^2 and |D|^2 have n coefficients in u
     SmallBuf<double> P(n), Q(n), dP(std::max<std::size_t>(n - 1, 1)), dQ(std::max<std::size_t>(n - 1, 1));
     magnitude_poly(sp.N.span(), P.span());
@@ -602,7 +615,7 @@ class PeakTracker {
 Peak peak_gain(const RationalView& H) {
   H.validate("transfer function");
   const Curve c{H};
-  const SigmaPolys sp(c);
+  const CurvePolys sp(c.r);
   const StationaryPoly st(sp);
   PeakTracker best(c);
   if (poly_degree(st.et) > 0) {
@@ -616,10 +629,11 @@ Peak peak_gain(const RationalView& H) {
   return best.result();
 }
 
-Peak peak_gain_grid(const RationalView& H, const FeatureGrid& grid) {
+Peak peak_gain_grid(const RationalView& H, const FeatureGrid& grid, const CurvePolys* polys) {
   H.validate("transfer function");
   const Curve c{H};
-  const SigmaPolys sp(c);
+  std::optional<CurvePolys> own;
+  const CurvePolys& sp = curve_polys(H, polys, own);
   const StationaryPoly st(sp);
   PeakTracker best(c);
   if (poly_degree(st.et) <= 0) return best.result();
@@ -632,12 +646,13 @@ Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features) {
   return peak_gain_grid(H, FeatureGrid(features));
 }
 
-double bandwidth_grid(const RationalView& H, const FeatureGrid& grid, double drop_db) {
+double bandwidth_grid(const RationalView& H, const FeatureGrid& grid, double drop_db, const CurvePolys* polys) {
   const double dc = H.dc_gain();
   if (!std::isfinite(dc) || dc == 0.0) return NAN;
   const double level = std::abs(dc) * std::pow(10.0, -drop_db / 20.0);
   const Curve c{H};
-  const SigmaPolys sp(c);
+  std::optional<CurvePolys> own;
+  const CurvePolys& sp = curve_polys(H, polys, own);
   SmallBuf<double> th(sp.N.size());
   SmallBuf<Complex> val(sp.N.size());
   const std::size_t n = roots_on_curve(c, sp, false, level, th.span(), val.span(), &grid, true);
@@ -649,7 +664,7 @@ double bandwidth(const RationalView& H, double drop_db) {
   if (!std::isfinite(dc) || dc == 0.0) return NAN;
   const double level = std::abs(dc) * std::pow(10.0, -drop_db / 20.0);
   const Curve c{H};
-  const SigmaPolys sp(c);
+  const CurvePolys sp(c.r);
   SmallBuf<double> th(sp.N.size());
   SmallBuf<Complex> val(sp.N.size());
   const std::size_t n = roots_on_curve(c, sp, false, level, th.span(), val.span());

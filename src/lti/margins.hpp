@@ -17,6 +17,7 @@
 #include <span>
 #include <vector>
 
+#include "lti/polynomial.hpp"
 #include "lti/system.hpp"
 
 namespace piezo::lti {
@@ -60,6 +61,18 @@ struct Peak {
 };
 Peak peak_gain(const RationalView& H);
 
+/// N and D of H as polynomials of the curve's variable, padded to one size (that of H's longer
+/// polynomial): sigma for a continuous H, the w-plane for a discrete one ((1-w)^n p((1+w)/(1-w)),
+/// n + 1 the size). What the crossing and peak polynomials are built from. The *_grid functions
+/// build H's own unless given them: T = N/(N+D) and S = D/(N+D) of a loop L = N/D with these
+/// sizes share L's (the map is linear).
+struct CurvePolys {
+  explicit CurvePolys(const RationalView& H);
+  /// Given ones (the same size; std::invalid_argument otherwise).
+  CurvePolys(PolyView n, PolyView d);
+  SmallBuf<double> N, D;
+};
+
 /// Points a decade of FeatureGrid's logarithmic grid.
 constexpr int kPeakGridPerDecade = 12;
 /// Lightly damped features FeatureGrid refines around (further ones are ignored).
@@ -100,7 +113,7 @@ class FeatureGrid {
 /// `grid`, each change of sign from + to - (a maximum of |H|) is refined by regula falsi in u,
 /// and |H| is evaluated there, at DC and at Nyquist (or infinity) as peak_gain does. No
 /// allocation up to degree kStackDegree / 2.
-Peak peak_gain_grid(const RationalView& H, const FeatureGrid& grid);
+Peak peak_gain_grid(const RationalView& H, const FeatureGrid& grid, const CurvePolys* polys = nullptr);
 /// The same on the grid of H's poles and zeros `features` (FeatureGrid).
 Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features);
 
@@ -112,7 +125,8 @@ Peak peak_gain_grid(const RationalView& H, std::span<const Complex> features);
 /// constant (leading) coefficient outweighs the bound of the other terms there; when it does not,
 /// the companion eigenvalues are used as in nearest_margins. A crossing that only touches the
 /// level (a double root) has no sign change and is not reported.
-NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid);
+NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid,
+                                    const CurvePolys* polys = nullptr);
 
 /// First frequency [rad/s] where |H| falls `drop_db` below its DC value (bandwidth at 3 dB);
 /// NaN when it never does below Nyquist or H has a pole or zero at DC.
@@ -120,6 +134,7 @@ double bandwidth(const RationalView& H, double drop_db = 3.0);
 /// The same first crossing from the sign changes of |N|^2 - l^2 |D|^2 on `grid` (a FeatureGrid of
 /// the poles and zeros of H, or of a superset), found as nearest_margins_grid finds its crossings;
 /// only the lowest accepted candidate is refined on H.
-double bandwidth_grid(const RationalView& H, const FeatureGrid& grid, double drop_db = 3.0);
+double bandwidth_grid(const RationalView& H, const FeatureGrid& grid, double drop_db = 3.0,
+                      const CurvePolys* polys = nullptr);
 
 }  // namespace piezo::lti
