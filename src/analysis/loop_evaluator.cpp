@@ -108,6 +108,8 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
   // The computation delay (ADC sample to DAC update) is a fractional input delay of the plant.
   plant_ = lti::with_delay(lti::c2d_tf(ss, Ts_, lti::C2dOptions{loop_.method, loop_.prewarp_hz, sc.controller.computation_delay()}),
                            loop_.plant_delay_samples);
+  plant_poles_z_ = lti::poly_roots_z(plant_.den);
+  plant_zeros_z_ = lti::poly_roots_z(plant_.num);
 
   n_step_ = static_cast<std::size_t>(std::floor(report_.step_duration / Ts_ + 1e-9)) + 1;
   ones_.assign(n_step_, 1.0);
@@ -257,13 +259,53 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
     s.max_pole_real = real;
     s.stable = real < 0.0;
   }
-  const lti::NearestMargins m = lti::nearest_margins(L);
-  s.gm = m.gm;
-  s.pm = m.pm;
-  s.dm = m.dm;
-  if (s.stable) {
-    s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
-    if (s.feedback) s.sensitivity_peak = lti::peak_gain(sensitivity());
+  if (!discrete) {
+    const lti::NearestMargins m = lti::nearest_margins(L);
+    s.gm = m.gm;
+    s.pm = m.pm;
+    s.dm = m.dm;
+    if (s.stable) {
+      s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
+      if (s.feedback) s.sensitivity_peak = lti::peak_gain(sensitivity());
+    }
+  } else {
+    // Margins, bandwidth and Ms on one grid refined around the poles and zeros, in the w-plane,
+    // of L, T and S: the closed-loop poles just found, the open-loop poles (the plant's, cached,
+    // and C(z)'s) and the open-loop zeros (likewise). Each function's own poles and zeros are
+    // among them (lti::FeatureGrid).
+    std::array<Complex, 5 * kCap> f{};
+    std::size_t nf = 0;
+    auto add_w = [&](Complex z) {
+      if (nf < f.size()) f[nf++] = (z - 1.0) / (z + 1.0);  // z = -1 maps to infinity: ignored
+    };
+    std::array<Complex, kCap> cr{};
+    for (std::size_t i = 0; i < n_poles_; ++i) add_w(roots_[i]);
+    for (const Complex& z : plant_poles_z_) add_w(z);
+    const std::size_t ncp = lti::poly_roots_z_to(cd, cr, false);
+    for (std::size_t i = 0; i < ncp; ++i) add_w(cr[i]);
+    for (const Complex& z : plant_zeros_z_) add_w(z);
+    const std::size_t ncz = lti::poly_roots_z_to(cn, cr, false);
+    for (std::size_t i = 0; i < ncz; ++i) add_w(cr[i]);
+    const lti::FeatureGrid grid(std::span<const Complex>(f.data(), nf));
+    // L = N/D in the w-plane once; T = N/(N+D) and S = D/(N+D) have the same size and map linearly.
+    const lti::CurvePolys pl(L);
+    const lti::NearestMargins m = lti::nearest_margins_grid(L, grid, &pl);
+    s.gm = m.gm;
+    s.pm = m.pm;
+    s.dm = m.dm;
+    if (s.stable) {
+      std::array<double, kCap> nd{};
+      const std::size_t n = pl.N.size();
+      for (std::size_t i = 0; i < n; ++i) nd[i] = pl.N[i] + pl.D[i];
+      const PolyView sum(nd.data(), n);
+      if (s.feedback) {
+        const lti::CurvePolys pt(pl.N.span(), sum), ps(pl.D.span(), sum);
+        s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pt) / (2.0 * M_PI);
+        s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), grid, &ps);
+      } else {
+        s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pl) / (2.0 * M_PI);  // T = L
+      }
+    }
   }
 
   // Unit step of T, then the reference move (a step move is the same curve, scaled).
