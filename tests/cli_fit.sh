@@ -45,6 +45,20 @@ check bad-free "'q' is not an actuator parameter" "$cap" --free C,q
 check missing-file "no-such.csv" "$tmp/no-such.csv"
 check no-file "no capture file given"
 check bad-fix "--fix 'R=1kg'" "$cap" --fix R=1kg
+check fix-not-actuator "is not an actuator parameter" "$cap" --fix chain.sensor.gain=1
+check two-roles "input and current name the same channel" "$cap" --input CH4
+check same-file-twice "given twice" "$cap" "$cap"
+awk -F, 'NR<=2 || $1+0 >= 5e-5' "$cap" >"$tmp/midedge.csv"
+check starts-mid-edge "starts during the falling edge of CH2" "$tmp/midedge.csv"
+awk -F, 'NR==7001{$4="1e308"}1' OFS=, "$cap" >"$tmp/huge.csv"
+check overflow "beyond any plausible displacement" "$tmp/huge.csv"
+check smoothing-too-long "longer than a tenth of the window" "$cap" --input-smoothing 1s
+check window-inverted "starts after it ends" "$cap" --window :-0.1ms
+
+# --- a fit that is not to be trusted (the drive taken from the function generator, CH1): exit 2
+"$fit" "$cap" --fix R=1ohm --input CH1 >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+if [ $rc -eq 2 ] && grep -q "NOT TRUSTWORTHY" "$tmp/stdout"; then echo "ok   untrustworthy fit: exit 2, $(grep -m1 'NOT TRUSTWORTHY' "$tmp/stdout")"
+else echo "FAIL untrustworthy fit: rc=$rc $(tail -2 "$tmp/stdout")"; fail=1; fi
 
 # --- --version and --help
 "$fit" --version >"$tmp/v" 2>&1; rc=$?

@@ -2,6 +2,7 @@
 // and the bad inputs a user can give. The shared captures are fitted in identify_shared_test.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -112,6 +113,18 @@ TEST(Identify, BadInputIsOneLineNamingTheProblem) {
     if (ch.alias == "CH2") std::fill(ch.values.begin(), ch.values.end(), 150.0);
   one_line(error_of([&] { identify::prepare(flat, map); }), "no falling edge on CH2");
   map = {};
+  map.current = "CH3";
+  one_line(error_of([&] { identify::prepare(cap, map); }), "displacement and current name the same channel");
+  map = {};
+  scope::Capture late = cap;  // the record starts 50 us into the edge
+  const auto first = static_cast<std::ptrdiff_t>(std::lower_bound(late.time.begin(), late.time.end(), 50e-6) - late.time.begin());
+  late.time.erase(late.time.begin(), late.time.begin() + first);
+  for (auto& ch : late.channels) ch.values.erase(ch.values.begin(), ch.values.begin() + first);
+  one_line(error_of([&] { identify::prepare(late, map); }), "starts during the falling edge of CH2");
+  scope::Capture spike = cap;
+  for (auto& ch : spike.channels)
+    if (ch.alias == "CH4") ch.values[7000] = 1e308;
+  one_line(error_of([&] { identify::prepare(spike, map); }), "beyond any plausible current");
   map.window_start = 20e-3;
   map.window_end = 30e-3;
   one_line(error_of([&] { identify::prepare(cap, map); }), "lies outside the capture");

@@ -96,15 +96,24 @@ int run(const Args& a) {
     Config base = io::load_config(a.config, a.sets);
     identify::Options opt;
     opt.free = split_list(a.free);
+    std::vector<std::string> fixed;
     for (const auto& f : a.fixes) {
-      const auto [name, value] = config::split_assignment(f);
+      const auto eq = f.find('=');
+      if (eq == std::string::npos || eq == 0)
+        throw std::invalid_argument(fmt::format("--fix '{}': expected NAME=VALUE with an actuator parameter, e.g. R=1ohm", f));
+      std::string sn = f.substr(0, eq);
+      if (sn.rfind("actuator.", 0) == 0) sn = sn.substr(9);
+      if (sn != "R" && sn != "C" && sn != "T" && sn != "m" && sn != "k" && sn != "b")
+        throw std::invalid_argument(fmt::format(
+            "--fix '{}': '{}' is not an actuator parameter (R C T m k b); other values are changed with --set", f, sn));
+      if (std::find(fixed.begin(), fixed.end(), sn) != fixed.end())
+        throw std::invalid_argument(fmt::format("--fix: {} is fixed twice", sn));
+      fixed.push_back(sn);
       try {
-        config::set_text(base, name, value);
+        config::set_text(base, sn, f.substr(eq + 1));
       } catch (const std::exception& e) {
         throw std::invalid_argument(fmt::format("--fix '{}': {}", f, e.what()));
       }
-      const std::string sn = name == "actuator.R" ? "R" : name == "actuator.C" ? "C" : name == "actuator.T" ? "T"
-                             : name == "actuator.m" ? "m" : name == "actuator.k" ? "k" : name == "actuator.b" ? "b" : name;
       std::erase(opt.free, sn);
     }
     for (const auto& b : a.bounds) opt.bounds.insert(identify::parse_bounds(base, b));
@@ -117,6 +126,13 @@ int run(const Args& a) {
     const identify::ChannelMap map = channel_map(a);
     scope::ReadOptions ro;
     ro.format = scope::parse_format(a.format);
+    for (std::size_t i = 0; i < a.files.size(); ++i)
+      for (std::size_t j = 0; j < i; ++j) {
+        std::error_code ec1, ec2;
+        if (std::filesystem::equivalent(a.files[i], a.files[j], ec1) && !ec1 && !ec2)
+          throw std::invalid_argument(fmt::format("{}: given twice (as '{}' and '{}'): a joint fit needs distinct captures",
+                                                  a.files[i], a.files[j], a.files[i]));
+      }
     const std::vector<scope::Capture> caps = scope::read_captures(a.files, ro);
     std::vector<identify::Measurement> data;
     for (const auto& c : caps) data.push_back(identify::prepare(c, map));
@@ -157,6 +173,14 @@ int run(const Args& a) {
         io::write_config(outputs.staging(fitted_paths[c]), fc);
       }
       outputs.commit();
+      // Outputs of an earlier run into the same folder that this run does not write again.
+      std::error_code ec;
+      for (std::size_t c = caps.size(); c < caps.size() + 64; ++c) {
+        const fs::path stale = fs::path(a.out) / fmt::format("fitted-capture{}.json", c + 1);
+        if (!fs::exists(stale, ec)) break;
+        fs::remove(stale, ec);
+      }
+      if (!a.plot) fs::remove(fs::path(a.out) / "fit.png", ec);
       if (a.plot) {
         png = (fs::path(a.out) / "fit.png").string();
         io::plot_fit(png, residuals_path, r);
@@ -175,8 +199,9 @@ int run(const Args& a) {
       std::fputs(s.c_str(), stdout);
     }
     std::fflush(stdout);
-    std::fprintf(stderr, "piezo-fit: %ld model evaluations in %.2f s\n", r.evaluations, r.seconds);
-    return r.summary.converged ? 0 : 2;
+    std::fprintf(stderr, "piezo-fit: %ld model evaluations in %.2f s%s\n", r.evaluations, r.seconds,
+                 r.problems.empty() ? "" : "; the result is not trustworthy (see the report)");
+    return r.problems.empty() ? 0 : 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "piezo-fit: %s\n", e.what());
     return 1;

@@ -41,13 +41,30 @@ int run(const Args& a) {
     scope::ReadOptions ro;
     ro.format = scope::parse_format(a.format);
     const auto caps = scope::read_captures(a.files, ro);
-    if (caps.size() != 1) throw std::invalid_argument(fmt::format("expected one capture, got {}", caps.size()));
+    if (caps.size() != 1)
+      throw std::invalid_argument(fmt::format("{}: expected one capture (one multi-channel file or the per-channel files "
+                                              "of one capture), got {}", a.files.front(), caps.size()));
     const auto& c = caps.front();
-    const auto& v = c.channel(a.input).values;
-    std::vector<double> x = c.channel(a.displacement).values;
+    if (!(gain >= 1e-3 && gain <= 1e9))
+      throw std::invalid_argument(fmt::format("--sensor-gain '{}': expected a gain between 1 nV/um and 1 kV/um", a.sensor_gain));
+    const scope::Channel& vch = c.channel(a.input);
+    const scope::Channel& xch = c.channel(a.displacement);
+    if (&vch == &xch)
+      throw std::invalid_argument(fmt::format("{}: --input and --displacement name the same channel '{}'", c.files.front(), vch.name));
+    std::vector<double> x = xch.values;
     const double g = a.invert ? -gain : gain;
     for (double& y : x) y = (y - offset) / g;
-    const auto r = fit::loading_curve(v, x, k, opt);
+    fit::LoadingCurveResult r;
+    try {
+      r = fit::loading_curve(vch.values, x, k, opt);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(fmt::format("{}: {}", c.files.front(), e.what()));
+    }
+    if (!(r.slope > 3 * r.slope_std_error))
+      throw std::invalid_argument(fmt::format(
+          "{}: the displacement does not rise with the voltage at the top of the ramp (slope {} +- {}): check the "
+          "channels and the sensor polarity",
+          c.files.front(), units::format(r.slope, "m/V"), units::format(r.slope_std_error, "m/V")));
     if (a.json) {
       nlohmann::json j = {{"T_em", {{"value", r.T_em}, {"stderr", r.T_em_std_error}, {"unit", "N/V"}}},
                           {"slope_m_per_v", {{"value", r.slope}, {"stderr", r.slope_std_error}}},

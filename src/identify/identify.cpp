@@ -131,12 +131,19 @@ void Options::validate() const {
       throw std::invalid_argument(fmt::format("free: '{}' is not an actuator parameter (expected R, C, T, m, k or b)", f));
     if (!seen.insert(f).second) throw std::invalid_argument(fmt::format("free: '{}' is given twice", f));
   }
-  for (const auto& p : per_capture)
+  std::set<std::string> seen_pc;
+  for (const auto& p : per_capture) {
     if (!contains(free, p))
       throw std::invalid_argument(fmt::format("per-capture: '{}' is not a free parameter (free: {})", p, fmt::join(free, ",")));
+    if (!seen_pc.insert(p).second) throw std::invalid_argument(fmt::format("per-capture: '{}' is given twice", p));
+  }
   for (const auto& [name, b] : bounds) {
     if (!contains(kActuator, name) && name != "vib_f" && name != "vib_tau")
       throw std::invalid_argument(fmt::format("bounds: '{}' is not a fitted quantity (R C T m k b vib_f vib_tau)", name));
+    if (contains(kActuator, name) && !contains(free, name))
+      throw std::invalid_argument(fmt::format("bounds {}: {} is not free (free: {})", name, name, fmt::join(free, ",")));
+    if ((name == "vib_f" || name == "vib_tau") && nuisance == Nuisance::none)
+      throw std::invalid_argument(fmt::format("bounds {}: there is no vibration nuisance (nuisance none)", name));
     if (!(std::isfinite(b.lower) && std::isfinite(b.upper) && b.lower > 0 && b.lower < b.upper))
       throw std::invalid_argument(fmt::format("bounds {}: expected 0 < lower < upper, got {:g} : {:g}", name, b.lower, b.upper));
   }
@@ -402,6 +409,24 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
         "the residuals are {:.3g} times the noise floor (s^2 = {:.3g}): the model does not explain the data to the noise "
         "level; the standard errors include that misfit",
         std::sqrt(s.residual_variance), s.residual_variance));
+  // When the result should not be used, in words (piezo-fit exits 2).
+  if (!s.converged) res.problems.push_back("the estimator did not converge: " + s.message);
+  for (const auto& p : res.params)
+    if (!p.fixed && p.at_bound)
+      res.problems.push_back(fmt::format("{} ended at its {} bound ({}): the box, not the data, sets it", p.name,
+                                         std::fabs(p.value - p.lower) <= std::fabs(p.value - p.upper) ? "lower" : "upper",
+                                         units::format(p.value, p.unit)));
+  for (const auto& c : res.captures)
+    for (const auto& p : c.params)
+      if (p.at_bound)
+        res.problems.push_back(fmt::format("{} of capture {} ended at a bound ({})", p.name,
+                                           static_cast<std::size_t>(&c - res.captures.data()) + 1, units::format(p.value, p.unit)));
+  if (std::isfinite(s.residual_variance) && s.residual_variance > 100)
+    res.problems.push_back(fmt::format("the residuals are {:.3g} times the noise floor: the model does not describe this "
+                                       "capture (check the channels, the sensor gain and the window)",
+                                       std::sqrt(s.residual_variance)));
+  if (!opt.per_capture.empty() && nc == 1)
+    res.warnings.push_back("per-capture parameters with a single capture: they are ordinary free parameters");
   res.evaluations = evaluations;
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;

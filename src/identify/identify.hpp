@@ -105,6 +105,9 @@ struct Result {
   std::vector<CaptureResult> captures;      ///< in the order given
   std::map<std::string, double> nrmse_pct;  ///< by channel role over all captures ("displacement", "current")
   std::vector<std::string> warnings;        ///< measurement, estimator and identifiability warnings
+  /// Why the result should not be used, empty when it can: not converged, a physical parameter
+  /// on its bound, residuals above 10 times the noise floor (s^2 > 100).
+  std::vector<std::string> problems;
   long evaluations = 0;                     ///< model evaluations (driven runs of every capture count once)
   double seconds = 0;                       ///< wall clock (not deterministic)
 };

@@ -52,8 +52,13 @@ void ChannelMap::validate() const {
   if (input.empty()) throw std::invalid_argument("input: a channel name is required (e.g. CH2)");
   if (displacement.empty() && current.empty())
     throw std::invalid_argument("nothing to fit: neither a displacement nor a current channel is given");
-  if (!displacement.empty() && !(std::isfinite(sensor_gain) && sensor_gain > 0))
-    throw std::invalid_argument(fmt::format("sensor-gain: expected a positive gain such as 8mV/um, got {:g} V/m", sensor_gain));
+  if (!displacement.empty() && !(std::isfinite(sensor_gain) && sensor_gain >= 1e-3 && sensor_gain <= 1e9))
+    throw std::invalid_argument(fmt::format(
+        "sensor-gain: expected a gain between 1 nV/um and 1 kV/um such as 8mV/um, got {:g} V/m", sensor_gain));
+  if (!input.empty() && input == displacement) throw std::invalid_argument("input and displacement name the same channel");
+  if (!input.empty() && input == current) throw std::invalid_argument("input and current name the same channel");
+  if (!displacement.empty() && displacement == current)
+    throw std::invalid_argument("displacement and current name the same channel");
   if (offset && !std::isfinite(*offset)) throw std::invalid_argument("offset: expected a finite voltage or auto");
   if (!(std::isfinite(pre_edge) && pre_edge >= 0)) throw std::invalid_argument("pre_edge: expected a time >= 0");
   if (input_smoothing && !(std::isfinite(*input_smoothing) && *input_smoothing >= 0))
@@ -78,6 +83,30 @@ Measurement prepare(const scope::Capture& cap, const ChannelMap& map) {
   const scope::Channel& vin = find(map.input, "input");
   const scope::Channel* xch = map.displacement.empty() ? nullptr : &find(map.displacement, "displacement");
   const scope::Channel* ich = map.current.empty() ? nullptr : &find(map.current, "current");
+  auto twice = [&](const scope::Channel* a, const scope::Channel* b, const char* ra, const char* rb) {
+    if (a && a == b)
+      throw std::invalid_argument(fmt::format("{}: channel '{}' is given as the {} and as the {}: each role needs its own channel",
+                                              where, a->name, ra, rb));
+  };
+  twice(&vin, xch, "input", "displacement");
+  twice(&vin, ich, "input", "current");
+  twice(xch, ich, "displacement", "current");
+  // Values no scope channel of this set-up can hold (an overflowed cell, a wrong unit).
+  auto plausible = [&](const scope::Channel& ch, double limit, double gain, double offset, const char* what) {
+    for (std::size_t k = 0; k < ch.values.size(); ++k) {
+      const double si = (ch.values[k] - offset) / gain;
+      if (!(std::fabs(si) <= limit))
+        throw std::invalid_argument(fmt::format("{}: channel {} at t = {} (sample {}) reads {:g}, i.e. {}: beyond any plausible {} (|{}| <= {})",
+                                                where, ch.alias.empty() || ch.alias == ch.name ? ch.name : ch.name + " (" + ch.alias + ")",
+                                                units::format(cap.time[k], "s"), k + 1, ch.values[k],
+                                                units::format(si, what[0] == 'd' ? "m" : what[0] == 'c' ? "A" : "V"), what,
+                                                what[0] == 'd' ? "x" : what[0] == 'c' ? "I" : "V",
+                                                units::format(limit, what[0] == 'd' ? "m" : what[0] == 'c' ? "A" : "V")));
+    }
+  };
+  plausible(vin, 1e5, 1.0, 0.0, "drive voltage");
+  if (xch) plausible(*xch, 1.0, map.invert ? -map.sensor_gain : map.sensor_gain, map.offset.value_or(0.0), "displacement");
+  if (ich) plausible(*ich, 1e5, 1.0, 0.0, "current");
 
   Measurement m;
   m.files = cap.files;
@@ -99,6 +128,17 @@ Measurement prepare(const scope::Capture& cap, const ChannelMap& map) {
   const double tol = std::max(3.0 * lead.std, 0.005 * drop);
   std::size_t ke = k50;
   while (ke > 0 && v[ke] < lead.mean - tol) --ke;
+  // The model starts at rest: the capture must hold the level before the edge (at least 10
+  // samples, flat to 2 % of the drop), not start during the edge.
+  {
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    for (std::size_t k = 0; k < ke; ++k) lo = std::min(lo, v[k]), hi = std::max(hi, v[k]);
+    if (ke < 10 || hi - lo > 0.02 * drop)
+      throw std::invalid_argument(fmt::format(
+          "{}: the capture starts during the falling edge of {} (at {}): the fit needs the actuator at rest before the "
+          "edge; record at least 10 samples before it",
+          where, map.input, units::format(cap.time.front(), "s")));
+  }
   m.t_edge = cap.time[ke];
   m.v_high = lead.mean;
   m.v_low = v_low;
@@ -107,10 +147,14 @@ Measurement prepare(const scope::Capture& cap, const ChannelMap& map) {
   const double t_first = cap.time.front(), t_last = cap.time.back();
   const double w0 = map.window_start.value_or(std::max(t_first, m.t_edge - map.pre_edge));
   const double w1 = map.window_end.value_or(t_last);
-  if (w0 < t_first - 1e-12 * (t_last - t_first) || w1 > t_last + 1e-12 * (t_last - t_first) || !(w0 < w1))
-    throw std::invalid_argument(fmt::format("{}: window {} : {} lies outside the capture ({} : {})", where,
-                                            units::format(w0, "s"), units::format(w1, "s"), units::format(t_first, "s"),
-                                            units::format(t_last, "s")));
+  if (!(w0 < w1))
+    throw std::invalid_argument(fmt::format("{}: window {} : {} starts after it ends (the edge starts at {})", where,
+                                            units::format(w0, "s"), units::format(w1, "s"), units::format(m.t_edge, "s")));
+  if (w0 < t_first - 1e-12 * (t_last - t_first) || w1 > t_last + 1e-12 * (t_last - t_first))
+    throw std::invalid_argument(fmt::format("{}: window {} : {} {} the capture ({} : {})", where, units::format(w0, "s"),
+                                            units::format(w1, "s"),
+                                            w1 <= t_first || w0 >= t_last ? "lies outside" : "reaches beyond",
+                                            units::format(t_first, "s"), units::format(t_last, "s")));
   const auto i0 = static_cast<std::size_t>(std::lower_bound(cap.time.begin(), cap.time.end(), w0) - cap.time.begin());
   const auto i1 = static_cast<std::size_t>(std::upper_bound(cap.time.begin(), cap.time.end(), w1) - cap.time.begin());
   if (i1 < i0 + 10)
@@ -141,6 +185,10 @@ Measurement prepare(const scope::Capture& cap, const ChannelMap& map) {
     const double period = changes > 0 ? (cap.time[k_end] - cap.time[ke]) / static_cast<double>(changes) : 0.0;
     if (period >= 2 * dt) width = period;
   }
+  if (width > 0.1 * (m.window_end - m.window_start))
+    throw std::invalid_argument(fmt::format("{}: input smoothing {} is longer than a tenth of the window ({}): it would "
+                                            "erase the edge",
+                                            where, units::format(width, "s"), units::format(m.window_end - m.window_start, "s")));
   const auto half = static_cast<std::size_t>(std::llround(0.5 * width / dt));
   if (half > 0) {
     m.input_smoothing = static_cast<double>(2 * half + 1) * dt;

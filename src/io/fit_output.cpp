@@ -106,6 +106,8 @@ json fit_json(const identify::Result& r) {
   j["condition_number"] = num(s.condition_number);
   j["num_residuals"] = s.num_residuals;
   j["warnings"] = r.warnings;
+  j["problems"] = r.problems;
+  j["trustworthy"] = r.problems.empty();
   return j;
 }
 
@@ -157,6 +159,7 @@ std::string fit_table(const identify::Result& r) {
     if (cr.offset) o += fmt::format("  displacement offset (auto): {}\n", units::format(*cr.offset, "m"));
   }
   for (const auto& w : r.warnings) o += "warning: " + w + "\n";
+  for (const auto& p : r.problems) o += "NOT TRUSTWORTHY: " + p + "\n";
   return o;
 }
 
