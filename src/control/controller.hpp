@@ -40,6 +40,16 @@ class Controller {
   void reset();
   /// C99 source implementing exactly step() (same coefficients, same order of operations).
   std::string c_code(const std::string& prefix = "piezo_ctrl") const;
+  /// The same cascade as portable single-precision C99 for an MCU (TI C2000 class): a header
+  /// with the state struct and the prototypes, and a source with <prefix>_init() and one
+  /// <prefix>_step() per sample (sections unrolled, coefficients rounded to float, saturation and
+  /// anti-windup as set). No heap, no libm, no `double`. Throws std::invalid_argument when
+  /// `prefix` is not a C identifier.
+  struct FloatCode {
+    std::string header;  ///< <prefix>.h
+    std::string source;  ///< <prefix>.c (includes "<prefix>.h")
+  };
+  FloatCode c_code_float(const std::string& prefix = "piezo_ctrl") const;
 
   /// The design this controller was built from (the source of truth for writers and parameters).
   const ControllerDesign& design() const { return design_; }
