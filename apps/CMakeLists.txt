@@ -1,2 +1,3 @@
 add_subdirectory(piezo-sim)
 add_subdirectory(piezo-sweep)
+add_subdirectory(piezo-tune)

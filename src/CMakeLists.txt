@@ -56,6 +56,9 @@ add_library(piezo
   io/sweep_output.cpp
   sweep/plan.cpp
   sweep/sweep.cpp
+  tune/spec.cpp
+  tune/tune.cpp
+  tune/report.cpp
   io/atomic_file.cpp
   io/input_file.cpp
   io/output_set.cpp

@@ -1,7 +1,7 @@
 include(GoogleTest)
 set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
-  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test batch_test io_test hardening_test)
+  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test batch_test io_test hardening_test tune_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
@@ -10,8 +10,10 @@ foreach(t ${PIEZO_TESTS})
 endforeach()
 # The exported C code is compiled with the system C compiler and compared with Controller::step().
 target_compile_definitions(controller_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
+target_compile_definitions(tune_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
 
-add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR})
+add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune>)
+add_test(NAME tune_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tune_cli.sh $<TARGET_FILE:piezo-tune> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} ${CMAKE_C_COMPILER})
 add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_parallel.sh $<TARGET_FILE:piezo-sweep> ${PROJECT_SOURCE_DIR})
 # The library's folders form a layered graph (docs/architecture.md): no folder includes back.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # piezo-sim on bad input: one line on stderr, non-zero exit, no output files left behind.
 set -u
-bin=$1; src=$2; tmp=$(mktemp -d); fail=0
+bin=$1; src=$2; tune=${3:-}; tmp=$(mktemp -d); fail=0
 now_ms() { echo $(( $(date +%s%N) / 1000000 )); }
 check_cmd() {  # subcommand, file it must not leave behind, name, expected substring, args...
   # Contract: exit 1, one line on stderr containing `want`, within 2 s, and the output folder
@@ -169,9 +169,12 @@ declare -A demo
 "$bin" run --bogus >/dev/null 2>&1; usage=$?
 demo[2]=$div_rc
 "$bin" analyze "$d/table4.3-integrator.json" --json >/dev/null 2>&1; demo[3]=$?
+# Code 4 is piezo-tune's: a spec that cannot be met (third argument: the piezo-tune binary).
+demo[4]=-1
+if [ -n "$tune" ]; then "$tune" --config "$src/configs/default.json" --target rise=50us --target undershoot=10% --filter notch --no-verify >/dev/null 2>&1; demo[4]=$?; fi
 codes=$(sed -n '/^## Exit codes/,/^## /p' "$src/README.md" | sed -n 's/^| *\([0-9][0-9]*\) *|.*/\1/p' | tr '\n' ' ')
-if [ "$codes" != "0 1 2 3 " ] || [ "${demo[0]}" -ne 0 ] || [ "${demo[1]}" -ne 1 ] || [ $usage -ne 1 ] || [ "${demo[2]}" -ne 2 ] || [ "${demo[3]}" -ne 3 ]; then
-  echo "FAIL exit-code table: README lists '$codes'; got ok=${demo[0]} bad=${demo[1]} usage=$usage diverged=${demo[2]} unstable=${demo[3]}"; fail=1
+if [ "$codes" != "0 1 2 3 4 " ] || [ "${demo[0]}" -ne 0 ] || [ "${demo[1]}" -ne 1 ] || [ $usage -ne 1 ] || [ "${demo[2]}" -ne 2 ] || [ "${demo[3]}" -ne 3 ] || [ "${demo[4]}" -ne 4 ]; then
+  echo "FAIL exit-code table: README lists '$codes'; got ok=${demo[0]} bad=${demo[1]} usage=$usage diverged=${demo[2]} unstable=${demo[3]} infeasible=${demo[4]}"; fail=1
 else echo "ok   exit-code table: README lists $codes and each is produced"; fi
 rm -rf "$tmp"
 exit $fail

@@ -1,0 +1,5 @@
+add_executable(piezo-tune main.cpp)
+target_link_libraries(piezo-tune PRIVATE piezo CLI11::CLI11)
+target_include_directories(piezo-tune PRIVATE ${PROJECT_SOURCE_DIR}/apps)
+set_target_properties(piezo-tune PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+install(TARGETS piezo-tune RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,83 @@
+#!/usr/bin/env bash
+# piezo-tune from the command line: malformed input refused in one line before any work, an
+# infeasible spec ends with exit 4, tuned.json is read by piezo-sim as it is and reproduces the
+# reported model metrics, the emitted C compiles strictly.
+set -u
+tune=$1; sim=$2; src=$3; cc=${4:-cc}; tmp=$(mktemp -d); fail=0
+now_ms() { echo $(( $(date +%s%N) / 1000000 )); }
+d=$src/configs/dissertation
+bad() {  # name, expected substring, args...: exit 1, one line, within 2 s, no output folder
+  local name=$1 want=$2; shift 2
+  local t0; t0=$(now_ms)
+  "$tune" "$@" --out "$tmp/$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+  local ms=$(( $(now_ms) - t0 )); lines=$(wc -l <"$tmp/stderr")
+  if [ $rc -ne 1 ] || [ "$lines" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/$name" ] || [ $ms -gt 2000 ]; then
+    echo "FAIL $name: rc=$rc lines=$lines ${ms}ms stderr=$(head -c 300 "$tmp/stderr")"; fail=1
+  else echo "ok   $name (${ms} ms): $(cat "$tmp/stderr")"; fi
+}
+bad rise-fast "target 'rise=fast': expected a time" --target rise=fast
+bad rise-negative "target 'rise=-5us': expected a positive time" --target rise=-5us
+bad unknown-name "target 'speed=3us': unknown quantity 'speed'" --target speed=3us
+bad bare-number "target 'rise=250': expected a time with its unit" --target rise=250
+bad gm-unit "--min-gm '6deg': expected a level in dB" --target rise=250us --min-gm 6deg
+bad filter "--filter 'band': expected notch, lag, lead, none or auto" --target rise=250us --filter band
+bad response "--response 'ramp': expected step or reference" --target rise=250us --response ramp
+C=$src/configs/default.json
+bad robust-name "--robust 'mass=50%:150%'" --config "$C" --target rise=250us --robust mass=50%:150%
+bad robust-order "--robust 'm=150%:50%': expected lo < hi" --config "$C" --target rise=250us --robust m=150%:50%
+bad missing-config "cannot open file" --config "$tmp/none.json" --target rise=250us
+bad twice "rise is already limited" --target rise=250us --target rise=300us
+bad unknown-flag "--bogus" --target rise=250us --bogus
+
+# An infeasible spec: exit 4, which targets, the compromise written and marked.
+"$tune" --config "$C" --target rise=50us --target undershoot=10% --filter notch --no-verify --out "$tmp/inf" >"$tmp/inf.txt" 2>"$tmp/inf.err"; rc=$?; inf_rc=$rc
+if [ $rc -ne 4 ] || ! grep -q "cannot be met" "$tmp/inf.err" || ! grep -q "rise=50us" "$tmp/inf.err" || ! grep -q '"feasible": false' "$tmp/inf/tune.json"; then
+  echo "FAIL infeasible: rc=$rc $(cat "$tmp/inf.err")"; fail=1
+else echo "ok   infeasible: exit 4: $(tail -1 "$tmp/inf.err")"; fi
+
+# Criterion 1 end to end: tune, then piezo-sim analyze on tuned.json reproduces the model metrics.
+"$tune" --config "$d/table4.3-notch.json" --filter notch --target rise=250us --target undershoot=10% \
+  --out "$tmp/t1" --emit-c "$tmp/c" --json >"$tmp/t1.json" 2>"$tmp/t1.err"; rc=$?
+"$sim" analyze "$tmp/t1/tuned.json" --json >"$tmp/a1.json" 2>"$tmp/a1.err"; arc=$?
+"$sim" run "$tmp/t1/tuned.json" --out "$tmp/r1" >/dev/null 2>"$tmp/r1.err"; rrc=$?
+if [ $rc -ne 0 ] || [ $arc -ne 0 ] || [ $rrc -ne 0 ] || ! /usr/bin/python3 - "$tmp/t1.json" "$tmp/a1.json" <<'PY'
+import json, sys
+t = json.load(open(sys.argv[1])); a = json.load(open(sys.argv[2]))
+m, s = t["model"], a["step"]
+assert t["stable"] and t["feasible"] and t["cosim"]["status"] == "ok", t["statement"]
+for k in ("rise_s", "overshoot_pct", "undershoot_pct", "settling_s"):
+    assert abs(m[k] - s[k]) <= 1e-9 * max(1.0, abs(s[k])), (k, m[k], s[k])
+assert abs(m["gm_db"] - a["gm_db"]) < 1e-9 and abs(m["pm_deg"] - a["pm_deg"]) < 1e-9, (m, a["gm_db"], a["pm_deg"])
+assert all(x["met"] for x in t["targets"]) and m["rise_s"] <= 250e-6 and m["undershoot_pct"] <= 10
+for key in ("filter", "targets", "model", "cosim", "controller", "robust", "evaluations", "seconds"):
+    assert key in t, key
+PY
+then echo "FAIL tune -> analyze: rc=$rc analyze=$arc run=$rrc $(cat "$tmp/t1.err" "$tmp/a1.err" "$tmp/r1.err")"; fail=1
+else echo "ok   tune -> piezo-sim analyze / run: model metrics reproduced"; fi
+for f in tuned.json tune.json coefficients.txt manifest.json; do
+  [ -s "$tmp/t1/$f" ] || { echo "FAIL output $f missing"; fail=1; }
+done
+grep -q '^C(z) = [0-9.]* (z-[0-9.]*)/(z-1) \* (z^2-[0-9.]*z+[0-9.]*)/(z^2-[0-9.]*z+[0-9.]*)$' "$tmp/t1/coefficients.txt" \
+  && echo "ok   coefficients in the printed form: $(head -1 "$tmp/t1/coefficients.txt")" \
+  || { echo "FAIL coefficients: $(head -1 "$tmp/t1/coefficients.txt")"; fail=1; }
+if "$cc" -std=c99 -Wall -Wextra -Werror -pedantic -c -o "$tmp/c/ctl.o" "$tmp/c/piezo_ctrl.c" 2>"$tmp/cc.err" && ! grep -q double "$tmp/c/piezo_ctrl.c" "$tmp/c/piezo_ctrl.h"; then
+  echo "ok   --emit-c compiles with -std=c99 -Wall -Wextra -Werror -pedantic, no double"
+else echo "FAIL --emit-c: $(cat "$tmp/cc.err")"; fail=1; fi
+
+# The same seed gives the same bytes.
+"$tune" --config "$d/table4.3-notch.json" --filter lag --target rise=300us --no-verify --seed 7 --out "$tmp/s1" >/dev/null 2>&1
+"$tune" --config "$d/table4.3-notch.json" --filter lag --target rise=300us --no-verify --seed 7 --out "$tmp/s2" >/dev/null 2>&1
+if cmp -s "$tmp/s1/tune.json" "$tmp/s2/tune.json" && cmp -s "$tmp/s1/tuned.json" "$tmp/s2/tuned.json"; then echo "ok   same seed, same bytes"
+else echo "FAIL same seed gave different outputs"; fail=1; fi
+
+# --help, --version, and the README's exit code 4.
+"$tune" --help >"$tmp/h" 2>&1
+if grep -q "^  piezo-tune --target rise=250us" "$tmp/h" && grep -q "4 the spec cannot be met" "$tmp/h"; then echo "ok   --help has examples and exit codes"
+else echo "FAIL --help"; fail=1; fi
+"$tune" --version >"$tmp/v" 2>&1; rc=$?
+if [ $rc -eq 0 ] && grep -q '^piezo-tune (piezo-fms) [0-9]' "$tmp/v"; then echo "ok   --version: $(head -1 "$tmp/v")"
+else echo "FAIL --version: rc=$rc $(cat "$tmp/v")"; fail=1; fi
+if sed -n '/^## Exit codes/,/^## /p' "$src/README.md" | grep -q '^| 4 | .*piezo-tune' && [ "$inf_rc" -eq 4 ]; then echo "ok   README exit code 4 is produced"
+else echo "FAIL README exit code 4"; fail=1; fi
+rm -rf "$tmp"
+exit $fail
