@@ -37,7 +37,7 @@ void NominalNotch(benchmark::State& s) {
 }
 void NominalAuto(benchmark::State& s) { run(s, "default.json", {"rise=250us"}, {}, "auto"); }
 void Robust9(benchmark::State& s) {
-  run(s, "dissertation/table4.3-notch.json", {"rise=250us", "undershoot=10%"}, {"m=50%:150%", "k=50%:150%"}, "notch");
+  run(s, "dissertation/table4.3-notch.json", {"rise=1ms", "undershoot=10%"}, {"m=50%:150%", "k=50%:150%"}, "notch");
 }
 }  // namespace
 

@@ -113,7 +113,7 @@ std::string coefficients_table(const Config& cfg, const control::ControllerDesig
   const Config tc = tuned_config(cfg, d);
   const control::Controller& c = tc.scenario.controller;
   std::string s = fmt::format("C(z) = {}\n", control::printed_form(c, 4));
-  s += fmt::format("sample rate {} Hz, delay {} sample(s), gain {:.17g}\n", 1.0 / c.sample_time(), c.delay_samples(),
+  s += fmt::format("sample rate {:g} Hz, delay {} sample(s), overall gain {:.17g}\n", d.sample_rate, c.delay_samples(),
                    c.gain());
   s += "section  type    design parameters                                   b0 b1 b2 / a0 a1 a2\n";
   for (std::size_t i = 0; i < d.sections.size(); ++i) {
