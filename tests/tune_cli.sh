@@ -65,9 +65,9 @@ if "$cc" -std=c99 -Wall -Wextra -Werror -pedantic -c -o "$tmp/c/ctl.o" "$tmp/c/p
 else echo "FAIL --emit-c: $(cat "$tmp/cc.err")"; fail=1; fi
 
 # The same seed gives the same bytes.
-"$tune" --config "$d/table4.3-notch.json" --filter lag --target rise=300us --no-verify --seed 7 --out "$tmp/s1" >/dev/null 2>&1
-"$tune" --config "$d/table4.3-notch.json" --filter lag --target rise=300us --no-verify --seed 7 --out "$tmp/s2" >/dev/null 2>&1
-if cmp -s "$tmp/s1/tune.json" "$tmp/s2/tune.json" && cmp -s "$tmp/s1/tuned.json" "$tmp/s2/tuned.json"; then echo "ok   same seed, same bytes"
+OMP_NUM_THREADS=2 "$tune" --config "$d/table4.3-notch.json" --filter lag --target rise=300us --no-verify --seed 7 --out "$tmp/s1" >/dev/null 2>&1
+OMP_NUM_THREADS=1 "$tune" --config "$d/table4.3-notch.json" --filter lag --target rise=300us --no-verify --seed 7 --out "$tmp/s2" >/dev/null 2>&1
+if cmp -s "$tmp/s1/tune.json" "$tmp/s2/tune.json" && cmp -s "$tmp/s1/tuned.json" "$tmp/s2/tuned.json"; then echo "ok   same seed, same bytes (1 and 2 threads)"
 else echo "FAIL same seed gave different outputs"; fail=1; fi
 
 # --help, --version, and the README's exit code 4.

@@ -106,6 +106,26 @@ TEST(TuneSpec, RobustRangesResolveThroughTheParameterLayer) {
   EXPECT_NE(error_of([&] { tune::parse_robust("m=-50%:150%", cfg); }).find("m=-50%:150%"), std::string::npos);
 }
 
+TEST(TuneStart, InitialNotchFollowsTheTuningPrinciples) {
+  const Config cfg = io::load_config(kDir + "dissertation/table4.3-notch.json");
+  const auto d = tune::initial_design(cfg, tune::Family::notch, spec_of({"rise=250us"}));
+  ASSERT_EQ(d.sections.size(), 2u);
+  const auto& n = d.sections[1];
+  // Notch at the resonance: 1690 Hz for 415 g (GUIDE §2, m_total = 0.8 kg); the peak of |G| lies
+  // a little below the undamped frequency, hence 2 %.
+  EXPECT_NEAR(*n.frequency, 1690.0, 0.02 * 1690.0);
+  // zeta_z = zeta_r (eq. 4.7): the damping of the plant's resonant pole pair, lightly damped.
+  EXPECT_GT(*n.zeta_z, 0.005);
+  EXPECT_LT(*n.zeta_z, 0.2);
+  // zeta_p = w_BW / (2 w_r) (eq. 4.8) with f_BW = 0.35 / 250 us = 1400 Hz.
+  EXPECT_NEAR(*n.zeta_p, 1400.0 / (2.0 * *n.frequency), 1e-12);
+  // The PI zero at the crossover f_c = 0.6 f_BW, and |L| = 1 there.
+  EXPECT_NEAR(*d.sections[0].zero, std::exp(-2 * M_PI * 840.0 * 20e-6), 1e-12);
+  analysis::LoopEvaluator ev(cfg.scenario, cfg.analysis.loop, cfg.analysis.report);
+  const double w = 2 * M_PI * 840.0;
+  EXPECT_NEAR(std::abs(control::Controller(d).transfer_function().at(w) * ev.plant().at(w)), 1.0, 1e-9);
+}
+
 // --- criterion 1: Table 4.3 scenario, PI + notch ------------------------------------------------
 
 TEST(Tune, NotchMeetsRiseAndUndershootAndSettlesFasterThanTheDissertation) {
@@ -365,6 +385,9 @@ TEST(TuneCCode, FloatCodeCompilesStrictlyAndMatchesTheLibrary) {
   s.saturation.anti_windup = true;
   s.delay_samples = 2;
   const control::Controller sat(s);
+  control::ControllerDesign dl = r.winner;  // the default scenario's one-sample delay, no limits
+  dl.delay_samples = 1;
+  EXPECT_LT(c_relative_error(control::Controller(dl), e, "delayed"), 1e-5);
   const double saturated = c_relative_error(sat, e, "saturated");
   EXPECT_LT(saturated, 1e-5);
   std::printf("float32 C vs library, max |du| / max |u| over 10000 samples: tuned %.3g, dissertation %.3g, "
