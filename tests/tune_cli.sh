@@ -3,7 +3,7 @@
 # infeasible spec ends with exit 4, tuned.json is read by piezo-sim as it is and reproduces the
 # reported model metrics, the emitted C compiles strictly.
 set -u
-tune=$1; sim=$2; src=$3; cc=${4:-cc}; tmp=$(mktemp -d); fail=0
+tune=$1; sim=$2; src=$3; cc=${4:-cc}; sweep=${5:-}; tmp=$(mktemp -d); fail=0
 now_ms() { echo $(( $(date +%s%N) / 1000000 )); }
 d=$src/configs/dissertation
 bad() {  # name, expected substring, args...: exit 1, one line, within 2 s, no output folder
@@ -54,6 +54,11 @@ for key in ("filter", "targets", "model", "cosim", "controller", "robust", "eval
 PY
 then echo "FAIL tune -> analyze: rc=$rc analyze=$arc run=$rrc $(cat "$tmp/t1.err" "$tmp/a1.err" "$tmp/r1.err")"; fail=1
 else echo "ok   tune -> piezo-sim analyze / run: model metrics reproduced"; fi
+if [ -n "$sweep" ]; then
+  if "$sweep" sensitivity "$tmp/t1/tuned.json" --params m,k --range 50%:150% --steps 3 --out "$tmp/sw" >/dev/null 2>"$tmp/sw.err"; then
+    echo "ok   piezo-sweep reads tuned.json as it is"
+  else echo "FAIL piezo-sweep on tuned.json: $(cat "$tmp/sw.err")"; fail=1; fi
+fi
 for f in tuned.json tune.json coefficients.txt manifest.json; do
   [ -s "$tmp/t1/$f" ] || { echo "FAIL output $f missing"; fail=1; }
 done
