@@ -126,6 +126,29 @@ TEST(TuneStart, InitialNotchFollowsTheTuningPrinciples) {
   EXPECT_NEAR(std::abs(control::Controller(d).transfer_function().at(w) * ev.plant().at(w)), 1.0, 1e-9);
 }
 
+TEST(TuneStart, TheScenariosOwnControllerIsReadBackAsADesign) {
+  // The printed forms of Fig. 4.7 become design parameters that rebuild the same C(z).
+  for (const auto& [file, fam] : {std::pair{"table4.3-notch.json", tune::Family::notch},
+                                  std::pair{"table4.3-lag.json", tune::Family::lag},
+                                  std::pair{"table4.3-lead.json", tune::Family::lead}}) {
+    const Config cfg = io::load_config(kDir + "dissertation/" + file);
+    const auto d = tune::design_of(cfg.scenario.controller, fam);
+    ASSERT_TRUE(d.has_value()) << file;
+    const lti::Rational a = cfg.scenario.controller.transfer_function(), b = control::Controller(*d).transfer_function();
+    ASSERT_EQ(a.num.size(), b.num.size());
+    ASSERT_EQ(a.den.size(), b.den.size());
+    // Coefficients of order 1 (the printed ones have 3-4 digits); a round trip through exp/log.
+    for (std::size_t i = 0; i < a.num.size(); ++i) EXPECT_NEAR(b.num[i], a.num[i], 1e-12) << file;
+    for (std::size_t i = 0; i < a.den.size(); ++i) EXPECT_NEAR(b.den[i], a.den[i], 1e-12) << file;
+    EXPECT_FALSE(tune::design_of(cfg.scenario.controller, tune::Family::none).has_value());
+  }
+  if (const auto notch = tune::design_of(io::load_config(kDir + "dissertation/table4.3-notch.json").scenario.controller,
+                                         tune::Family::notch)) {
+    EXPECT_NEAR(*notch->sections[0].zero, 0.7, 1e-15);
+    EXPECT_NEAR(*notch->sections[1].frequency, 1686.0, 2.0);  // from z^2 - 1.922 z + 0.966
+  }
+}
+
 // --- criterion 1: Table 4.3 scenario, PI + notch ------------------------------------------------
 
 TEST(Tune, NotchMeetsRiseAndUndershootAndSettlesFasterThanTheDissertation) {

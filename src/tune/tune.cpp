@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <cstring>
+#include <optional>
 #include <limits>
 #include <memory>
 #include <span>
@@ -283,6 +285,57 @@ control::ControllerDesign initial_from(const Config& cfg, const analysis::LoopEv
     }
   }
   d.gain = unity_gain_at(ev, d, f_c);
+  return d;
+}
+
+/// The scenario's own controller as a design of family `fam`, when its sections are a PI and
+/// that filter (raw coefficients, as a printed form gives them, are read back into zeros, poles,
+/// frequencies and dampings by z = exp(s Ts)): a second starting point, so a tune never ends
+/// worse than the controller it was given.
+std::optional<control::ControllerDesign> own_design(const control::Controller& c, Family fam) {
+  const auto& secs = c.sections();
+  const std::size_t want = fam == Family::none ? 1 : 2;
+  if (secs.size() != want || c.structure() != control::Structure::feedback) return std::nullopt;
+  const control::Section& p = secs[0];
+  if (p.order != 1 || p.a[1] != -1.0 || p.b[0] == 0.0) return std::nullopt;
+  control::ControllerDesign d = c.design();
+  d.sections.assign(1, pi_section(-p.b[1] / p.b[0]));
+  double gain = c.gain() * p.b[0];
+  if (fam != Family::none) {
+    const control::Section& f = secs[1];
+    if (f.b[0] == 0.0) return std::nullopt;
+    control::SectionDesign s;
+    const double Ts = c.sample_time();
+    if (fam == Family::notch) {
+      if (f.order != 2) return std::nullopt;
+      auto pair = [&](double a1, double a2, std::optional<double>& freq, std::optional<double>& zeta) {
+        const double disc = a1 * a1 - 4 * a2;
+        if (disc >= 0) return false;  // real roots: not a notch pair
+        const std::complex<double> z(-a1 / 2, std::sqrt(-disc) / 2);
+        const std::complex<double> sp = std::log(z) / Ts;
+        freq = std::abs(sp) / (2 * M_PI);
+        zeta = -sp.real() / std::abs(sp);
+        return *zeta > 0 && *zeta < 1;
+      };
+      s.type = control::SectionType::notch;
+      std::optional<double> fz, fp;
+      if (!pair(f.b[1] / f.b[0], f.b[2] / f.b[0], fz, s.zeta_z) || !pair(f.a[1], f.a[2], fp, s.zeta_p))
+        return std::nullopt;
+      s.frequency = fz;
+      s.pole_frequency = fp;
+      const double k = (1 + f.a[1] + f.a[2]) / (1 + f.b[1] / f.b[0] + f.b[2] / f.b[0]);
+      gain *= f.b[0] / k;
+    } else {
+      if (f.order != 1) return std::nullopt;
+      s.type = fam == Family::lead ? control::SectionType::lead : control::SectionType::lag;
+      s.zero = -f.b[1] / f.b[0];
+      s.pole = -f.a[1];
+      gain *= f.b[0];
+    }
+    d.sections.push_back(s);
+  }
+  d.gain = gain;
+  if (!d.problems().empty()) return std::nullopt;
   return d;
 }
 
@@ -659,6 +712,8 @@ std::string words_targets(const std::vector<TargetResult>& t, bool missed_only) 
 
 }  // namespace
 
+std::optional<control::ControllerDesign> design_of(const control::Controller& c, Family f) { return own_design(c, f); }
+
 control::ControllerDesign initial_design(const Config& cfg, Family f, const Spec& spec) {
   const analysis::LoopEvaluator ev(cfg.scenario, cfg.analysis.loop, cfg.analysis.report);
   return initial_from(cfg, ev, f, spec);
@@ -696,6 +751,11 @@ FamilyResult tune_family(const Config& cfg, const Spec& spec, const Options& opt
   pb.obj_scale = std::isfinite(o0) && o0 > 0 && o0 < 1e6 ? o0 : 1e-3;
   std::vector<double> u0 = enc.encode(fr.initial);
   pb.at(u0.data());
+  std::vector<double> u_own;
+  if (const auto own = own_design(cfg.scenario.controller, fam)) {
+    u_own = enc.encode(*own);
+    pb.at(u_own.data());
+  }
 
   // Global stage (seeded), then a local refinement from the best point found.
   nlopt::srand(batch::derive_seed(opt.seed, index));
@@ -707,6 +767,7 @@ FamilyResult tune_family(const Config& cfg, const Spec& spec, const Options& opt
     if (pb.have_feasible) starts.push_back(pb.best_u);
     if (pb.have_stable) starts.push_back(pb.compromise_u);
     starts.push_back(u0);
+    if (!u_own.empty()) starts.push_back(u_own);
     for (std::size_t k = 0; k < starts.size(); ++k) {
       if (std::find(starts.begin(), starts.begin() + static_cast<long>(k), starts[k]) != starts.begin() + static_cast<long>(k)) continue;
       x = starts[k];

@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -149,6 +150,11 @@ struct Result {
 /// bandwidth the rise target asks (rise ~ 0.35/f_BW); lead/lag from phi_max at the crossover
 /// (eq. 4.12-4.14); the PI zero at the crossover and the gain for |L| = 1 there.
 control::ControllerDesign initial_design(const Config& cfg, Family f, const Spec& spec);
+
+/// A controller as a design of family f (PI zero; notch frequencies and dampings by z = exp(s Ts);
+/// lead / lag zero and pole), when its sections are a PI and that filter; the tune starts from it
+/// too. Empty for any other structure.
+std::optional<control::ControllerDesign> design_of(const control::Controller& c, Family f);
 
 /// Tunes every family of opt.families and ranks them. Throws std::invalid_argument for an
 /// invalid spec, options or scenario (before any work).
