@@ -267,6 +267,8 @@ TEST(Tune, RobustNotchIsStableOnTheWholeElevenByElevenGrid) {
       unstable_tuned += s.stable ? 0 : 1;
       unstable_dissertation += ev.evaluate(dissertation).stable ? 0 : 1;
     }
+  std::printf("11 x 11 grid of m, k = 50..150 %%: tuned unstable at %d points (largest radius %.6f), "
+              "the dissertation's notch at %d\n", unstable_tuned, worst, unstable_dissertation);
   EXPECT_EQ(unstable_tuned, 0) << "largest pole radius " << worst;
   EXPECT_LT(worst, 1.0);
   // Section 4.3: the dissertation's notch is unstable at 150 % m and at 50-75 % k.

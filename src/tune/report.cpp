@@ -145,24 +145,29 @@ std::string summary_text(const Spec& spec, const Result& res) {
   if (w.stable) {
     s += fmt::format("controller: {}\n", control::printed_form(control::Controller(w.design), 4));
     const metrics::MoveMetrics& m = spec.response == Response::step ? w.nominal.step : w.nominal.move;
+    const metrics::MoveMetrics& wc = spec.response == Response::step ? w.worst.step : w.worst.move;
     const metrics::MoveMetrics& c = res.verification.cosim;
-    const bool co = res.verification.done;
+    const bool co = res.verification.done, robust = !res.robust.empty();
     auto t = [](double v) { return format_value(Quantity::rise, std::isnan(v) ? INFINITY : v); };
     auto pc = [](double v) { return fmt::format("{:.1f} %", v); };
-    s += fmt::format("{:<12} {:>12} {:>12}\n", "", fmt::format("model ({})", to_string(spec.response)),
-                     co ? "co-sim" : "");
-    s += fmt::format("{:<12} {:>12} {:>12}\n", "rise", t(m.rise), co ? t(c.rise) : "");
-    s += fmt::format("{:<12} {:>12} {:>12}\n", "t_sw", t(m.t_sw), co ? t(c.t_sw) : "");
-    s += fmt::format("{:<12} {:>12} {:>12}\n", "overshoot", pc(m.overshoot_pct), co ? pc(c.overshoot_pct) : "");
-    s += fmt::format("{:<12} {:>12} {:>12}\n", "undershoot", pc(m.undershoot_pct), co ? pc(c.undershoot_pct) : "");
-    s += fmt::format("{:<12} {:>12} {:>12}\n", "settling", t(m.settling), co ? t(c.settling) : "");
-    s += fmt::format("{:<12} {:>12}\n", "GM", format_value(Quantity::gm, w.nominal.gm_db));
-    s += fmt::format("{:<12} {:>12}\n", "PM", format_value(Quantity::pm, w.nominal.pm_deg));
+    auto row = [&](const char* name, const std::string& a, const std::string& b, const std::string& x) {
+      s += fmt::format("{:<12} {:>18} {:>12}{}\n", name, a, co ? x : "", robust ? fmt::format(" {:>12}", b) : "");
+    };
+    row("", fmt::format("model ({})", to_string(spec.response)), "worst case", "co-sim");
+    row("rise", t(m.rise), t(wc.rise), t(c.rise));
+    row("t_sw", t(m.t_sw), t(wc.t_sw), t(c.t_sw));
+    row("overshoot", pc(m.overshoot_pct), pc(wc.overshoot_pct), pc(c.overshoot_pct));
+    row("undershoot", pc(m.undershoot_pct), pc(wc.undershoot_pct), pc(c.undershoot_pct));
+    row("settling", t(m.settling), t(wc.settling), t(c.settling));
+    row("GM", format_value(Quantity::gm, w.nominal.gm_db), format_value(Quantity::gm, w.worst.gm_db), "");
+    row("PM", format_value(Quantity::pm, w.nominal.pm_deg), format_value(Quantity::pm, w.worst.pm_deg), "");
   }
   for (const auto& r : res.robust)
-    s += fmt::format("robust {}: asked {}..{} {}, stable {}{}..{}{} {}\n", r.name, fmt::format("{:.4g}", r.asked_lo),
-                     fmt::format("{:.4g}", r.asked_hi), r.unit, r.lo_capped ? "<=" : "", fmt::format("{:.4g}", r.stable_lo),
-                     r.hi_capped ? ">=" : "", fmt::format("{:.4g}", r.stable_hi), r.unit);
+    s += fmt::format("robust {}: asked {:.0f}..{:.0f} %, stable {}{:.1f}..{}{:.1f} % of the nominal {:.4g} {} "
+                     "(the others nominal)\n",
+                     r.name, 100 * r.asked_lo / r.nominal, 100 * r.asked_hi / r.nominal, r.lo_capped ? "<=" : "",
+                     100 * r.stable_lo / r.nominal, r.hi_capped ? ">=" : "", 100 * r.stable_hi / r.nominal, r.nominal,
+                     r.unit);
   if (res.box_points)
     s += fmt::format("box check: {} of {} grid points unstable\n", res.box_unstable, res.box_points);
   for (const auto& wmsg : res.verification.warnings) s += "warning: " + wmsg + "\n";

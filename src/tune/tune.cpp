@@ -990,7 +990,7 @@ Result tune(const Config& cfg, const Spec& spec, const Options& opt) {
     for (const auto& s : base_samples) {
       Sample c;
       c.values = s.values;
-      c.ev = std::make_unique<analysis::LoopEvaluator>(*s.ev);
+      c.ev = evaluator_at(cfg, box, s.values);  // its own buffers (no copy of a cached evaluator)
       samples.push_back(std::move(c));
     }
     res.families.push_back(tune_family(cfg, spec, opt, opt.families[i], i, samples, box, check));
