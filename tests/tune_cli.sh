@@ -28,6 +28,13 @@ bad robust-order "--robust 'm=150%:50%': expected lo < hi" --config "$C" --targe
 bad missing-config "cannot open file" --config "$tmp/none.json" --target rise=250us
 bad twice "rise is already limited" --target rise=250us --target rise=300us
 bad unknown-flag "--bogus" --target rise=250us --bogus
+bad emit-proc "/proc/x/piezo_ctrl.h: cannot create folder /proc/x" --config "$src/configs/default.json" --target rise=250us --emit-c /proc/x
+"$tune" --target rise=250us --plot >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -eq 1 ] && [ "$(wc -l <"$tmp/e")" -eq 1 ] && grep -qF -- "--plot: draws into the --out folder" "$tmp/e"; then
+  echo "ok   plot-without-out: $(cat "$tmp/e")"; else echo "FAIL plot-without-out: rc=$rc $(cat "$tmp/e")"; fail=1; fi
+"$tune" --config "$src/configs/default.json" --target rise=250us --out /proc/x/y >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -eq 1 ] && [ "$(wc -l <"$tmp/e")" -eq 1 ] && grep -qF "/proc/x/y/tuned.json: cannot create folder /proc/x" "$tmp/e"; then
+  echo "ok   out-proc: $(cat "$tmp/e")"; else echo "FAIL out-proc: rc=$rc $(cat "$tmp/e")"; fail=1; fi
 
 # An infeasible spec: exit 4, which targets, the compromise written and marked.
 "$tune" --config "$C" --target rise=50us --target undershoot=10% --filter notch --no-verify --out "$tmp/inf" >"$tmp/inf.txt" 2>"$tmp/inf.err"; rc=$?; inf_rc=$rc

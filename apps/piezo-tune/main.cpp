@@ -51,6 +51,7 @@ int run(const Args& a) {
       throw std::invalid_argument(fmt::format("--objective: {}", e.what()));
     }
     spec.response = tune::parse_response(a.response);
+    if (a.plot && a.out.empty()) throw std::invalid_argument("--plot: draws into the --out folder; give --out DIR");
     spec.validate();
     tune::Options opt;
     opt.families = tune::parse_families(a.filter);
@@ -159,7 +160,8 @@ int main(int argc, char** argv) {
   app.add_option("--config", a.config, "scenario JSON to tune")->capture_default_str();
   app.add_option("--set", a.sets, "change a scenario value first, e.g. --set m=0.5kg");
   app.add_option("--target", a.targets,
-                 "a limit: rise, t_sw, overshoot, undershoot, settling (upper limits), e.g. rise=250us, undershoot=10%");
+                 "a limit NAME=VALUE: rise, t_sw, overshoot, undershoot, settling, peak_s (upper limits); gm, pm, "
+                 "bandwidth (lower limits); e.g. rise=250us, undershoot=10%, gm=6dB");
   app.add_option("--min-gm", a.min_gm, "lower limit of the gain margin, e.g. 6dB");
   app.add_option("--min-pm", a.min_pm, "lower limit of the phase margin, e.g. 40deg");
   app.add_option("--min-bandwidth", a.min_bw, "lower limit of the closed-loop bandwidth, e.g. 1500Hz");
@@ -188,10 +190,11 @@ int main(int argc, char** argv) {
       "  piezo-tune --target rise=250us\n"
       "  piezo-tune --config configs/dissertation/table4.3-notch.json --filter notch --target rise=250us "
       "--target undershoot=10% --out out/tune\n"
-      "  piezo-tune --config configs/dissertation/table4.3-notch.json --filter notch --target rise=400us "
-      "--robust m=50%:150% --robust k=50%:150% --out out/robust\n"
-      "  piezo-tune --config configs/dissertation/ch6-tail140us-notch.json --filter notch --target rise=300us "
-      "--response reference --emit-c out/mcu\n"
+      "  piezo-tune --config configs/dissertation/table4.3-notch.json --filter notch --target rise=1ms "
+      "--target undershoot=10% --robust m=50%:150% --robust k=50%:150% --out out/robust\n"
+      "  piezo-tune --config configs/dissertation/ch6-tail140us-notch.json --filter notch --target t_sw=400us "
+      "--target undershoot=10% --response reference --emit-c out/mcu\n"
+      "  piezo-tune --target rise=300us --min-gm 6dB --min-pm 40deg --max-peak-s 6dB --objective undershoot\n"
       "Exit codes: 0 every target met, 1 bad input or usage, 4 the spec cannot be met (the best compromise is "
       "reported and written).");
   int exit_code = 0;
