@@ -115,7 +115,7 @@ std::string unit_of(Quantity q) {
 
 std::string format_value(Quantity q, double v) {
   if (std::isnan(v)) return "undefined";
-  if (std::isinf(v)) return v > 0 ? "unbounded" : "-unbounded";
+  if (std::isinf(v)) return time_domain(q) ? "not within the response window" : v > 0 ? "unbounded" : "-unbounded";
   const std::string u = unit_of(q);
   if (u == "s" || u == "Hz") return units::format(v, u, 3);
   return fmt::format("{:.3g} {}", v, u);

@@ -623,10 +623,9 @@ class Problem {
       e.c[k + 1] = c;
       if (!t.met(v)) e.violation += std::max(c, 1e-12);
     }
-    e.objective = value_of(e.worst, spec_.objective, spec_.response);
-    if (!std::isfinite(e.objective)) e.objective = 1e6;  // never settles / reaches: worst possible
+    e.objective = value_of(e.worst, spec_.objective, spec_.response);  // +inf: never settles / reaches
     e.score = spec_.objective == Quantity::settling ? smooth : e.objective;
-    if (!std::isfinite(e.score)) e.score = 1e6;
+    if (!std::isfinite(e.score)) e.score = 1e6;  // NLopt needs a finite value: the worst possible
     return e;
   }
 
