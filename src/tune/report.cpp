@@ -151,7 +151,10 @@ std::string summary_text(const Spec& spec, const Result& res) {
     auto t = [](double v) { return format_value(Quantity::rise, std::isnan(v) ? INFINITY : v); };
     auto pc = [](double v) { return fmt::format("{:.1f} %", v); };
     auto row = [&](const char* name, const std::string& a, const std::string& b, const std::string& x) {
-      s += fmt::format("{:<12} {:>18} {:>12}{}\n", name, a, co ? x : "", robust ? fmt::format(" {:>12}", b) : "");
+      std::string line = fmt::format("{:<12} {:>18}{}{}", name, a, co ? fmt::format(" {:>12}", x) : "",
+                                     robust ? fmt::format(" {:>12}", b) : "");
+      while (!line.empty() && line.back() == ' ') line.pop_back();
+      s += line + "\n";
     };
     row("", fmt::format("model ({})", to_string(spec.response)), "worst case", "co-sim");
     row("rise", t(m.rise), t(wc.rise), t(c.rise));
