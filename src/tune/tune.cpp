@@ -909,6 +909,8 @@ void rank_and_explain(Result& res, const Spec& spec) {
       else
         f.reason = fmt::format("{}: meets every target but its {} is {}, worse than {}'s {}", name, obj, val,
                                to_string(w.family), format_value(spec.objective, w.objective));
+      f.reason += fmt::format(" (GM {}, PM {})", format_value(Quantity::gm, f.worst.gm_db),
+                              format_value(Quantity::pm, f.worst.pm_deg));
     } else {
       f.reason = fmt::format("{}: cannot meet {}", name, words_targets(f.targets, true));
       bool speed = false, margin = false;
