@@ -59,6 +59,9 @@ add_library(piezo
   sweep/sweep.cpp
   identify/measurement.cpp
   identify/identify.cpp
+  tune/spec.cpp
+  tune/tune.cpp
+  tune/report.cpp
   io/atomic_file.cpp
   io/input_file.cpp
   io/output_set.cpp

@@ -3,7 +3,7 @@
 # it is, the loading-curve estimate on a synthetic ramp, and every class of bad input (one line on
 # stderr, exit 1, nothing written).
 set -u
-fit=$1; sim=$2; src=$3; tmp=$(mktemp -d); fail=0
+fit=$1; sim=$2; src=$3; tune=${4:-}; tmp=$(mktemp -d); fail=0
 cap="$src/../shared/data/scope/ppa40l-415g-tail150us.keysight.csv"
 
 # --- a fit, its outputs, and piezo-sim on the fitted scenario
@@ -17,6 +17,14 @@ else echo "FAIL fit: rc=$rc k=$k $(cat "$tmp/fit.err") $(ls -A "$tmp/fit" 2>/dev
 if [ $rc -eq 0 ] && [ -s "$tmp/run/trace.csv" ]; then echo "ok   piezo-sim run fitted.json"; else echo "FAIL piezo-sim run fitted.json: rc=$rc $(cat "$tmp/run.err")"; fail=1; fi
 "$sim" analyze "$tmp/fit/fitted.json" --json >/dev/null 2>"$tmp/an.err"; rc=$?
 if [ $rc -eq 0 ]; then echo "ok   piezo-sim analyze fitted.json (stable)"; else echo "FAIL piezo-sim analyze fitted.json: rc=$rc $(cat "$tmp/an.err")"; fail=1; fi
+
+# --- capture -> fit -> tune -> simulate: piezo-tune takes fitted.json as its --config
+if [ -n "$tune" ]; then
+  "$tune" --config "$tmp/fit/fitted.json" --filter notch --target rise=300us --target undershoot=10% --out "$tmp/tune" >"$tmp/tune.out" 2>"$tmp/tune.err"; rc=$?
+  "$sim" run "$tmp/tune/tuned.json" --out "$tmp/run2" >/dev/null 2>"$tmp/run2.err"; rc2=$?
+  if [ $rc -eq 0 ] && [ $rc2 -eq 0 ] && [ -s "$tmp/run2/trace.csv" ]; then echo "ok   fit -> tune -> piezo-sim run"
+  else echo "FAIL fit -> tune -> run: tune rc=$rc run rc=$rc2 $(tail -3 "$tmp/tune.out") $(cat "$tmp/tune.err" "$tmp/run2.err")"; fail=1; fi
+fi
 
 # --- loading curve: x = (T/k) V on a slow ramp 0 -> 150 V, T = 27 N/V, k = 90 N/um, 8 mV/um
 awk 'BEGIN{print "time_s,v_piezo,v_sensor"; for(i=0;i<=1000;i++){t=i*1e-3; v=0.15*i; printf "%.6g,%.6g,%.9g\n", t, v, 8e3*27/90e6*v}}' >"$tmp/ramp.csv"
