@@ -14,6 +14,18 @@
 namespace {
 const std::string kConfig = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch5-case2-notch.json";
 
+// Largest |x - x_exact| over the trace, as a fraction of the stroke, against the exact path on
+// the same scenario.
+double error_vs_exact(const piezo::Config& cf, const piezo::sim::SimResult& r) {
+  auto opt = cf.sim;
+  opt.integrator = piezo::sim::IntegratorKind::exact;
+  const auto ex = piezo::sim::simulate(cf.scenario, opt);
+  double e = 0.0;
+  for (std::size_t i = 0; i < std::min(ex.trace.size(), r.trace.size()); ++i)
+    e = std::max(e, std::fabs(ex.trace.x[i] - r.trace.x[i]));
+  return e / cf.scenario.actuator.stroke;
+}
+
 void run(benchmark::State& state, const std::vector<std::string>& sets) {
   const auto sc = piezo::io::load_config(kConfig, sets);
   piezo::sim::SimResult r;  // reused across iterations, as tune/sweep loops do
@@ -21,14 +33,32 @@ void run(benchmark::State& state, const std::vector<std::string>& sets) {
     piezo::sim::simulate(sc.scenario, sc.sim, r);
     benchmark::DoNotOptimize(r.metrics.data());
   }
-  state.counters["steps"] = static_cast<double>(r.stats.integrator.steps);
-  state.counters["restarts"] = static_cast<double>(r.stats.integrator.restarts);
+  const auto& is = r.stats.integrator;
+  state.counters["steps"] = static_cast<double>(is.steps);
+  state.counters["restarts"] = static_cast<double>(is.restarts);
+  state.counters["rhs"] = static_cast<double>(is.rhs_evals);
+  state.counters["jac"] = static_cast<double>(is.jac_evals);
+  state.counters["lu"] = static_cast<double>(is.lin_setups);
+  state.counters["err_fails"] = static_cast<double>(is.error_test_fails);
   state.counters["t_sw_us"] = r.metrics.at(1).t_sw * 1e6;
+  state.counters["cvode_segments"] = static_cast<double>(r.stats.segments_cvode);
+  if (sc.sim.integrator != piezo::sim::IntegratorKind::exact) state.counters["err_vs_exact"] = error_vs_exact(sc, r);
 }
 
 void Case2NotchCvode(benchmark::State& s) { run(s, {}); }
 void Case2NotchExactZoh(benchmark::State& s) { run(s, {"simulation.integrator=exact"}); }
 void Case2NotchCvodeRtol1e4(benchmark::State& s) { run(s, {"simulation.rtol=1e-4", "simulation.atol=1e-6"}); }
+// The same loop with ideal converters: linear, so the exact path is the reference and
+// err_vs_exact is CVODE's own error (as a fraction of the stroke; the goal is < 1e-6).
+void Case2NotchLinearCvode(benchmark::State& s) { run(s, {"chain.adc.bits=0", "chain.dac.bits=0"}); }
+void Case2NotchAuto(benchmark::State& s) { run(s, {"simulation.integrator=auto"}); }
+// A CVODE run that reaches the accuracy (err_vs_exact < 1e-6 of the stroke).
+void Case2NotchLinearCvodeRtol1e7(benchmark::State& s) {
+  run(s, {"chain.adc.bits=0", "chain.dac.bits=0", "simulation.rtol=1e-7", "simulation.atol=1e-9"});
+}
+void Case2NotchLinearExact(benchmark::State& s) {
+  run(s, {"chain.adc.bits=0", "chain.dac.bits=0", "simulation.integrator=exact"});
+}
 void Case2NotchComputationDelayExact(benchmark::State& s) {
   run(s, {"simulation.integrator=exact", "controller.computation_delay=7.74us"});
 }
@@ -75,6 +105,10 @@ void Drive10ms25kSamplesCvode(benchmark::State& s) { driven(s, piezo::sim::Integ
 BENCHMARK(Case2NotchCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchCvodeRtol1e4)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchExactZoh)->Unit(benchmark::kMillisecond);
+BENCHMARK(Case2NotchLinearCvode)->Unit(benchmark::kMillisecond);
+BENCHMARK(Case2NotchLinearCvodeRtol1e7)->Unit(benchmark::kMillisecond);
+BENCHMARK(Case2NotchLinearExact)->Unit(benchmark::kMillisecond);
+BENCHMARK(Case2NotchAuto)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchComputationDelayExact)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchFreshResult)->Unit(benchmark::kMillisecond);
 BENCHMARK(Drive10ms25kSamplesExact)->Unit(benchmark::kMicrosecond);

@@ -102,9 +102,10 @@ check_analyze points-flag "--points: expected <= 100000, got 1000000" "$d/table4
 if [ $rc -eq 1 ]; then echo "FAIL proper-regrouped: $(cat "$tmp/e")"; fail=1; else echo "ok   proper-regrouped: exit $rc"; fi
 
 # A CVODE failure stops the run (exit 2) with the flag's name; under the sanitizer job a leak of
-# that name (CVodeGetReturnFlagName's malloc'd string) would fail the run at exit.
-"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 >/dev/null 2>"$tmp/e"; rc=$?
-if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 4.002e-05 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
+# that name (CVodeGetReturnFlagName's malloc'd string) would fail the run at exit. (Tight
+# tolerances: at the defaults CVODE needs fewer than 10 steps between two outputs.)
+"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 --set simulation.rtol=1e-10 --set simulation.atol=1e-12 >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 4.00504214e-05 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
   echo "FAIL cvode-failure: rc=$rc $(cat "$tmp/e")"; fail=1
 else echo "ok   cvode-failure: $(cat "$tmp/e")"; fi
 

@@ -198,3 +198,65 @@ TEST(Sim, ExplicitOptionsOverrideTheScenarios) {
   opt.max_order = 7;
   EXPECT_THROW(simulate(sc, opt, r), std::invalid_argument);
 }
+
+namespace {
+// The ch. 5 open-loop release with a 20 us tail, shortened to 3 ms: the sink limit (25 A) is
+// active for a while after the release at 2 ms (ch. 7.3.1, Fig. 7.4).
+const std::vector<std::string> kLimited = {"reference.t_tail=20us", "reference.t_lead=1ms", "reference.t_hold=1ms",
+                                           "simulation.t_end=3ms", "chain.adc.bits=0", "chain.dac.bits=0"};
+
+// Times of the output rows where the trace enters or leaves the limit (|I| at the limit).
+std::vector<double> limit_edges(const piezo::sim::Trace& tr, double limit) {
+  std::vector<double> e;
+  bool at = false;
+  for (size_t i = 0; i < tr.size(); ++i) {
+    const bool now = std::fabs(tr.i[i] + limit) < 1e-9;
+    if (now != at) e.push_back(tr.t[i]);
+    at = now;
+  }
+  return e;
+}
+}  // namespace
+
+TEST(Sim, CvodeLimitCornersMatchAFineFixedStepReference) {
+  // Issue 12, item 5: CVODE locates the sink-limit crossings as roots (a restart at each corner);
+  // the reference is RK4 with a 5 ns fixed step and the clamp inside the right-hand side. The
+  // corners land within one 1 us output step and the travel agrees to 1e-4 of the stroke.
+  const auto cv_cf = load_config(cfg("dissertation/ch5-case2-open.json"), kLimited);
+  const auto rk_cf = load_config(cfg("dissertation/ch5-case2-open.json"),
+                                 with(kLimited, {"simulation.integrator=rk4", "simulation.max_step=5ns"}));
+  const auto cv = run_config(cv_cf), rk = run_config(rk_cf);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(rk.status, piezo::sim::Status::ok) << rk.message;
+  ASSERT_EQ(cv.trace.size(), rk.trace.size());
+  EXPECT_GE(cv.stats.integrator.limit_corners, 2);  // into the limit and out of it
+  const auto ec = limit_edges(cv.trace, 25.0), er = limit_edges(rk.trace, 25.0);
+  ASSERT_GE(er.size(), 2u);
+  ASSERT_EQ(ec.size(), er.size());
+  for (size_t i = 0; i < ec.size(); ++i) EXPECT_LE(std::fabs(ec[i] - er[i]), 1e-6 + 1e-12) << "edge " << i;
+  EXPECT_LT(max_sample_diff(cv.trace, rk.trace, 1), 1e-4 * cv_cf.scenario.actuator.stroke);
+  const double i_min = *std::min_element(cv.trace.i.begin(), cv.trace.i.end());
+  EXPECT_NEAR(i_min, -25.0, 1e-9);
+}
+
+TEST(Sim, ExactPathRefusesWhereALimitBecomesActiveAndAutoHandsOver) {
+  const auto ex = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), with(kLimited, {"simulation.integrator=exact"})));
+  EXPECT_EQ(ex.status, piezo::sim::Status::refused);
+  EXPECT_NE(ex.message.find("current limit becomes active at t = 2"), std::string::npos) << ex.message;
+  // auto: exact before the release, CVODE through the limited stretch, exact again afterwards;
+  // the travel equals CVODE's (same tolerances) to 1e-5 of the stroke.
+  const auto au_cf = load_config(cfg("dissertation/ch5-case2-open.json"), with(kLimited, {"simulation.integrator=auto"}));
+  const auto au = run_config(au_cf);
+  const auto cv = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), kLimited));
+  ASSERT_EQ(au.status, piezo::sim::Status::ok) << au.message;
+  EXPECT_GE(au.stats.handovers, 1);
+  EXPECT_GT(au.stats.segments_exact, 10 * au.stats.segments_cvode);
+  EXPECT_GT(au.stats.segments_cvode, 0);
+  EXPECT_LT(max_sample_diff(au.trace, cv.trace, 1), 1e-5 * au_cf.scenario.actuator.stroke);
+  EXPECT_EQ(au.stats.current_limited, cv.stats.current_limited);
+  // Without a limit, auto is the exact path, bit for bit.
+  const auto lin_au = run_config(load_config(cfg("default.json"), with(kLinear, {"simulation.integrator=auto"})));
+  const auto lin_ex = run_config(load_config(cfg("default.json"), with(kLinear, {"simulation.integrator=exact"})));
+  EXPECT_EQ(lin_au.stats.segments_cvode, 0);
+  EXPECT_EQ(max_sample_diff(lin_au.trace, lin_ex.trace, 1), 0.0);
+}

@@ -55,7 +55,7 @@ int run(const RunArgs& a) {
       io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
       if (!a.json) std::printf("wrote %s\n", png.c_str());
     }
-    if (r.status == sim::Status::diverged) {
+    if (r.status != sim::Status::ok) {
       std::fprintf(stderr, "piezo-sim: %s: %s\n", a.config.c_str(), r.message.c_str());
       return 2;
     }

@@ -498,9 +498,9 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
     return;
   }
   if (pattern == "simulation.integrator") {
-    if (text == "cvode") c.sim.integrator = sim::IntegratorKind::cvode;
-    else if (text == "exact") c.sim.integrator = sim::IntegratorKind::exact;
-    else throw std::invalid_argument(fmt::format("simulation.integrator: expected \"cvode\" or \"exact\", got \"{}\"", text));
+    if (!sim::integrator_from_name(text, c.sim.integrator))
+      throw std::invalid_argument(
+          fmt::format("simulation.integrator: expected \"cvode\", \"exact\" or \"auto\", got \"{}\"", text));
     return;
   }
   if (pattern == "analysis.discretize") {

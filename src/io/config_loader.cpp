@@ -546,7 +546,7 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     const json& s = d["simulation"];
     cfg.sim.t_end = num(s, "t_end", cfg.sim.t_end);
     cfg.sim.output_dt = num(s, "output_dt", cfg.sim.output_dt);
-    cfg.sim.integrator = s.value("integrator", "cvode") == "exact" ? IntegratorKind::exact : IntegratorKind::cvode;
+    sim::integrator_from_name(s.value("integrator", "cvode"), cfg.sim.integrator);  // the schema checked the name
     cfg.sim.rtol = num(s, "rtol", cfg.sim.rtol);
     cfg.sim.atol = num(s, "atol", cfg.sim.atol);
     cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);

@@ -137,7 +137,7 @@ json config_to_json(const Config& c, const std::string& target_dir) {
 
   const auto& s = c.sim;
   j["simulation"] = {{"t_end", s.t_end}, {"output_dt", s.output_dt},
-                     {"integrator", s.integrator == sim::IntegratorKind::exact ? "exact" : "cvode"},
+                     {"integrator", sim::integrator_name(s.integrator)},
                      {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps}, {"max_step", s.max_step},
                      {"max_order", s.max_order}, {"initial_step", s.initial_step},
                      {"divergence_factor", s.divergence_factor}};

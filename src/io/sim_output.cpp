@@ -19,14 +19,18 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
   const Scenario& sc = cfg.scenario;
   json j;
   j["scenario"] = sc.name;
-  j["status"] = r.status == sim::Status::ok ? "ok" : "diverged";
+  j["status"] = r.status == sim::Status::ok ? "ok" : r.status == sim::Status::refused ? "refused" : "diverged";
   j["message"] = r.message;
   j["warnings"] = r.warnings;
   j["moves"] = json::array();
   for (const auto& m : r.metrics) j["moves"].push_back(to_json(m));
   const auto& s = r.stats;
   j["stats"] = {{"samples", s.samples},
-                {"integrator", cfg.sim.integrator == IntegratorKind::exact ? "exact" : "cvode"},
+                {"integrator", sim::integrator_name(cfg.sim.integrator)},
+                {"segments_exact", s.segments_exact},
+                {"segments_cvode", s.segments_cvode},
+                {"handovers", s.handovers},
+                {"limit_corners", s.integrator.limit_corners},
                 {"steps", s.integrator.steps},
                 {"rhs_evals", s.integrator.rhs_evals},
                 {"jac_evals", s.integrator.jac_evals},
@@ -63,7 +67,7 @@ void write_trace_csv(const std::string& path, const sim::Trace& tr) {
 }
 
 std::string metrics_table(const sim::SimResult& r, const Scenario& sc) {
-  std::string s = fmt::format("{}: {}{}\n", sc.name, r.status == sim::Status::ok ? "ok" : "DIVERGED",
+  std::string s = fmt::format("{}: {}{}\n", sc.name, r.status == sim::Status::ok ? "ok" : r.status == sim::Status::refused ? "REFUSED" : "DIVERGED",
                               r.message.empty() ? "" : " - " + r.message);
   auto f = [](double v, const char* unit) { return std::isfinite(v) ? units::format(v, unit, 3) : std::string("-"); };
   s += fmt::format("{:>4} {:>10} {:>16} {:>10} {:>10} {:>8} {:>8} {:>10} {:>9} {:>9}\n", "move", "t_start", "from -> to",

@@ -85,7 +85,7 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
     if (next_is_break) t_stop = breaks[ib];
     const Held h = split ? cur.at(t) : hout;  // split: one segment, V(s) = v + v_slope (s - t)
     // Restart where the input may jump: the start, every held sample, every force breakpoint.
-    integ.reset(t, y, h, t_stop, first || split || at_break);
+    integ.reset(t, y, h, t_stop, first || split || at_break ? Jump::other : Jump::none);
     first = false;
     at_break = next_is_break;
     try {
@@ -106,7 +106,14 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
 }
 
 std::unique_ptr<Integrator> make_integrator(const Plant& plant, const Scenario& sc, const SimOptions& opt) {
-  return opt.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, opt);
+  // A drive imposes the voltage (no current limit): auto is the exact path.
+  switch (opt.integrator) {
+    case IntegratorKind::exact:
+    case IntegratorKind::auto_: return make_exact(plant, sc);
+    case IntegratorKind::rk4: return make_fixed_rk4(plant, opt.max_step);
+    case IntegratorKind::cvode: break;
+  }
+  return make_cvode(plant, opt);
 }
 
 void check_times(std::span<const double> t_out) {
@@ -138,7 +145,7 @@ void run_driven(const Scenario& sc, const Drive& drive, std::span<const double> 
   const double i_hi = sc.chain.amp.i_source_max > 0.0 ? sc.chain.amp.i_source_max : HUGE_VAL;
   const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
   const auto& d = plant.description();
-  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact, drive, t_out,
+  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_, drive, t_out,
                                      [&](std::size_t k, double t, const State& y, const Held& h) {
                                        const InputVector u = plant.input(t, h);
                                        res.x[k] = y[kPos];
@@ -208,7 +215,7 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
   const auto& d = plant.description();
   long over = 0;
-  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact, drive, t_out,
+  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_, drive, t_out,
                                      [&](std::size_t, double t, const State& y, const Held& h) {
                                        const pl::InputVector u = plant.input(t, h);
                                        const pl::OutputVector o = d.outputs(y, u);

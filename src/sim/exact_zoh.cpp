@@ -20,7 +20,7 @@ class ExactZoh final : public Integrator {
     B_ = plant.description().B;
   }
 
-  void reset(double t, const State& y, const Held& h, double, bool) override {
+  void reset(double t, const State& y, const Held& h, double, Jump) override {
     t_ = t;
     y_ = y;
     held_ = h;

@@ -14,26 +14,49 @@ namespace piezo::sim {
 
 struct IntegratorStats {
   long steps = 0, rhs_evals = 0, jac_evals = 0, error_test_fails = 0, restarts = 0;
+  long lin_setups = 0;  ///< linear-solver setups (LU factorisations of I - gamma J)
+  long limit_corners = 0;  ///< amplifier current-limit crossings located by root finding
+};
+
+/// What happened at t when the integrator is reset.
+enum class Jump {
+  none,    ///< nothing: the right-hand side continues unchanged (a new stop time only)
+  target,  ///< only the held amplifier target V changed; the amplifier output V_amp is continuous
+  other,   ///< any other discontinuity (the start, a force breakpoint, the base vibration's start,
+           ///< a held drive sample): multistep history must be dropped
 };
 
 class Integrator {
  public:
   virtual ~Integrator() = default;
-  /// Continue from (t, y) with the held input h, never stepping beyond t_stop. `restart` says the
-  /// input or the state jumped at t (a real discontinuity): multistep history must be dropped.
-  /// Without it the integrator may keep its history, since the right-hand side is continuous.
-  virtual void reset(double t, const State& y, const Held& h, double t_stop, bool restart) = 0;
+  /// Continue from (t, y) with the held input h, never stepping beyond t_stop. `jump` says what
+  /// changed at t; with Jump::none the integrator keeps its history (the right-hand side is
+  /// continuous), with Jump::other it drops it. CVODE restarts at Jump::target too (see
+  /// make_cvode); the exact path needs no history.
+  virtual void reset(double t, const State& y, const Held& h, double t_stop, Jump jump) = 0;
   /// Integrate to t_out (<= t_stop) and write the state there. Throws std::runtime_error on failure.
   virtual void advance(double t_out, State& y) = 0;
   virtual IntegratorStats stats() const = 0;
 };
 
-/// CVODE BDF, dense direct linear solver, analytic Jacobian (SUNDIALS 6.4).
+/// CVODE BDF, dense direct linear solver, analytic Jacobian (SUNDIALS 6.4), the amplifier's
+/// current limits as root functions (the mode switches at each crossing, CVODE restarts at the
+/// corner). The drive side of the electrical network (the amplifier's first-order stage and
+/// R_damp charging C, without the back-EMF T v) is integrated in closed form over each held
+/// interval: phi' = A_ee phi + B_e V, phi(t0 + s) = phi_inf + e^{A_ee s} (phi(t0) - phi_inf), and
+/// CVODE integrates w = y - P phi, whose right-hand side f(w + P phi) - P phi' carries no
+/// 300 kHz amplifier or 9.6 us RC transient after a DAC change (the change of variables is exact,
+/// also at a current limit). See docs/model.md, "CVODE formulation".
 std::unique_ptr<Integrator> make_cvode(const Plant& plant, const SimOptions& opt);
 /// Exact propagation of the linear description: y(t+h) = Phi y + Gamma u(t) + Ramp (u(t+h) - u(t))
 /// for inputs that are held or ramp linearly over the step (lti::hold_integrals). The current
 /// clamp is not applied (the simulator warns when it would have been active). Throws
 /// std::invalid_argument when the base vibration drives the sensor filter.
 std::unique_ptr<Integrator> make_exact(const Plant& plant, const Scenario& sc);
+
+/// Classical RK4 with the fixed step h (shortened to land on every output and stop time), the
+/// current clamp inside the right-hand side: the slow independent reference for CVODE's limit
+/// corners (simulation.integrator "rk4", step simulation.max_step).
+std::unique_ptr<Integrator> make_fixed_rk4(const Plant& plant, double h);
 
 }  // namespace piezo::sim

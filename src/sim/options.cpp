@@ -16,6 +16,25 @@ std::string bytes_text(double b) {
 }
 }  // namespace
 
+const char* integrator_name(IntegratorKind k) {
+  switch (k) {
+    case IntegratorKind::cvode: return "cvode";
+    case IntegratorKind::exact: return "exact";
+    case IntegratorKind::auto_: return "auto";
+    case IntegratorKind::rk4: return "rk4";
+  }
+  return "cvode";
+}
+
+bool integrator_from_name(const std::string& name, IntegratorKind& k) {
+  for (IntegratorKind c : {IntegratorKind::cvode, IntegratorKind::exact, IntegratorKind::auto_, IntegratorKind::rk4})
+    if (name == integrator_name(c)) {
+      k = c;
+      return true;
+    }
+  return false;
+}
+
 void SimOptions::validate(double sample_time) const {
   if (!(t_end > 0.0 && std::isfinite(t_end))) throw std::invalid_argument("simulation.t_end: expected > 0");
   if (!(output_dt > 0.0 && std::isfinite(output_dt))) throw std::invalid_argument("simulation.output_dt: expected > 0");
@@ -36,6 +55,8 @@ void SimOptions::validate(double sample_time) const {
   if (!(rtol > 0.0) || !(atol > 0.0)) throw std::invalid_argument("simulation.rtol/atol: expected > 0");
   if (max_steps < 1) throw std::invalid_argument("simulation.max_steps: expected >= 1");
   if (!(max_step >= 0.0) || !std::isfinite(max_step)) throw std::invalid_argument("simulation.max_step: expected >= 0 s");
+  if (integrator == IntegratorKind::rk4 && !(max_step > 0.0))
+    throw std::invalid_argument("simulation.max_step: the rk4 reference integrator needs its fixed step (> 0)");
   if (max_order < 0 || max_order > 5) throw std::invalid_argument("simulation.max_order: expected 0 (default) or 1..5");
   if (!(initial_step >= 0.0) || !std::isfinite(initial_step))
     throw std::invalid_argument("simulation.initial_step: expected >= 0 s");

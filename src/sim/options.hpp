@@ -2,12 +2,23 @@
 /// @file options.hpp
 /// Options of one simulation run (Ceres-style: a plain struct checked by validate()).
 
+#include <string>
+
 namespace piezo::sim {
 
 enum class IntegratorKind {
   cvode,  ///< CVODE BDF with the analytic Jacobian: every scenario (current limit, any force)
-  exact,  ///< exact propagation of the linear description (held or ramped inputs): linear chains only
+  exact,  ///< exact propagation of the linear description (held or ramped inputs): linear chains only;
+          ///< a run in which the amplifier's current limit becomes active is refused there
+  auto_,  ///< exact propagation while no current limit is active, CVODE from the start of the
+          ///< interval in which one becomes active until an interval ends with the limits inactive
+  rk4,    ///< classical Runge-Kutta with the fixed step max_step: a slow reference for checks
 };
+
+/// "cvode", "exact", "auto" (the config's simulation.integrator).
+const char* integrator_name(IntegratorKind k);
+/// The kind for a name; false for an unknown one.
+bool integrator_from_name(const std::string& name, IntegratorKind& k);
 
 struct SimOptions {
   double t_end = 40e-3;      ///< [s] end of the run (simulate())

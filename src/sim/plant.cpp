@@ -56,20 +56,41 @@ double Plant::output(int which, double t, const State& y, const Held& h) const {
   return d_.output(which, y, input(t, h));
 }
 
+AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
+  if (!has_current_limit() || d_.at == pl::InputAt::terminals) return AmpMode::free;
+  const double raw = raw_current(y, input(t, h));
+  return raw > i_hi_ ? AmpMode::source : raw < i_lo_ ? AmpMode::sink : AmpMode::free;
+}
+
+void Plant::limit_roots(double t, const State& y, const Held& h, double g[2]) const {
+  const double raw = raw_current(y, input(t, h));
+  g[0] = std::isfinite(i_hi_) ? raw - i_hi_ : -1.0;
+  g[1] = std::isfinite(i_lo_) ? raw - i_lo_ : 1.0;
+}
+
 void Plant::derivatives(double t, const State& y, const Held& h, State& dy) const {
+  derivatives(t, y, h, mode_of(t, y, h), dy);
+}
+
+void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, State& dy) const {
   const InputVector u = input(t, h);
   dy.noalias() = d_.A * y + d_.B * u;
   if (d_.at != pl::InputAt::terminals) {
-    // Vc' carries I_lin/C; replace it by the clipped current with H(q).
+    // Vc' carries I_lin/C; replace it by the limited current or the one with H(q).
     const double lin = d_.output(pl::kOutCurrent, y, u);
-    const double I = std::clamp(raw_current(y, u), i_lo_, i_hi_);
+    const double I = mode == AmpMode::source ? i_hi_ : mode == AmpMode::sink ? i_lo_ : raw_current(y, u);
     dy[kVc] += (I - lin) / p_.C;
   }
 }
 
 void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) const {
+  jacobian(t, y, h, mode_of(t, y, h), J);
+}
+
+void Plant::jacobian(double, const State&, const Held&, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
-  if (current_limited(t, y, h)) J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 while clipped
+  if (mode != AmpMode::free && d_.at != pl::InputAt::terminals)
+    J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a limit
   // (A hysteresis model adds -dH/dq (C, T) / (R C) to the Vc row here; H = 0 has none.)
 }
 

@@ -42,6 +42,11 @@ struct Held {
   const Drive* drive = nullptr;
 };
 
+/// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
+/// +i_source_max, sink limit -i_sink_max). In `source` / `sink` the actuator current is the
+/// limit; in `free` it is the linear (V_amp - H - Vc)/R.
+enum class AmpMode { free, source, sink };
+
 class Plant {
  public:
   /// `at`: amplifier_target for the digital loop; amplifier_output / terminals for a drive. The
@@ -59,10 +64,21 @@ class Plant {
   /// Input vector [V, F, 1, x_base] at t.
   InputVector input(double t, const Held& h) const { return piezo::plant::input(voltage(t, h), force(t), base(t, h)); }
 
-  /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2).
+  /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2); the mode is the one
+  /// the state is in (mode_of).
   void derivatives(double t, const State& y, const Held& h, State& dy) const;
+  /// The same in a given mode (integrators that locate the limit crossings with root functions
+  /// keep the mode fixed between two crossings, so the right-hand side is smooth in each).
+  void derivatives(double t, const State& y, const Held& h, AmpMode mode, State& dy) const;
   /// Analytic Jacobian d(dy/dt)/dy: A, with the Vc row's current terms removed while clamped.
   void jacobian(double t, const State& y, const Held& h, StateMatrix& J) const;
+  void jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const;
+  /// The mode the clamp puts the state in.
+  AmpMode mode_of(double t, const State& y, const Held& h) const;
+  /// Root functions of the limit crossings: g[0] = I_raw - i_source_max, g[1] = I_raw + i_sink_max
+  /// (I_raw: the current the amplifier would deliver unlimited); an infinite limit gives a
+  /// constant of fixed sign. The mode changes where one of them crosses zero.
+  void limit_roots(double t, const State& y, const Held& h, double g[2]) const;
 
   /// Actuator current: the description's (V_amp - H - Vc)/R clipped to the amplifier's limits,
   /// or T v + C dV/dt at the terminals.

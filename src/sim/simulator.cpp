@@ -115,7 +115,15 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     return;
   }
   const Plant plant(sc);
-  auto integ = opt.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, opt);
+  const IntegratorKind kind = opt.integrator;
+  // auto: both; the exact path while no current limit is active (checked at every output row and
+  // every stop), CVODE from the start of an interval in which one becomes active.
+  std::unique_ptr<Integrator> exact = kind != IntegratorKind::cvode ? make_exact(plant, sc) : nullptr;
+  std::unique_ptr<Integrator> cvode = kind == IntegratorKind::rk4     ? make_fixed_rk4(plant, opt.max_step)
+                                      : kind != IntegratorKind::exact ? make_cvode(plant, opt)
+                                                                      : nullptr;
+  const bool check_limits = (kind == IntegratorKind::exact || kind == IntegratorKind::auto_) && plant.has_current_limit();
+  bool on_cvode = kind == IntegratorKind::cvode || kind == IntegratorKind::rk4, cvode_fresh = true;
   DigitalLoop loop(sc, plant);
 
   const double Ts = sc.controller.sample_time();
@@ -212,7 +220,9 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         held.v = pending;
         t_pending = HUGE_VAL;
       }
-      const bool restart = at_break || held.v != last.v || held.base_t0 != last.base_t0;
+      const Jump jump = at_break || held.base_t0 != last.base_t0 || std::isnan(last.v) ? Jump::other
+                        : held.v != last.v                                            ? Jump::target
+                                                                                      : Jump::none;
       last = held;
       while (ib < breaks.size() && breaks[ib] <= t_seg + eps_t) ++ib;
       double t_stop = t_next;
@@ -225,16 +235,54 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         t_stop = t_pending;
         at_break = false;
       }
-      integ->reset(t_seg, y, held, t_stop, restart);
-      try {
+      // One segment [t_seg, t_stop]: outputs on the grid, then the stop. Returns the first time
+      // at which the exact path finds a current limit active (then nothing of it is recorded
+      // beyond that row), or a negative value.
+      auto segment = [&](Integrator& in, Jump j, bool check) -> double {
+        in.reset(t_seg, y, held, t_stop, j);
+        if (check && plant.current_limited(t_seg, y, held)) return t_seg;
         for (;;) {
           const double t_o = static_cast<double>(k_out) * dt;
           if (t_o >= t_stop - eps_t || t_o > t_end + eps_t) break;
-          integ->advance(t_o, y);
+          in.advance(t_o, y);
+          if (check && plant.current_limited(t_o, y, held)) return t_o;
           record(t_o, y);
           ++k_out;
         }
-        integ->advance(t_stop, y);
+        in.advance(t_stop, y);
+        if (check && plant.current_limited(t_stop, y, held)) return t_stop;
+        return -1.0;
+      };
+      try {
+        if (!on_cvode) {
+          const State y0 = y;
+          const long k0 = k_out;
+          const std::size_t rows0 = res.trace.size();
+          const double t_hit = segment(*exact, jump, check_limits);
+          ++res.stats.segments_exact;
+          if (t_hit >= 0.0 && kind == IntegratorKind::exact) {
+            res.status = Status::refused;
+            res.message = fmt::format(
+                "the amplifier current limit becomes active at t = {}; the exact path cannot follow it "
+                "(simulation.integrator: cvode or auto)",
+                units::format(t_hit, "s"));
+            failed = true;
+          } else if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
+            y = y0;
+            k_out = k0;
+            res.trace.truncate(rows0);
+            on_cvode = true;
+            cvode_fresh = true;
+            ++res.stats.handovers;
+          }
+        }
+        if (on_cvode && !failed) {
+          segment(*cvode, cvode_fresh ? Jump::other : jump, false);
+          cvode_fresh = false;
+          ++res.stats.segments_cvode;
+          // auto: back to the exact path once an interval ends with the limits inactive.
+          if (kind == IntegratorKind::auto_ && plant.mode_of(t_stop, y, held) == AmpMode::free) on_cvode = false;
+        }
       } catch (const std::runtime_error& e) {
         res.status = Status::diverged;
         res.message = fmt::format("stopped at t = {}: {}", units::format(t_seg, "s"), e.what());
@@ -255,13 +303,16 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   // Only moves that started within the run are reported.
   std::erase_if(res.moves, [&](const reference::Move& m) { return m.t_start > res.t_end_reached; });
   res.metrics = evaluate_moves(res.trace, res.moves, sc);
-  res.stats.integrator = integ->stats();
-  if (res.stats.current_limited > 0) {
-    if (opt.integrator == IntegratorKind::exact)
-      res.warnings.push_back("the amplifier current limit was exceeded; the exact path ignores it (use cvode)");
-    else
-      res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));
+  for (const auto* in : {exact.get(), cvode.get()}) {
+    if (!in) continue;
+    const IntegratorStats s = in->stats();
+    auto& t = res.stats.integrator;
+    t.steps += s.steps, t.rhs_evals += s.rhs_evals, t.jac_evals += s.jac_evals;
+    t.error_test_fails += s.error_test_fails, t.restarts += s.restarts, t.lin_setups += s.lin_setups;
+    t.limit_corners += s.limit_corners;
   }
+  if (res.stats.current_limited > 0)
+    res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));
   if (res.stats.amp_voltage_limited > 0)
     res.warnings.push_back(fmt::format("amplifier output clipped to its voltage range for {} samples",
                                        res.stats.amp_voltage_limited));

@@ -20,7 +20,11 @@
 
 namespace piezo::sim {
 
-enum class Status { ok, diverged };
+enum class Status {
+  ok,
+  diverged,  ///< the state or the controller grew without bound, or the integrator failed
+  refused,   ///< the integrator cannot follow the scenario from some time on (exact path at a current limit)
+};
 
 struct SimStats {
   long samples = 0;
@@ -28,7 +32,10 @@ struct SimStats {
   long dac_nonlinear = 0;     ///< samples outside the DAC's linear range
   long current_limited = 0;   ///< output rows with the amplifier at a current limit
   long amp_voltage_limited = 0;  ///< samples with the amplifier target clipped
-  IntegratorStats integrator;
+  IntegratorStats integrator;  ///< summed over the integrators used
+  long segments_exact = 0;    ///< integration segments (between events) on the exact path
+  long segments_cvode = 0;    ///< ... and on CVODE (integrator auto: where a limit was active)
+  long handovers = 0;         ///< integrator auto: exact -> CVODE switches
   double wall_s = 0.0;
 };
 

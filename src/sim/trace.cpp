@@ -10,6 +10,10 @@ void Trace::clear() {
   for (auto* c : columns()) c->clear();
 }
 
+void Trace::truncate(std::size_t n) {
+  for (auto* c : columns()) c->resize(n);
+}
+
 const std::vector<std::string>& Trace::names() {
   static const std::vector<std::string> n = {"t_s",     "x_ref_m", "x_m",     "x_travel_m", "v_m_per_s",
                                              "x_sensed_m", "v_sensor_V", "v_adc_V", "u_m",    "v_dac_V",

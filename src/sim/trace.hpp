@@ -27,6 +27,8 @@ struct Trace {
   void reserve(std::size_t n);
   /// Empties every column, keeping the capacity.
   void clear();
+  /// Keeps the first n rows (n <= size()).
+  void truncate(std::size_t n);
   std::size_t size() const { return t.size(); }
   /// Column names with units, in the order columns() returns them.
   static const std::vector<std::string>& names();
