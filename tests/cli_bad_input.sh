@@ -73,8 +73,8 @@ check unit-power-max "unknown unit 'kg^2147483647'" "$C" --set actuator.m=1kg^21
 check unit-power-long "unknown unit 'kg^99999999999'" "$C" --set actuator.m=1kg^99999999999
 check unit-power-min "unknown unit 'kg^-2147483648'" "$C" --set actuator.m=1kg^-2147483648
 check unit-hex "unknown unit 'x10'" "$C" --set actuator.m=0x10
-check trace-size "simulation.output_dt: 1 ns over 40 ms is 4e+07 rows x 15 columns x 8 bytes = 4.47 GiB of trace (limit 256 MiB)" "$C" --set simulation.output_dt=1ns
-check ten-minutes "1 us over 600 s is 6e+08 rows x 15 columns x 8 bytes = 67.1 GiB of trace" "$C" --set simulation.t_end=600s
+check trace-size "simulation.output_dt: 1 ns over 40 ms is 4e+07 rows x 17 columns x 8 bytes = 5.07 GiB of trace (limit 256 MiB)" "$C" --set simulation.output_dt=1ns
+check ten-minutes "1 us over 600 s is 6e+08 rows x 17 columns x 8 bytes = 76 GiB of trace" "$C" --set simulation.t_end=600s
 check pwl-dev-zero "default.json: reference.file: /dev/zero: not a regular file" "$C" --set reference.type=pwl --set reference.file=/dev/zero
 for seed in 1e30 2e30 18446744073709551616; do
   check "seed-$seed" "chain.sensor.seed: expected an integer in [0, 9223372036854775807]" "$C" --set chain.sensor.seed=$seed

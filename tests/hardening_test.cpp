@@ -246,7 +246,7 @@ TEST(HardenConfig, WorkIsEstimatedBeforeTheRun) {
   std::string e;
   const double t = seconds_of([&] { e = error_of(kDefault, {"simulation.t_end=600s", "simulation.output_dt=1us"}); });
   EXPECT_LT(t, 1.0);
-  EXPECT_NE(e.find("simulation.output_dt: 1 us over 600 s is 6e+08 rows x 15 columns x 8 bytes = 67.1 GiB of trace (limit 256 MiB)"),
+  EXPECT_NE(e.find("simulation.output_dt: 1 us over 600 s is 6e+08 rows x 17 columns x 8 bytes = 76 GiB of trace (limit 256 MiB)"),
             std::string::npos)
       << e;
   const auto f = error_of(kDefault, {"controller.sample_rate=1e8"});

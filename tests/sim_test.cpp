@@ -260,3 +260,94 @@ TEST(Sim, ExactPathRefusesWhereALimitBecomesActiveAndAutoHandsOver) {
   EXPECT_EQ(lin_au.stats.segments_cvode, 0);
   EXPECT_EQ(max_sample_diff(lin_au.trace, lin_ex.trace, 1), 0.0);
 }
+
+namespace {
+double trapz(const std::vector<double>& t, const std::vector<double>& a, const std::vector<double>& b, double t0) {
+  double s = 0.0;
+  for (size_t i = 1; i < t.size(); ++i)
+    if (t[i - 1] >= t0) s += 0.5 * (t[i] - t[i - 1]) * (a[i - 1] * b[i - 1] + a[i] * b[i]);
+  return s;
+}
+}  // namespace
+
+TEST(Sim, DischargeBranchFigure79) {
+  // Ch. 7.3.2, Fig. 7.9: 50 uF, 150 V, 100 us amplifier tail, one 1 Ohm branch after 15 us.
+  // Dissertation: ~160 us instead of ~280 us, ~150 A branch peak, amplifier within its sink
+  // limit (text: < 20 A), < 1 J dissipated. Tolerances: +-20 % on the time (issue 12), the peak is
+  // Vc(15 us)/1 Ohm (> 140 A: the amplifier removed < 5 % of the charge in 15 us).
+  const auto cf = load_config(cfg("dissertation/ch7-branch-on.json"));
+  const auto r = run_config(cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const auto& m = r.metrics.at(1);
+  ASSERT_TRUE(m.t_discharge && m.i_branch_peak && m.i_amp_peak && m.energy_branch);
+  EXPECT_NEAR(*m.t_discharge, 160e-6, 0.2 * 160e-6);
+  EXPECT_GT(*m.i_branch_peak, 140.0);
+  EXPECT_LT(*m.i_branch_peak, 150.0);
+  EXPECT_GE(*m.i_amp_peak, -25.0 - 1e-9);
+  EXPECT_LT(*m.energy_branch, 1.0);
+  // Capacitor energy balance after RELEASE (T is 0.01 N/V: the motion's share is < 1e-6 J):
+  // 1/2 C (V0^2 - V_end^2) = int Vc i_branch dt - int Vc i_amp dt, to 0.5 % (trapezoid rule on
+  // the 0.5 us grid, 147 A decaying with R_1 C = 50 us).
+  const auto& tr = r.trace;
+  const double C = cf.scenario.actuator.C, t0 = m.t_start;
+  size_t k0 = 0;
+  while (tr.t[k0] < t0) ++k0;
+  const double e_cap = 0.5 * C * (tr.vc[k0] * tr.vc[k0] - tr.vc.back() * tr.vc.back());
+  const double e_out = *m.energy_branch - trapz(tr.t, tr.vc, tr.i_amp, t0);
+  EXPECT_NEAR(e_out, e_cap, 5e-3 * e_cap);
+}
+
+TEST(Sim, WithoutTheBranchTheSinkLimitSetsTheDischarge) {
+  // The same without the branch: the amplifier sinks 25 A for C (150 V - 25 V) / 25 A = 250 us
+  // (dVc/dt = -25 A / C exactly while limited), then Vc decays through R_damp towards the 0 V
+  // target: 25 V -> 3 V takes R C ln(25/3) = 106 us. The dissertation's ~280 us (Fig. 7.9(b),
+  // read "150 V to 0 V" from a sketch that states no damping resistor) is shorter: see
+  // docs/model.md, chapter 7.
+  const auto cf = load_config(cfg("dissertation/ch7-branch-off.json"));
+  const auto r = run_config(cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const auto& tr = r.trace;
+  const double C = cf.scenario.actuator.C, RC = cf.scenario.actuator.R * C;
+  double t_in = -1, t_out = -1, t_3v = -1;
+  for (size_t i = 0; i < tr.size(); ++i) {
+    const bool lim = std::fabs(tr.i_amp[i] + 25.0) < 1e-9;
+    if (lim && t_in < 0) t_in = tr.t[i];
+    if (!lim && t_in >= 0 && t_out < 0) t_out = tr.t[i];
+    if (t_out >= 0 && t_3v < 0 && tr.vc[i] <= 3.0) t_3v = tr.t[i];
+  }
+  ASSERT_GT(t_out, t_in);
+  double v_in = 0;
+  for (size_t i = 0; i < tr.size(); ++i)
+    if (tr.t[i] == t_in) v_in = tr.vc[i];
+  EXPECT_NEAR(t_out - t_in, C * (v_in - 25.0) / 25.0, 1.5e-6);  // one 0.5 us row + the 300 kHz stage
+  EXPECT_NEAR(t_3v - t_out, RC * std::log(25.0 / 3.0), 2e-6);
+}
+
+TEST(Sim, DcSupplyBehindAnIsolationSwitchDischargesThroughTheBranchAlone) {
+  // Fig. 7.10: the isolation switch opens at RELEASE (I_driver = 0), the branch closes 15 us
+  // later: Vc = V0 exp(-(t - t_close) / (R_1 C)) exactly (T ~ 0), so 2 % is reached at
+  // 15 us + R_1 C ln 50 = 210.6 us.
+  const auto cf = load_config(cfg("dissertation/ch7-branch-on.json"), {"chain.driver=dc_supply"});
+  const auto r = run_config(cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const auto& m = r.metrics.at(1);
+  ASSERT_TRUE(m.t_discharge);
+  const double RC = 1.0 * cf.scenario.actuator.C;
+  EXPECT_NEAR(*m.t_discharge, 15e-6 + RC * std::log(50.0), 0.2e-6);
+  EXPECT_NEAR(*m.i_amp_peak, 0.0, 1e-12);
+  // All of 1/2 C V0^2 ends in the branch (less the 2e-10 J left at the end).
+  EXPECT_NEAR(*m.energy_branch, 0.5 * cf.scenario.actuator.C * 150.0 * 150.0, 2e-3);
+}
+
+TEST(Sim, BranchesAreRefusedByTheExactPathAndCheckedByTheLoader) {
+  const auto ex = run_config(load_config(cfg("dissertation/ch7-branch-on.json"), {"simulation.integrator=exact"}));
+  EXPECT_EQ(ex.status, piezo::sim::Status::refused);
+  EXPECT_NE(ex.message.find("a discharge branch closes"), std::string::npos) << ex.message;
+  const auto au = run_config(load_config(cfg("dissertation/ch7-branch-on.json"), {"simulation.integrator=auto"}));
+  const auto cv = run_config(load_config(cfg("dissertation/ch7-branch-on.json")));
+  ASSERT_EQ(au.status, piezo::sim::Status::ok) << au.message;
+  EXPECT_NEAR(*au.metrics.at(1).t_discharge, *cv.metrics.at(1).t_discharge, 0.1e-6);
+  EXPECT_NE(error_of([] { load_config(cfg("dissertation/ch7-branch-on.json"), {"chain.branches[0].delay=3ms"}); })
+                .find("chain.branches[0].delay"),
+            std::string::npos);
+}

@@ -5,6 +5,7 @@
 /// Every stage can be switched off (then it passes its input through unchanged).
 
 #include <cstdint>
+#include <vector>
 
 namespace piezo::chain {
 
@@ -66,6 +67,23 @@ struct LevelShift {
   bool operator==(const LevelShift&) const = default;
 };
 
+/// Quadrant-shifting discharge branch (ch. 7.3.2, Fig. 7.8-7.9): a switch and a resistor across
+/// the actuator's capacitance (after R_damp), closed `delay` after RELEASE and kept closed. Its
+/// current Vc / resistance bypasses the amplifier, whose sink limit then no longer sets the
+/// discharge speed (I_piezo = I_amp + I_R, Fig. 7.9).
+struct DischargeBranch {
+  double resistance = 1.0;  ///< [Ohm] R_1 of Fig. 7.9
+  double delay = 15e-6;     ///< [s] from RELEASE to the switch conducting (t_delay, Fig. 7.9)
+  bool operator==(const DischargeBranch&) const = default;
+};
+
+/// What drives the actuator (ch. 7.3.2, Fig. 7.10).
+enum class DriverKind {
+  amplifier,  ///< the linear amplifier (Amplifier) stays connected
+  dc_supply,  ///< a slow DC supply (the Amplifier block with its low bandwidth) behind an isolation
+              ///< switch that opens at RELEASE (I_driver = 0 from then on): only the branches discharge
+};
+
 /// Complete chain. The controller works in displacement units; `x_max` maps its output to the
 /// DAC as V_DAC = u / x_max * v_span (ch. 5.2.2), and the ADC reading back to a position.
 struct SignalChain {
@@ -75,6 +93,8 @@ struct SignalChain {
   Converter adc{0.0, 3.3, 16};
   Dac dac;
   LevelShift shift;
+  std::vector<DischargeBranch> branches;  ///< parallel quadrant-shifting branches (none by default)
+  DriverKind driver = DriverKind::amplifier;
   double x_max = 0.0;   ///< [m]; set by the loader ("auto" = DC gain from u to x of 1)
   double v_span = 3.3;  ///< [V] (V_max - V_min) of the mapping; default DAC span
 

@@ -391,6 +391,10 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     c.dac.linear_max = c.dac.conv.v_max;
   }
   if (!(c.dac.conv.v_max > c.dac.conv.v_min)) throw ConfigError("chain.dac.v_max", "must exceed v_min");
+  if (ch.contains("branches")) {
+    for (const auto& b : ch["branches"]) c.branches.push_back({num(b, "resistance", 1.0), num(b, "delay", 0.0)});
+  }
+  if (ch.contains("driver")) c.driver = ch["driver"] == "dc_supply" ? chain::DriverKind::dc_supply : chain::DriverKind::amplifier;
   if (ch.contains("level_shift")) {
     const json& j = ch["level_shift"];
     c.shift.enabled = j.value("enabled", true);
@@ -564,6 +568,11 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
   // --- linear-analysis defaults
   cfg.analysis.report.settling_band = sc.metrics.settling_band;
   cfg.analysis.report.reference_end = cfg.sim.t_end;
+  for (std::size_t i = 0; i < sc.chain.branches.size(); ++i)
+    if (sc.chain.branches[i].delay >= cfg.sim.t_end)
+      throw ConfigError(fmt::format("chain.branches[{}].delay", i),
+                        fmt::format("{} is not within the simulation (t_end {})",
+                                    units::format(sc.chain.branches[i].delay, "s"), units::format(cfg.sim.t_end, "s")));
   if (d.contains("analysis")) {
     const json& a = d["analysis"];
     auto& o = cfg.analysis.loop;

@@ -72,6 +72,12 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   chain["dac"] = {{"v_min", ch.dac.conv.v_min}, {"v_max", ch.dac.conv.v_max}, {"bits", ch.dac.conv.bits},
                   {"linear_min", ch.dac.linear_min}, {"linear_max", ch.dac.linear_max}};
   chain["level_shift"] = {{"enabled", ch.shift.enabled}, {"gain", ch.shift.gain}, {"offset", ch.shift.offset}};
+  if (!ch.branches.empty()) {
+    json b = json::array();
+    for (const auto& br : ch.branches) b.push_back({{"resistance", br.resistance}, {"delay", br.delay}});
+    chain["branches"] = b;
+  }
+  if (ch.driver == chain::DriverKind::dc_supply) chain["driver"] = "dc_supply";
   chain["mapping"] = {{"x_max", ch.x_max}, {"v_span", ch.v_span}};
   j["chain"] = chain;
 

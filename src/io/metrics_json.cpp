@@ -38,6 +38,11 @@ json to_json(const MoveMetrics& m) {
   json o = json::object();
   for (const auto& f : kFields) o[f.key] = num_or_null(m.*f.member);
   if (m.hcb_i_peak) o["hcb"] = {{"i_peak_a", *m.hcb_i_peak}, {"energy_j", *m.hcb_energy}};
+  // Ch. 7.3, with discharge branches only.
+  if (m.i_amp_peak) o["i_amp_peak_a"] = num_or_null(*m.i_amp_peak);
+  if (m.i_branch_peak) o["i_branch_peak_a"] = num_or_null(*m.i_branch_peak);
+  if (m.energy_branch) o["energy_branch_j"] = num_or_null(*m.energy_branch);
+  if (m.t_discharge) o["t_discharge_s"] = num_or_null(*m.t_discharge);
   return o;
 }
 

@@ -61,19 +61,47 @@ MoveMetrics evaluate(const CurveView& c, double t0, double t_end, double y0, dou
 
   if (c.current) {
     double ipk_abs = -1.0, ppk = 0.0, e = 0.0, loss = 0.0;
+    const double* drv = c.amp_current ? c.amp_current : c.current;  // through R_damp
     for (std::size_t i = first; i < last; ++i) {
-      const double I = c.current[i];
-      if (std::fabs(I) > ipk_abs) ipk_abs = std::fabs(I), m.i_peak = I;
+      if (std::fabs(c.current[i]) > ipk_abs) ipk_abs = std::fabs(c.current[i]), m.i_peak = c.current[i];
+      const double I = drv[i];
       if (c.voltage) ppk = std::max(ppk, std::fabs(c.voltage[i] * I));
       if (i > first) {
         const double dt = c.t[i] - c.t[i - 1];
-        const double Ia = c.current[i - 1];
+        const double Ia = drv[i - 1];
         loss += 0.5 * dt * (Ia * Ia + I * I) * c.r_damp;
         if (c.voltage) e += 0.5 * dt * (std::fabs(c.voltage[i - 1] * Ia) + std::fabs(c.voltage[i] * I));
       }
     }
     m.r_loss = loss;
     if (c.voltage) m.p_peak = ppk, m.energy = e;
+  }
+  if (c.branch_current && c.amp_current && c.vc && last > first) {
+    double ia = 0.0, ib = 0.0, eb = 0.0;
+    for (std::size_t i = first; i < last; ++i) {
+      if (std::fabs(c.amp_current[i]) > std::fabs(ia)) ia = c.amp_current[i];
+      if (std::fabs(c.branch_current[i]) > std::fabs(ib)) ib = c.branch_current[i];
+      // Trapezoid rule; an interval that starts with the switches open holds no branch energy (a
+      // switch closes at the row where its current appears: rows at events are right-continuous).
+      if (i > first && c.branch_current[i - 1] != 0.0)
+        eb += 0.5 * (c.t[i] - c.t[i - 1]) * (c.vc[i - 1] * c.branch_current[i - 1] + c.vc[i] * c.branch_current[i]);
+    }
+    m.i_amp_peak = ia;
+    m.i_branch_peak = ib;
+    m.energy_branch = eb;
+    const double v0 = std::fabs(c.vc[first]);
+    m.t_discharge = NAN;
+    for (std::size_t i = first; i < last; ++i)
+      if (std::fabs(c.vc[i]) <= 0.02 * v0) {
+        // Linear interpolation between the rows around the 2 % crossing.
+        double t = c.t[i];
+        if (i > first) {
+          const double a = std::fabs(c.vc[i - 1]), b = std::fabs(c.vc[i]);
+          if (a > b) t = c.t[i - 1] + (a - 0.02 * v0) / (a - b) * (c.t[i] - c.t[i - 1]);
+        }
+        m.t_discharge = t - t0;
+        break;
+      }
   }
   if (hcb && std::isfinite(m.t_sw)) {
     const double ip = hcb->v_dc / hcb->l_s * m.t_sw + hcb->i_0;

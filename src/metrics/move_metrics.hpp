@@ -36,6 +36,13 @@ struct CurveView {
   const double* voltage = nullptr;  ///< amplifier output voltage [V]
   std::size_t n = 0;
   double r_damp = 0.0;              ///< for the resistor loss
+  /// Driver side (ch. 7.3): amplifier current through R_damp and the discharge branches' current
+  /// and voltage (Vc). With `branch_current` set, the move also reports i_amp_peak,
+  /// i_branch_peak, energy_branch and t_discharge; the R_damp loss and the driver energy use
+  /// `amp_current` when it is given.
+  const double* amp_current = nullptr;
+  const double* branch_current = nullptr;
+  const double* vc = nullptr;
 };
 
 struct MoveMetrics {
@@ -53,6 +60,10 @@ struct MoveMetrics {
   double energy = NAN;        ///< [J] integral |V I| dt
   double r_loss = NAN;        ///< [J] integral I^2 R dt
   std::optional<double> hcb_i_peak, hcb_energy;  ///< eq. 2.1-2.2
+  /// Ch. 7.3 (only with discharge branches): signed extreme amplifier current [A], signed extreme
+  /// branch current [A], energy dissipated in the branches, integral Vc I_branch dt [J], and the
+  /// discharge time: from t0 until |Vc| first falls to 2 % of |Vc(t0)| [s] (Fig. 7.9: t1 to t4).
+  std::optional<double> i_amp_peak, i_branch_peak, energy_branch, t_discharge;
 };
 
 /// Metrics of the move (t0, y0 -> y1) evaluated on samples with t in [t0, t_end].

@@ -235,6 +235,8 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
                                        tr.i.push_back(I);
                                        tr.p.push_back(o[pl::kOutVamp] * I);
                                        tr.f_ext.push_back(u[pl::kInForce]);
+                                       tr.i_amp.push_back(I);
+                                       tr.i_branch.push_back(0.0);
                                        if (I > i_hi || I < i_lo) ++over;
                                      });
   if (!why.empty()) {

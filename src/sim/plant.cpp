@@ -31,7 +31,7 @@ double Plant::raw_current(const State& y, const InputVector& u) const {
 }
 
 double Plant::current(double t, const State& y, const Held& h) const {
-  return current(y, input(t, h), voltage_slope(t, h));
+  return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h));
 }
 
 double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited) const {
@@ -43,7 +43,9 @@ double Plant::current(const State& y, const InputVector& u, double v_slope, bool
   return I;
 }
 
-bool Plant::current_limited(double t, const State& y, const Held& h) const { return current_limited(y, input(t, h)); }
+bool Plant::current_limited(double t, const State& y, const Held& h) const {
+  return !h.isolated && current_limited(y, input(t, h));
+}
 
 bool Plant::current_limited(const State& y, const InputVector& u) const {
   if (!has_current_limit()) return false;
@@ -57,7 +59,7 @@ double Plant::output(int which, double t, const State& y, const Held& h) const {
 }
 
 AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
-  if (!has_current_limit() || d_.at == pl::InputAt::terminals) return AmpMode::free;
+  if (!has_current_limit() || d_.at == pl::InputAt::terminals || h.isolated) return AmpMode::free;
   const double raw = raw_current(y, input(t, h));
   return raw > i_hi_ ? AmpMode::source : raw < i_lo_ ? AmpMode::sink : AmpMode::free;
 }
@@ -78,8 +80,12 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
   if (d_.at != pl::InputAt::terminals) {
     // Vc' carries I_lin/C; replace it by the limited current or the one with H(q).
     const double lin = d_.output(pl::kOutCurrent, y, u);
-    const double I = mode == AmpMode::source ? i_hi_ : mode == AmpMode::sink ? i_lo_ : raw_current(y, u);
-    dy[kVc] += (I - lin) / p_.C;
+    const double I = h.isolated               ? 0.0
+                     : mode == AmpMode::source ? i_hi_
+                     : mode == AmpMode::sink   ? i_lo_
+                                               : raw_current(y, u);
+    // Closed discharge branches across C (ch. 7.3.2): C Vc' loses g_branch Vc.
+    dy[kVc] += (I - lin - h.g_branch * y[kVc]) / p_.C;
   }
 }
 
@@ -87,10 +93,11 @@ void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) co
   jacobian(t, y, h, mode_of(t, y, h), J);
 }
 
-void Plant::jacobian(double, const State&, const Held&, AmpMode mode, StateMatrix& J) const {
+void Plant::jacobian(double, const State&, const Held& h, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
-  if (mode != AmpMode::free && d_.at != pl::InputAt::terminals)
-    J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a limit
+  if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals)
+    J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a limit or isolated
+  if (d_.at != pl::InputAt::terminals) J(kVc, kVc) -= h.g_branch / p_.C;
   // (A hysteresis model adds -dH/dq (C, T) / (R C) to the Vc row here; H = 0 has none.)
 }
 

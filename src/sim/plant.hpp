@@ -40,6 +40,8 @@ struct Held {
   double t0 = 0.0;         ///< [s]
   double base_t0 = -1.0;   ///< base-vibration start (negative: not started)
   const Drive* drive = nullptr;
+  double g_branch = 0.0;   ///< [S] total conductance of the closed discharge branches (across C)
+  bool isolated = false;   ///< the driver's isolation switch is open (dc_supply after RELEASE)
 };
 
 /// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
@@ -80,8 +82,9 @@ class Plant {
   /// constant of fixed sign. The mode changes where one of them crosses zero.
   void limit_roots(double t, const State& y, const Held& h, double g[2]) const;
 
-  /// Actuator current: the description's (V_amp - H - Vc)/R clipped to the amplifier's limits,
-  /// or T v + C dV/dt at the terminals.
+  /// Amplifier (driver) current: the description's (V_amp - H - Vc)/R clipped to the amplifier's
+  /// limits, 0 with the isolation switch open, or T v + C dV/dt at the terminals. The actuator
+  /// current is this minus the branch current h.g_branch Vc.
   double current(double t, const State& y, const Held& h) const;
   /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given;
   /// `limited` (if given) says whether the clamp was active.

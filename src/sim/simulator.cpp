@@ -81,6 +81,11 @@ std::vector<metrics::MoveMetrics> evaluate_moves(const Trace& tr, const std::vec
                                                  const Scenario& sc) {
   std::vector<metrics::MoveMetrics> out;
   metrics::CurveView c{tr.t.data(), tr.x_travel.data(), tr.i.data(), tr.v_amp.data(), tr.size(), sc.actuator.R};
+  if (tr.i_amp.size() == tr.size()) c.amp_current = tr.i_amp.data();
+  if (!sc.chain.branches.empty() && tr.i_branch.size() == tr.size()) {
+    c.branch_current = tr.i_branch.data();
+    c.vc = tr.vc.data();
+  }
   for (size_t k = 0; k < moves.size(); ++k) {
     const auto& m = moves[k];
     const double t_end = k + 1 < moves.size() ? moves[k + 1].t_start : (tr.t.empty() ? m.t_start : tr.t.back());
@@ -122,7 +127,9 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   std::unique_ptr<Integrator> cvode = kind == IntegratorKind::rk4     ? make_fixed_rk4(plant, opt.max_step)
                                       : kind != IntegratorKind::exact ? make_cvode(plant, opt)
                                                                       : nullptr;
-  const bool check_limits = (kind == IntegratorKind::exact || kind == IntegratorKind::auto_) && plant.has_current_limit();
+  const bool check_limits = (kind == IntegratorKind::exact || kind == IntegratorKind::auto_) &&
+                            (plant.has_current_limit() || !sc.chain.branches.empty() ||
+                             sc.chain.driver == chain::DriverKind::dc_supply);
   bool on_cvode = kind == IntegratorKind::cvode || kind == IntegratorKind::rk4, cvode_fresh = true;
   DigitalLoop loop(sc, plant);
 
@@ -150,7 +157,8 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     const auto& d = plant.description();
     const InputVector u = plant.input(t, held);
     bool limited = false;
-    const double I = plant.current(s, u, 0.0, &limited);
+    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited);
+    const double I_br = held.g_branch * s[kVc];
     const double va = d.output(pl::kOutVamp, s, u);
     tr.t.push_back(t);
     tr.x_ref.push_back(loop.x_ref());
@@ -164,9 +172,11 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     tr.v_dac.push_back(loop.v_dac());
     tr.v_amp.push_back(va);
     tr.vc.push_back(s[kVc]);
-    tr.i.push_back(I);
-    tr.p.push_back(va * I);
+    tr.i.push_back(I_amp - I_br);
+    tr.p.push_back(va * I_amp);
     tr.f_ext.push_back(u[pl::kInForce]);
+    tr.i_amp.push_back(I_amp);
+    tr.i_branch.push_back(I_br);
     if (limited) ++res.stats.current_limited;
   };
   auto diverged = [&](double t, const State& s) -> bool {
@@ -181,6 +191,27 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     res.status = Status::diverged;
     res.message = fmt::format("diverged at t = {}: {}", units::format(t, "s"), why);
     return true;
+  };
+
+  // Switch events (ch. 7.3.2): each discharge branch closes at RELEASE + its delay; a dc_supply
+  // driver's isolation switch opens at RELEASE. Scheduled once the release is known.
+  struct SwitchEvent {
+    double t;
+    double g;       // conductance added [S]
+    bool isolate;   // opens the driver's isolation switch
+  };
+  std::vector<SwitchEvent> sw;
+  std::size_t isw = 0;
+  bool sw_scheduled = sc.chain.branches.empty() && sc.chain.driver == chain::DriverKind::amplifier;
+
+  // Switches due at t act from t on (rows at t show the state after them, right-continuous).
+  const double eps_sw = 1e-9 * std::min(opt.output_dt, sc.controller.sample_time());
+  auto apply_switches = [&](double t) {
+    while (isw < sw.size() && sw[isw].t <= t + eps_sw) {
+      held.g_branch += sw[isw].g;
+      held.isolated = held.isolated || sw[isw].isolate;
+      ++isw;
+    }
   };
 
   long k_out = 0;  // next output index
@@ -201,6 +232,14 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     } else {
       held.v = target;
     }
+    if (!sw_scheduled && loop.generator().release_time() >= 0.0) {
+      const double t_rel = loop.generator().release_time();
+      for (const auto& b : sc.chain.branches) sw.push_back({t_rel + b.delay, 1.0 / b.resistance, false});
+      if (sc.chain.driver == chain::DriverKind::dc_supply) sw.push_back({t_rel, 0.0, true});
+      std::stable_sort(sw.begin(), sw.end(), [](const SwitchEvent& a, const SwitchEvent& b) { return a.t < b.t; });
+      sw_scheduled = true;
+    }
+    apply_switches(t_n);
     // The output row at a sample instant shows the values after the sample (right-continuous).
     if (std::fabs(static_cast<double>(k_out) * dt - t_n) <= eps_t) {
       record(t_n, y);
@@ -220,7 +259,9 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         held.v = pending;
         t_pending = HUGE_VAL;
       }
-      const Jump jump = at_break || held.base_t0 != last.base_t0 || std::isnan(last.v) ? Jump::other
+      apply_switches(t_seg);
+      const bool switched = held.g_branch != last.g_branch || held.isolated != last.isolated;
+      const Jump jump = at_break || switched || held.base_t0 != last.base_t0 || std::isnan(last.v) ? Jump::other
                         : held.v != last.v                                            ? Jump::target
                                                                                       : Jump::none;
       last = held;
@@ -235,12 +276,16 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         t_stop = t_pending;
         at_break = false;
       }
+      if (isw < sw.size() && sw[isw].t < t_stop - eps_t) {
+        t_stop = sw[isw].t;
+        at_break = false;
+      }
       // One segment [t_seg, t_stop]: outputs on the grid, then the stop. Returns the first time
       // at which the exact path finds a current limit active (then nothing of it is recorded
       // beyond that row), or a negative value.
       auto segment = [&](Integrator& in, Jump j, bool check) -> double {
         in.reset(t_seg, y, held, t_stop, j);
-        if (check && plant.current_limited(t_seg, y, held)) return t_seg;
+        if (check && (plant.current_limited(t_seg, y, held) || held.g_branch > 0.0 || held.isolated)) return t_seg;
         for (;;) {
           const double t_o = static_cast<double>(k_out) * dt;
           if (t_o >= t_stop - eps_t || t_o > t_end + eps_t) break;
@@ -263,8 +308,10 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
           if (t_hit >= 0.0 && kind == IntegratorKind::exact) {
             res.status = Status::refused;
             res.message = fmt::format(
-                "the amplifier current limit becomes active at t = {}; the exact path cannot follow it "
-                "(simulation.integrator: cvode or auto)",
+                "{} at t = {}; the exact path cannot follow it (simulation.integrator: cvode or auto)",
+                held.g_branch > 0.0 ? "a discharge branch closes"
+                : held.isolated     ? "the driver's isolation switch opens"
+                                    : "the amplifier current limit becomes active",
                 units::format(t_hit, "s"));
             failed = true;
           } else if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
@@ -281,7 +328,9 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
           cvode_fresh = false;
           ++res.stats.segments_cvode;
           // auto: back to the exact path once an interval ends with the limits inactive.
-          if (kind == IntegratorKind::auto_ && plant.mode_of(t_stop, y, held) == AmpMode::free) on_cvode = false;
+          if (kind == IntegratorKind::auto_ && plant.mode_of(t_stop, y, held) == AmpMode::free && held.g_branch == 0.0 &&
+              !held.isolated)
+            on_cvode = false;
         }
       } catch (const std::runtime_error& e) {
         res.status = Status::diverged;

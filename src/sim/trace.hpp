@@ -23,6 +23,8 @@ struct Trace {
   std::vector<double> i;         ///< actuator current [A]
   std::vector<double> p;         ///< amplifier output power V_amp * I [W]
   std::vector<double> f_ext;     ///< external force [N]
+  std::vector<double> i_amp;     ///< amplifier (driver) current through R_damp [A]; = i without branches
+  std::vector<double> i_branch;  ///< current of the closed discharge branches [A] (i = i_amp - i_branch)
 
   void reserve(std::size_t n);
   /// Empties every column, keeping the capacity.
