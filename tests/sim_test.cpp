@@ -351,3 +351,21 @@ TEST(Sim, BranchesAreRefusedByTheExactPathAndCheckedByTheLoader) {
                 .find("chain.branches[0].delay"),
             std::string::npos);
 }
+
+TEST(Sim, Ppa120xlPeakCurrentsOfChapter731) {
+  // Ch. 7.3.1: -51 A for an actuation completed in 270 us, -81 A for 200 us (the dissertation's
+  // validated PPA120XL model); the aim is +-15 % with a plausible parameter set. With the
+  // calibrated m_total 0.7 kg: -56.9 A (+12 %) and -83.0 A (+2.5 %); docs/model.md.
+  const auto a = run_config(load_config(cfg("dissertation/ch7-ppa120xl-270us.json")));
+  const auto b = run_config(load_config(cfg("dissertation/ch7-ppa120xl-200us.json")));
+  EXPECT_NEAR(a.metrics.at(1).t_sw, 270e-6, 1e-6);
+  EXPECT_NEAR(b.metrics.at(1).t_sw, 200e-6, 1e-6);
+  EXPECT_NEAR(a.metrics.at(1).i_peak, -51.0, 0.15 * 51.0);
+  EXPECT_NEAR(b.metrics.at(1).i_peak, -81.0, 0.15 * 81.0);
+  // With the 25 A sink limit a 1 ms tail stays off the limit; a 600 us tail runs into it.
+  const auto c = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json")));
+  const auto d = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json"), {"reference.t_tail=600us"}));
+  EXPECT_EQ(c.stats.current_limited, 0);
+  EXPECT_GT(d.stats.current_limited, 0);
+  EXPECT_NEAR(*std::min_element(d.trace.i.begin(), d.trace.i.end()), -25.0, 1e-9);
+}

@@ -53,7 +53,9 @@ int run(const RunArgs& a) {
       const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
       const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
       io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
-      if (!a.json) std::printf("wrote %s\n", png.c_str());
+      const std::string vi = (std::filesystem::path(a.out) / "vi.png").string();
+      io::plot_vi(trace, vi, sc.name, sc.chain.amp, std::max(0.0, z0));
+      if (!a.json) std::printf("wrote %s, %s\n", png.c_str(), vi.c_str());
     }
     if (r.status != sim::Status::ok) {
       std::fprintf(stderr, "piezo-sim: %s: %s\n", a.config.c_str(), r.message.c_str());
@@ -77,7 +79,7 @@ void add_run_command(CLI::App& app, int& exit_code) {
   cmd->add_option("--out", args->out, "output folder for trace.csv and metrics.json")->capture_default_str();
   cmd->add_option("--set", args->sets, "override a config value, e.g. --set reference.t_tail=140us");
   cmd->add_flag("--json", args->json, "print the result as one JSON object");
-  cmd->add_flag("--plot", args->plot, "draw the travel curve to travel.png (gnuplot)");
+  cmd->add_flag("--plot", args->plot, "draw the travel curve to travel.png and the V-I operating point to vi.png (gnuplot)");
   cmd->callback([args, &exit_code] { exit_code = run(*args); });
 }
 

@@ -103,4 +103,23 @@ void plot_travel(const std::string& csv, const std::string& png, const std::stri
   draw_png(png, 1200, 1100, body);
 }
 
+void plot_vi(const std::string& csv, const std::string& png, const std::string& title, const chain::Amplifier& amp,
+             double t0) {
+  // Fig. 7.6-7.7 convention: current on the horizontal axis, voltage on the vertical one; the
+  // amplifier's operating region as the rectangle of its limits (0 = unlimited is not drawn).
+  std::string box;
+  if (amp.i_source_max > 0.0 && amp.i_sink_max > 0.0) {
+    const double il = -amp.i_sink_max, ih = amp.i_source_max;
+    box = fmt::format("set object 1 rect from {:g},{:g} to {:g},{:g} fs empty border lc rgb 'red' lw 2\n", il,
+                      amp.v_out_min, ih, amp.v_out_max);
+  }
+  const std::string body =
+      "set datafile separator ','\nset grid\nset title '" + title + ": amplifier operating point (V-I plane)'\n"
+      "set xlabel 'current [A]'\nset ylabel 'voltage [V]'\nset xzeroaxis lt -1\nset yzeroaxis lt -1\n" + box +
+      fmt::format("plot '{1}' every ::1 using ($1 >= {0:.9g} ? $16 : 1/0):11 with lines lw 2 title 'amplifier (I_amp, V_amp)', "
+                  "'' every ::1 using ($1 >= {0:.9g} ? $13 : 1/0):12 with lines lw 1 title 'actuator (I, Vc)'\n",
+                  t0, csv);
+  draw_png(png, 900, 800, body);
+}
+
 }  // namespace piezo::io

@@ -46,11 +46,12 @@ ActuatorParams preset(const std::string& name, std::optional<double> load_kg) {
     }
   } else if (name == "PPA120XL") {
     // Table 2.4: C 51 uF, T ~ 9300 N blocked / 150 V = 62 N/V, k 71 N/um, stroke 130 um.
-    // Not given by the dissertation (estimates): m_total 1.0 kg (380 g actuator + fixture + load)
-    // and b chosen for the PPA40L damping ratio (zeta ~ 0.032).
+    // Not given by the dissertation: m_total 0.7 kg calibrated to the currents of ch. 7.3.1
+    // (-51 A for a 270 us actuation, -81 A for 200 us; docs/model.md, "PPA120XL calibration"),
+    // b from the PPA40L damping ratio (zeta ~ 0.032, an assumption).
     p.R = 1.0; p.C = 51e-6; p.T = 62.0; p.k = 71e6;
     p.stroke = 130e-6; p.v_min = -20.0; p.v_max = 150.0;
-    p.m = 1.0;
+    p.m = 0.7;
     p.b = 2.0 * 0.0324 * std::sqrt(p.k * p.m);
     if (load_kg)
       throw std::invalid_argument("actuator.load: no identified m_total for PPA120XL loads; give actuator.m");
