@@ -110,12 +110,13 @@ void plot_vi(const std::string& csv, const std::string& png, const std::string& 
   std::string box;
   if (amp.i_source_max > 0.0 && amp.i_sink_max > 0.0) {
     const double il = -amp.i_sink_max, ih = amp.i_source_max;
-    box = fmt::format("set object 1 rect from {:g},{:g} to {:g},{:g} fs empty border lc rgb 'red' lw 2\n", il,
-                      amp.v_out_min, ih, amp.v_out_max);
+    box = fmt::format("set object 1 rect from {0:g},{1:g} to {2:g},{3:g} fs empty border lc rgb 'red' lw 2\n"
+                      "set xrange [*<{4:g}:{5:g}<*]\nset yrange [*<{6:g}:{7:g}<*]\n",
+                      il, amp.v_out_min, ih, amp.v_out_max, il * 1.1, ih * 1.1, amp.v_out_min - 5.0, amp.v_out_max + 5.0);
   }
   const std::string body =
       "set datafile separator ','\nset grid\nset title '" + title + ": amplifier operating point (V-I plane)'\n"
-      "set xlabel 'current [A]'\nset ylabel 'voltage [V]'\nset xzeroaxis lt -1\nset yzeroaxis lt -1\n" + box +
+      "set key bottom left\nset xlabel 'current [A]'\nset ylabel 'voltage [V]'\nset xzeroaxis lt -1\nset yzeroaxis lt -1\n" + box +
       fmt::format("plot '{1}' every ::1 using ($1 >= {0:.9g} ? $16 : 1/0):11 with lines lw 2 title 'amplifier (I_amp, V_amp)', "
                   "'' every ::1 using ($1 >= {0:.9g} ? $13 : 1/0):12 with lines lw 1 title 'actuator (I, Vc)'\n",
                   t0, csv);

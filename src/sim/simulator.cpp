@@ -151,7 +151,7 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const double v_lim = 1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min));
   const double u_lim = 1e6 * std::max(sc.chain.x_max, sc.actuator.stroke);
 
-  auto record = [&](double t, const State& s) {
+  auto record = [&](double t, const State& s) -> bool {  // true: the current is at a limit
     auto& tr = res.trace;
     namespace pl = piezo::plant;
     const auto& d = plant.description();
@@ -178,6 +178,7 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     tr.i_amp.push_back(I_amp);
     tr.i_branch.push_back(I_br);
     if (limited) ++res.stats.current_limited;
+    return limited;
   };
   auto diverged = [&](double t, const State& s) -> bool {
     std::string why;
@@ -290,9 +291,9 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
           const double t_o = static_cast<double>(k_out) * dt;
           if (t_o >= t_stop - eps_t || t_o > t_end + eps_t) break;
           in.advance(t_o, y);
-          if (check && plant.current_limited(t_o, y, held)) return t_o;
-          record(t_o, y);
+          const bool limited = record(t_o, y);  // the caller drops the row if it hands over
           ++k_out;
+          if (check && limited) return t_o;
         }
         in.advance(t_stop, y);
         if (check && plant.current_limited(t_stop, y, held)) return t_stop;
@@ -301,10 +302,15 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
       try {
         if (!on_cvode) {
           const State y0 = y;
-          const long k0 = k_out;
+          const long k0 = k_out, limited0 = res.stats.current_limited;
           const std::size_t rows0 = res.trace.size();
           const double t_hit = segment(*exact, jump, check_limits);
           ++res.stats.segments_exact;
+          if (t_hit >= 0.0) {  // nothing of this interval is kept from the exact path
+            k_out = k0;
+            res.trace.truncate(rows0);
+            res.stats.current_limited = limited0;
+          }
           if (t_hit >= 0.0 && kind == IntegratorKind::exact) {
             res.status = Status::refused;
             res.message = fmt::format(
@@ -316,8 +322,6 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
             failed = true;
           } else if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
             y = y0;
-            k_out = k0;
-            res.trace.truncate(rows0);
             on_cvode = true;
             cvode_fresh = true;
             ++res.stats.handovers;
