@@ -28,6 +28,10 @@ check negative-mass "actuator.m: expected > 0" "$src/configs/default.json" --set
 check nan "actuator.b" "$src/configs/default.json" --set 'actuator.b="nan"'
 check out-of-range "chain.divider.ratio: expected <= 1" "$src/configs/default.json" --set chain.divider.ratio=3
 check bad-set "--set expects path=value" "$src/configs/default.json" --set actuator.m
+# Chapter 7 hardware (issue 12, item 8): one line naming the field, exit 1.
+check branch-negative-r "chain.branches[0].resistance: expected > 0 Ohm, got -1 Ohm" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].resistance=-1Ohm'
+check branch-late "chain.branches[0].delay: 5 ms is not within the simulation (t_end 2.5 ms)" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].delay=5ms'
+check driver-kind "chain.driver: expected one of" "$src/configs/dissertation/ch7-branch-on.json" --set chain.driver=battery
 check computation-delay "controller.computation_delay: expected 0 <= delay <= one sample" "$src/configs/default.json" --set controller.computation_delay=30us
 check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
 check at-without-drive "reference.at: applies to a drive reference only" "$src/configs/default.json" --set reference.at=terminals
