@@ -159,3 +159,36 @@ TEST(Plant, FractionalInputDelayIsTheModifiedZTransform) {
   o.input_delay = 1.5 * Ts;
   EXPECT_THROW(piezo::lti::c2d(c, Ts, o), std::invalid_argument);
 }
+
+TEST(Plant, JacobianWithEnvelopeAndBranchIsTheFiniteDifference) {
+  // Ch. 7: on a V-I envelope the limit follows V_amp (dI/dV_amp = the envelope's slope, 0.1 A/V
+  // here), and a closed branch adds -G/C to dVc'/dVc. Same central differences as above.
+  const auto sc_cf = load_config(cfg("default.json"), {R"(chain.amplifier.envelope=[{"v":"0V","i_source":"40A","i_sink":"10A"},{"v":"150V","i_source":"40A","i_sink":"25A"}])"});
+  const piezo::sim::Plant plant(sc_cf.scenario);
+  const piezo::sim::State scale = plant.scale();
+  piezo::sim::State sink;
+  sink << 60.0, 120.0, -0.2, 20e-6, 0.1, 0.03;  // raw (60 - 120)/1 Ohm = -60 A; limit at 60 V: -16 A
+  for (double g : {0.0, 0.5}) {
+    piezo::sim::Held h;
+    h.v = 0.0;
+    h.g_branch = g;
+    ASSERT_TRUE(plant.current_limited(0.0, sink, h));
+    piezo::sim::StateMatrix J;
+    plant.jacobian(0.0, sink, h, J);
+    for (int j = 0; j < piezo::sim::kStates; ++j) {
+      const double e = 1e-6 * scale[j];
+      piezo::sim::State yp = sink, ym = sink, fp, fm;
+      yp[j] += e;
+      ym[j] -= e;
+      plant.derivatives(0.0, yp, h, fp);
+      plant.derivatives(0.0, ym, h, fm);
+      const piezo::sim::State fd = (fp - fm) / (2 * e);
+      for (int i = 0; i < piezo::sim::kStates; ++i)
+        EXPECT_NEAR(J(i, j), fd[i], 1e-7 * (J.row(i).cwiseAbs().maxCoeff() + 1.0)) << g << ": " << i << "," << j;
+    }
+    const double C = sc_cf.scenario.actuator.C;
+    EXPECT_NEAR(J(piezo::sim::kVc, piezo::sim::kVamp), -0.1 / C, 1e-9 / C);
+    EXPECT_NEAR(J(piezo::sim::kVc, piezo::sim::kVc), -g / C, 1e-9 / C);
+    EXPECT_NEAR(plant.current(0.0, sink, h), -16.0, 1e-12);
+  }
+}

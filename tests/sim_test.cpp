@@ -369,3 +369,32 @@ TEST(Sim, Ppa120xlPeakCurrentsOfChapter731) {
   EXPECT_GT(d.stats.current_limited, 0);
   EXPECT_NEAR(*std::min_element(d.trace.i.begin(), d.trace.i.end()), -25.0, 1e-9);
 }
+
+TEST(Sim, VoltageDependentSinkLimitFollowsTheEnvelope) {
+  // Ch. 7.1 (Fig. 7.1(a)): limits that depend on the output voltage. Envelope: sink 10 A at 0 V
+  // rising linearly to 25 A at 150 V. On every row where the amplifier is at its sink limit the
+  // current equals the envelope at that row's V_amp; CVODE and the RK4 reference agree to 1e-4
+  // of the stroke, as for the constant limit.
+  const auto env = with(kLimited, {R"(chain.amplifier.envelope=[{"v":"0V","i_source":"40A","i_sink":"10A"},{"v":"150V","i_source":"40A","i_sink":"25A"}])"});
+  const auto cf = load_config(cfg("dissertation/ch5-case2-open.json"), env);
+  const auto rk_cf = load_config(cfg("dissertation/ch5-case2-open.json"),
+                                 with(env, {"simulation.integrator=rk4", "simulation.max_step=5ns"}));
+  const auto r = run_config(cf), rk = run_config(rk_cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  ASSERT_GT(r.stats.current_limited, 0);
+  const auto& tr = r.trace;
+  int on = 0;
+  for (size_t i = 0; i < tr.size(); ++i) {
+    const double lim = -(10.0 + 15.0 * std::clamp(tr.v_amp[i], 0.0, 150.0) / 150.0);
+    EXPECT_GE(tr.i_amp[i], lim - 1e-9) << "t = " << tr.t[i];
+    if (std::fabs(tr.i_amp[i] - lim) < 1e-9) ++on;
+  }
+  EXPECT_GT(on, 5);
+  EXPECT_LT(max_sample_diff(r.trace, rk.trace, 1), 1e-4 * cf.scenario.actuator.stroke);
+  // Bad envelope: one line naming the point.
+  EXPECT_NE(error_of([] {
+              load_config(cfg("dissertation/ch5-case2-open.json"),
+                          {R"(chain.amplifier.envelope=[{"v":"100V","i_source":"40A","i_sink":"10A"},{"v":"50V","i_source":"40A","i_sink":"25A"}])"});
+            }).find("chain.amplifier.envelope[1].v"),
+            std::string::npos);
+}

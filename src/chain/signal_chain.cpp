@@ -5,6 +5,28 @@
 
 namespace piezo::chain {
 
+std::pair<double, double> Amplifier::limits_at(double v) const {
+  if (envelope.empty())
+    return {i_source_max > 0.0 ? i_source_max : HUGE_VAL, i_sink_max > 0.0 ? -i_sink_max : -HUGE_VAL};
+  const auto& e = envelope;
+  if (v <= e.front().v) return {e.front().i_source, -e.front().i_sink};
+  if (v >= e.back().v) return {e.back().i_source, -e.back().i_sink};
+  std::size_t k = 1;
+  while (e[k].v < v) ++k;
+  const double a = (v - e[k - 1].v) / (e[k].v - e[k - 1].v);
+  return {e[k - 1].i_source + a * (e[k].i_source - e[k - 1].i_source),
+          -(e[k - 1].i_sink + a * (e[k].i_sink - e[k - 1].i_sink))};
+}
+
+std::pair<double, double> Amplifier::limit_slopes_at(double v) const {
+  const auto& e = envelope;
+  if (e.size() < 2 || v <= e.front().v || v >= e.back().v) return {0.0, 0.0};
+  std::size_t k = 1;
+  while (e[k].v < v) ++k;
+  const double dv = e[k].v - e[k - 1].v;
+  return {(e[k].i_source - e[k - 1].i_source) / dv, -(e[k].i_sink - e[k - 1].i_sink) / dv};
+}
+
 double Converter::convert(double v) const {
   if (bits <= 0) return v;
   const double c = std::clamp(v, v_min, v_max);

@@ -5,12 +5,22 @@
 /// Every stage can be switched off (then it passes its input through unchanged).
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 namespace piezo::chain {
 
+/// One point of an amplifier's V-I envelope (ch. 7.1, Fig. 7.1(a), 7.6): at output voltage v the
+/// amplifier sources at most i_source and sinks at most i_sink (magnitudes, > 0).
+struct EnvelopePoint {
+  double v = 0.0, i_source = 40.0, i_sink = 25.0;
+  bool operator==(const EnvelopePoint&) const = default;
+};
+
 /// Power amplifier: V_amp = gain * V_in through a first-order low-pass, output clipped to
-/// [v_out_min, v_out_max], current clipped to [-i_sink_max, i_source_max] (ch. 7).
+/// [v_out_min, v_out_max], current limited to [-i_sink_max, i_source_max] (ch. 7), or, with an
+/// envelope, to the limits interpolated linearly in V_amp between its points (held constant
+/// beyond the first and last point).
 struct Amplifier {
   double gain = 20.0;            ///< [V/V] (AE Techron 7224 at max gain)
   double bandwidth_hz = 300e3;   ///< first-order bandwidth; 0 = ideal
@@ -18,6 +28,11 @@ struct Amplifier {
   double v_out_max = 150.0;      ///< [V]
   double i_source_max = 40.0;    ///< [A], > 0; 0 = unlimited
   double i_sink_max = 25.0;      ///< [A], magnitude of the sink limit; 0 = unlimited
+  std::vector<EnvelopePoint> envelope;  ///< V-I envelope, ascending v; replaces the two limits when set
+  /// Limits [A] at the output voltage v: {+source, -sink}; +-inf where unlimited.
+  std::pair<double, double> limits_at(double v) const;
+  /// d(limit)/dV [A/V] at v for the source (first) and sink (second) limit.
+  std::pair<double, double> limit_slopes_at(double v) const;
   bool operator==(const Amplifier&) const = default;
 };
 

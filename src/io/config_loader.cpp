@@ -354,6 +354,16 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     c.amp.v_out_max = num(j, "v_out_max", c.amp.v_out_max);
     c.amp.i_source_max = num(j, "i_source_max", c.amp.i_source_max);
     c.amp.i_sink_max = num(j, "i_sink_max", c.amp.i_sink_max);
+    if (j.contains("envelope")) {
+      c.amp.envelope.clear();
+      for (const auto& e : j["envelope"]) {
+        const chain::EnvelopePoint pt{num(e, "v", 0.0), num(e, "i_source", 0.0), num(e, "i_sink", 0.0)};
+        if (!c.amp.envelope.empty() && !(pt.v > c.amp.envelope.back().v))
+          throw ConfigError(fmt::format("chain.amplifier.envelope[{}].v", c.amp.envelope.size()),
+                            "points must be in ascending voltage");
+        c.amp.envelope.push_back(pt);
+      }
+    }
   }
   if (!(c.amp.v_out_max > c.amp.v_out_min)) throw ConfigError("chain.amplifier.v_out_max", "must exceed v_out_min");
   if (ch.contains("sensor")) {

@@ -63,6 +63,11 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   chain["amplifier"] = {{"gain", ch.amp.gain}, {"bandwidth", ch.amp.bandwidth_hz}, {"v_out_min", ch.amp.v_out_min},
                         {"v_out_max", ch.amp.v_out_max}, {"i_source_max", ch.amp.i_source_max},
                         {"i_sink_max", ch.amp.i_sink_max}};
+  if (!ch.amp.envelope.empty()) {
+    json e = json::array();
+    for (const auto& p : ch.amp.envelope) e.push_back({{"v", p.v}, {"i_source", p.i_source}, {"i_sink", p.i_sink}});
+    chain["amplifier"]["envelope"] = e;
+  }
   chain["sensor"] = {{"enabled", ch.sensor.enabled}, {"gain", ch.sensor.gain}, {"offset", ch.sensor.offset},
                      {"bandwidth", ch.sensor.bandwidth_hz}, {"noise_rms", ch.sensor.noise_rms},
                      {"seed", ch.sensor.seed}};

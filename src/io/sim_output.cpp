@@ -108,7 +108,17 @@ void plot_vi(const std::string& csv, const std::string& png, const std::string& 
   // Fig. 7.6-7.7 convention: current on the horizontal axis, voltage on the vertical one; the
   // amplifier's operating region as the rectangle of its limits (0 = unlimited is not drawn).
   std::string box;
-  if (amp.i_source_max > 0.0 && amp.i_sink_max > 0.0) {
+  if (!amp.envelope.empty()) {  // the envelope as a closed polygon over [v_out_min, v_out_max]
+    std::vector<double> vs = {amp.v_out_min};
+    for (const auto& p : amp.envelope)
+      if (p.v > amp.v_out_min && p.v < amp.v_out_max) vs.push_back(p.v);
+    vs.push_back(amp.v_out_max);
+    std::string poly = "set object 1 polygon from ";
+    for (double v : vs) poly += fmt::format("{:g},{:g} to ", amp.limits_at(v).first, v);
+    for (auto it = vs.rbegin(); it != vs.rend(); ++it) poly += fmt::format("{:g},{:g} to ", amp.limits_at(*it).second, *it);
+    poly += fmt::format("{:g},{:g} fs empty border lc rgb 'red' lw 2\n", amp.limits_at(vs.front()).first, vs.front());
+    box = poly + fmt::format("set yrange [*<{:g}:{:g}<*]\n", amp.v_out_min - 5.0, amp.v_out_max + 5.0);
+  } else if (amp.i_source_max > 0.0 && amp.i_sink_max > 0.0) {
     const double il = -amp.i_sink_max, ih = amp.i_source_max;
     box = fmt::format("set object 1 rect from {0:g},{1:g} to {2:g},{3:g} fs empty border lc rgb 'red' lw 2\n"
                       "set xrange [*<{4:g}:{5:g}<*]\nset yrange [*<{6:g}:{7:g}<*]\n",

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 namespace piezo::sim {
 
@@ -14,8 +15,9 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
       d_base_(sc.disturbance.base) {
   const auto& c = sc.chain;
   if (at == pl::InputAt::amplifier_target) {
-    if (c.amp.i_source_max > 0.0) i_hi_ = c.amp.i_source_max;
-    if (c.amp.i_sink_max > 0.0) i_lo_ = -c.amp.i_sink_max;
+    amp_ = c.amp;
+    std::tie(i_hi_, i_lo_) = amp_.limits_at(0.0);
+    envelope_ = !amp_.envelope.empty();
   }
   const double v = std::max({std::fabs(p_.v_max), std::fabs(p_.v_min), 1.0});
   const double sg = c.sensor.enabled ? std::fabs(c.sensor.gain) : 1.0;
@@ -38,7 +40,8 @@ double Plant::current(const State& y, const InputVector& u, double v_slope, bool
   if (limited) *limited = false;
   if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
   const double raw = raw_current(y, u);
-  const double I = std::clamp(raw, i_lo_, i_hi_);
+  const auto [hi, lo] = limits(y, u);
+  const double I = std::clamp(raw, lo, hi);
   if (limited) *limited = I != raw;
   return I;
 }
@@ -50,7 +53,13 @@ bool Plant::current_limited(double t, const State& y, const Held& h) const {
 bool Plant::current_limited(const State& y, const InputVector& u) const {
   if (!has_current_limit()) return false;
   const double raw = raw_current(y, u);
-  return raw > i_hi_ || raw < i_lo_;
+  const auto [hi, lo] = limits(y, u);
+  return raw > hi || raw < lo;
+}
+
+std::pair<double, double> Plant::limits(const State& y, const InputVector& u) const {
+  if (!envelope_) return {i_hi_, i_lo_};
+  return amp_.limits_at(d_.output(pl::kOutVamp, y, u));
 }
 
 double Plant::output(int which, double t, const State& y, const Held& h) const {
@@ -60,14 +69,18 @@ double Plant::output(int which, double t, const State& y, const Held& h) const {
 
 AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
   if (!has_current_limit() || d_.at == pl::InputAt::terminals || h.isolated) return AmpMode::free;
-  const double raw = raw_current(y, input(t, h));
-  return raw > i_hi_ ? AmpMode::source : raw < i_lo_ ? AmpMode::sink : AmpMode::free;
+  const InputVector u = input(t, h);
+  const double raw = raw_current(y, u);
+  const auto [hi, lo] = limits(y, u);
+  return raw > hi ? AmpMode::source : raw < lo ? AmpMode::sink : AmpMode::free;
 }
 
 void Plant::limit_roots(double t, const State& y, const Held& h, double g[2]) const {
-  const double raw = raw_current(y, input(t, h));
-  g[0] = std::isfinite(i_hi_) ? raw - i_hi_ : -1.0;
-  g[1] = std::isfinite(i_lo_) ? raw - i_lo_ : 1.0;
+  const InputVector u = input(t, h);
+  const double raw = raw_current(y, u);
+  const auto [hi, lo] = limits(y, u);
+  g[0] = std::isfinite(hi) ? raw - hi : -1.0;
+  g[1] = std::isfinite(lo) ? raw - lo : 1.0;
 }
 
 void Plant::derivatives(double t, const State& y, const Held& h, State& dy) const {
@@ -80,10 +93,11 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
   if (d_.at != pl::InputAt::terminals) {
     // Vc' carries I_lin/C; replace it by the limited current or the one with H(q).
     const double lin = d_.output(pl::kOutCurrent, y, u);
-    const double I = h.isolated               ? 0.0
-                     : mode == AmpMode::source ? i_hi_
-                     : mode == AmpMode::sink   ? i_lo_
-                                               : raw_current(y, u);
+    double I = 0.0;
+    if (!h.isolated) {
+      const auto [hi, lo] = limits(y, u);  // on the envelope the limit follows V_amp
+      I = mode == AmpMode::source ? hi : mode == AmpMode::sink ? lo : raw_current(y, u);
+    }
     // Closed discharge branches across C (ch. 7.3.2): C Vc' loses g_branch Vc.
     dy[kVc] += (I - lin - h.g_branch * y[kVc]) / p_.C;
   }
@@ -93,10 +107,15 @@ void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) co
   jacobian(t, y, h, mode_of(t, y, h), J);
 }
 
-void Plant::jacobian(double, const State&, const Held& h, AmpMode mode, StateMatrix& J) const {
+void Plant::jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
-  if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals)
-    J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a limit or isolated
+  if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals) {
+    J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a constant limit or isolated
+    if (envelope_ && !h.isolated) {  // I = limit(V_amp): dI/dy = limit' dV_amp/dy
+      const auto [shi, slo] = amp_.limit_slopes_at(d_.output(pl::kOutVamp, y, input(t, h)));
+      J.row(kVc) += (mode == AmpMode::source ? shi : slo) * d_.C.row(pl::kOutVamp) / p_.C;
+    }
+  }
   if (d_.at != pl::InputAt::terminals) J(kVc, kVc) -= h.g_branch / p_.C;
   // (A hysteresis model adds -dH/dq (C, T) / (R C) to the Vc row here; H = 0 has none.)
 }

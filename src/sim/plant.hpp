@@ -101,17 +101,21 @@ class Plant {
   /// Steady state at the constant voltage v and force f (a drive's start "at rest at 150 V").
   State equilibrium(double v, double f) const;
   /// True when the current clamp can be active (amplifier_target with finite limits).
-  bool has_current_limit() const { return std::isfinite(i_hi_) || std::isfinite(i_lo_); }
+  bool has_current_limit() const { return envelope_ || std::isfinite(i_hi_) || std::isfinite(i_lo_); }
 
  private:
   double raw_current(const State& y, const InputVector& u) const;
+  /// {+source, -sink} limits at the state's amplifier output voltage.
+  std::pair<double, double> limits(const State& y, const InputVector& u) const;
 
   piezo::plant::Description d_;
   model::ActuatorParams p_;
   std::optional<disturbance::Force> d_force_;
   std::optional<disturbance::BaseVibration> d_base_;
   State scale_;
-  double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;
+  double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;  ///< constant limits (no envelope)
+  chain::Amplifier amp_;
+  bool envelope_ = false;
 };
 
 }  // namespace piezo::sim
