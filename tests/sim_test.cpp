@@ -398,3 +398,35 @@ TEST(Sim, VoltageDependentSinkLimitFollowsTheEnvelope) {
             }).find("chain.amplifier.envelope[1].v"),
             std::string::npos);
 }
+
+TEST(Sim, CurrentChoppingAtAHighSinkSlew) {
+  // Ch. 7.3.1, Fig. 7.4(b): with the chopping model on (0.09 A/us linearised slew), a 300 us tail
+  // on the PPA120XL trips once when the sink current reaches 23 A; from then on the amplifier
+  // sinks at most 19/23 of it (-19 A). A 600 us tail slews below the threshold and runs into the
+  // plain 25 A limit instead.
+  const auto fast = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json"),
+                                           {"reference.t_tail=300us", "chain.amplifier.chop_slew=0.09A/us"}));
+  const auto slow = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json"),
+                                           {"reference.t_tail=600us", "chain.amplifier.chop_slew=0.09A/us"}));
+  ASSERT_EQ(fast.status, piezo::sim::Status::ok) << fast.message;
+  EXPECT_EQ(fast.stats.chops, 1);
+  EXPECT_EQ(slow.stats.chops, 0);
+  const auto& tr = fast.trace;
+  const double i_min = *std::min_element(tr.i_amp.begin(), tr.i_amp.end());
+  EXPECT_GT(i_min, -23.0 - 0.5);  // 23 A plus at most one 1 us sample of slew
+  EXPECT_LT(i_min, -22.0);
+  // The trip: the row where the current jumps back by more than 1 A; from there on the current
+  // stays at or above the chopped limit (-19/23 x 23..23.5 A) and sits on it for a while.
+  size_t k = 1;
+  while (k < tr.size() && tr.i_amp[k] < tr.i_amp[k - 1] + 1.0) ++k;
+  ASSERT_LT(k, tr.size());
+  const double cap = tr.i_amp[k];
+  EXPECT_NEAR(cap, -19.0, 0.5);
+  int on = 0;
+  for (size_t i = k; i < tr.size(); ++i) {
+    EXPECT_GE(tr.i_amp[i], cap - 1e-9) << tr.t[i];
+    on += std::fabs(tr.i_amp[i] - cap) < 1e-9;
+  }
+  EXPECT_GT(on, 10);
+  EXPECT_NEAR(*std::min_element(slow.trace.i_amp.begin(), slow.trace.i_amp.end()), -25.0, 1e-9);
+}

@@ -29,6 +29,14 @@ struct Amplifier {
   double i_source_max = 40.0;    ///< [A], > 0; 0 = unlimited
   double i_sink_max = 25.0;      ///< [A], magnitude of the sink limit; 0 = unlimited
   std::vector<EnvelopePoint> envelope;  ///< V-I envelope, ascending v; replaces the two limits when set
+  /// Current chopping (ch. 7.3.1, Fig. 7.4(b)), checked at every controller sample: when the
+  /// sink current reaches chop_onset x i_sink_max (23 of 25 A) with a linearised slew |I| / (time
+  /// since it turned negative) above chop_slew [A/s] (the text: ~0.09 A/us chops, 0.05 A/us does
+  /// not), the sink limit drops to chop_fraction of |I| (-23 A -> -19 A) until the current turns
+  /// positive again. chop_slew 0 = off (the default; the mechanism is not documented).
+  double chop_slew = 0.0;
+  double chop_onset = 23.0 / 25.0;
+  double chop_fraction = 19.0 / 23.0;
   /// Limits [A] at the output voltage v: {+source, -sink}; +-inf where unlimited.
   std::pair<double, double> limits_at(double v) const;
   /// d(limit)/dV [A/V] at v for the source (first) and sink (second) limit.

@@ -63,6 +63,11 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   chain["amplifier"] = {{"gain", ch.amp.gain}, {"bandwidth", ch.amp.bandwidth_hz}, {"v_out_min", ch.amp.v_out_min},
                         {"v_out_max", ch.amp.v_out_max}, {"i_source_max", ch.amp.i_source_max},
                         {"i_sink_max", ch.amp.i_sink_max}};
+  if (ch.amp.chop_slew > 0.0) {
+    chain["amplifier"]["chop_slew"] = ch.amp.chop_slew;
+    chain["amplifier"]["chop_fraction"] = ch.amp.chop_fraction;
+    chain["amplifier"]["chop_onset"] = ch.amp.chop_onset;
+  }
   if (!ch.amp.envelope.empty()) {
     json e = json::array();
     for (const auto& p : ch.amp.envelope) e.push_back({{"v", p.v}, {"i_source", p.i_source}, {"i_sink", p.i_sink}});

@@ -30,6 +30,7 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
                 {"segments_exact", s.segments_exact},
                 {"segments_cvode", s.segments_cvode},
                 {"handovers", s.handovers},
+                {"chops", s.chops},
                 {"limit_corners", s.integrator.limit_corners},
                 {"steps", s.integrator.steps},
                 {"rhs_evals", s.integrator.rhs_evals},

@@ -33,33 +33,34 @@ double Plant::raw_current(const State& y, const InputVector& u) const {
 }
 
 double Plant::current(double t, const State& y, const Held& h) const {
-  return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h));
+  return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h), nullptr, h.sink_cap);
 }
 
-double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited) const {
+double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited, double sink_cap) const {
   if (limited) *limited = false;
   if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
   const double raw = raw_current(y, u);
-  const auto [hi, lo] = limits(y, u);
+  const auto [hi, lo] = limits(y, u, sink_cap);
   const double I = std::clamp(raw, lo, hi);
   if (limited) *limited = I != raw;
   return I;
 }
 
 bool Plant::current_limited(double t, const State& y, const Held& h) const {
-  return !h.isolated && current_limited(y, input(t, h));
+  return !h.isolated && current_limited(y, input(t, h), h.sink_cap);
 }
 
-bool Plant::current_limited(const State& y, const InputVector& u) const {
+bool Plant::current_limited(const State& y, const InputVector& u, double sink_cap) const {
   if (!has_current_limit()) return false;
   const double raw = raw_current(y, u);
-  const auto [hi, lo] = limits(y, u);
+  const auto [hi, lo] = limits(y, u, sink_cap);
   return raw > hi || raw < lo;
 }
 
-std::pair<double, double> Plant::limits(const State& y, const InputVector& u) const {
-  if (!envelope_) return {i_hi_, i_lo_};
-  return amp_.limits_at(d_.output(pl::kOutVamp, y, u));
+std::pair<double, double> Plant::limits(const State& y, const InputVector& u, double sink_cap) const {
+  auto l = envelope_ ? amp_.limits_at(d_.output(pl::kOutVamp, y, u)) : std::pair<double, double>{i_hi_, i_lo_};
+  l.second = std::max(l.second, -sink_cap);  // chopped sink limit (ch. 7.3.1)
+  return l;
 }
 
 double Plant::output(int which, double t, const State& y, const Held& h) const {
@@ -71,14 +72,14 @@ AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
   if (!has_current_limit() || d_.at == pl::InputAt::terminals || h.isolated) return AmpMode::free;
   const InputVector u = input(t, h);
   const double raw = raw_current(y, u);
-  const auto [hi, lo] = limits(y, u);
+  const auto [hi, lo] = limits(y, u, h.sink_cap);
   return raw > hi ? AmpMode::source : raw < lo ? AmpMode::sink : AmpMode::free;
 }
 
 void Plant::limit_roots(double t, const State& y, const Held& h, double g[2]) const {
   const InputVector u = input(t, h);
   const double raw = raw_current(y, u);
-  const auto [hi, lo] = limits(y, u);
+  const auto [hi, lo] = limits(y, u, h.sink_cap);
   g[0] = std::isfinite(hi) ? raw - hi : -1.0;
   g[1] = std::isfinite(lo) ? raw - lo : 1.0;
 }
@@ -95,7 +96,7 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
     const double lin = d_.output(pl::kOutCurrent, y, u);
     double I = 0.0;
     if (!h.isolated) {
-      const auto [hi, lo] = limits(y, u);  // on the envelope the limit follows V_amp
+      const auto [hi, lo] = limits(y, u, h.sink_cap);  // on the envelope the limit follows V_amp
       I = mode == AmpMode::source ? hi : mode == AmpMode::sink ? lo : raw_current(y, u);
     }
     // Closed discharge branches across C (ch. 7.3.2): C Vc' loses g_branch Vc.

@@ -42,6 +42,7 @@ struct Held {
   const Drive* drive = nullptr;
   double g_branch = 0.0;   ///< [S] total conductance of the closed discharge branches (across C)
   bool isolated = false;   ///< the driver's isolation switch is open (dc_supply after RELEASE)
+  double sink_cap = HUGE_VAL;  ///< [A] sink-current magnitude the amplifier chopped to (ch. 7.3.1)
 };
 
 /// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
@@ -88,10 +89,12 @@ class Plant {
   double current(double t, const State& y, const Held& h) const;
   /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given;
   /// `limited` (if given) says whether the clamp was active.
-  double current(const State& y, const InputVector& u, double v_slope, bool* limited = nullptr) const;
+  /// `sink_cap`: the chopped sink limit (Held::sink_cap).
+  double current(const State& y, const InputVector& u, double v_slope, bool* limited = nullptr,
+                 double sink_cap = HUGE_VAL) const;
   /// True when the unclipped current is beyond a limit.
   bool current_limited(double t, const State& y, const Held& h) const;
-  bool current_limited(const State& y, const InputVector& u) const;
+  bool current_limited(const State& y, const InputVector& u, double sink_cap = HUGE_VAL) const;
   /// Any output of the description (plant::kOut...) at t.
   double output(int which, double t, const State& y, const Held& h) const;
   /// Typical magnitude of each state (absolute tolerances, divergence checks).
@@ -106,7 +109,7 @@ class Plant {
  private:
   double raw_current(const State& y, const InputVector& u) const;
   /// {+source, -sink} limits at the state's amplifier output voltage.
-  std::pair<double, double> limits(const State& y, const InputVector& u) const;
+  std::pair<double, double> limits(const State& y, const InputVector& u, double sink_cap) const;
 
   piezo::plant::Description d_;
   model::ActuatorParams p_;

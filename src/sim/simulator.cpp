@@ -157,7 +157,7 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     const auto& d = plant.description();
     const InputVector u = plant.input(t, held);
     bool limited = false;
-    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited);
+    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited, held.sink_cap);
     const double I_br = held.g_branch * s[kVc];
     const double va = d.output(pl::kOutVamp, s, u);
     tr.t.push_back(t);
@@ -215,6 +215,7 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     }
   };
 
+  double t_neg = NAN;  // since when the amplifier sinks (chopping)
   long k_out = 0;  // next output index
   const double eps_t = 1e-9 * std::min(dt, Ts);
   double pending = 0.0, t_pending = HUGE_VAL;  // DAC update waiting for t_n + tau
@@ -241,6 +242,22 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
       sw_scheduled = true;
     }
     apply_switches(t_n);
+    if (sc.chain.amp.chop_slew > 0.0 && !held.isolated) {  // ch. 7.3.1 chopping, checked once per sample
+      // Linearised slew as in Fig. 7.4: |I| over the time since the current turned negative.
+      const double I = plant.current(t_n, y, held);
+      const auto& a = sc.chain.amp;
+      if (I >= 0.0) {
+        held.sink_cap = HUGE_VAL;
+        t_neg = NAN;
+      } else {
+        if (std::isnan(t_neg)) t_neg = t_n;
+        const double onset = a.chop_onset * (a.i_sink_max > 0.0 ? a.i_sink_max : HUGE_VAL);
+        if (!std::isfinite(held.sink_cap) && t_n > t_neg && -I >= onset && -I / (t_n - t_neg) > a.chop_slew) {
+          held.sink_cap = a.chop_fraction * -I;
+          ++res.stats.chops;
+        }
+      }
+    }
     // The output row at a sample instant shows the values after the sample (right-continuous).
     if (std::fabs(static_cast<double>(k_out) * dt - t_n) <= eps_t) {
       record(t_n, y);
@@ -261,7 +278,8 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         t_pending = HUGE_VAL;
       }
       apply_switches(t_seg);
-      const bool switched = held.g_branch != last.g_branch || held.isolated != last.isolated;
+      const bool switched =
+          held.g_branch != last.g_branch || held.isolated != last.isolated || held.sink_cap != last.sink_cap;
       const Jump jump = at_break || switched || held.base_t0 != last.base_t0 || std::isnan(last.v) ? Jump::other
                         : held.v != last.v                                            ? Jump::target
                                                                                       : Jump::none;

@@ -36,6 +36,7 @@ struct SimStats {
   long segments_exact = 0;    ///< integration segments (between events) on the exact path
   long segments_cvode = 0;    ///< ... and on CVODE (integrator auto: where a limit was active)
   long handovers = 0;         ///< integrator auto: exact -> CVODE switches
+  long chops = 0;             ///< times the amplifier chopped its sink current (chain.amplifier.chop_slew)
   double wall_s = 0.0;
 };
 

@@ -212,6 +212,7 @@ const Kind& kind(std::string_view name) {
       {"voltage_per_length", "V/m", D(1, 1, -3, -1)},
       {"power", "W", D(1, 2, -3, 0)},
       {"energy", "J", D(1, 2, -2, 0)},
+      {"current_slew", "A/s", D(0, 0, -1, 1)},
   };
   for (const auto& k : kinds)
     if (k.name == name) return k;
