@@ -28,6 +28,10 @@ check negative-mass "actuator.m: expected > 0" "$src/configs/default.json" --set
 check nan "actuator.b" "$src/configs/default.json" --set 'actuator.b="nan"'
 check out-of-range "chain.divider.ratio: expected <= 1" "$src/configs/default.json" --set chain.divider.ratio=3
 check bad-set "--set expects path=value" "$src/configs/default.json" --set actuator.m
+# Chapter 7 hardware (issue 12, item 8): one line naming the field, exit 1.
+check branch-negative-r "chain.branches[0].resistance: expected > 0 Ohm, got -1 Ohm" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].resistance=-1Ohm'
+check branch-late "chain.branches[0].delay: 5 ms is not within the simulation (t_end 2.5 ms)" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].delay=5ms'
+check driver-kind "chain.driver: expected one of" "$src/configs/dissertation/ch7-branch-on.json" --set chain.driver=battery
 check computation-delay "controller.computation_delay: expected 0 <= delay <= one sample" "$src/configs/default.json" --set controller.computation_delay=30us
 check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
 check at-without-drive "reference.at: applies to a drive reference only" "$src/configs/default.json" --set reference.at=terminals
@@ -73,8 +77,8 @@ check unit-power-max "unknown unit 'kg^2147483647'" "$C" --set actuator.m=1kg^21
 check unit-power-long "unknown unit 'kg^99999999999'" "$C" --set actuator.m=1kg^99999999999
 check unit-power-min "unknown unit 'kg^-2147483648'" "$C" --set actuator.m=1kg^-2147483648
 check unit-hex "unknown unit 'x10'" "$C" --set actuator.m=0x10
-check trace-size "simulation.output_dt: 1 ns over 40 ms is 4e+07 rows x 15 columns x 8 bytes = 4.47 GiB of trace (limit 256 MiB)" "$C" --set simulation.output_dt=1ns
-check ten-minutes "1 us over 600 s is 6e+08 rows x 15 columns x 8 bytes = 67.1 GiB of trace" "$C" --set simulation.t_end=600s
+check trace-size "simulation.output_dt: 1 ns over 40 ms is 4e+07 rows x 17 columns x 8 bytes = 5.07 GiB of trace (limit 256 MiB)" "$C" --set simulation.output_dt=1ns
+check ten-minutes "1 us over 600 s is 6e+08 rows x 17 columns x 8 bytes = 76 GiB of trace" "$C" --set simulation.t_end=600s
 check pwl-dev-zero "default.json: reference.file: /dev/zero: not a regular file" "$C" --set reference.type=pwl --set reference.file=/dev/zero
 for seed in 1e30 2e30 18446744073709551616; do
   check "seed-$seed" "chain.sensor.seed: expected an integer in [0, 9223372036854775807]" "$C" --set chain.sensor.seed=$seed
@@ -102,9 +106,10 @@ check_analyze points-flag "--points: expected <= 100000, got 1000000" "$d/table4
 if [ $rc -eq 1 ]; then echo "FAIL proper-regrouped: $(cat "$tmp/e")"; fail=1; else echo "ok   proper-regrouped: exit $rc"; fi
 
 # A CVODE failure stops the run (exit 2) with the flag's name; under the sanitizer job a leak of
-# that name (CVodeGetReturnFlagName's malloc'd string) would fail the run at exit.
-"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 >/dev/null 2>"$tmp/e"; rc=$?
-if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 4.002e-05 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
+# that name (CVodeGetReturnFlagName's malloc'd string) would fail the run at exit. (Tight
+# tolerances: at the defaults CVODE needs fewer than 10 steps between two outputs.)
+"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 --set simulation.rtol=1e-10 --set simulation.atol=1e-12 >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 4.00504214e-05 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
   echo "FAIL cvode-failure: rc=$rc $(cat "$tmp/e")"; fail=1
 else echo "ok   cvode-failure: $(cat "$tmp/e")"; fi
 

@@ -198,3 +198,235 @@ TEST(Sim, ExplicitOptionsOverrideTheScenarios) {
   opt.max_order = 7;
   EXPECT_THROW(simulate(sc, opt, r), std::invalid_argument);
 }
+
+namespace {
+// The ch. 5 open-loop release with a 20 us tail, shortened to 3 ms: the sink limit (25 A) is
+// active for a while after the release at 2 ms (ch. 7.3.1, Fig. 7.4).
+const std::vector<std::string> kLimited = {"reference.t_tail=20us", "reference.t_lead=1ms", "reference.t_hold=1ms",
+                                           "simulation.t_end=3ms", "chain.adc.bits=0", "chain.dac.bits=0"};
+
+// Times of the output rows where the trace enters or leaves the limit (|I| at the limit).
+std::vector<double> limit_edges(const piezo::sim::Trace& tr, double limit) {
+  std::vector<double> e;
+  bool at = false;
+  for (size_t i = 0; i < tr.size(); ++i) {
+    const bool now = std::fabs(tr.i[i] + limit) < 1e-9;
+    if (now != at) e.push_back(tr.t[i]);
+    at = now;
+  }
+  return e;
+}
+}  // namespace
+
+TEST(Sim, CvodeLimitCornersMatchAFineFixedStepReference) {
+  // Issue 12, item 5: CVODE locates the sink-limit crossings as roots (a restart at each corner);
+  // the reference is RK4 with a 5 ns fixed step and the clamp inside the right-hand side. The
+  // corners land within one 1 us output step and the travel agrees to 1e-4 of the stroke.
+  const auto cv_cf = load_config(cfg("dissertation/ch5-case2-open.json"), kLimited);
+  const auto rk_cf = load_config(cfg("dissertation/ch5-case2-open.json"),
+                                 with(kLimited, {"simulation.integrator=rk4", "simulation.max_step=5ns"}));
+  const auto cv = run_config(cv_cf), rk = run_config(rk_cf);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(rk.status, piezo::sim::Status::ok) << rk.message;
+  ASSERT_EQ(cv.trace.size(), rk.trace.size());
+  EXPECT_GE(cv.stats.integrator.limit_corners, 2);  // into the limit and out of it
+  const auto ec = limit_edges(cv.trace, 25.0), er = limit_edges(rk.trace, 25.0);
+  ASSERT_GE(er.size(), 2u);
+  ASSERT_EQ(ec.size(), er.size());
+  for (size_t i = 0; i < ec.size(); ++i) EXPECT_LE(std::fabs(ec[i] - er[i]), 1e-6 + 1e-12) << "edge " << i;
+  EXPECT_LT(max_sample_diff(cv.trace, rk.trace, 1), 1e-4 * cv_cf.scenario.actuator.stroke);
+  const double i_min = *std::min_element(cv.trace.i.begin(), cv.trace.i.end());
+  EXPECT_NEAR(i_min, -25.0, 1e-9);
+}
+
+TEST(Sim, ExactPathRefusesWhereALimitBecomesActiveAndAutoHandsOver) {
+  const auto ex = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), with(kLimited, {"simulation.integrator=exact"})));
+  EXPECT_EQ(ex.status, piezo::sim::Status::refused);
+  EXPECT_NE(ex.message.find("current limit becomes active at t = 2"), std::string::npos) << ex.message;
+  // auto: exact before the release, CVODE through the limited stretch, exact again afterwards;
+  // the travel equals CVODE's (same tolerances) to 1e-5 of the stroke.
+  const auto au_cf = load_config(cfg("dissertation/ch5-case2-open.json"), with(kLimited, {"simulation.integrator=auto"}));
+  const auto au = run_config(au_cf);
+  const auto cv = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), kLimited));
+  ASSERT_EQ(au.status, piezo::sim::Status::ok) << au.message;
+  EXPECT_GE(au.stats.handovers, 1);
+  EXPECT_GT(au.stats.segments_exact, 10 * au.stats.segments_cvode);
+  EXPECT_GT(au.stats.segments_cvode, 0);
+  EXPECT_LT(max_sample_diff(au.trace, cv.trace, 1), 1e-5 * au_cf.scenario.actuator.stroke);
+  EXPECT_EQ(au.stats.current_limited, cv.stats.current_limited);
+  // Without a limit, auto is the exact path, bit for bit.
+  const auto lin_au = run_config(load_config(cfg("default.json"), with(kLinear, {"simulation.integrator=auto"})));
+  const auto lin_ex = run_config(load_config(cfg("default.json"), with(kLinear, {"simulation.integrator=exact"})));
+  EXPECT_EQ(lin_au.stats.segments_cvode, 0);
+  EXPECT_EQ(max_sample_diff(lin_au.trace, lin_ex.trace, 1), 0.0);
+}
+
+namespace {
+double trapz(const std::vector<double>& t, const std::vector<double>& a, const std::vector<double>& b, double t0) {
+  double s = 0.0;
+  for (size_t i = 1; i < t.size(); ++i)
+    if (t[i - 1] >= t0) s += 0.5 * (t[i] - t[i - 1]) * (a[i - 1] * b[i - 1] + a[i] * b[i]);
+  return s;
+}
+}  // namespace
+
+TEST(Sim, DischargeBranchFigure79) {
+  // Ch. 7.3.2, Fig. 7.9: 50 uF, 150 V, 100 us amplifier tail, one 1 Ohm branch after 15 us.
+  // Dissertation: ~160 us instead of ~280 us, ~150 A branch peak, amplifier within its sink
+  // limit (text: < 20 A), < 1 J dissipated. Tolerances: +-20 % on the time (issue 12), the peak is
+  // Vc(15 us)/1 Ohm (> 140 A: the amplifier removed < 5 % of the charge in 15 us).
+  const auto cf = load_config(cfg("dissertation/ch7-branch-on.json"));
+  const auto r = run_config(cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const auto& m = r.metrics.at(1);
+  ASSERT_TRUE(m.t_discharge && m.i_branch_peak && m.i_amp_peak && m.energy_branch);
+  EXPECT_NEAR(*m.t_discharge, 160e-6, 0.2 * 160e-6);
+  EXPECT_GT(*m.i_branch_peak, 140.0);
+  EXPECT_LT(*m.i_branch_peak, 150.0);
+  EXPECT_GE(*m.i_amp_peak, -25.0 - 1e-9);
+  EXPECT_LT(*m.energy_branch, 1.0);
+  // Capacitor energy balance after RELEASE (T is 0.01 N/V: the motion's share is < 1e-6 J):
+  // 1/2 C (V0^2 - V_end^2) = int Vc i_branch dt - int Vc i_amp dt, to 0.5 % (trapezoid rule on
+  // the 0.5 us grid, 147 A decaying with R_1 C = 50 us).
+  const auto& tr = r.trace;
+  const double C = cf.scenario.actuator.C, t0 = m.t_start;
+  size_t k0 = 0;
+  while (tr.t[k0] < t0) ++k0;
+  const double e_cap = 0.5 * C * (tr.vc[k0] * tr.vc[k0] - tr.vc.back() * tr.vc.back());
+  const double e_out = *m.energy_branch - trapz(tr.t, tr.vc, tr.i_amp, t0);
+  EXPECT_NEAR(e_out, e_cap, 5e-3 * e_cap);
+}
+
+TEST(Sim, WithoutTheBranchTheSinkLimitSetsTheDischarge) {
+  // The same without the branch: the amplifier sinks 25 A for C (150 V - 25 V) / 25 A = 250 us
+  // (dVc/dt = -25 A / C exactly while limited), then Vc decays through R_damp towards the 0 V
+  // target: 25 V -> 3 V takes R C ln(25/3) = 106 us. The dissertation's ~280 us (Fig. 7.9(b),
+  // read "150 V to 0 V" from a sketch that states no damping resistor) is shorter: see
+  // docs/model.md, chapter 7.
+  const auto cf = load_config(cfg("dissertation/ch7-branch-off.json"));
+  const auto r = run_config(cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const auto& tr = r.trace;
+  const double C = cf.scenario.actuator.C, RC = cf.scenario.actuator.R * C;
+  double t_in = -1, t_out = -1, t_3v = -1;
+  for (size_t i = 0; i < tr.size(); ++i) {
+    const bool lim = std::fabs(tr.i_amp[i] + 25.0) < 1e-9;
+    if (lim && t_in < 0) t_in = tr.t[i];
+    if (!lim && t_in >= 0 && t_out < 0) t_out = tr.t[i];
+    if (t_out >= 0 && t_3v < 0 && tr.vc[i] <= 3.0) t_3v = tr.t[i];
+  }
+  ASSERT_GT(t_out, t_in);
+  double v_in = 0;
+  for (size_t i = 0; i < tr.size(); ++i)
+    if (tr.t[i] == t_in) v_in = tr.vc[i];
+  EXPECT_NEAR(t_out - t_in, C * (v_in - 25.0) / 25.0, 1.5e-6);  // one 0.5 us row + the 300 kHz stage
+  EXPECT_NEAR(t_3v - t_out, RC * std::log(25.0 / 3.0), 2e-6);
+}
+
+TEST(Sim, DcSupplyBehindAnIsolationSwitchDischargesThroughTheBranchAlone) {
+  // Fig. 7.10: the isolation switch opens at RELEASE (I_driver = 0), the branch closes 15 us
+  // later: Vc = V0 exp(-(t - t_close) / (R_1 C)) exactly (T ~ 0), so 2 % is reached at
+  // 15 us + R_1 C ln 50 = 210.6 us.
+  const auto cf = load_config(cfg("dissertation/ch7-branch-on.json"), {"chain.driver=dc_supply"});
+  const auto r = run_config(cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  const auto& m = r.metrics.at(1);
+  ASSERT_TRUE(m.t_discharge);
+  const double RC = 1.0 * cf.scenario.actuator.C;
+  EXPECT_NEAR(*m.t_discharge, 15e-6 + RC * std::log(50.0), 0.2e-6);
+  EXPECT_NEAR(*m.i_amp_peak, 0.0, 1e-12);
+  // All of 1/2 C V0^2 ends in the branch (less the 2e-10 J left at the end).
+  EXPECT_NEAR(*m.energy_branch, 0.5 * cf.scenario.actuator.C * 150.0 * 150.0, 2e-3);
+}
+
+TEST(Sim, BranchesAreRefusedByTheExactPathAndCheckedByTheLoader) {
+  const auto ex = run_config(load_config(cfg("dissertation/ch7-branch-on.json"), {"simulation.integrator=exact"}));
+  EXPECT_EQ(ex.status, piezo::sim::Status::refused);
+  EXPECT_NE(ex.message.find("a discharge branch closes"), std::string::npos) << ex.message;
+  const auto au = run_config(load_config(cfg("dissertation/ch7-branch-on.json"), {"simulation.integrator=auto"}));
+  const auto cv = run_config(load_config(cfg("dissertation/ch7-branch-on.json")));
+  ASSERT_EQ(au.status, piezo::sim::Status::ok) << au.message;
+  EXPECT_NEAR(*au.metrics.at(1).t_discharge, *cv.metrics.at(1).t_discharge, 0.1e-6);
+  EXPECT_NE(error_of([] { load_config(cfg("dissertation/ch7-branch-on.json"), {"chain.branches[0].delay=3ms"}); })
+                .find("chain.branches[0].delay"),
+            std::string::npos);
+}
+
+TEST(Sim, Ppa120xlPeakCurrentsOfChapter731) {
+  // Ch. 7.3.1: -51 A for an actuation completed in 270 us, -81 A for 200 us (the dissertation's
+  // validated PPA120XL model); the issue's aim is +-15 % with a plausible parameter set. With the
+  // calibrated m_total 0.7 kg: -56.9 A (+12 %) and -83.0 A (+2.5 %); docs/model.md.
+  const auto a = run_config(load_config(cfg("dissertation/ch7-ppa120xl-270us.json")));
+  const auto b = run_config(load_config(cfg("dissertation/ch7-ppa120xl-200us.json")));
+  EXPECT_NEAR(a.metrics.at(1).t_sw, 270e-6, 1e-6);
+  EXPECT_NEAR(b.metrics.at(1).t_sw, 200e-6, 1e-6);
+  EXPECT_NEAR(a.metrics.at(1).i_peak, -51.0, 0.15 * 51.0);
+  EXPECT_NEAR(b.metrics.at(1).i_peak, -81.0, 0.15 * 81.0);
+  // With the 25 A sink limit a 1 ms tail stays off the limit; a 600 us tail runs into it.
+  const auto c = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json")));
+  const auto d = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json"), {"reference.t_tail=600us"}));
+  EXPECT_EQ(c.stats.current_limited, 0);
+  EXPECT_GT(d.stats.current_limited, 0);
+  EXPECT_NEAR(*std::min_element(d.trace.i.begin(), d.trace.i.end()), -25.0, 1e-9);
+}
+
+TEST(Sim, VoltageDependentSinkLimitFollowsTheEnvelope) {
+  // Ch. 7.1 (Fig. 7.1(a)): limits that depend on the output voltage. Envelope: sink 10 A at 0 V
+  // rising linearly to 25 A at 150 V. On every row where the amplifier is at its sink limit the
+  // current equals the envelope at that row's V_amp; CVODE and the RK4 reference agree to 1e-4
+  // of the stroke, as for the constant limit.
+  const auto env = with(kLimited, {R"(chain.amplifier.envelope=[{"v":"0V","i_source":"40A","i_sink":"10A"},{"v":"150V","i_source":"40A","i_sink":"25A"}])"});
+  const auto cf = load_config(cfg("dissertation/ch5-case2-open.json"), env);
+  const auto rk_cf = load_config(cfg("dissertation/ch5-case2-open.json"),
+                                 with(env, {"simulation.integrator=rk4", "simulation.max_step=5ns"}));
+  const auto r = run_config(cf), rk = run_config(rk_cf);
+  ASSERT_EQ(r.status, piezo::sim::Status::ok) << r.message;
+  ASSERT_GT(r.stats.current_limited, 0);
+  const auto& tr = r.trace;
+  int on = 0;
+  for (size_t i = 0; i < tr.size(); ++i) {
+    const double lim = -(10.0 + 15.0 * std::clamp(tr.v_amp[i], 0.0, 150.0) / 150.0);
+    EXPECT_GE(tr.i_amp[i], lim - 1e-9) << "t = " << tr.t[i];
+    if (std::fabs(tr.i_amp[i] - lim) < 1e-9) ++on;
+  }
+  EXPECT_GT(on, 5);
+  EXPECT_LT(max_sample_diff(r.trace, rk.trace, 1), 1e-4 * cf.scenario.actuator.stroke);
+  // Bad envelope: one line naming the point.
+  EXPECT_NE(error_of([] {
+              load_config(cfg("dissertation/ch5-case2-open.json"),
+                          {R"(chain.amplifier.envelope=[{"v":"100V","i_source":"40A","i_sink":"10A"},{"v":"50V","i_source":"40A","i_sink":"25A"}])"});
+            }).find("chain.amplifier.envelope[1].v"),
+            std::string::npos);
+}
+
+TEST(Sim, CurrentChoppingAtAHighSinkSlew) {
+  // Ch. 7.3.1, Fig. 7.4(b): with the chopping model on (0.09 A/us linearised slew), a 300 us tail
+  // on the PPA120XL trips once when the sink current reaches 23 A; from then on the amplifier
+  // sinks at most 19/23 of it (-19 A). A 600 us tail slews below the threshold and runs into the
+  // plain 25 A limit instead.
+  const auto fast = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json"),
+                                           {"reference.t_tail=300us", "chain.amplifier.chop_slew=0.09A/us"}));
+  const auto slow = run_config(load_config(cfg("dissertation/ch7-ppa120xl-1ms-limited.json"),
+                                           {"reference.t_tail=600us", "chain.amplifier.chop_slew=0.09A/us"}));
+  ASSERT_EQ(fast.status, piezo::sim::Status::ok) << fast.message;
+  EXPECT_EQ(fast.stats.chops, 1);
+  EXPECT_EQ(slow.stats.chops, 0);
+  const auto& tr = fast.trace;
+  const double i_min = *std::min_element(tr.i_amp.begin(), tr.i_amp.end());
+  EXPECT_GT(i_min, -23.0 - 0.5);  // 23 A plus at most one 1 us sample of slew
+  EXPECT_LT(i_min, -22.0);
+  // The trip: the row where the current jumps back by more than 1 A; from there on the current
+  // stays at or above the chopped limit (-19/23 x 23..23.5 A) and sits on it for a while.
+  size_t k = 1;
+  while (k < tr.size() && tr.i_amp[k] < tr.i_amp[k - 1] + 1.0) ++k;
+  ASSERT_LT(k, tr.size());
+  const double cap = tr.i_amp[k];
+  EXPECT_NEAR(cap, -19.0, 0.5);
+  int on = 0;
+  for (size_t i = k; i < tr.size(); ++i) {
+    EXPECT_GE(tr.i_amp[i], cap - 1e-9) << tr.t[i];
+    on += std::fabs(tr.i_amp[i] - cap) < 1e-9;
+  }
+  EXPECT_GT(on, 10);
+  EXPECT_NEAR(*std::min_element(slow.trace.i_amp.begin(), slow.trace.i_amp.end()), -25.0, 1e-9);
+}

@@ -5,11 +5,22 @@
 /// Every stage can be switched off (then it passes its input through unchanged).
 
 #include <cstdint>
+#include <utility>
+#include <vector>
 
 namespace piezo::chain {
 
+/// One point of an amplifier's V-I envelope (ch. 7.1, Fig. 7.1(a), 7.6): at output voltage v the
+/// amplifier sources at most i_source and sinks at most i_sink (magnitudes, > 0).
+struct EnvelopePoint {
+  double v = 0.0, i_source = 40.0, i_sink = 25.0;
+  bool operator==(const EnvelopePoint&) const = default;
+};
+
 /// Power amplifier: V_amp = gain * V_in through a first-order low-pass, output clipped to
-/// [v_out_min, v_out_max], current clipped to [-i_sink_max, i_source_max] (ch. 7).
+/// [v_out_min, v_out_max], current limited to [-i_sink_max, i_source_max] (ch. 7), or, with an
+/// envelope, to the limits interpolated linearly in V_amp between its points (held constant
+/// beyond the first and last point).
 struct Amplifier {
   double gain = 20.0;            ///< [V/V] (AE Techron 7224 at max gain)
   double bandwidth_hz = 300e3;   ///< first-order bandwidth; 0 = ideal
@@ -17,6 +28,19 @@ struct Amplifier {
   double v_out_max = 150.0;      ///< [V]
   double i_source_max = 40.0;    ///< [A], > 0; 0 = unlimited
   double i_sink_max = 25.0;      ///< [A], magnitude of the sink limit; 0 = unlimited
+  std::vector<EnvelopePoint> envelope;  ///< V-I envelope, ascending v; replaces the two limits when set
+  /// Current chopping (ch. 7.3.1, Fig. 7.4(b)), checked at every controller sample: when the
+  /// sink current reaches chop_onset x i_sink_max (23 of 25 A) with a linearised slew |I| / (time
+  /// since it turned negative) above chop_slew [A/s] (the text: ~0.09 A/us chops, 0.05 A/us does
+  /// not), the sink limit drops to chop_fraction of |I| (-23 A -> -19 A) until the current turns
+  /// positive again. chop_slew 0 = off (the default; the mechanism is not documented).
+  double chop_slew = 0.0;
+  double chop_onset = 23.0 / 25.0;
+  double chop_fraction = 19.0 / 23.0;
+  /// Limits [A] at the output voltage v: {+source, -sink}; +-inf where unlimited.
+  std::pair<double, double> limits_at(double v) const;
+  /// d(limit)/dV [A/V] at v for the source (first) and sink (second) limit.
+  std::pair<double, double> limit_slopes_at(double v) const;
   bool operator==(const Amplifier&) const = default;
 };
 
@@ -66,6 +90,23 @@ struct LevelShift {
   bool operator==(const LevelShift&) const = default;
 };
 
+/// Quadrant-shifting discharge branch (ch. 7.3.2, Fig. 7.8-7.9): a switch and a resistor across
+/// the actuator's capacitance (after R_damp), closed `delay` after RELEASE and kept closed. Its
+/// current Vc / resistance bypasses the amplifier, whose sink limit then no longer sets the
+/// discharge speed (I_piezo = I_amp + I_R, Fig. 7.9).
+struct DischargeBranch {
+  double resistance = 1.0;  ///< [Ohm] R_1 of Fig. 7.9
+  double delay = 15e-6;     ///< [s] from RELEASE to the switch conducting (t_delay, Fig. 7.9)
+  bool operator==(const DischargeBranch&) const = default;
+};
+
+/// What drives the actuator (ch. 7.3.2, Fig. 7.10).
+enum class DriverKind {
+  amplifier,  ///< the linear amplifier (Amplifier) stays connected
+  dc_supply,  ///< a slow DC supply (the Amplifier block with its low bandwidth) behind an isolation
+              ///< switch that opens at RELEASE (I_driver = 0 from then on): only the branches discharge
+};
+
 /// Complete chain. The controller works in displacement units; `x_max` maps its output to the
 /// DAC as V_DAC = u / x_max * v_span (ch. 5.2.2), and the ADC reading back to a position.
 struct SignalChain {
@@ -75,6 +116,8 @@ struct SignalChain {
   Converter adc{0.0, 3.3, 16};
   Dac dac;
   LevelShift shift;
+  std::vector<DischargeBranch> branches;  ///< parallel quadrant-shifting branches (none by default)
+  DriverKind driver = DriverKind::amplifier;
   double x_max = 0.0;   ///< [m]; set by the loader ("auto" = DC gain from u to x of 1)
   double v_span = 3.3;  ///< [V] (V_max - V_min) of the mapping; default DAC span
 

@@ -366,6 +366,19 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     c.amp.v_out_max = num(j, "v_out_max", c.amp.v_out_max);
     c.amp.i_source_max = num(j, "i_source_max", c.amp.i_source_max);
     c.amp.i_sink_max = num(j, "i_sink_max", c.amp.i_sink_max);
+    c.amp.chop_slew = num(j, "chop_slew", c.amp.chop_slew);
+    c.amp.chop_fraction = num(j, "chop_fraction", c.amp.chop_fraction);
+    c.amp.chop_onset = num(j, "chop_onset", c.amp.chop_onset);
+    if (j.contains("envelope")) {
+      c.amp.envelope.clear();
+      for (const auto& e : j["envelope"]) {
+        const chain::EnvelopePoint pt{num(e, "v", 0.0), num(e, "i_source", 0.0), num(e, "i_sink", 0.0)};
+        if (!c.amp.envelope.empty() && !(pt.v > c.amp.envelope.back().v))
+          throw ConfigError(fmt::format("chain.amplifier.envelope[{}].v", c.amp.envelope.size()),
+                            "points must be in ascending voltage");
+        c.amp.envelope.push_back(pt);
+      }
+    }
   }
   if (!(c.amp.v_out_max > c.amp.v_out_min)) throw ConfigError("chain.amplifier.v_out_max", "must exceed v_out_min");
   if (ch.contains("sensor")) {
@@ -403,6 +416,10 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     c.dac.linear_max = c.dac.conv.v_max;
   }
   if (!(c.dac.conv.v_max > c.dac.conv.v_min)) throw ConfigError("chain.dac.v_max", "must exceed v_min");
+  if (ch.contains("branches")) {
+    for (const auto& b : ch["branches"]) c.branches.push_back({num(b, "resistance", 1.0), num(b, "delay", 0.0)});
+  }
+  if (ch.contains("driver")) c.driver = ch["driver"] == "dc_supply" ? chain::DriverKind::dc_supply : chain::DriverKind::amplifier;
   if (ch.contains("level_shift")) {
     const json& j = ch["level_shift"];
     c.shift.enabled = j.value("enabled", true);
@@ -558,7 +575,7 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     const json& s = d["simulation"];
     cfg.sim.t_end = num(s, "t_end", cfg.sim.t_end);
     cfg.sim.output_dt = num(s, "output_dt", cfg.sim.output_dt);
-    cfg.sim.integrator = s.value("integrator", "cvode") == "exact" ? IntegratorKind::exact : IntegratorKind::cvode;
+    sim::integrator_from_name(s.value("integrator", "cvode"), cfg.sim.integrator);  // the schema checked the name
     cfg.sim.rtol = num(s, "rtol", cfg.sim.rtol);
     cfg.sim.atol = num(s, "atol", cfg.sim.atol);
     cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);
@@ -576,6 +593,11 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
   // --- linear-analysis defaults
   cfg.analysis.report.settling_band = sc.metrics.settling_band;
   cfg.analysis.report.reference_end = cfg.sim.t_end;
+  for (std::size_t i = 0; i < sc.chain.branches.size(); ++i)
+    if (sc.chain.branches[i].delay >= cfg.sim.t_end)
+      throw ConfigError(fmt::format("chain.branches[{}].delay", i),
+                        fmt::format("{} is not within the simulation (t_end {})",
+                                    units::format(sc.chain.branches[i].delay, "s"), units::format(cfg.sim.t_end, "s")));
   if (d.contains("analysis")) {
     const json& a = d["analysis"];
     auto& o = cfg.analysis.loop;

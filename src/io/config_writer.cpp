@@ -63,6 +63,16 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   chain["amplifier"] = {{"gain", ch.amp.gain}, {"bandwidth", ch.amp.bandwidth_hz}, {"v_out_min", ch.amp.v_out_min},
                         {"v_out_max", ch.amp.v_out_max}, {"i_source_max", ch.amp.i_source_max},
                         {"i_sink_max", ch.amp.i_sink_max}};
+  if (ch.amp.chop_slew > 0.0) {
+    chain["amplifier"]["chop_slew"] = ch.amp.chop_slew;
+    chain["amplifier"]["chop_fraction"] = ch.amp.chop_fraction;
+    chain["amplifier"]["chop_onset"] = ch.amp.chop_onset;
+  }
+  if (!ch.amp.envelope.empty()) {
+    json e = json::array();
+    for (const auto& p : ch.amp.envelope) e.push_back({{"v", p.v}, {"i_source", p.i_source}, {"i_sink", p.i_sink}});
+    chain["amplifier"]["envelope"] = e;
+  }
   chain["sensor"] = {{"enabled", ch.sensor.enabled}, {"gain", ch.sensor.gain}, {"offset", ch.sensor.offset},
                      {"bandwidth", ch.sensor.bandwidth_hz}, {"noise_rms", ch.sensor.noise_rms},
                      {"seed", ch.sensor.seed}};
@@ -72,6 +82,12 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   chain["dac"] = {{"v_min", ch.dac.conv.v_min}, {"v_max", ch.dac.conv.v_max}, {"bits", ch.dac.conv.bits},
                   {"linear_min", ch.dac.linear_min}, {"linear_max", ch.dac.linear_max}};
   chain["level_shift"] = {{"enabled", ch.shift.enabled}, {"gain", ch.shift.gain}, {"offset", ch.shift.offset}};
+  if (!ch.branches.empty()) {
+    json b = json::array();
+    for (const auto& br : ch.branches) b.push_back({{"resistance", br.resistance}, {"delay", br.delay}});
+    chain["branches"] = b;
+  }
+  if (ch.driver == chain::DriverKind::dc_supply) chain["driver"] = "dc_supply";
   chain["mapping"] = {{"x_max", ch.x_max}, {"v_span", ch.v_span}};
   j["chain"] = chain;
 
@@ -137,7 +153,7 @@ json config_to_json(const Config& c, const std::string& target_dir) {
 
   const auto& s = c.sim;
   j["simulation"] = {{"t_end", s.t_end}, {"output_dt", s.output_dt},
-                     {"integrator", s.integrator == sim::IntegratorKind::exact ? "exact" : "cvode"},
+                     {"integrator", sim::integrator_name(s.integrator)},
                      {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps}, {"max_step", s.max_step},
                      {"max_order", s.max_order}, {"initial_step", s.initial_step},
                      {"divergence_factor", s.divergence_factor}};

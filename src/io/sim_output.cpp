@@ -19,14 +19,19 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
   const Scenario& sc = cfg.scenario;
   json j;
   j["scenario"] = sc.name;
-  j["status"] = r.status == sim::Status::ok ? "ok" : "diverged";
+  j["status"] = r.status == sim::Status::ok ? "ok" : r.status == sim::Status::refused ? "refused" : "diverged";
   j["message"] = r.message;
   j["warnings"] = r.warnings;
   j["moves"] = json::array();
   for (const auto& m : r.metrics) j["moves"].push_back(to_json(m));
   const auto& s = r.stats;
   j["stats"] = {{"samples", s.samples},
-                {"integrator", cfg.sim.integrator == IntegratorKind::exact ? "exact" : "cvode"},
+                {"integrator", sim::integrator_name(cfg.sim.integrator)},
+                {"segments_exact", s.segments_exact},
+                {"segments_cvode", s.segments_cvode},
+                {"handovers", s.handovers},
+                {"chops", s.chops},
+                {"limit_corners", s.integrator.limit_corners},
                 {"steps", s.integrator.steps},
                 {"rhs_evals", s.integrator.rhs_evals},
                 {"jac_evals", s.integrator.jac_evals},
@@ -63,7 +68,7 @@ void write_trace_csv(const std::string& path, const sim::Trace& tr) {
 }
 
 std::string metrics_table(const sim::SimResult& r, const Scenario& sc) {
-  std::string s = fmt::format("{}: {}{}\n", sc.name, r.status == sim::Status::ok ? "ok" : "DIVERGED",
+  std::string s = fmt::format("{}: {}{}\n", sc.name, r.status == sim::Status::ok ? "ok" : r.status == sim::Status::refused ? "REFUSED" : "DIVERGED",
                               r.message.empty() ? "" : " - " + r.message);
   auto f = [](double v, const char* unit) { return std::isfinite(v) ? units::format(v, unit, 3) : std::string("-"); };
   s += fmt::format("{:>4} {:>10} {:>16} {:>10} {:>10} {:>8} {:>8} {:>10} {:>9} {:>9}\n", "move", "t_start", "from -> to",
@@ -97,6 +102,36 @@ void plot_travel(const std::string& csv, const std::string& png, const std::stri
                   "($1*1e3):($11/{0:g}) with lines title 'V_amp / {0:g}'\n", amp_gain) +
       "unset multiplot\n";
   draw_png(png, 1200, 1100, body);
+}
+
+void plot_vi(const std::string& csv, const std::string& png, const std::string& title, const chain::Amplifier& amp,
+             double t0) {
+  // Fig. 7.6-7.7 convention: current on the horizontal axis, voltage on the vertical one; the
+  // amplifier's operating region as the rectangle of its limits (0 = unlimited is not drawn).
+  std::string box;
+  if (!amp.envelope.empty()) {  // the envelope as a closed polygon over [v_out_min, v_out_max]
+    std::vector<double> vs = {amp.v_out_min};
+    for (const auto& p : amp.envelope)
+      if (p.v > amp.v_out_min && p.v < amp.v_out_max) vs.push_back(p.v);
+    vs.push_back(amp.v_out_max);
+    std::string poly = "set object 1 polygon from ";
+    for (double v : vs) poly += fmt::format("{:g},{:g} to ", amp.limits_at(v).first, v);
+    for (auto it = vs.rbegin(); it != vs.rend(); ++it) poly += fmt::format("{:g},{:g} to ", amp.limits_at(*it).second, *it);
+    poly += fmt::format("{:g},{:g} fs empty border lc rgb 'red' lw 2\n", amp.limits_at(vs.front()).first, vs.front());
+    box = poly + fmt::format("set yrange [*<{:g}:{:g}<*]\n", amp.v_out_min - 5.0, amp.v_out_max + 5.0);
+  } else if (amp.i_source_max > 0.0 && amp.i_sink_max > 0.0) {
+    const double il = -amp.i_sink_max, ih = amp.i_source_max;
+    box = fmt::format("set object 1 rect from {0:g},{1:g} to {2:g},{3:g} fs empty border lc rgb 'red' lw 2\n"
+                      "set xrange [*<{4:g}:{5:g}<*]\nset yrange [*<{6:g}:{7:g}<*]\n",
+                      il, amp.v_out_min, ih, amp.v_out_max, il * 1.1, ih * 1.1, amp.v_out_min - 5.0, amp.v_out_max + 5.0);
+  }
+  const std::string body =
+      "set datafile separator ','\nset grid\nset title '" + title + ": amplifier operating point (V-I plane)'\n"
+      "set key bottom left\nset xlabel 'current [A]'\nset ylabel 'voltage [V]'\nset xzeroaxis lt -1\nset yzeroaxis lt -1\n" + box +
+      fmt::format("plot '{1}' every ::1 using ($1 >= {0:.9g} ? $16 : 1/0):11 with lines lw 2 title 'amplifier (I_amp, V_amp)', "
+                  "'' every ::1 using ($1 >= {0:.9g} ? $13 : 1/0):12 with lines lw 1 title 'actuator (I, Vc)'\n",
+                  t0, csv);
+  draw_png(png, 900, 800, body);
 }
 
 }  // namespace piezo::io

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 namespace piezo::sim {
 
@@ -14,8 +15,9 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
       d_base_(sc.disturbance.base) {
   const auto& c = sc.chain;
   if (at == pl::InputAt::amplifier_target) {
-    if (c.amp.i_source_max > 0.0) i_hi_ = c.amp.i_source_max;
-    if (c.amp.i_sink_max > 0.0) i_lo_ = -c.amp.i_sink_max;
+    amp_ = c.amp;
+    std::tie(i_hi_, i_lo_) = amp_.limits_at(0.0);
+    envelope_ = !amp_.envelope.empty();
   }
   const double v = std::max({std::fabs(p_.v_max), std::fabs(p_.v_min), 1.0});
   const double sg = c.sensor.enabled ? std::fabs(c.sensor.gain) : 1.0;
@@ -31,24 +33,34 @@ double Plant::raw_current(const State& y, const InputVector& u) const {
 }
 
 double Plant::current(double t, const State& y, const Held& h) const {
-  return current(y, input(t, h), voltage_slope(t, h));
+  return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h), nullptr, h.sink_cap);
 }
 
-double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited) const {
+double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited, double sink_cap) const {
   if (limited) *limited = false;
   if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
   const double raw = raw_current(y, u);
-  const double I = std::clamp(raw, i_lo_, i_hi_);
+  const auto [hi, lo] = limits(y, u, sink_cap);
+  const double I = std::clamp(raw, lo, hi);
   if (limited) *limited = I != raw;
   return I;
 }
 
-bool Plant::current_limited(double t, const State& y, const Held& h) const { return current_limited(y, input(t, h)); }
+bool Plant::current_limited(double t, const State& y, const Held& h) const {
+  return !h.isolated && current_limited(y, input(t, h), h.sink_cap);
+}
 
-bool Plant::current_limited(const State& y, const InputVector& u) const {
+bool Plant::current_limited(const State& y, const InputVector& u, double sink_cap) const {
   if (!has_current_limit()) return false;
   const double raw = raw_current(y, u);
-  return raw > i_hi_ || raw < i_lo_;
+  const auto [hi, lo] = limits(y, u, sink_cap);
+  return raw > hi || raw < lo;
+}
+
+std::pair<double, double> Plant::limits(const State& y, const InputVector& u, double sink_cap) const {
+  auto l = envelope_ ? amp_.limits_at(d_.output(pl::kOutVamp, y, u)) : std::pair<double, double>{i_hi_, i_lo_};
+  l.second = std::max(l.second, -sink_cap);  // chopped sink limit (ch. 7.3.1)
+  return l;
 }
 
 double Plant::output(int which, double t, const State& y, const Held& h) const {
@@ -56,20 +68,56 @@ double Plant::output(int which, double t, const State& y, const Held& h) const {
   return d_.output(which, y, input(t, h));
 }
 
+AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
+  if (!has_current_limit() || d_.at == pl::InputAt::terminals || h.isolated) return AmpMode::free;
+  const InputVector u = input(t, h);
+  const double raw = raw_current(y, u);
+  const auto [hi, lo] = limits(y, u, h.sink_cap);
+  return raw > hi ? AmpMode::source : raw < lo ? AmpMode::sink : AmpMode::free;
+}
+
+void Plant::limit_roots(double t, const State& y, const Held& h, double g[2]) const {
+  const InputVector u = input(t, h);
+  const double raw = raw_current(y, u);
+  const auto [hi, lo] = limits(y, u, h.sink_cap);
+  g[0] = std::isfinite(hi) ? raw - hi : -1.0;
+  g[1] = std::isfinite(lo) ? raw - lo : 1.0;
+}
+
 void Plant::derivatives(double t, const State& y, const Held& h, State& dy) const {
+  derivatives(t, y, h, mode_of(t, y, h), dy);
+}
+
+void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, State& dy) const {
   const InputVector u = input(t, h);
   dy.noalias() = d_.A * y + d_.B * u;
   if (d_.at != pl::InputAt::terminals) {
-    // Vc' carries I_lin/C; replace it by the clipped current with H(q).
+    // Vc' carries I_lin/C; replace it by the limited current or the one with H(q).
     const double lin = d_.output(pl::kOutCurrent, y, u);
-    const double I = std::clamp(raw_current(y, u), i_lo_, i_hi_);
-    dy[kVc] += (I - lin) / p_.C;
+    double I = 0.0;
+    if (!h.isolated) {
+      const auto [hi, lo] = limits(y, u, h.sink_cap);  // on the envelope the limit follows V_amp
+      I = mode == AmpMode::source ? hi : mode == AmpMode::sink ? lo : raw_current(y, u);
+    }
+    // Closed discharge branches across C (ch. 7.3.2): C Vc' loses g_branch Vc.
+    dy[kVc] += (I - lin - h.g_branch * y[kVc]) / p_.C;
   }
 }
 
 void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) const {
+  jacobian(t, y, h, mode_of(t, y, h), J);
+}
+
+void Plant::jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
-  if (current_limited(t, y, h)) J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 while clipped
+  if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals) {
+    J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a constant limit or isolated
+    if (envelope_ && !h.isolated) {  // I = limit(V_amp): dI/dy = limit' dV_amp/dy
+      const auto [shi, slo] = amp_.limit_slopes_at(d_.output(pl::kOutVamp, y, input(t, h)));
+      J.row(kVc) += (mode == AmpMode::source ? shi : slo) * d_.C.row(pl::kOutVamp) / p_.C;
+    }
+  }
+  if (d_.at != pl::InputAt::terminals) J(kVc, kVc) -= h.g_branch / p_.C;
   // (A hysteresis model adds -dH/dq (C, T) / (R C) to the Vc row here; H = 0 has none.)
 }
 

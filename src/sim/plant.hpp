@@ -40,7 +40,15 @@ struct Held {
   double t0 = 0.0;         ///< [s]
   double base_t0 = -1.0;   ///< base-vibration start (negative: not started)
   const Drive* drive = nullptr;
+  double g_branch = 0.0;   ///< [S] total conductance of the closed discharge branches (across C)
+  bool isolated = false;   ///< the driver's isolation switch is open (dc_supply after RELEASE)
+  double sink_cap = HUGE_VAL;  ///< [A] sink-current magnitude the amplifier chopped to (ch. 7.3.1)
 };
+
+/// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
+/// +i_source_max, sink limit -i_sink_max). In `source` / `sink` the actuator current is the
+/// limit; in `free` it is the linear (V_amp - H - Vc)/R.
+enum class AmpMode { free, source, sink };
 
 class Plant {
  public:
@@ -59,20 +67,34 @@ class Plant {
   /// Input vector [V, F, 1, x_base] at t.
   InputVector input(double t, const Held& h) const { return piezo::plant::input(voltage(t, h), force(t), base(t, h)); }
 
-  /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2).
+  /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2); the mode is the one
+  /// the state is in (mode_of).
   void derivatives(double t, const State& y, const Held& h, State& dy) const;
+  /// The same in a given mode (integrators that locate the limit crossings with root functions
+  /// keep the mode fixed between two crossings, so the right-hand side is smooth in each).
+  void derivatives(double t, const State& y, const Held& h, AmpMode mode, State& dy) const;
   /// Analytic Jacobian d(dy/dt)/dy: A, with the Vc row's current terms removed while clamped.
   void jacobian(double t, const State& y, const Held& h, StateMatrix& J) const;
+  void jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const;
+  /// The mode the clamp puts the state in.
+  AmpMode mode_of(double t, const State& y, const Held& h) const;
+  /// Root functions of the limit crossings: g[0] = I_raw - i_source_max, g[1] = I_raw + i_sink_max
+  /// (I_raw: the current the amplifier would deliver unlimited); an infinite limit gives a
+  /// constant of fixed sign. The mode changes where one of them crosses zero.
+  void limit_roots(double t, const State& y, const Held& h, double g[2]) const;
 
-  /// Actuator current: the description's (V_amp - H - Vc)/R clipped to the amplifier's limits,
-  /// or T v + C dV/dt at the terminals.
+  /// Amplifier (driver) current: the description's (V_amp - H - Vc)/R clipped to the amplifier's
+  /// limits, 0 with the isolation switch open, or T v + C dV/dt at the terminals. The actuator
+  /// current is this minus the branch current h.g_branch Vc.
   double current(double t, const State& y, const Held& h) const;
   /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given;
   /// `limited` (if given) says whether the clamp was active.
-  double current(const State& y, const InputVector& u, double v_slope, bool* limited = nullptr) const;
+  /// `sink_cap`: the chopped sink limit (Held::sink_cap).
+  double current(const State& y, const InputVector& u, double v_slope, bool* limited = nullptr,
+                 double sink_cap = HUGE_VAL) const;
   /// True when the unclipped current is beyond a limit.
   bool current_limited(double t, const State& y, const Held& h) const;
-  bool current_limited(const State& y, const InputVector& u) const;
+  bool current_limited(const State& y, const InputVector& u, double sink_cap = HUGE_VAL) const;
   /// Any output of the description (plant::kOut...) at t.
   double output(int which, double t, const State& y, const Held& h) const;
   /// Typical magnitude of each state (absolute tolerances, divergence checks).
@@ -82,17 +104,21 @@ class Plant {
   /// Steady state at the constant voltage v and force f (a drive's start "at rest at 150 V").
   State equilibrium(double v, double f) const;
   /// True when the current clamp can be active (amplifier_target with finite limits).
-  bool has_current_limit() const { return std::isfinite(i_hi_) || std::isfinite(i_lo_); }
+  bool has_current_limit() const { return envelope_ || std::isfinite(i_hi_) || std::isfinite(i_lo_); }
 
  private:
   double raw_current(const State& y, const InputVector& u) const;
+  /// {+source, -sink} limits at the state's amplifier output voltage.
+  std::pair<double, double> limits(const State& y, const InputVector& u, double sink_cap) const;
 
   piezo::plant::Description d_;
   model::ActuatorParams p_;
   std::optional<disturbance::Force> d_force_;
   std::optional<disturbance::BaseVibration> d_base_;
   State scale_;
-  double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;
+  double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;  ///< constant limits (no envelope)
+  chain::Amplifier amp_;
+  bool envelope_ = false;
 };
 
 }  // namespace piezo::sim

@@ -81,6 +81,11 @@ std::vector<metrics::MoveMetrics> evaluate_moves(const Trace& tr, const std::vec
                                                  const Scenario& sc) {
   std::vector<metrics::MoveMetrics> out;
   metrics::CurveView c{tr.t.data(), tr.x_travel.data(), tr.i.data(), tr.v_amp.data(), tr.size(), sc.actuator.R};
+  if (tr.i_amp.size() == tr.size()) c.amp_current = tr.i_amp.data();
+  if (!sc.chain.branches.empty() && tr.i_branch.size() == tr.size()) {
+    c.branch_current = tr.i_branch.data();
+    c.vc = tr.vc.data();
+  }
   for (size_t k = 0; k < moves.size(); ++k) {
     const auto& m = moves[k];
     const double t_end = k + 1 < moves.size() ? moves[k + 1].t_start : (tr.t.empty() ? m.t_start : tr.t.back());
@@ -115,7 +120,17 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     return;
   }
   const Plant plant(sc);
-  auto integ = opt.integrator == IntegratorKind::exact ? make_exact(plant, sc) : make_cvode(plant, opt);
+  const IntegratorKind kind = opt.integrator;
+  // auto: both; the exact path while no current limit is active (checked at every output row and
+  // every stop), CVODE from the start of an interval in which one becomes active.
+  std::unique_ptr<Integrator> exact = kind != IntegratorKind::cvode ? make_exact(plant, sc) : nullptr;
+  std::unique_ptr<Integrator> cvode = kind == IntegratorKind::rk4     ? make_fixed_rk4(plant, opt.max_step)
+                                      : kind != IntegratorKind::exact ? make_cvode(plant, opt)
+                                                                      : nullptr;
+  const bool check_limits = (kind == IntegratorKind::exact || kind == IntegratorKind::auto_) &&
+                            (plant.has_current_limit() || !sc.chain.branches.empty() ||
+                             sc.chain.driver == chain::DriverKind::dc_supply);
+  bool on_cvode = kind == IntegratorKind::cvode || kind == IntegratorKind::rk4, cvode_fresh = true;
   DigitalLoop loop(sc, plant);
 
   const double Ts = sc.controller.sample_time();
@@ -136,13 +151,14 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const double v_lim = 1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min));
   const double u_lim = 1e6 * std::max(sc.chain.x_max, sc.actuator.stroke);
 
-  auto record = [&](double t, const State& s) {
+  auto record = [&](double t, const State& s) -> bool {  // true: the current is at a limit
     auto& tr = res.trace;
     namespace pl = piezo::plant;
     const auto& d = plant.description();
     const InputVector u = plant.input(t, held);
     bool limited = false;
-    const double I = plant.current(s, u, 0.0, &limited);
+    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited, held.sink_cap);
+    const double I_br = held.g_branch * s[kVc];
     const double va = d.output(pl::kOutVamp, s, u);
     tr.t.push_back(t);
     tr.x_ref.push_back(loop.x_ref());
@@ -156,10 +172,13 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     tr.v_dac.push_back(loop.v_dac());
     tr.v_amp.push_back(va);
     tr.vc.push_back(s[kVc]);
-    tr.i.push_back(I);
-    tr.p.push_back(va * I);
+    tr.i.push_back(I_amp - I_br);
+    tr.p.push_back(va * I_amp);
     tr.f_ext.push_back(u[pl::kInForce]);
+    tr.i_amp.push_back(I_amp);
+    tr.i_branch.push_back(I_br);
     if (limited) ++res.stats.current_limited;
+    return limited;
   };
   auto diverged = [&](double t, const State& s) -> bool {
     std::string why;
@@ -175,6 +194,28 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
     return true;
   };
 
+  // Switch events (ch. 7.3.2): each discharge branch closes at RELEASE + its delay; a dc_supply
+  // driver's isolation switch opens at RELEASE. Scheduled once the release is known.
+  struct SwitchEvent {
+    double t;
+    double g;       // conductance added [S]
+    bool isolate;   // opens the driver's isolation switch
+  };
+  std::vector<SwitchEvent> sw;
+  std::size_t isw = 0;
+  bool sw_scheduled = sc.chain.branches.empty() && sc.chain.driver == chain::DriverKind::amplifier;
+
+  // Switches due at t act from t on (rows at t show the state after them, right-continuous).
+  const double eps_sw = 1e-9 * std::min(opt.output_dt, sc.controller.sample_time());
+  auto apply_switches = [&](double t) {
+    while (isw < sw.size() && sw[isw].t <= t + eps_sw) {
+      held.g_branch += sw[isw].g;
+      held.isolated = held.isolated || sw[isw].isolate;
+      ++isw;
+    }
+  };
+
+  double t_neg = NAN;  // since when the amplifier sinks (chopping)
   long k_out = 0;  // next output index
   const double eps_t = 1e-9 * std::min(dt, Ts);
   double pending = 0.0, t_pending = HUGE_VAL;  // DAC update waiting for t_n + tau
@@ -192,6 +233,30 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
       t_pending = t_n + tau;
     } else {
       held.v = target;
+    }
+    if (!sw_scheduled && loop.generator().release_time() >= 0.0) {
+      const double t_rel = loop.generator().release_time();
+      for (const auto& b : sc.chain.branches) sw.push_back({t_rel + b.delay, 1.0 / b.resistance, false});
+      if (sc.chain.driver == chain::DriverKind::dc_supply) sw.push_back({t_rel, 0.0, true});
+      std::stable_sort(sw.begin(), sw.end(), [](const SwitchEvent& a, const SwitchEvent& b) { return a.t < b.t; });
+      sw_scheduled = true;
+    }
+    apply_switches(t_n);
+    if (sc.chain.amp.chop_slew > 0.0 && !held.isolated) {  // ch. 7.3.1 chopping, checked once per sample
+      // Linearised slew as in Fig. 7.4: |I| over the time since the current turned negative.
+      const double I = plant.current(t_n, y, held);
+      const auto& a = sc.chain.amp;
+      if (I >= 0.0) {
+        held.sink_cap = HUGE_VAL;
+        t_neg = NAN;
+      } else {
+        if (std::isnan(t_neg)) t_neg = t_n;
+        const double onset = a.chop_onset * (a.i_sink_max > 0.0 ? a.i_sink_max : HUGE_VAL);
+        if (!std::isfinite(held.sink_cap) && t_n > t_neg && -I >= onset && -I / (t_n - t_neg) > a.chop_slew) {
+          held.sink_cap = a.chop_fraction * -I;
+          ++res.stats.chops;
+        }
+      }
     }
     // The output row at a sample instant shows the values after the sample (right-continuous).
     if (std::fabs(static_cast<double>(k_out) * dt - t_n) <= eps_t) {
@@ -212,7 +277,12 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         held.v = pending;
         t_pending = HUGE_VAL;
       }
-      const bool restart = at_break || held.v != last.v || held.base_t0 != last.base_t0;
+      apply_switches(t_seg);
+      const bool switched =
+          held.g_branch != last.g_branch || held.isolated != last.isolated || held.sink_cap != last.sink_cap;
+      const Jump jump = at_break || switched || held.base_t0 != last.base_t0 || std::isnan(last.v) ? Jump::other
+                        : held.v != last.v                                            ? Jump::target
+                                                                                      : Jump::none;
       last = held;
       while (ib < breaks.size() && breaks[ib] <= t_seg + eps_t) ++ib;
       double t_stop = t_next;
@@ -225,16 +295,65 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
         t_stop = t_pending;
         at_break = false;
       }
-      integ->reset(t_seg, y, held, t_stop, restart);
-      try {
+      if (isw < sw.size() && sw[isw].t < t_stop - eps_t) {
+        t_stop = sw[isw].t;
+        at_break = false;
+      }
+      // One segment [t_seg, t_stop]: outputs on the grid, then the stop. Returns the first time
+      // at which the exact path finds a current limit active (then nothing of it is recorded
+      // beyond that row), or a negative value.
+      auto segment = [&](Integrator& in, Jump j, bool check) -> double {
+        in.reset(t_seg, y, held, t_stop, j);
+        if (check && (plant.current_limited(t_seg, y, held) || held.g_branch > 0.0 || held.isolated)) return t_seg;
         for (;;) {
           const double t_o = static_cast<double>(k_out) * dt;
           if (t_o >= t_stop - eps_t || t_o > t_end + eps_t) break;
-          integ->advance(t_o, y);
-          record(t_o, y);
+          in.advance(t_o, y);
+          const bool limited = record(t_o, y);  // the caller drops the row if it hands over
           ++k_out;
+          if (check && limited) return t_o;
         }
-        integ->advance(t_stop, y);
+        in.advance(t_stop, y);
+        if (check && plant.current_limited(t_stop, y, held)) return t_stop;
+        return -1.0;
+      };
+      try {
+        if (!on_cvode) {
+          const State y0 = y;
+          const long k0 = k_out, limited0 = res.stats.current_limited;
+          const std::size_t rows0 = res.trace.size();
+          const double t_hit = segment(*exact, jump, check_limits);
+          ++res.stats.segments_exact;
+          if (t_hit >= 0.0) {  // nothing of this interval is kept from the exact path
+            k_out = k0;
+            res.trace.truncate(rows0);
+            res.stats.current_limited = limited0;
+          }
+          if (t_hit >= 0.0 && kind == IntegratorKind::exact) {
+            res.status = Status::refused;
+            res.message = fmt::format(
+                "{} at t = {}; the exact path cannot follow it (simulation.integrator: cvode or auto)",
+                held.g_branch > 0.0 ? "a discharge branch closes"
+                : held.isolated     ? "the driver's isolation switch opens"
+                                    : "the amplifier current limit becomes active",
+                units::format(t_hit, "s"));
+            failed = true;
+          } else if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
+            y = y0;
+            on_cvode = true;
+            cvode_fresh = true;
+            ++res.stats.handovers;
+          }
+        }
+        if (on_cvode && !failed) {
+          segment(*cvode, cvode_fresh ? Jump::other : jump, false);
+          cvode_fresh = false;
+          ++res.stats.segments_cvode;
+          // auto: back to the exact path once an interval ends with the limits inactive.
+          if (kind == IntegratorKind::auto_ && plant.mode_of(t_stop, y, held) == AmpMode::free && held.g_branch == 0.0 &&
+              !held.isolated)
+            on_cvode = false;
+        }
       } catch (const std::runtime_error& e) {
         res.status = Status::diverged;
         res.message = fmt::format("stopped at t = {}: {}", units::format(t_seg, "s"), e.what());
@@ -255,13 +374,16 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   // Only moves that started within the run are reported.
   std::erase_if(res.moves, [&](const reference::Move& m) { return m.t_start > res.t_end_reached; });
   res.metrics = evaluate_moves(res.trace, res.moves, sc);
-  res.stats.integrator = integ->stats();
-  if (res.stats.current_limited > 0) {
-    if (opt.integrator == IntegratorKind::exact)
-      res.warnings.push_back("the amplifier current limit was exceeded; the exact path ignores it (use cvode)");
-    else
-      res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));
+  for (const auto* in : {exact.get(), cvode.get()}) {
+    if (!in) continue;
+    const IntegratorStats s = in->stats();
+    auto& t = res.stats.integrator;
+    t.steps += s.steps, t.rhs_evals += s.rhs_evals, t.jac_evals += s.jac_evals;
+    t.error_test_fails += s.error_test_fails, t.restarts += s.restarts, t.lin_setups += s.lin_setups;
+    t.limit_corners += s.limit_corners;
   }
+  if (res.stats.current_limited > 0)
+    res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));
   if (res.stats.amp_voltage_limited > 0)
     res.warnings.push_back(fmt::format("amplifier output clipped to its voltage range for {} samples",
                                        res.stats.amp_voltage_limited));
