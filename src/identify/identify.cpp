@@ -66,28 +66,46 @@ struct Work {
 };
 
 /// Least squares of d on the nuisance columns (vibration sin/cos from the edge, a constant for
-/// offset auto); returns the coefficients and writes Phi c into `fit`.
+/// offset auto); returns the coefficients and writes Phi c into `fit`. The columns are the real
+/// and imaginary parts of e^{(-1/tau + j w) s}, advanced by one complex multiplication per sample
+/// on a uniform time base and evaluated directly every 64 samples and wherever the step differs
+/// (drift below 1e-13 of the amplitude), so an evaluation does not pay three transcendental
+/// functions per sample.
 Eigen::Vector3d project(const Measurement& m, bool vib, double f, double tau, const std::vector<double>& d,
-                        std::vector<double>& fit) {
+                        std::vector<double>& fit, std::vector<double>& col_s, std::vector<double>& col_c) {
   const std::size_t n = d.size();
   const bool cst = m.offset_auto;
+  const double w = 2 * std::numbers::pi * f;
+  col_s.assign(n, 0.0);
+  col_c.assign(n, 0.0);
+  if (vib && n > 1) {
+    const double dt0 = m.t[1] - m.t[0];
+    const double g = std::exp(-dt0 / tau), rc = g * std::cos(w * dt0), rs = g * std::sin(w * dt0);
+    bool have = false;
+    double zc = 0, zs = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double sk = m.t[k] - m.t_edge;
+      if (sk < 0) continue;
+      const bool uniform = k > 0 && std::fabs((m.t[k] - m.t[k - 1]) - dt0) <= 1e-9 * dt0;
+      if (!have || !uniform || k % 64 == 0) {
+        const double e = std::exp(-sk / tau);
+        zc = e * std::cos(w * sk);
+        zs = e * std::sin(w * sk);
+        have = true;
+      } else {
+        const double c2 = zc * rc - zs * rs;
+        zs = zs * rc + zc * rs;
+        zc = c2;
+      }
+      col_s[k] = zs;
+      col_c[k] = zc;
+    }
+  }
   Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-  const double w = 2 * std::numbers::pi * f;
-  auto cols = [&](std::size_t k, double* c) {
-    const double s = m.t[k] - m.t_edge;
-    if (vib && s >= 0) {
-      const double e = std::exp(-s / tau);
-      c[0] = e * std::sin(w * s);
-      c[1] = e * std::cos(w * s);
-    } else {
-      c[0] = c[1] = 0;
-    }
-    c[2] = cst ? 1.0 : 0.0;
-  };
-  double c[3];
+  const double c2v = cst ? 1.0 : 0.0;
   for (std::size_t k = 0; k < n; ++k) {
-    cols(k, c);
+    const double c[3] = {col_s[k], col_c[k], c2v};
     for (int i = 0; i < 3; ++i) {
       rhs[i] += c[i] * d[k];
       for (int j = 0; j < 3; ++j) A(i, j) += c[i] * c[j];
@@ -98,10 +116,7 @@ Eigen::Vector3d project(const Measurement& m, bool vib, double f, double tau, co
     if (!(A(i, i) > 0)) A(i, i) = 1, rhs[i] = 0;
   const Eigen::Vector3d coef = A.ldlt().solve(rhs);
   fit.resize(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    cols(k, c);
-    fit[k] = coef[0] * c[0] + coef[1] * c[1] + coef[2] * c[2];
-  }
+  for (std::size_t k = 0; k < n; ++k) fit[k] = coef[0] * col_s[k] + coef[1] * col_c[k] + coef[2] * c2v;
   return coef;
 }
 
@@ -239,7 +254,7 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
   long evaluations = 0;
   double best = HUGE_VAL;
   auto last_report = std::chrono::steady_clock::now();
-  std::vector<double> d, nfit;
+  std::vector<double> d, nfit, col_s, col_c;
   // Runs every capture at theta; fills the residuals (when r != nullptr) and the curves (record).
   auto model = [&](const double* theta, double* r, Result* record) -> bool {
     for (std::size_t j = 0; j < slots.size(); ++j) {
@@ -261,7 +276,7 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
         const auto& y = m.displacement->values;
         d.resize(y.size());
         for (std::size_t k = 0; k < y.size(); ++k) d[k] = y[k] - w.run.x_sensed[k];
-        const Eigen::Vector3d coef = project(m, vib, w.f, w.tau, d, nfit);
+        const Eigen::Vector3d coef = project(m, vib, w.f, w.tau, d, nfit, col_s, col_c);
         const double inv = 1.0 / m.displacement->sigma;
         for (std::size_t k = 0; k < y.size(); ++k) {
           const double rk = (d[k] - nfit[k]) * inv;
