@@ -22,6 +22,7 @@
 #include "io/config_loader.hpp"
 #include "scope/readers.hpp"
 #include "sim/simulator.hpp"
+#include "identify_support.hpp"
 #include "test_support.hpp"
 
 namespace fs = std::filesystem;
@@ -29,8 +30,6 @@ using namespace piezo;
 
 namespace {
 
-const std::string kShared = std::string(PIEZO_SOURCE_DIR) + "/../shared/data/scope/";
-const std::string kDefault = std::string(PIEZO_SOURCE_DIR) + "/configs/default.json";
 
 std::map<std::string, double> truth(const std::string& stem) {
   std::ifstream f(kShared + stem + ".truth.json");
@@ -41,26 +40,8 @@ std::map<std::string, double> truth(const std::string& stem) {
   return t;
 }
 
-Config base_with_r1() {
-  Config c = io::load_config(kDefault);
-  config::set_text(c, "R", "1ohm");
-  return c;
-}
-
-identify::Options fit_options() {
-  identify::Options o;
-  o.free = {"C", "T", "m", "k", "b"};
-  return o;
-}
-
 identify::Measurement measure(const std::string& file, identify::ChannelMap map = {}) {
   return identify::prepare(scope::read_file(kShared + file), map);
-}
-
-const identify::ParameterEstimate& param(const identify::Result& r, const std::string& name) {
-  for (const auto& p : r.params)
-    if (p.name == name) return p;
-  throw std::runtime_error("no parameter " + name);
 }
 
 void expect_within_tolerances(const identify::Result& r, const std::map<std::string, double>& t, const std::string& what) {

@@ -16,35 +16,11 @@
 #include "io/config_loader.hpp"
 #include "scope/readers.hpp"
 #include "sim/simulator.hpp"
+#include "identify_support.hpp"
 #include "test_support.hpp"
 
 namespace fs = std::filesystem;
 using namespace piezo;
-
-namespace {
-
-const std::string kShared = std::string(PIEZO_SOURCE_DIR) + "/../shared/data/scope/";
-const std::string kDefault = std::string(PIEZO_SOURCE_DIR) + "/configs/default.json";
-
-Config base_with_r1() {
-  Config c = io::load_config(kDefault);
-  config::set_text(c, "R", "1ohm");
-  return c;
-}
-
-identify::Options fit_options() {
-  identify::Options o;
-  o.free = {"C", "T", "m", "k", "b"};
-  return o;
-}
-
-const identify::ParameterEstimate& param(const identify::Result& r, const std::string& name) {
-  for (const auto& p : r.params)
-    if (p.name == name) return p;
-  throw std::runtime_error("no parameter " + name);
-}
-
-}  // namespace
 
 // A capture made with the library's own driven run (sensor bandwidth, noise, 8-bit-like
 // quantisation of the displacement) from known values, without base vibration: recovered within

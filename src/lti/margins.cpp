@@ -502,7 +502,10 @@ Margins all_margins(const Rational& L) {
   return m;
 }
 
-NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid, const CurvePolys* polys) {
+namespace {
+/// The nearest gain, phase and delay margins among the crossings margin_points finds (on the
+/// grid when one is given, else by the eigenvalue route).
+NearestMargins nearest_of(const RationalView& L, const FeatureGrid* grid, const CurvePolys* polys) {
   const double inf = std::numeric_limits<double>::infinity();
   NearestMargins m{{inf, NAN}, {inf, NAN}, {inf, NAN}};
   margin_points(
@@ -511,21 +514,16 @@ NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& gr
         if (std::abs(p.value) < std::abs(m.pm.value)) m.pm = p;
         if (d.value < m.dm.value) m.dm = d;
       },
-      &grid, polys);
+      grid, polys);
   return m;
+}
+}  // namespace
+
+NearestMargins nearest_margins_grid(const RationalView& L, const FeatureGrid& grid, const CurvePolys* polys) {
+  return nearest_of(L, &grid, polys);
 }
 
-NearestMargins nearest_margins(const RationalView& L) {
-  const double inf = std::numeric_limits<double>::infinity();
-  NearestMargins m{{inf, NAN}, {inf, NAN}, {inf, NAN}};
-  margin_points(
-      L, [&](const MarginPoint& g) { if (std::abs(g.value) < std::abs(m.gm.value)) m.gm = g; },
-      [&](const MarginPoint& p, const MarginPoint& d) {
-        if (std::abs(p.value) < std::abs(m.pm.value)) m.pm = p;
-        if (d.value < m.dm.value) m.dm = d;
-      });
-  return m;
-}
+NearestMargins nearest_margins(const RationalView& L) { return nearest_of(L, nullptr, nullptr); }
 
 namespace {
 // p(sigma) p(-sigma) as a polynomial in u = nu^2 (sigma = j nu): |p|^2 on the curve.
