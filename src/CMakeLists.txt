@@ -67,6 +67,7 @@ add_library(piezo
   io/input_file.cpp
   io/output_set.cpp
   io/sim_output.cpp
+  io/stack_output.cpp
   io/analysis_output.cpp
   io/gnuplot.cpp
   scope/capture.cpp
@@ -76,6 +77,9 @@ add_library(piezo
   io/metrics_json.cpp
   io/csv_rows.cpp
   batch/batch.cpp
+  stacks/stack_actuator.cpp
+  stacks/stack_simulation.cpp
+  stacks/delay_search.cpp
   ${SCHEMA_CPP})
 target_include_directories(piezo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/piezo>)
@@ -84,6 +88,7 @@ find_package(OpenMP REQUIRED)
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
+  SUNDIALS::sunmatrixband_shared SUNDIALS::sunlinsolband_shared
   OpenMP::OpenMP_CXX)
 # Batch runs are parallel over variants; the small matrices inside one variant stay serial
 # (and every translation unit sees the same Eigen configuration).

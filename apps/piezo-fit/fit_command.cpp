@@ -94,6 +94,7 @@ int run(const Args& a) {
   try {
     if (a.files.empty()) throw std::invalid_argument("no capture file given (piezo-fit FILE... ; see --help)");
     Config base = io::load_config(a.config, a.sets);
+    io::require_lumped(base, "piezo-fit");
     identify::Options opt;
     opt.free = split_list(a.free);
     std::vector<std::string> fixed;

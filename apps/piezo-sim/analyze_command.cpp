@@ -69,6 +69,7 @@ analysis::AnalysisOptions options_from(const AnalyzeArgs& a, const Config& cfg) 
 int analyze(const AnalyzeArgs& a) {
   try {
     const Config cfg = io::load_config(a.config, a.sets);
+    io::require_lumped(cfg, "piezo-sim analyze (a linearisation of the digital loop)");
     const Scenario& sc = cfg.scenario;
     analysis::AnalysisOptions opt;
     analysis::AnalysisResult r;

@@ -25,6 +25,7 @@ int show(const ConfigArgs& a) {
   try {
     const Config cfg = io::load_config(a.config, a.sets);
     if (a.params) {
+      io::require_lumped(cfg, "the typed parameter layer (--params)");
       std::string s;
       for (const auto& name : config::parameter_names(cfg)) {
         const config::Param p = config::param(cfg, name);

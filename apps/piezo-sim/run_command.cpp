@@ -13,6 +13,7 @@
 #include "io/config_loader.hpp"
 #include "io/output_set.hpp"
 #include "io/sim_output.hpp"
+#include "io/stack_output.hpp"
 #include "sim/simulator.hpp"
 
 namespace piezo::app {
@@ -26,10 +27,38 @@ struct RunArgs {
   bool plot = false;
 };
 
+// A multi-stack scenario (ch. 7.4): the stress-wave model instead of the digital loop.
+int run_stacks(const RunArgs& a, const Config& cfg) {
+  const Scenario& sc = cfg.scenario;
+  const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
+  const std::string metrics = (std::filesystem::path(a.out) / "metrics.json").string();
+  io::OutputSet outputs(a.out);
+  outputs.add(trace);
+  outputs.add(metrics);
+  const auto r = stacks::simulate(*sc.stacks, stacks::options_from(cfg.sim, sc.stack_solver, sc.metrics));
+  const auto j = io::to_json(r, cfg);
+  io::write_stack_trace_csv(outputs.staging(trace), r.trace);
+  io::write_atomically(outputs.staging(metrics), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+  outputs.commit();
+  if (a.json) std::fputs((j.dump() + "\n").c_str(), stdout);
+  else std::fputs((io::stack_table(r, sc) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
+  if (a.plot) {
+    const std::string png = (std::filesystem::path(a.out) / "stacks.png").string();
+    io::plot_stacks(trace, png, sc.name, sc.stacks->count);
+    if (!a.json) std::printf("wrote %s\n", png.c_str());
+  }
+  if (!r.ok) {
+    std::fprintf(stderr, "piezo-sim: %s: %s\n", a.config.c_str(), r.message.c_str());
+    return 2;
+  }
+  return 0;
+}
+
 int run(const RunArgs& a) {
   try {
     const Config cfg = io::load_config(a.config, a.sets);
     const Scenario& sc = cfg.scenario;
+    if (sc.stacks) return run_stacks(a, cfg);
     // The output folder is checked (and the temporaries created) before the simulation starts.
     const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
     const std::string metrics = (std::filesystem::path(a.out) / "metrics.json").string();

@@ -1,4 +1,4 @@
-add_executable(piezo-sweep main.cpp run_commands.cpp merge_command.cpp)
+add_executable(piezo-sweep main.cpp run_commands.cpp merge_command.cpp stack_delay_command.cpp)
 target_link_libraries(piezo-sweep PRIVATE piezo CLI11::CLI11)
 target_include_directories(piezo-sweep PRIVATE ${PROJECT_SOURCE_DIR}/apps)
 set_target_properties(piezo-sweep PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -37,6 +37,7 @@ struct Args {
 int run(const Args& a) {
   try {
     const Config base = io::load_config(a.config, a.sets);
+    io::require_lumped(base, "piezo-sweep " + a.mode);
     sweep::Plan plan;
     try {
       if (a.mode == "sensitivity") plan = sweep::sensitivity_plan(base, split_list(a.params), a.range, a.steps);

@@ -62,6 +62,7 @@ int run(const Args& a) {
     if (a.local_evals >= 0) opt.local_evaluations = a.local_evals;
 
     const Config cfg = io::load_config(a.config, a.sets);
+    io::require_lumped(cfg, "piezo-tune");
     for (const auto& r : a.robust) opt.robust.push_back(tune::parse_robust(r, cfg));
     opt.validate();
 

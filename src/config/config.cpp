@@ -5,6 +5,7 @@
 namespace piezo {
 
 std::vector<std::string> Config::problems() const {
+  if (scenario.stacks) return scenario.stacks->problems(sim.t_end);
   std::vector<std::string> p = scenario.problems();
   try {
     sim.validate(scenario.controller.sample_time());

@@ -317,12 +317,72 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
   }
 }
 
+namespace {
+/// A multi-stack scenario (ch. 7.4): the "stacks" section plus simulation and metrics options.
+Config stacks_config(const json& d, Config cfg) {
+  for (const char* key : {"actuator", "chain", "controller", "reference", "triggers", "disturbance", "hcb", "analysis"})
+    if (d.contains(key))
+      throw ConfigError(key, "not used with 'stacks' (the stacks are charged open loop by switched DC supplies); remove it");
+  const json& j = d["stacks"];
+  stacks::StackActuator a;
+  a.count = j.value("count", a.count);
+  a.elements = j.value("elements", a.elements);
+  a.length = num(j, "length", a.length);
+  a.area = num(j, "area", a.area);
+  a.youngs = num(j, "youngs_modulus", a.youngs);
+  a.density = num(j, "density", a.density);
+  a.stroke = num(j, "stroke", a.stroke);
+  a.v_nominal = num(j, "v_nominal", a.v_nominal);
+  a.capacitance = num(j, "capacitance", a.capacitance);
+  a.coupling = num(j, "coupling", a.coupling);
+  a.quality_factor = num(j, "quality_factor", a.quality_factor);
+  a.load = num(j, "load", a.load);
+  a.v_supply = num(j, "v_supply", a.v_supply);
+  a.r_switch = num(j, "r_switch", a.r_switch);
+  if (j.contains("trigger")) {
+    const json& t = j["trigger"];
+    a.trigger.start = num(t, "start", a.trigger.start);
+    a.trigger.delay = num(t, "delay", a.trigger.delay);
+    a.trigger.top_down = t.value("order", "bottom_up") == "top_down";
+    if (t.contains("times")) a.trigger.times = t["times"].get<std::vector<double>>();
+  }
+  Scenario& sc = cfg.scenario;
+  sc.stack_solver = j.value("linear_solver", "band") == "dense" ? stacks::LinearSolver::dense : stacks::LinearSolver::band;
+  sc.stacks = a;
+  if (d.contains("metrics")) sc.metrics.settling_band = num(d["metrics"], "settling_band", 0.02);
+  cfg.sim.t_end = 1e-3;
+  cfg.sim.output_dt = 0.25e-6;
+  if (d.contains("simulation")) {
+    const json& s = d["simulation"];
+    for (const char* key : {"integrator", "max_step", "max_order", "initial_step", "divergence_factor"})
+      if (s.contains(key)) throw ConfigError(std::string("simulation.") + key, "not used with 'stacks' (CVODE BDF, band or dense)");
+    cfg.sim.t_end = num(s, "t_end", cfg.sim.t_end);
+    cfg.sim.output_dt = num(s, "output_dt", cfg.sim.output_dt);
+    cfg.sim.rtol = num(s, "rtol", cfg.sim.rtol);
+    cfg.sim.atol = num(s, "atol", cfg.sim.atol);
+    cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);
+  }
+  if (!(cfg.sim.output_dt <= cfg.sim.t_end))
+    throw ConfigError("simulation.output_dt", fmt::format("expected <= t_end ({})", units::format(cfg.sim.t_end, "s")));
+  if (cfg.sim.t_end / cfg.sim.output_dt > 2e7)
+    throw ConfigError("simulation.output_dt", fmt::format("{:.3g} output rows; at most 2e7", cfg.sim.t_end / cfg.sim.output_dt));
+  if (const auto p = a.problems(cfg.sim.t_end); !p.empty()) throw ConfigError("", p.front());
+  if (sc.stack_solver == stacks::LinearSolver::dense && a.states() > stacks::kMaxDenseStates)
+    throw ConfigError("stacks.linear_solver", fmt::format("dense needs {} x {} doubles; at most {} states (use band)",
+                                                          a.states(), a.states(), stacks::kMaxDenseStates));
+  return cfg;
+}
+}  // namespace
+
 Config config_from_json(const json& raw, const std::string& base_dir, const std::string& source) {
   const json d = validate_and_normalise(raw, scenario_schema());
   Config cfg;
   Scenario& sc = cfg.scenario;
   sc.source = source;
   sc.name = d.value("name", std::filesystem::path(source).stem().string());
+  if (d.contains("stacks")) return stacks_config(d, std::move(cfg));
+  for (const char* key : {"actuator", "controller", "reference"})
+    if (!d.contains(key)) throw ConfigError(key, "required key is missing");
   auto resolve = [&](const std::string& f) {
     std::filesystem::path p(f);
     return p.is_absolute() ? p.string() : (std::filesystem::path(base_dir) / p).string();
@@ -656,6 +716,13 @@ Config load_config(const std::string& path, const std::vector<std::string>& sets
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
   }
+}
+
+void require_lumped(const Config& cfg, const std::string& what) {
+  if (cfg.scenario.stacks)
+    throw std::runtime_error(fmt::format("{}: a multi-stack scenario ('stacks', ch. 7.4) has no lumped actuator or control "
+                                         "loop for {}; it runs in piezo-sim run and piezo-sweep stack-delay",
+                                         cfg.scenario.source, what));
 }
 
 }  // namespace piezo::io

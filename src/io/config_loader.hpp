@@ -31,6 +31,10 @@ Config config_from_json(const nlohmann::json& doc, const std::string& base_dir, 
 /// (config/parameters.hpp) are set on the built config, other keys edit the document before it is
 /// built. Throws std::runtime_error("<file>: <path>: <problem>").
 Config load_config(const std::string& path, const std::vector<std::string>& sets = {});
+/// Throws std::runtime_error("<source>: ...") when the config is a multi-stack scenario
+/// ("stacks", ch. 7.4), which has no lumped actuator, controller or loop: `what` names the tool
+/// or command that needs one ("piezo-sim analyze").
+void require_lumped(const Config& cfg, const std::string& what);
 
 /// The default scenario the tools use without --config: `configs/default.json` in the working
 /// directory if it exists, else the installed copy (<datadir>/piezo-fms/configs/default.json),

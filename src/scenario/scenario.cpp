@@ -1,11 +1,14 @@
 #include "scenario/scenario.hpp"
 
+#include <limits>
+
 #include <cmath>
 #include <stdexcept>
 
 namespace piezo {
 
 std::vector<std::string> Scenario::problems() const {
+  if (stacks) return stacks->problems(std::numeric_limits<double>::infinity());
   std::vector<std::string> p;
   try {
     actuator.validate();
@@ -34,7 +37,7 @@ std::vector<std::string> Scenario::problems() const {
 bool Scenario::same_as(const Scenario& o) const {
   return actuator == o.actuator && chain == o.chain && controller.design() == o.controller.design() &&
          reference == o.reference && triggers == o.triggers && disturbance == o.disturbance && hcb == o.hcb &&
-         metrics == o.metrics && drive == o.drive;
+         metrics == o.metrics && drive == o.drive && stacks == o.stacks && stack_solver == o.stack_solver;
 }
 
 }  // namespace piezo

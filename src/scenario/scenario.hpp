@@ -15,6 +15,7 @@
 #include "model/actuator.hpp"
 #include "reference/drive.hpp"
 #include "reference/trajectory.hpp"
+#include "stacks/stack_simulation.hpp"
 
 namespace piezo {
 
@@ -35,6 +36,12 @@ struct Scenario {
   /// reference.type "drive": a sampled voltage replayed through the plant instead of the digital
   /// loop (controller, reference and triggers unused).
   std::optional<reference::Drive> drive;
+
+  /// A multi-stack actuator (ch. 7.4) charged open loop by switched DC supplies. When set, the
+  /// lumped actuator, chain, controller, reference and disturbances are unused (and not in the
+  /// config); `piezo-sim run` integrates the stress-wave model instead.
+  std::optional<stacks::StackActuator> stacks;
+  stacks::LinearSolver stack_solver = stacks::LinearSolver::band;  ///< stacks.linear_solver
 
   /// The SAFETY/CHARGE/RELEASE schedule the controller sees (explicit signals, else the trapezoid's).
   reference::Triggers resolved_triggers() const { return triggers.resolve(reference); }

@@ -213,6 +213,9 @@ const Kind& kind(std::string_view name) {
       {"power", "W", D(1, 2, -3, 0)},
       {"energy", "J", D(1, 2, -2, 0)},
       {"current_slew", "A/s", D(0, 0, -1, 1)},
+      {"area", "m^2", D(0, 2, 0, 0)},
+      {"density", "kg/m^3", D(1, -3, 0, 0)},
+      {"pressure", "N/m^2", D(1, -1, -2, 0)},
   };
   for (const auto& k : kinds)
     if (k.name == name) return k;

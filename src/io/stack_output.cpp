@@ -1,0 +1,97 @@
+#include "io/stack_output.hpp"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "io/atomic_file.hpp"
+#include "io/gnuplot.hpp"
+#include "io/metrics_json.hpp"
+#include "units/quantity.hpp"
+
+namespace piezo::io {
+
+using nlohmann::json;
+
+json to_json(const stacks::StackResult& r, const Config& cfg) {
+  const auto& a = *cfg.scenario.stacks;
+  json j;
+  j["scenario"] = cfg.scenario.name;
+  j["status"] = r.ok ? "ok" : "failed";
+  j["message"] = r.message;
+  json move = to_json(r.top);
+  move["x_top_overshoot_pct"] = r.top.overshoot_pct;
+  move["x_top_undershoot_pct"] = r.top.undershoot_pct;
+  j["moves"] = json::array({move});
+  j["model"] = {{"stacks", a.count},
+                {"elements_per_stack", a.elements},
+                {"wave_speed_m_per_s", a.wave_speed()},
+                {"transit_time_s", r.transit_time},
+                {"first_mode_hz", r.first_mode_hz},
+                {"full_stroke_m", r.full_stroke},
+                {"stack_stiffness_n_per_m", a.stack_stiffness()},
+                {"force_factor_n_per_v", a.force_factor()},
+                {"capacitance_f", a.capacitance_used()},
+                {"triggers_s", r.triggers}};
+  const auto& s = r.stats;
+  j["stats"] = {{"states", s.states},
+                {"linear_solver", stacks::solver_name(s.solver)},
+                {"upper_bandwidth", s.mu},
+                {"lower_bandwidth", s.ml},
+                {"steps", s.steps},
+                {"rhs_evals", s.rhs_evals},
+                {"jac_evals", s.jac_evals},
+                {"lin_setups", s.lin_setups},
+                {"error_test_fails", s.error_test_fails},
+                {"restarts", s.restarts},
+                {"t_end_s", r.t_end_reached}};
+  return j;
+}
+
+void write_stack_trace_csv(const std::string& path, const stacks::StackTrace& tr) {
+  write_atomically(path, [&](std::ostream& o) {
+    const std::size_t n = tr.d.size();
+    o << "t_s";
+    for (std::size_t k = 1; k <= n; ++k) o << ",d" << k << "_m";
+    for (std::size_t k = 1; k <= n; ++k) o << ",v" << k << "_V";
+    for (std::size_t k = 1; k <= n; ++k) o << ",i" << k << "_A";
+    o << '\n';
+    std::string line;
+    for (std::size_t r = 0; r < tr.size(); ++r) {
+      line = fmt::format("{:.9g}", tr.t[r]);
+      for (const auto* col : {&tr.d, &tr.v, &tr.i})
+        for (std::size_t k = 0; k < n; ++k) line += fmt::format(",{:.9g}", (*col)[k][r]);
+      line += '\n';
+      o << line;
+    }
+  });
+}
+
+std::string stack_table(const stacks::StackResult& r, const Scenario& sc) {
+  const auto& a = *sc.stacks;
+  const auto& m = r.top;
+  auto f = [](double v, const char* u) { return std::isnan(v) ? std::string("-") : units::format(v, u); };
+  std::string s = fmt::format("scenario {}: {} stacks x {} elements ({} states, {} solver, bandwidth {})\n", sc.name,
+                              a.count, a.elements, r.stats.states, stacks::solver_name(r.stats.solver), r.stats.mu);
+  s += fmt::format("  stress wave {} per stack (v = {}), first mode {}, full stroke {}\n", f(r.transit_time, "s"),
+                   f(a.wave_speed(), "m/s"), f(r.first_mode_hz, "Hz"), f(r.full_stroke, "m"));
+  s += fmt::format("  triggers from {} every {} ({})\n", f(r.triggers.empty() ? NAN : r.triggers.front(), "s"),
+                   f(a.trigger.delay, "s"), a.trigger.top_down ? "top down" : "bottom up");
+  s += fmt::format("  top: rise {} (10-90 %), t_sw {}, overshoot {:.2f} %, undershoot {:.2f} %, settling {}\n",
+                   f(m.rise, "s"), f(m.t_sw, "s"), m.overshoot_pct, m.undershoot_pct, f(m.settling, "s"));
+  s += fmt::format("  supply: peak current {}, energy {}\n", f(m.i_peak, "A"), f(m.energy, "J"));
+  if (!r.ok) s += "  stopped: " + r.message + "\n";
+  return s;
+}
+
+void plot_stacks(const std::string& csv, const std::string& png, const std::string& title, int count) {
+  std::string plot = "plot ";
+  for (int k = 1; k <= count; ++k)
+    plot += fmt::format("{}'{}' every ::1 using ($1*1e6):(${}*1e6) with lines lw 2 title 'd_{}'", k > 1 ? ", " : "",
+                        k > 1 ? "" : csv, k + 1, k);
+  const std::string body = "set datafile separator ','\nset grid\nset key bottom right\nset title '" + title +
+                           "'\nset xlabel 'time [us]'\nset ylabel 'stack top displacement [um]'\n" + plot + "\n";
+  draw_png(png, 1100, 700, body);
+}
+
+}  // namespace piezo::io

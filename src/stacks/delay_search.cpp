@@ -1,0 +1,98 @@
+#include "stacks/delay_search.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+#include <nlopt.hpp>
+#include <omp.h>
+
+#include "units/quantity.hpp"
+
+namespace piezo::stacks {
+
+void DelaySearchOptions::validate() const {
+  if (!(d_min >= 0.0) || !(d_max > d_min) || !std::isfinite(d_max))
+    throw std::invalid_argument(fmt::format("--range: expected 0 <= min < max, got {}:{}", units::format(d_min, "s"),
+                                            units::format(d_max, "s")));
+  if (steps < 2 || steps > 100000) throw std::invalid_argument(fmt::format("--steps: expected 2..100000, got {}", steps));
+  if (!(x_tol > 0.0)) throw std::invalid_argument("x_tol: expected > 0 s");
+  if (threads < 0) throw std::invalid_argument("--threads: expected >= 0");
+}
+
+namespace {
+DelayPoint evaluate(StackActuator a, const StackSimOptions& sim, double delay) {
+  a.trigger.times.clear();
+  a.trigger.delay = delay;
+  DelayPoint p;
+  p.delay = delay;
+  const auto r = simulate_metrics(a, sim);
+  p.ok = r.ok;
+  p.top = r.top;
+  return p;
+}
+double score(const DelayPoint& p) { return p.ok ? p.top.overshoot_pct : HUGE_VAL; }
+}  // namespace
+
+DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& sim, const DelaySearchOptions& opt) {
+  opt.validate();
+  StackActuator last = a;
+  last.trigger.times.clear();
+  last.trigger.delay = opt.d_max;
+  if (const auto p = last.problems(sim.t_end); !p.empty())
+    throw std::invalid_argument(fmt::format("--range: the longest delay {} does not fit: {}", units::format(opt.d_max, "s"), p.front()));
+  DelaySearchResult res;
+  res.transit_time = a.transit_time();
+  res.grid.resize(static_cast<std::size_t>(opt.steps));
+  const int threads = opt.threads > 0 ? opt.threads : 0;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
+  for (int i = 0; i < opt.steps; ++i) {
+    const double d = opt.d_min + (opt.d_max - opt.d_min) * i / (opt.steps - 1);
+    res.grid[static_cast<std::size_t>(i)] = evaluate(a, sim, d);
+  }
+  res.evaluations = opt.steps;
+  res.simultaneous = opt.d_min == 0.0 ? res.grid.front() : evaluate(a, sim, 0.0);
+  const auto it = std::min_element(res.grid.begin(), res.grid.end(),
+                                   [](const DelayPoint& x, const DelayPoint& y) { return score(x) < score(y); });
+  res.best = *it;
+  if (!it->ok) {
+    res.message = "no delay of the grid ran to the end";
+    return res;
+  }
+  if (opt.refine) {
+    const std::size_t k = static_cast<std::size_t>(it - res.grid.begin());
+    const double lo = res.grid[k == 0 ? 0 : k - 1].delay, hi = res.grid[std::min(k + 1, res.grid.size() - 1)].delay;
+    nlopt::opt o(nlopt::LN_SBPLX, 1);
+    o.set_lower_bounds(std::vector<double>{lo * 1e6});
+    o.set_upper_bounds(std::vector<double>{hi * 1e6});
+    o.set_xtol_abs(opt.x_tol * 1e6);
+    o.set_maxeval(60);
+    struct Ctx { const StackActuator* a; const StackSimOptions* sim; DelayPoint best; long n; } ctx{&a, &sim, res.best, 0};
+    o.set_min_objective(
+        [](const std::vector<double>& x, std::vector<double>&, void* data) {
+          auto* c = static_cast<Ctx*>(data);
+          const DelayPoint p = evaluate(*c->a, *c->sim, x[0] * 1e-6);
+          ++c->n;
+          if (score(p) < score(c->best)) c->best = p;
+          return std::min(score(p), 1e6);
+        },
+        &ctx);
+    std::vector<double> x{res.best.delay * 1e6};
+    double f = 0.0;
+    try {
+      o.optimize(x, f);
+      res.message = fmt::format("grid of {} delays, then Sbplx in [{}, {}]: {} evaluations", opt.steps,
+                                units::format(lo, "s"), units::format(hi, "s"), ctx.n);
+    } catch (const std::exception& e) {
+      res.message = fmt::format("refinement stopped ({}); best of the grid and {} refinement evaluations", e.what(), ctx.n);
+    }
+    res.best = ctx.best;
+    res.evaluations += ctx.n;
+  } else {
+    res.message = fmt::format("grid of {} delays", opt.steps);
+  }
+  return res;
+}
+
+}  // namespace piezo::stacks

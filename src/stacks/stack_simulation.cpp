@@ -1,0 +1,328 @@
+// Multi-stack stress-wave model (ch. 7.4) integrated by CVODE 6.4 with a banded or dense direct
+// linear solver. Model, per element s (length h = L/E, stiffness k_s = E A / h, mass m_s = rho A h)
+// of stack i with voltage V_i: tension F_s = k_s (x_s - x_{s-1}) + c_s (v_s - v_{s-1}) - T V_i
+// (the piezo effect as a free extension T V_i / k_s of every element of the stack, eq. 5.2's T);
+// node j: m_j v_j' = F_{j+1} - F_j (F = 0 above the top; base fixed). The lumped chain is the
+// finite-difference form of eq. 7.3-7.5. Stack i's electrical side follows eq. 5.1:
+// C V_i' = I_i - T (v_top,i - v_bottom,i), I_i = (V_supply - V_i) / R after its switch closes, else 0.
+#include "stacks/stack_simulation.hpp"
+
+#include <cvode/cvode.h>
+#include <nvector/nvector_serial.h>
+#include <sunlinsol/sunlinsol_band.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_band.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "units/quantity.hpp"
+
+namespace piezo::stacks {
+
+const char* solver_name(LinearSolver s) { return s == LinearSolver::band ? "band" : "dense"; }
+
+namespace {
+
+/// The lumped chain: layout, element constants and the switch states.
+struct Model {
+  int N = 0, E = 0, n = 0, M = 0;  // stacks, elements per stack, states, nodes
+  double ks = 0, cs = 0, T = 0, C = 0, R = 0, vs = 0;
+  std::vector<double> inv_m;   // per node 1..M (index j-1)
+  std::vector<char> closed;    // per stack
+
+  int iv(int i) const { return i * (1 + 2 * E); }
+  int ix(int j) const { const int i = (j - 1) / E, k = (j - 1) % E; return iv(i) + 1 + 2 * k; }  // node j >= 1
+  int stack_of_segment(int s) const { return (s - 1) / E; }
+
+  explicit Model(const StackActuator& a) {
+    N = a.count, E = a.elements, n = a.states(), M = N * E;
+    const double h = a.length / E;
+    ks = a.youngs * a.area / h;
+    cs = ks / (a.quality_factor * a.first_mode());  // zeta_1 = 1 / (2 Q) from c = 2 zeta_1 k / omega_1
+    T = a.force_factor();
+    C = a.capacitance_used(), R = a.r_switch, vs = a.v_supply;
+    const double ms = a.density * a.area * h;
+    inv_m.assign(static_cast<std::size_t>(M), 1.0 / ms);
+    inv_m.back() = 1.0 / (0.5 * ms + a.load);
+    closed.assign(static_cast<std::size_t>(N), 0);
+  }
+
+  void rhs(const double* y, double* dy) const {
+    auto x = [&](int j) { return j == 0 ? 0.0 : y[ix(j)]; };
+    auto v = [&](int j) { return j == 0 ? 0.0 : y[ix(j) + 1]; };
+    auto force = [&](int s) {  // tension in segment s (between nodes s-1 and s)
+      if (s > M) return 0.0;
+      return ks * (x(s) - x(s - 1)) + cs * (v(s) - v(s - 1)) - T * y[iv(stack_of_segment(s))];
+    };
+    double f_below = force(1);
+    for (int j = 1; j <= M; ++j) {
+      const double f_above = force(j + 1);
+      dy[ix(j)] = v(j);
+      dy[ix(j) + 1] = (f_above - f_below) * inv_m[static_cast<std::size_t>(j - 1)];
+      f_below = f_above;
+    }
+    for (int i = 0; i < N; ++i) {
+      const double vi = y[iv(i)];
+      const double current = closed[static_cast<std::size_t>(i)] ? (vs - vi) / R : 0.0;
+      dy[iv(i)] = (current - T * (v((i + 1) * E) - v(i * E))) / C;
+    }
+  }
+
+  /// Calls put(row, col, value) for every Jacobian entry (entries of one position are summed).
+  template <class Put>
+  void jacobian(Put&& put) const {
+    for (int j = 1; j <= M; ++j) {
+      const int r = ix(j);
+      const double im = inv_m[static_cast<std::size_t>(j - 1)];
+      put(r, r + 1, 1.0);
+      // -F_j: segment j between j-1 and j
+      put(r + 1, r, -ks * im), put(r + 1, r + 1, -cs * im);
+      if (j > 1) put(r + 1, ix(j - 1), ks * im), put(r + 1, ix(j - 1) + 1, cs * im);
+      put(r + 1, iv(stack_of_segment(j)), T * im);
+      if (j < M) {  // +F_{j+1}
+        put(r + 1, ix(j + 1), ks * im), put(r + 1, ix(j + 1) + 1, cs * im);
+        put(r + 1, r, -ks * im), put(r + 1, r + 1, -cs * im);
+        put(r + 1, iv(stack_of_segment(j + 1)), -T * im);
+      }
+    }
+    for (int i = 0; i < N; ++i) {
+      const int r = iv(i);
+      if (closed[static_cast<std::size_t>(i)]) put(r, r, -1.0 / (R * C));
+      put(r, ix((i + 1) * E) + 1, -T / C);
+      if (i > 0) put(r, ix(i * E) + 1, T / C);
+    }
+  }
+
+  void bandwidth(int& mu, int& ml) const {
+    mu = ml = 0;
+    jacobian([&](int r, int c, double) { mu = std::max(mu, c - r), ml = std::max(ml, r - c); });
+  }
+};
+
+int rhs_fn(sunrealtype, N_Vector y, N_Vector dy, void* data) {
+  static_cast<const Model*>(data)->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(dy));
+  return 0;
+}
+
+int jac_band(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  SUNMatZero(J);
+  static_cast<const Model*>(data)->jacobian([&](int r, int c, double v) { SM_ELEMENT_B(J, r, c) += v; });
+  return 0;
+}
+
+int jac_dense(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  SUNMatZero(J);
+  static_cast<const Model*>(data)->jacobian([&](int r, int c, double v) { SM_ELEMENT_D(J, r, c) += v; });
+  return 0;
+}
+
+void silent(int, const char*, const char*, char*, void*) {}
+
+std::string flag_name(int flag) {
+  char* name = CVodeGetReturnFlagName(flag);
+  std::string s = name ? name : fmt::format("flag {}", flag);
+  std::free(name);
+  return s;
+}
+
+/// Owns the SUNDIALS objects of one run.
+class Solver {
+ public:
+  Solver(Model& m, const StackActuator& a, const StackSimOptions& opt) {
+    check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
+    y_ = N_VNew_Serial(m.n, ctx_);
+    atol_ = N_VNew_Serial(m.n, ctx_);
+    N_VConst(0.0, y_);
+    const double x_scale = std::max(a.full_stroke(), 1e-9), v_scale = x_scale * a.first_mode();
+    for (int i = 0; i < m.N; ++i) NV_Ith_S(atol_, m.iv(i)) = opt.atol * std::max(std::fabs(a.v_supply), 1.0);
+    for (int j = 1; j <= m.M; ++j) NV_Ith_S(atol_, m.ix(j)) = opt.atol * x_scale, NV_Ith_S(atol_, m.ix(j) + 1) = opt.atol * v_scale;
+    mem_ = CVodeCreate(CV_BDF, ctx_);
+    if (!mem_) throw std::runtime_error("CVodeCreate failed");
+    check(CVodeInit(mem_, rhs_fn, 0.0, y_), "CVodeInit");
+    check(CVodeSetErrHandlerFn(mem_, silent, nullptr), "CVodeSetErrHandlerFn");
+    check(CVodeSVtolerances(mem_, opt.rtol, atol_), "CVodeSVtolerances");
+    m.bandwidth(mu_, ml_);
+    if (opt.solver == LinearSolver::band) {
+      A_ = SUNBandMatrix(m.n, mu_, ml_, ctx_);
+      ls_ = SUNLinSol_Band(y_, A_, ctx_);
+    } else {
+      A_ = SUNDenseMatrix(m.n, m.n, ctx_);
+      ls_ = SUNLinSol_Dense(y_, A_, ctx_);
+    }
+    if (!A_ || !ls_) throw std::runtime_error("could not create the linear solver");
+    check(CVodeSetLinearSolver(mem_, ls_, A_), "CVodeSetLinearSolver");
+    check(CVodeSetJacFn(mem_, opt.solver == LinearSolver::band ? jac_band : jac_dense), "CVodeSetJacFn");
+    check(CVodeSetUserData(mem_, &m), "CVodeSetUserData");
+    check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
+  }
+  ~Solver() {
+    CVodeFree(&mem_);
+    SUNLinSolFree(ls_);
+    SUNMatDestroy(A_);
+    N_VDestroy(y_);
+    N_VDestroy(atol_);
+    SUNContext_Free(&ctx_);
+  }
+  Solver(const Solver&) = delete;
+  Solver& operator=(const Solver&) = delete;
+
+  static void check(int flag, const char* what) {
+    if (flag < 0) throw std::runtime_error(fmt::format("{} failed: {}", what, flag_name(flag)));
+  }
+  void restart(double t) {
+    check(CVodeReInit(mem_, t, y_), "CVodeReInit");
+    stop_ = -1.0;  // CVodeReInit clears the stop time
+    ++restarts_;
+  }
+  /// Integrates to t_out, never past t_stop; returns the CVODE flag.
+  int advance(double t_out, double t_stop, double& t) {
+    if (t_stop != stop_) CVodeSetStopTime(mem_, t_stop), stop_ = t_stop;
+    return CVode(mem_, t_out, y_, &t, CV_NORMAL);
+  }
+  const double* y() const { return N_VGetArrayPointer(y_); }
+  void stats(StackStats& s) const {
+    long v = 0;
+    CVodeGetNumSteps(mem_, &v), s.steps = v;
+    CVodeGetNumRhsEvals(mem_, &v), s.rhs_evals = v;
+    CVodeGetNumJacEvals(mem_, &v), s.jac_evals = v;
+    CVodeGetNumLinSolvSetups(mem_, &v), s.lin_setups = v;
+    CVodeGetNumErrTestFails(mem_, &v), s.error_test_fails = v;
+    s.restarts = restarts_;
+    s.mu = mu_, s.ml = ml_;
+  }
+
+ private:
+  SUNContext ctx_ = nullptr;
+  N_Vector y_ = nullptr, atol_ = nullptr;
+  void* mem_ = nullptr;
+  SUNMatrix A_ = nullptr;
+  SUNLinearSolver ls_ = nullptr;
+  int mu_ = 0, ml_ = 0;
+  long restarts_ = 0;
+  double stop_ = -1.0;
+};
+
+void validate(const StackActuator& a, const StackSimOptions& opt) {
+  if (!(opt.t_end > 0.0) || !std::isfinite(opt.t_end)) throw std::invalid_argument("simulation.t_end: expected > 0 s");
+  if (!(opt.output_dt > 0.0) || !(opt.output_dt <= opt.t_end))
+    throw std::invalid_argument(fmt::format("simulation.output_dt: expected within (0, t_end = {}]", units::format(opt.t_end, "s")));
+  if (opt.t_end / opt.output_dt > 2e7)
+    throw std::invalid_argument(fmt::format("simulation.output_dt: {} rows of output; at most 2e7", opt.t_end / opt.output_dt));
+  if (const auto p = a.problems(opt.t_end); !p.empty()) throw std::invalid_argument(p.front());
+  if (opt.solver == LinearSolver::dense && a.states() > kMaxDenseStates)
+    throw std::invalid_argument(fmt::format("simulation.linear_solver: dense needs {}^2 doubles for {} states; at most {} "
+                                            "states (use band)", a.states(), a.states(), kMaxDenseStates));
+}
+
+StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_trace) {
+  validate(a, opt);
+  Model m(a);
+  StackResult r;
+  r.triggers = a.trigger_times();
+  r.full_stroke = a.full_stroke();
+  r.transit_time = a.transit_time();
+  r.first_mode_hz = a.first_mode() / (2 * M_PI);
+  r.stats.states = m.n;
+  r.stats.solver = opt.solver;
+  Solver s(m, a, opt);
+
+  // Events: the switch closings, in time order (equal times close together).
+  std::vector<double> events = r.triggers;
+  std::sort(events.begin(), events.end());
+  events.erase(std::unique(events.begin(), events.end()), events.end());
+
+  const long rows = static_cast<long>(std::floor(opt.t_end / opt.output_dt + 1e-9)) + 1;
+  StackTrace& tr = r.trace;
+  std::vector<double> x_top, i_total, v_sup;
+  const auto N = static_cast<std::size_t>(m.N);
+  if (keep_trace) {
+    tr.v.assign(N, {}), tr.i.assign(N, {}), tr.d.assign(N, {});
+    for (std::size_t k = 0; k < N; ++k) tr.v[k].reserve(rows), tr.i[k].reserve(rows), tr.d[k].reserve(rows);
+  }
+  tr.t.reserve(static_cast<std::size_t>(rows));
+  x_top.reserve(static_cast<std::size_t>(rows)), i_total.reserve(static_cast<std::size_t>(rows));
+  auto record = [&](double t) {
+    const double* y = s.y();
+    double itot = 0.0;
+    tr.t.push_back(t);
+    for (int i = 0; i < m.N; ++i) {
+      const double cur = m.closed[static_cast<std::size_t>(i)] ? (m.vs - y[m.iv(i)]) / m.R : 0.0;
+      itot += cur;
+      if (keep_trace) {
+        const auto k = static_cast<std::size_t>(i);
+        tr.v[k].push_back(y[m.iv(i)]), tr.i[k].push_back(cur), tr.d[k].push_back(y[m.ix((i + 1) * m.E)]);
+      }
+    }
+    x_top.push_back(y[m.ix(m.M)]);
+    i_total.push_back(itot);
+    v_sup.push_back(m.vs);
+  };
+
+  std::size_t next_event = 0;
+  double t = 0.0;
+  auto close_due = [&](double now) {
+    while (next_event < events.size() && events[next_event] <= now + 1e-9 * opt.output_dt) {
+      for (int i = 0; i < m.N; ++i)
+        if (r.triggers[static_cast<std::size_t>(i)] == events[next_event]) m.closed[static_cast<std::size_t>(i)] = 1;
+      ++next_event;
+      s.restart(now);
+    }
+  };
+  close_due(0.0);
+  record(0.0);
+  r.ok = true;
+  for (long k = 1; k < rows && r.ok; ++k) {
+    const double t_out = k * opt.output_dt;
+    while (r.ok) {
+      // An event within a hair of the output time is taken at the output time (no 1e-21 s step).
+      const bool event_first = next_event < events.size() && events[next_event] < t_out - 1e-9 * opt.output_dt;
+      const double t_stop = event_first ? events[next_event] : t_out;
+      // CVODE steps freely and interpolates the output; it never steps past the next closing.
+      const double horizon = next_event < events.size() ? events[next_event] : opt.t_end;
+      const int flag = s.advance(t_stop, std::max(horizon, t_stop), t);
+      if (flag < 0) {
+        r.ok = false;
+        r.message = fmt::format("CVODE stopped at t = {}: {}", units::format(t, "s"), flag_name(flag));
+        break;
+      }
+      if (t_stop < t_out) {
+        close_due(t_stop);
+        continue;
+      }
+      close_due(t_out);  // a closing on the output time takes effect from this row on
+      break;
+    }
+    if (r.ok) record(t_out);
+  }
+  r.t_end_reached = tr.t.back();
+  s.stats(r.stats);
+
+  metrics::CurveView c;
+  c.t = tr.t.data(), c.y = x_top.data(), c.n = tr.t.size();
+  c.current = i_total.data(), c.voltage = v_sup.data(), c.r_damp = a.r_switch;
+  const double t0 = *std::min_element(r.triggers.begin(), r.triggers.end());
+  r.top = metrics::evaluate(c, t0, r.t_end_reached, 0.0, r.full_stroke, opt.metrics);
+  if (!keep_trace) tr.t.clear(), tr.t.shrink_to_fit();
+  return r;
+}
+
+}  // namespace
+
+StackSimOptions options_from(const sim::SimOptions& sim, LinearSolver solver, const metrics::Options& metrics) {
+  StackSimOptions o;
+  o.t_end = sim.t_end, o.output_dt = sim.output_dt, o.rtol = sim.rtol, o.atol = sim.atol, o.max_steps = sim.max_steps;
+  o.solver = solver;
+  o.metrics = metrics;
+  return o;
+}
+
+StackResult simulate(const StackActuator& a, const StackSimOptions& opt) { return run(a, opt, true); }
+StackResult simulate_metrics(const StackActuator& a, const StackSimOptions& opt) { return run(a, opt, false); }
+
+}  // namespace piezo::stacks

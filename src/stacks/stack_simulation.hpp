@@ -1,0 +1,69 @@
+#pragma once
+/// @file stack_simulation.hpp
+/// CVODE (BDF, analytic Jacobian) integration of the multi-stack stress-wave model with a banded
+/// or dense direct linear solver. The state of stack i is [V_i, x_1, v_1, ..., x_E, v_E] (its
+/// voltage, then its element tops bottom up), so the Jacobian is banded with half-bandwidth 2E.
+/// Each switch closing is a discrete event: the integrator stops there and restarts.
+
+#include <string>
+#include <vector>
+
+#include "metrics/move_metrics.hpp"
+#include "sim/options.hpp"
+#include "stacks/stack_actuator.hpp"
+
+namespace piezo::stacks {
+
+enum class LinearSolver { band, dense };
+const char* solver_name(LinearSolver s);
+
+struct StackSimOptions {
+  double t_end = 1e-3;      ///< [s]
+  double output_dt = 0.25e-6;  ///< [s] output grid
+  double rtol = 1e-6;
+  double atol = 1e-8;       ///< fraction of each state's full scale (V_supply, stroke, stroke * omega_1)
+  long max_steps = 100000;  ///< CVODE mxstep between two outputs
+  LinearSolver solver = LinearSolver::band;
+  metrics::Options metrics;
+};
+
+/// Trace on the output grid: per stack its voltage, current and top displacement.
+struct StackTrace {
+  std::vector<double> t;
+  std::vector<std::vector<double>> v;  ///< [stack][row] stack voltage [V]
+  std::vector<std::vector<double>> i;  ///< [stack][row] supply current into the stack [A]
+  std::vector<std::vector<double>> d;  ///< [stack][row] displacement of the stack's top [m] (d_N: actuator top)
+  std::size_t size() const { return t.size(); }
+};
+
+struct StackStats {
+  int states = 0, mu = 0, ml = 0;  ///< state count, upper and lower half-bandwidth of the Jacobian
+  LinearSolver solver = LinearSolver::band;
+  long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, error_test_fails = 0, restarts = 0;
+};
+
+struct StackResult {
+  bool ok = false;
+  std::string message;  ///< why the run stopped early (empty when ok)
+  StackTrace trace;
+  /// Metrics of the top displacement d_N from 0 to the full stroke, from the first switch closing
+  /// (overshoot_pct is x_top_overshoot_pct); current is the supply's total, voltage its V_supply.
+  metrics::MoveMetrics top;
+  std::vector<double> triggers;  ///< [s] closing time per stack, bottom first
+  double full_stroke = 0.0;      ///< [m] static top displacement
+  double transit_time = 0.0;     ///< [s] stress wave through one stack
+  double first_mode_hz = 0.0;
+  double t_end_reached = 0.0;
+  StackStats stats;
+};
+
+/// The run options from a config's simulation section (t_end, output_dt, rtol, atol, max_steps).
+StackSimOptions options_from(const sim::SimOptions& sim, LinearSolver solver, const metrics::Options& metrics);
+
+/// Simulates the actuator; never throws for a failing integration (ok = false, message says
+/// where). Throws std::invalid_argument when the actuator or the options have a problem.
+StackResult simulate(const StackActuator& a, const StackSimOptions& opt);
+/// The same without the trace (metrics and stats only), for searches.
+StackResult simulate_metrics(const StackActuator& a, const StackSimOptions& opt);
+
+}  // namespace piezo::stacks
