@@ -36,6 +36,17 @@ check computation-delay "controller.computation_delay: expected 0 <= delay <= on
 check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
 check at-without-drive "reference.at: applies to a drive reference only" "$src/configs/default.json" --set reference.at=terminals
 check drive-at "reference.at" "$src/configs/default.json" --set 'reference={"type":"drive","file":"x.csv","at":"probe"}'
+# Multi-stack actuator (ch. 7.4, issue 12 item 8): impossible settings, one line, exit 1.
+st=$src/configs/dissertation/ch7-stacks-sequential.json
+check stacks-count "stacks.count: expected <= 64" "$st" --set stacks.count=65
+check stacks-zero "stacks.count: expected >= 1" "$st" --set stacks.count=0
+check stacks-states "64 stacks x 400 elements need 51264 states; the model holds at most 40000" "$st" --set stacks.count=64 --set stacks.elements=400
+check stacks-dense "stacks.linear_solver: dense needs 6408 x 6408 doubles; at most 2000 states" "$st" --set stacks.count=8 --set stacks.elements=400 --set stacks.linear_solver=dense
+check stacks-negative-r "stacks.r_switch: expected > 0 Ohm" "$st" --set stacks.r_switch=-0.1Ohm
+check stacks-late "stacks.trigger: stack 5 closes at 1.29 ms, outside the simulation [0, 1 ms)" "$st" --set stacks.trigger.delay=320us
+check stacks-times "stacks.trigger.times: expected one time per stack (5), got 2" "$st" --set 'stacks.trigger.times=["0us","10us"]'
+check stacks-with-controller "controller: not used with 'stacks'" "$st" --set 'controller={"type":"open_loop"}'
+check_analyze stacks-analyze "has no lumped actuator or control loop for piezo-sim analyze" "$st"
 # An unstable loop stops early with status diverged and exit code 2.
 "$bin" run "$src/configs/default.json" --out "$tmp/div" --json --set 'controller.tf="5 (z-0.7)/(z-1)"' \
   --set chain.dac.bits=0 --set chain.adc.bits=0 --set chain.amplifier.v_out_min=-1e4 \

@@ -339,6 +339,7 @@ Config stacks_config(const json& d, Config cfg) {
   a.load = num(j, "load", a.load);
   a.v_supply = num(j, "v_supply", a.v_supply);
   a.r_switch = num(j, "r_switch", a.r_switch);
+  a.idle_shorted = j.value("idle", "open") == "shorted";
   if (j.contains("trigger")) {
     const json& t = j["trigger"];
     a.trigger.start = num(t, "start", a.trigger.start);

@@ -32,6 +32,7 @@ json to_json(const stacks::StackResult& r, const Config& cfg) {
                 {"stack_stiffness_n_per_m", a.stack_stiffness()},
                 {"force_factor_n_per_v", a.force_factor()},
                 {"capacitance_f", a.capacitance_used()},
+                {"idle", a.idle_shorted ? "shorted" : "open"},
                 {"triggers_s", r.triggers}};
   const auto& s = r.stats;
   j["stats"] = {{"states", s.states},
@@ -75,8 +76,8 @@ std::string stack_table(const stacks::StackResult& r, const Scenario& sc) {
                               a.count, a.elements, r.stats.states, stacks::solver_name(r.stats.solver), r.stats.mu);
   s += fmt::format("  stress wave {} per stack (v = {}), first mode {}, full stroke {}\n", f(r.transit_time, "s"),
                    f(a.wave_speed(), "m/s"), f(r.first_mode_hz, "Hz"), f(r.full_stroke, "m"));
-  s += fmt::format("  triggers from {} every {} ({})\n", f(r.triggers.empty() ? NAN : r.triggers.front(), "s"),
-                   f(a.trigger.delay, "s"), a.trigger.top_down ? "top down" : "bottom up");
+  s += fmt::format("  triggers from {} every {} ({}; idle stacks {})\n", f(r.triggers.empty() ? NAN : r.triggers.front(), "s"),
+                   f(a.trigger.delay, "s"), a.trigger.top_down ? "top down" : "bottom up", a.idle_shorted ? "shorted" : "open");
   s += fmt::format("  top: rise {} (10-90 %), t_sw {}, overshoot {:.2f} %, undershoot {:.2f} %, settling {}\n",
                    f(m.rise, "s"), f(m.t_sw, "s"), m.overshoot_pct, m.undershoot_pct, f(m.settling, "s"));
   s += fmt::format("  supply: peak current {}, energy {}\n", f(m.i_peak, "A"), f(m.energy, "J"));

@@ -41,6 +41,10 @@ struct StackActuator {
   double load = 0.0;         ///< [kg] mass on the top stack (the Fig. 7.12 sketch has none)
   double v_supply = 120.0;   ///< [V] DC supply (ch. 7.4: 120 V)
   double r_switch = 0.1;     ///< [Ohm] switch on-resistance + wiring per stack (assumption)
+  /// Before its switch closes a stack floats (open: its electrodes are equipotential, so its
+  /// voltage follows its own strain and it is stiffer, as an open-circuited piezo is), or is held
+  /// at 0 V through r_switch (shorted, e.g. a half bridge). The chapter's switch topology is open.
+  bool idle_shorted = false;
   Triggering trigger;
   bool operator==(const StackActuator&) const = default;
 

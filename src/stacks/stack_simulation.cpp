@@ -4,7 +4,8 @@
 // (the piezo effect as a free extension T V_i / k_s of every element of the stack, eq. 5.2's T);
 // node j: m_j v_j' = F_{j+1} - F_j (F = 0 above the top; base fixed). The lumped chain is the
 // finite-difference form of eq. 7.3-7.5. Stack i's electrical side follows eq. 5.1:
-// C V_i' = I_i - T (v_top,i - v_bottom,i), I_i = (V_supply - V_i) / R after its switch closes, else 0.
+// C V_i' = I_i - T (v_top,i - v_bottom,i), I_i = (V_supply - V_i) / R after its switch closes, else 0
+// (idle: open) or -V_i / R (idle: shorted).
 #include "stacks/stack_simulation.hpp"
 
 #include <cvode/cvode.h>
@@ -35,6 +36,7 @@ struct Model {
   double ks = 0, cs = 0, T = 0, C = 0, R = 0, vs = 0;
   std::vector<double> inv_m;   // per node 1..M (index j-1)
   std::vector<char> closed;    // per stack
+  bool idle_shorted = false;
 
   int iv(int i) const { return i * (1 + 2 * E); }
   int ix(int j) const { const int i = (j - 1) / E, k = (j - 1) % E; return iv(i) + 1 + 2 * k; }  // node j >= 1
@@ -51,7 +53,14 @@ struct Model {
     inv_m.assign(static_cast<std::size_t>(M), 1.0 / ms);
     inv_m.back() = 1.0 / (0.5 * ms + a.load);
     closed.assign(static_cast<std::size_t>(N), 0);
+    idle_shorted = a.idle_shorted;
   }
+  /// Current into stack i at voltage v: from the supply once closed, to 0 V when idle and shorted.
+  double current(int i, double v) const {
+    if (closed[static_cast<std::size_t>(i)]) return (vs - v) / R;
+    return idle_shorted ? -v / R : 0.0;
+  }
+  bool conducting(int i) const { return closed[static_cast<std::size_t>(i)] || idle_shorted; }
 
   void rhs(const double* y, double* dy) const {
     auto x = [&](int j) { return j == 0 ? 0.0 : y[ix(j)]; };
@@ -69,8 +78,7 @@ struct Model {
     }
     for (int i = 0; i < N; ++i) {
       const double vi = y[iv(i)];
-      const double current = closed[static_cast<std::size_t>(i)] ? (vs - vi) / R : 0.0;
-      dy[iv(i)] = (current - T * (v((i + 1) * E) - v(i * E))) / C;
+      dy[iv(i)] = (current(i, vi) - T * (v((i + 1) * E) - v(i * E))) / C;
     }
   }
 
@@ -93,7 +101,7 @@ struct Model {
     }
     for (int i = 0; i < N; ++i) {
       const int r = iv(i);
-      if (closed[static_cast<std::size_t>(i)]) put(r, r, -1.0 / (R * C));
+      if (conducting(i)) put(r, r, -1.0 / (R * C));
       put(r, ix((i + 1) * E) + 1, -T / C);
       if (i > 0) put(r, ix(i * E) + 1, T / C);
     }
@@ -252,7 +260,7 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
     double itot = 0.0;
     tr.t.push_back(t);
     for (int i = 0; i < m.N; ++i) {
-      const double cur = m.closed[static_cast<std::size_t>(i)] ? (m.vs - y[m.iv(i)]) / m.R : 0.0;
+      const double cur = m.current(i, y[m.iv(i)]);
       itot += cur;
       if (keep_trace) {
         const auto k = static_cast<std::size_t>(i);
