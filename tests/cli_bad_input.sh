@@ -32,6 +32,24 @@ check bad-set "--set expects path=value" "$src/configs/default.json" --set actua
 check branch-negative-r "chain.branches[0].resistance: expected > 0 Ohm, got -1 Ohm" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].resistance=-1Ohm'
 check branch-late "chain.branches[0].delay: 5 ms is not within the simulation (t_end 2.5 ms)" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].delay=5ms'
 check driver-kind "chain.driver: expected one of" "$src/configs/dissertation/ch7-branch-on.json" --set chain.driver=battery
+B7=$src/configs/dissertation/ch7-branch-on.json
+check branch-zero-r "ch7-branch-on.json: chain.branches[0].resistance: expected > 0 Ohm, got 0 Ohm" "$B7" --set 'chain.branches[0].resistance=0'
+check branch-negative-delay "chain.branches[0].delay: expected >= 0 s, got -1 us" "$B7" --set 'chain.branches[0].delay=-1us'
+check branch-short-run "chain.branches[0].delay: 15 us is not within the simulation (t_end 10 us)" "$B7" --set simulation.t_end=10us
+check branch-file-late "chain.branches[0].delay: 3 ms is not within the simulation" "$B7" --set 'chain.branches=[{"resistance":"1Ohm","delay":"3ms"}]'
+check branch-index "chain.branches[1].delay: the chain has 1 discharge branch(es) (indices 0..0)" "$B7" --set 'chain.branches[1].delay=10us'
+check branch-none "default.json: chain.branches[0].delay: the chain has no discharge branches" "$src/configs/default.json" --set 'chain.branches[0].delay=10us'
+check sink-negative "chain.amplifier.i_sink_max: expected >= 0 A, got -1 A" "$B7" --set chain.amplifier.i_sink_max=-1A
+check source-negative "chain.amplifier.i_source_max: expected >= 0 A, got -5 A" "$B7" --set chain.amplifier.i_source_max=-5A
+check sink-unit "chain.amplifier.i_sink_max: expected a current in A" "$B7" --set chain.amplifier.i_sink_max=25V
+check chop-fraction-zero "chain.amplifier.chop_fraction: expected > 0, got 0" "$B7" --set chain.amplifier.chop_fraction=0
+check chop-fraction-above-1 "chain.amplifier.chop_fraction: expected <= 1, got 1.5" "$B7" --set chain.amplifier.chop_fraction=1.5
+check chop-onset-zero "chain.amplifier.chop_onset: expected > 0, got 0" "$B7" --set chain.amplifier.chop_onset=0
+check chop-slew-negative "chain.amplifier.chop_slew: expected >= 0 A/s" "$B7" --set chain.amplifier.chop_slew=-1A/us
+check envelope-order "chain.amplifier.envelope[1].v: points must be in ascending voltage" "$B7" \
+  --set 'chain.amplifier.envelope=[{"v":"150V","i_source":"40A","i_sink":"25A"},{"v":"0V","i_source":"40A","i_sink":"25A"}]'
+check envelope-zero-sink "chain.amplifier.envelope[0].i_sink: expected > 0 A, got 0 A" "$B7" \
+  --set 'chain.amplifier.envelope=[{"v":"0V","i_source":"40A","i_sink":"25A"}]' --set 'chain.amplifier.envelope[0].i_sink=0A'
 check computation-delay "controller.computation_delay: expected 0 <= delay <= one sample" "$src/configs/default.json" --set controller.computation_delay=30us
 check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
 check at-without-drive "reference.at: applies to a drive reference only" "$src/configs/default.json" --set reference.at=terminals

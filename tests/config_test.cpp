@@ -97,3 +97,64 @@ TEST(Config, EveryShippedConfigLoads) {
   for (const auto& e : std::filesystem::directory_iterator(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation"))
     EXPECT_NO_THROW(load_config(e.path().string())) << e.path();
 }
+
+TEST(Config, ChapterSevenBadInputNamesTheFileAndField) {
+  // Each case: one line that starts with the file, names the field and what was expected.
+  const std::string on = std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch7-branch-on.json";
+  struct Case {
+    std::string file, set, expect;
+  };
+  const std::string env2 = R"(chain.amplifier.envelope=[{"v":"0V","i_source":"40A","i_sink":"25A"},)"
+                           R"({"v":"150V","i_source":"40A","i_sink":"25A"}])";
+  const std::vector<Case> cases = {
+      {on, "chain.branches[0].resistance=-1Ohm", "chain.branches[0].resistance: expected > 0 Ohm, got -1 Ohm"},
+      {on, "chain.branches[0].resistance=0Ohm", "chain.branches[0].resistance: expected > 0 Ohm, got 0 Ohm"},
+      {on, "chain.branches[0].resistance=1A", "chain.branches[0].resistance: expected a resistance"},
+      {on, "chain.branches[0].delay=-1us", "chain.branches[0].delay: expected >= 0 s, got -1 us"},
+      {on, "chain.branches[0].delay=5ms", "chain.branches[0].delay: 5 ms is not within the simulation (t_end 2.5 ms)"},
+      // A shorter simulation set after the branch: the same check, on the built config.
+      {on, "simulation.t_end=10us", "chain.branches[0].delay: 15 us is not within the simulation (t_end 10 us)"},
+      {on, R"(chain.branches=[{"resistance":"1Ohm","delay":"3ms"}])", "chain.branches[0].delay: 3 ms is not within"},
+      {on, R"(chain.branches=[{"resistance":"-2Ohm","delay":"15us"}])", "chain.branches[0].resistance: expected > 0 Ohm"},
+      {on, "chain.branches[1].delay=10us", "chain.branches[1].delay: the chain has 1 discharge branch(es) (indices 0..0)"},
+      {kDefault, "chain.branches[0].delay=10us", "chain.branches[0].delay: the chain has no discharge branches"},
+      {on, "chain.amplifier.i_sink_max=-1A", "chain.amplifier.i_sink_max: expected >= 0 A, got -1 A"},
+      {on, "chain.amplifier.i_source_max=-5A", "chain.amplifier.i_source_max: expected >= 0 A, got -5 A"},
+      {on, "chain.amplifier.i_sink_max=25V", "chain.amplifier.i_sink_max: expected a current in A"},
+      {on, "chain.amplifier.chop_fraction=0", "chain.amplifier.chop_fraction: expected > 0, got 0"},
+      {on, "chain.amplifier.chop_fraction=1.5", "chain.amplifier.chop_fraction: expected <= 1, got 1.5"},
+      {on, "chain.amplifier.chop_onset=0", "chain.amplifier.chop_onset: expected > 0, got 0"},
+      {on, "chain.amplifier.chop_slew=-1A/us", "chain.amplifier.chop_slew: expected >= 0 A/s"},
+      {on, "chain.driver=battery", R"(chain.driver: expected one of "amplifier", "dc_supply", got "battery")"},
+      {on, "chain.amplifier.envelope[0].v=5V", "chain.amplifier.envelope[0].v: the amplifier has no V-I envelope"},
+      {on, R"(chain.amplifier.envelope=[{"v":"0V","i_source":"40A"}])",
+       "chain.amplifier.envelope[0].i_sink: required key is missing"},
+  };
+  for (const auto& c : cases) {
+    const auto msg = error_of(c.file, {c.set});
+    EXPECT_NE(msg.find(c.expect), std::string::npos) << c.set << " -> " << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << "one line: " << msg;
+    EXPECT_EQ(msg.rfind(c.file, 0), 0u) << "names the file: " << msg;
+  }
+  // Envelope points: typed values on a given envelope, checked as the file's would be.
+  const std::string desc = R"(chain.amplifier.envelope=[{"v":"150V","i_source":"40A","i_sink":"25A"},)"
+                           R"({"v":"0V","i_source":"40A","i_sink":"25A"}])";
+  EXPECT_NE(error_of(on, {desc}).find("chain.amplifier.envelope[1].v: points must be in ascending voltage"),
+            std::string::npos);
+  EXPECT_NE(error_of(on, {env2, "chain.amplifier.envelope[1].v=-5V"})
+                .find("chain.amplifier.envelope[1].v: points must be in ascending voltage (-5 V after 0 V)"),
+            std::string::npos);
+  EXPECT_NE(error_of(on, {env2, "chain.amplifier.envelope[0].i_sink=0A"})
+                .find("chain.amplifier.envelope[0].i_sink: expected > 0 A, got 0 A"),
+            std::string::npos);
+  // And the accepted values arrive where they belong.
+  const auto sc = load_config(on, {"chain.branches[0].delay=20us", "chain.branches[0].resistance=0.5Ohm",
+                                   "chain.amplifier.chop_slew=0.09A/us", "chain.driver=dc_supply", env2,
+                                   "chain.amplifier.envelope[1].i_sink=20A"})
+                      .scenario;
+  EXPECT_DOUBLE_EQ(sc.chain.branches.at(0).delay, 20e-6);
+  EXPECT_DOUBLE_EQ(sc.chain.branches.at(0).resistance, 0.5);
+  EXPECT_DOUBLE_EQ(sc.chain.amp.chop_slew, 0.09e6);
+  EXPECT_EQ(sc.chain.driver, piezo::chain::DriverKind::dc_supply);
+  EXPECT_DOUBLE_EQ(sc.chain.amp.envelope.at(1).i_sink, 20.0);
+}

@@ -195,3 +195,58 @@ TEST(Scenario, ProblemsListsEveryProblemWithoutThrowing) {
   EXPECT_NE(p[1].find("chain.mapping.x_max"), std::string::npos);
   EXPECT_NE(p[2].find("simulation.output_dt"), std::string::npos);
 }
+
+TEST(Parameters, ChapterSevenHardwareByPath) {
+  Config c = load_config(kSrc + "/configs/dissertation/ch7-branch-on.json");
+  const config::Param d = config::param(c, "chain.branches[0].delay");
+  EXPECT_EQ(d.path(), "chain.branches[0].delay");
+  EXPECT_EQ(d.info().unit, "s");
+  EXPECT_TRUE(d.info().plant);
+  EXPECT_DOUBLE_EQ(d.get(c), 15e-6);
+  config::set_text(c, "chain.branches.0.resistance", "0.5Ohm");  // the legacy index form too
+  EXPECT_DOUBLE_EQ(c.scenario.chain.branches[0].resistance, 0.5);
+  EXPECT_EQ(config::param(c, "chain.branches[0].resistance").check(0.0),
+            "chain.branches[0].resistance: expected > 0 Ohm, got 0 Ohm");
+  config::set_text(c, "chain.amplifier.chop_slew", "0.09A/us");
+  EXPECT_DOUBLE_EQ(c.scenario.chain.amp.chop_slew, 0.09e6);
+  EXPECT_EQ(config::param(c, "chain.amplifier.chop_fraction").check(1.2), "chain.amplifier.chop_fraction: expected <= 1, got 1.2");
+  config::set_text(c, "chain.driver", "dc_supply");
+  EXPECT_EQ(c.scenario.chain.driver, piezo::chain::DriverKind::dc_supply);
+  EXPECT_NE(error_of([&] { config::set_text(c, "chain.driver", "battery"); }).find("chain.driver: expected one of"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { config::param(c, "chain.branches[0].delya"); }).find("did you mean 'chain.branches[].delay'"),
+            std::string::npos);
+  const auto names = config::parameter_names(c);
+  for (const char* n : {"chain.branches[0].resistance", "chain.branches[0].delay", "chain.amplifier.chop_slew",
+                        "chain.amplifier.chop_onset", "chain.amplifier.chop_fraction"})
+    EXPECT_NE(std::find(names.begin(), names.end(), n), names.end()) << n;
+  EXPECT_EQ(std::find(names.begin(), names.end(), "chain.amplifier.envelope[0].v"), names.end());  // no envelope
+  c.scenario.chain.amp.envelope = {{0.0, 40.0, 25.0}, {150.0, 30.0, 20.0}};
+  config::set(c, "chain.amplifier.envelope[1].i_sink", 18.0);
+  EXPECT_DOUBLE_EQ(c.scenario.chain.amp.envelope[1].i_sink, 18.0);
+  const auto with_env = config::parameter_names(c);
+  EXPECT_NE(std::find(with_env.begin(), with_env.end(), "chain.amplifier.envelope[1].i_source"), with_env.end());
+}
+
+TEST(Scenario, ChapterSevenProblemsNameTheField) {
+  Config c = load_config(kSrc + "/configs/dissertation/ch7-branch-on.json");
+  EXPECT_TRUE(c.problems().empty());
+  // Bypassing the layer on purpose: what a program could build by hand.
+  auto& ch = c.scenario.chain;
+  ch.amp.i_sink_max = -1;
+  ch.amp.chop_fraction = 1.5;
+  ch.amp.chop_onset = 0;
+  ch.amp.envelope = {{0.0, 40.0, 25.0}, {0.0, 40.0, 0.0}};
+  ch.branches.push_back({0.0, 3e-3});
+  const auto p = c.problems();
+  const std::vector<std::string> want = {
+      "chain.amplifier.i_sink_max: expected >= 0 A (0 = unlimited), got -1 A",
+      "chain.amplifier.chop_onset: expected 0 < value <= 1, got 0",
+      "chain.amplifier.chop_fraction: expected 0 < value <= 1, got 1.5",
+      "chain.amplifier.envelope[1].v: points must be in ascending voltage (0 V after 0 V)",
+      "chain.amplifier.envelope[1].i_sink: expected > 0 A, got 0 A",
+      "chain.branches[1].resistance: expected > 0 Ohm, got 0 Ohm",
+      "chain.branches[1].delay: 3 ms is not within the simulation (t_end 2.5 ms)",
+  };
+  EXPECT_EQ(p, want);
+}

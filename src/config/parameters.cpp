@@ -27,6 +27,8 @@ struct Entry {
 #define S(expr) [](Config& c, std::size_t) -> Ref { return &(expr); }
 #define D(expr) [](control::ControllerDesign& d, std::size_t) -> Ref { return &(expr); }
 #define SEC(field) [](control::ControllerDesign& d, std::size_t i) -> Ref { return &d.sections[i].field; }
+#define BR(field) [](Config& c, std::size_t i) -> Ref { return &c.scenario.chain.branches.at(i).field; }
+#define ENV(field) [](Config& c, std::size_t i) -> Ref { return &c.scenario.chain.amp.envelope.at(i).field; }
 
 reference::Trapezoid& trapezoid(Config& c) {
   if (auto* t = std::get_if<reference::Trapezoid>(&c.scenario.reference)) return *t;
@@ -65,6 +67,14 @@ const Entry kEntries[] = {
     {"chain.amplifier.v_out_max", S(c.scenario.chain.amp.v_out_max), nullptr, true},
     {"chain.amplifier.i_source_max", S(c.scenario.chain.amp.i_source_max), nullptr, true},
     {"chain.amplifier.i_sink_max", S(c.scenario.chain.amp.i_sink_max), nullptr, true},
+    {"chain.amplifier.chop_slew", S(c.scenario.chain.amp.chop_slew), nullptr, true},
+    {"chain.amplifier.chop_onset", S(c.scenario.chain.amp.chop_onset), nullptr, true},
+    {"chain.amplifier.chop_fraction", S(c.scenario.chain.amp.chop_fraction), nullptr, true},
+    {"chain.amplifier.envelope[].v", ENV(v), nullptr, true},
+    {"chain.amplifier.envelope[].i_source", ENV(i_source), nullptr, true},
+    {"chain.amplifier.envelope[].i_sink", ENV(i_sink), nullptr, true},
+    {"chain.branches[].resistance", BR(resistance), nullptr, true},
+    {"chain.branches[].delay", BR(delay), nullptr, true},
     {"chain.sensor.enabled", S(c.scenario.chain.sensor.enabled), nullptr, true},
     {"chain.sensor.gain", S(c.scenario.chain.sensor.gain), nullptr, true},
     {"chain.sensor.offset", S(c.scenario.chain.sensor.offset), nullptr, true},
@@ -141,9 +151,36 @@ const Entry kEntries[] = {
 #undef S
 #undef D
 #undef SEC
+#undef BR
+#undef ENV
 
 /// Text-valued parameters (set_text only).
-const char* const kTextParams[] = {"controller.tf", "simulation.integrator", "analysis.discretize", "analysis.domain"};
+const char* const kTextParams[] = {"controller.tf", "simulation.integrator", "analysis.discretize", "analysis.domain",
+                                   "chain.driver"};
+
+/// The lists an index ('[]') steps into: the controller's design sections, the discharge
+/// branches (ch. 7.3.2) and the points of the amplifier's V-I envelope (ch. 7.1).
+struct IndexedList {
+  const char* prefix;  ///< pattern up to and including "[]"
+  const char* owner;   ///< who holds it, for messages ("the controller")
+  const char* items;   ///< what the list holds ("section(s)")
+  const char* none;    ///< what an empty list lacks ("design sections")
+  std::size_t (*count)(const Config&);
+};
+const IndexedList kLists[] = {
+    {"controller.sections[]", "the controller", "section(s)", "design sections",
+     [](const Config& c) { return c.scenario.controller.design().sections.size(); }},
+    {"chain.branches[]", "the chain", "discharge branch(es)", "discharge branches",
+     [](const Config& c) { return c.scenario.chain.branches.size(); }},
+    {"chain.amplifier.envelope[]", "the amplifier", "envelope point(s)", "V-I envelope",
+     [](const Config& c) { return c.scenario.chain.amp.envelope.size(); }},
+};
+
+const IndexedList* list_of(const std::string& pattern) {
+  for (const IndexedList& l : kLists)
+    if (pattern.rfind(l.prefix, 0) == 0) return &l;
+  return nullptr;
+}
 
 /// The actuator's short names (section 4.3, piezo-fit --free).
 std::string expand_short(const std::string& p) {
@@ -403,10 +440,17 @@ Param param(const Config& c, const std::string& path) {
   if (!e) throw std::invalid_argument(fmt::format("{}: not a parameter{}", path, suggestion(pattern)));
   const bool indexed = pattern.find("[]") != std::string::npos;
   if (indexed) {
-    const std::size_t n = c.scenario.controller.design().sections.size();
-    if (index >= n)
-      throw std::invalid_argument(fmt::format("{}: the controller has {} section(s) (indices 0..{})", canonical, n,
-                                              n == 0 ? 0 : n - 1));
+    const IndexedList* list = list_of(pattern);
+    const std::size_t n = list ? list->count(c) : 0;
+    if (index >= n) {
+      if (n == 0)
+        throw std::invalid_argument(fmt::format("{}: {} has no {}", canonical, list ? list->owner : "the config",
+                                                list ? list->none : "such list"));
+      throw std::invalid_argument(
+          fmt::format("{}: {} has {} {} (indices 0..{})", canonical, list->owner, n, list->items, n - 1));
+    }
+  }
+  if (indexed && e->dref) {
     const auto& sec = c.scenario.controller.design().sections[index];
     control::ControllerDesign probe = c.scenario.controller.design();
     const Ref r = e->dref(probe, index);
@@ -430,7 +474,7 @@ Param param(const Config& c, const std::string& path) {
   Param p(std::move(info), e->ref, e->dref, indexed ? index : 0);
   if (e->ref) {
     try {
-      e->ref(const_cast<Config&>(c), 0);  // probes that the value exists (a base vibration, a trapezoid)
+      e->ref(const_cast<Config&>(c), indexed ? index : 0);  // probes that the value exists (a base vibration, a trapezoid)
     } catch (const std::invalid_argument& ex) {
       throw std::invalid_argument(fmt::format("{}: {}", canonical, ex.what()));
     }
@@ -447,7 +491,9 @@ std::vector<std::string> parameter_names(const Config& c) {
     if (at == std::string::npos) {
       candidates.push_back(pat);
     } else {
-      for (std::size_t i = 0; i < c.scenario.controller.design().sections.size(); ++i)
+      const IndexedList* list = list_of(pat);
+      const std::size_t n = list ? list->count(c) : 0;
+      for (std::size_t i = 0; i < n; ++i)
         candidates.push_back(pat.substr(0, at) + fmt::format("[{}]", i) + pat.substr(at + 2));
     }
     for (const auto& cand : candidates) {
@@ -509,6 +555,10 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
     } catch (const std::invalid_argument& e) {
       throw std::invalid_argument(fmt::format("analysis.discretize: {}", e.what()));
     }
+    return;
+  }
+  if (pattern == "chain.driver") {  // the schema checked the name
+    c.scenario.chain.driver = text == "dc_supply" ? chain::DriverKind::dc_supply : chain::DriverKind::amplifier;
     return;
   }
   if (pattern == "analysis.domain") {

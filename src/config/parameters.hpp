@@ -2,7 +2,11 @@
 /// @file parameters.hpp
 /// Any scenario or option value by its config path, typed, with the schema's units and bounds:
 /// `actuator.m` (short names m k T b C R), `chain.sensor.bandwidth`, `controller.gain`,
-/// `controller.sections[1].frequency`, `reference.t_tail`, `simulation.output_dt`, ...
+/// `controller.sections[1].frequency`, `reference.t_tail`, `simulation.output_dt`, the chapter-7
+/// hardware (`chain.amplifier.i_sink_max`, `.chop_slew`, `.chop_onset`, `.chop_fraction`,
+/// `chain.amplifier.envelope[0].i_sink`, `chain.branches[0].resistance`, `chain.branches[0].delay`,
+/// and the text parameter `chain.driver`), ... An index steps into the list its path names (design
+/// sections, discharge branches, envelope points); the list's length is not a parameter.
 /// fit, tune, sweep and `--set` all change values through this one layer.
 ///
 /// The rule for derived values: what the controller assumes is fixed when the config is built.
@@ -66,19 +70,21 @@ class Param {
 };
 
 /// Resolves a path (or short name) for this config. Throws std::invalid_argument naming the path
-/// and suggesting the nearest known one, or saying what is missing (a section index out of range,
-/// a disturbance the scenario does not have).
+/// and suggesting the nearest known one, or saying what is missing (a section or branch index out
+/// of range, a disturbance the scenario does not have).
 Param param(const Config& c, const std::string& path);
 /// True if `path` names a numeric or text parameter of the layer (index ranges not checked).
 bool is_parameter(const std::string& path);
-/// Every numeric parameter path that exists in this config (sections expanded by index).
+/// Every numeric parameter path that exists in this config (sections, branches and envelope
+/// points expanded by index).
 std::vector<std::string> parameter_names(const Config& c);
 
 double get(const Config& c, const std::string& path);
 void set(Config& c, const std::string& path, double si);
 /// Sets from text: a quantity with unit suffix ("0.5kg", "90N/um", "10%"), "auto" for
 /// chain.mapping.x_max, true/false for flags, and the text parameters controller.tf (the printed
-/// form), simulation.integrator, analysis.discretize, analysis.domain. Throws std::invalid_argument.
+/// form), simulation.integrator, analysis.discretize, analysis.domain, chain.driver. Throws
+/// std::invalid_argument.
 void set_text(Config& c, const std::string& path, const std::string& text);
 /// Applies "path=value" (a --set argument). A JSON string value ("\"...\"") is unquoted first.
 void apply_assignment(Config& c, const std::string& assignment);

@@ -3,7 +3,47 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <fmt/format.h>
+
+#include "units/quantity.hpp"
+
 namespace piezo {
+namespace {
+
+std::string amps(double v) { return units::format(v, "A"); }
+
+/// The chapter-7 hardware: current limits, chopping, the V-I envelope and the discharge branches.
+std::vector<std::string> chain_problems(const chain::SignalChain& c) {
+  std::vector<std::string> p;
+  const auto& a = c.amp;
+  for (const auto& [name, v] : {std::pair{"i_source_max", a.i_source_max}, std::pair{"i_sink_max", a.i_sink_max}})
+    if (!(v >= 0.0 && std::isfinite(v)))
+      p.push_back(fmt::format("chain.amplifier.{}: expected >= 0 A (0 = unlimited), got {}", name, amps(v)));
+  if (!(a.chop_slew >= 0.0 && std::isfinite(a.chop_slew)))
+    p.push_back(fmt::format("chain.amplifier.chop_slew: expected >= 0 A/s (0 = off), got {:g} A/s", a.chop_slew));
+  for (const auto& [name, v] : {std::pair{"chop_onset", a.chop_onset}, std::pair{"chop_fraction", a.chop_fraction}})
+    if (!(v > 0.0 && v <= 1.0)) p.push_back(fmt::format("chain.amplifier.{}: expected 0 < value <= 1, got {:g}", name, v));
+  for (std::size_t i = 0; i < a.envelope.size(); ++i) {
+    const auto& e = a.envelope[i];
+    if (!std::isfinite(e.v)) p.push_back(fmt::format("chain.amplifier.envelope[{}].v: expected a finite voltage", i));
+    else if (i > 0 && !(e.v > a.envelope[i - 1].v))
+      p.push_back(fmt::format("chain.amplifier.envelope[{}].v: points must be in ascending voltage ({} after {})", i,
+                              units::format(e.v, "V"), units::format(a.envelope[i - 1].v, "V")));
+    for (const auto& [name, v] : {std::pair{"i_source", e.i_source}, std::pair{"i_sink", e.i_sink}})
+      if (!(v > 0.0 && std::isfinite(v)))
+        p.push_back(fmt::format("chain.amplifier.envelope[{}].{}: expected > 0 A, got {}", i, name, amps(v)));
+  }
+  for (std::size_t i = 0; i < c.branches.size(); ++i) {
+    const auto& b = c.branches[i];
+    if (!(b.resistance > 0.0 && std::isfinite(b.resistance)))
+      p.push_back(fmt::format("chain.branches[{}].resistance: expected > 0 Ohm, got {}", i, units::format(b.resistance, "Ohm")));
+    if (!(b.delay >= 0.0 && std::isfinite(b.delay)))
+      p.push_back(fmt::format("chain.branches[{}].delay: expected >= 0 s after RELEASE, got {}", i, units::format(b.delay, "s")));
+  }
+  return p;
+}
+
+}  // namespace
 
 std::vector<std::string> Scenario::problems() const {
   std::vector<std::string> p;
@@ -14,6 +54,7 @@ std::vector<std::string> Scenario::problems() const {
   }
   const auto& c = chain;
   if (!(c.amp.v_out_max > c.amp.v_out_min)) p.emplace_back("chain.amplifier.v_out_max: must exceed v_out_min");
+  for (auto& s : chain_problems(c)) p.push_back(std::move(s));
   if (c.sensor.enabled && !(c.sensor.gain != 0.0 && std::isfinite(c.sensor.gain)))
     p.emplace_back("chain.sensor.gain: must be finite and not 0");
   if (!(c.adc.v_max > c.adc.v_min)) p.emplace_back("chain.adc.v_max: must exceed v_min");
