@@ -19,7 +19,7 @@ endforeach()
 target_compile_definitions(controller_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
 target_compile_definitions(tune_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
 
-add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune>)
+add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune> $<TARGET_FILE:piezo-sweep>)
 add_test(NAME cli_fit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_fit.sh $<TARGET_FILE:piezo-fit> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune>)
 add_test(NAME tune_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tune_cli.sh $<TARGET_FILE:piezo-tune> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} ${CMAKE_C_COMPILER} $<TARGET_FILE:piezo-sweep>)
 add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_parallel.sh $<TARGET_FILE:piezo-sweep> ${PROJECT_SOURCE_DIR})

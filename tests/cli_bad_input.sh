@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # piezo-sim on bad input: one line on stderr, non-zero exit, no output files left behind.
 set -u
-bin=$1; src=$2; tune=${3:-}; tmp=$(mktemp -d); fail=0
+bin=$1; src=$2; tune=${3:-}; sweep=${4:-}; tmp=$(mktemp -d); fail=0
 now_ms() { echo $(( $(date +%s%N) / 1000000 )); }
 check_cmd() {  # subcommand, file it must not leave behind, name, expected substring, args...
   # Contract: exit 1, one line on stderr containing `want`, within 2 s, and the output folder
@@ -50,6 +50,24 @@ check envelope-order "chain.amplifier.envelope[1].v: points must be in ascending
   --set 'chain.amplifier.envelope=[{"v":"150V","i_source":"40A","i_sink":"25A"},{"v":"0V","i_source":"40A","i_sink":"25A"}]'
 check envelope-zero-sink "chain.amplifier.envelope[0].i_sink: expected > 0 A, got 0 A" "$B7" \
   --set 'chain.amplifier.envelope=[{"v":"0V","i_source":"40A","i_sink":"25A"}]' --set 'chain.amplifier.envelope[0].i_sink=0A'
+# piezo-sweep refuses a plan that leaves the chapter-7 bounds before any work (fourth argument).
+check_sweep() {  # name, expected substring, args...
+  local name=$1 want=$2; shift 2
+  "$sweep" grid "$@" --out "$tmp/sweep-$name" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
+  if [ $rc -ne 1 ] || [ "$(wc -l <"$tmp/stderr")" -ne 1 ] || ! grep -qF -- "$want" "$tmp/stderr" || [ -e "$tmp/sweep-$name" ]; then
+    echo "FAIL sweep $name: rc=$rc stderr=$(head -c 400 "$tmp/stderr")"; fail=1
+  else echo "ok   sweep $name: $(cat "$tmp/stderr")"; fi
+}
+if [ -n "$sweep" ]; then
+  check_sweep branch-delay-late "ch7-branch-on.json: the grid of chain.branches[0].delay reaches 5 ms: chain.branches[0].delay: 5 ms is not within the simulation (t_end 2.5 ms)" \
+    "$B7" --param 'chain.branches[0].delay=5us:5ms:8' --cosim
+  check_sweep branch-zero-r "the grid of chain.branches[0].resistance reaches 0 Ohm: chain.branches[0].resistance: expected > 0 Ohm" \
+    "$B7" --param 'chain.branches[0].resistance=0Ohm:2Ohm:3'
+  check_sweep short-run "the grid of simulation.t_end reaches 10 us: chain.branches[0].delay: 15 us is not within the simulation" \
+    "$B7" --param 'simulation.t_end=10us:2.5ms:2'
+  check_sweep chop-fraction "the grid of chain.amplifier.chop_fraction reaches 1.5: chain.amplifier.chop_fraction: expected <= 1" \
+    "$B7" --param 'chain.amplifier.chop_fraction=0.5:1.5:3'
+fi
 check computation-delay "controller.computation_delay: expected 0 <= delay <= one sample" "$src/configs/default.json" --set controller.computation_delay=30us
 check drive-file "cannot open file" "$src/configs/default.json" --set 'reference={"type":"drive","file":"no-such-drive.csv"}'
 check at-without-drive "reference.at: applies to a drive reference only" "$src/configs/default.json" --set reference.at=terminals

@@ -1,4 +1,5 @@
 // piezo-sweep's library: section 4.3 reproduced, determinism across threads and shards, bad input.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -146,4 +147,36 @@ TEST(Sweep, BadSpecsAreRefusedBeforeAnyWork) {
   EXPECT_NE(error_of([&] { sweep::check_plan(p, base); }).find("actuator.m: expected > 0 g"), std::string::npos);
   const auto q = sweep::montecarlo_plan(base, {"m=normal(0.8kg,30%)"}, 10, 1);
   EXPECT_NE(error_of([&] { sweep::check_plan(q, base); }).find("within 6 sigma"), std::string::npos);
+}
+
+TEST(Sweep, ChapterSevenValuesOutOfRangeAreRefusedBeforeAnyWork) {
+  const Config base = load_config(kDiss + "ch7-branch-on.json");
+  auto plan_error = [&](const std::vector<std::string>& ranges) {
+    return error_of([&] { sweep::check_plan(sweep::grid_plan(base, ranges), base); });
+  };
+  // A delay beyond t_end (2.5 ms): only the whole config can tell.
+  EXPECT_EQ(plan_error({"chain.branches[0].delay=5us:5ms:3"}),
+            "the grid of chain.branches[0].delay reaches 5 ms: chain.branches[0].delay: 5 ms is not within the "
+            "simulation (t_end 2.5 ms)");
+  EXPECT_NE(plan_error({"simulation.t_end=10us:2.5ms:2"}).find("chain.branches[0].delay: 15 us is not within"),
+            std::string::npos);
+  EXPECT_NE(plan_error({"chain.branches[0].resistance=0Ohm:2Ohm:3"}).find("expected > 0 Ohm, got 0 Ohm"),
+            std::string::npos);
+  EXPECT_NE(plan_error({"chain.amplifier.chop_fraction=0.5:1.5:3"}).find("chop_fraction: expected <= 1"),
+            std::string::npos);
+  EXPECT_NE(plan_error({"chain.amplifier.i_sink_max=-5A:25A:3"}).find("i_sink_max: expected >= 0 A"), std::string::npos);
+  EXPECT_NE(plan_error({"chain.branches[1].delay=5us:40us:3"}).find("the chain has 1 discharge branch(es)"),
+            std::string::npos);
+  // Each value alone is fine, together they are not: the row says why, the others run.
+  sweep::Plan both = sweep::grid_plan(base, {"chain.branches[0].delay=15us:1ms:2", "simulation.t_end=0.5ms:2.5ms:2"});
+  EXPECT_NO_THROW(sweep::check_plan(both, base));
+  const auto res = sweep::run(both, base, {});
+  ASSERT_EQ(res.rows.size(), 4u);
+  int refused = 0;
+  for (const auto& r : res.rows)
+    if (!r.error.empty()) {
+      ++refused;
+      EXPECT_EQ(r.error, "chain.branches[0].delay: 1 ms is not within the simulation (t_end 500 us)");
+    }
+  EXPECT_EQ(refused, 1);
 }

@@ -276,7 +276,6 @@ Plan montecarlo_plan(const Config& base, const std::vector<std::string>& dists, 
 }
 
 void check_plan(const Plan& plan, const Config& base) {
-  (void)base;
   for (std::size_t j = 0; j < plan.params.size(); ++j) {
     const config::Param& p = plan.params[j];
     std::vector<double> extremes;
@@ -297,7 +296,14 @@ void check_plan(const Plan& plan, const Config& base) {
       }
     }
     for (double x : extremes) {
-      const std::string why = p.check(x);
+      std::string why = p.check(x);
+      if (why.empty()) {
+        // What only the whole config can tell (a branch delay beyond t_end, v_out_max below v_out_min).
+        Config probe = base;
+        why = p.try_set(probe, x);
+        if (why.empty())
+          if (const auto problems = probe.problems(); !problems.empty()) why = problems.front();
+      }
       if (!why.empty())
         throw std::invalid_argument(fmt::format("the {} of {} reaches {}{}: {}", to_string(plan.mode), p.path(),
                                                 p.info().unit.empty() ? fmt::format("{:g}", x) : units::format(x, p.info().unit),
@@ -325,6 +331,8 @@ std::string make_variant(const Plan& plan, const Config& base, std::size_t contr
     if (!(x > 0.0)) return "chain.mapping.x_max: 'auto' needs a positive span";
     out.scenario.chain.x_max = x;
   }
+  // The values together (a swept t_end below a swept branch delay): refused as a load would be.
+  if (const auto problems = out.problems(); !problems.empty()) return problems.front();
   return {};
 }
 

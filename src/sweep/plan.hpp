@@ -83,12 +83,14 @@ Plan grid_plan(const Config& base, const std::vector<std::string>& ranges);
 /// Plans a Monte Carlo run from "name=kind(a,b)" distributions.
 Plan montecarlo_plan(const Config& base, const std::vector<std::string>& dists, std::size_t samples, std::uint64_t seed);
 
-/// Checks every value the plan can produce against the schema bounds before any work starts
+/// Checks every value the plan can produce against the schema bounds, and each extreme set on the
+/// base config against Config::problems() (a branch delay beyond t_end), before any work starts
 /// (Monte Carlo: mean +- 6 sd, or the bounds of a uniform). Throws std::invalid_argument.
 void check_plan(const Plan& plan, const Config& base);
 
 /// The base config with variant v applied (x -> V map kept unless plan.remap) and controller c in
-/// place. Returns the problem instead of throwing when the variant cannot be built.
+/// place. Returns the problem instead of throwing when the variant cannot be built or its values
+/// together fail Config::problems().
 std::string make_variant(const Plan& plan, const Config& base, std::size_t controller, const Variant& v, Config& out);
 
 }  // namespace piezo::sweep
