@@ -149,6 +149,80 @@ TEST(Sweep, BadSpecsAreRefusedBeforeAnyWork) {
   EXPECT_NE(error_of([&] { sweep::check_plan(q, base); }).find("within 6 sigma"), std::string::npos);
 }
 
+TEST(Sweep, LaterBranchLengthensTheDischarge) {
+  // Ch. 7.3.2, Fig. 7.9 (ch7-branch-on.json: 50 uF at 150 V, a 100 us tail, one 1 Ohm branch).
+  // Until the branch closes only the amplifier discharges (at most 25 A, 0.5 V/us, while the tail
+  // asks for 150 V / 100 us); closing it later leaves more charge for the slow path, so
+  //  - t_discharge grows with the delay, but by no more than the delay itself (a later switch
+  //    finds Vc no higher than an earlier one did, and the tail target lower);
+  //  - the branch current peak (~ Vc(delay) / 1 Ohm) and the branch energy fall;
+  //  - the amplifier's sink current reaches its limit for the longer delays.
+  // The smallest step in t_discharge is ~0.44 us per 5 us of delay; 0.1 us is far above what the
+  // crossing is known to: linear interpolation between 0.5 us samples of a curve with time
+  // constant ~50 us errs by ~h^2/(8 tau) ~ 1 ns, CVODE's rtol by less.
+  const Config base = load_config(kDiss + "ch7-branch-on.json");
+  const sweep::Plan plan = sweep::grid_plan(base, {"chain.branches[0].delay=5us:40us:8"});
+  EXPECT_NO_THROW(sweep::check_plan(plan, base));
+  EXPECT_TRUE(plan.branches);
+  sweep::Options opt;
+  opt.cosim = true;
+  const auto res = sweep::run(plan, base, opt);
+  ASSERT_EQ(res.rows.size(), 8u);
+  for (std::size_t i = 0; i < res.rows.size(); ++i) {
+    const auto& r = res.rows[i];
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    ASSERT_EQ(r.cosim_status, "ok");
+    EXPECT_NEAR(r.variant.values[0], 5e-6 * static_cast<double>(i + 1), 1e-15);
+    EXPECT_TRUE(std::isfinite(r.cosim_t_discharge_s) && std::isfinite(r.cosim_energy_branch_j));
+    EXPECT_GT(r.cosim_i_branch_peak_a, 0.0);
+    EXPECT_LE(r.cosim_i_branch_peak_a, 150.0 / 1.0 + 1e-6);  // never more than V0 / R_1
+    EXPECT_GE(r.cosim_i_amp_peak_a, -25.0 - 1e-6);             // within the sink limit
+    if (i == 0) continue;
+    const auto& p = res.rows[i - 1];
+    const double step = r.variant.values[0] - p.variant.values[0];
+    EXPECT_GT(r.cosim_t_discharge_s - p.cosim_t_discharge_s, 0.1e-6) << i;
+    EXPECT_LT(r.cosim_t_discharge_s - p.cosim_t_discharge_s, step) << i;
+    EXPECT_LT(r.cosim_i_branch_peak_a, p.cosim_i_branch_peak_a) << i;
+    EXPECT_LT(r.cosim_energy_branch_j, p.cosim_energy_branch_j) << i;
+    EXPECT_LE(r.cosim_i_amp_peak_a, p.cosim_i_amp_peak_a + 1e-9) << i;  // the amplifier sinks more
+  }
+  EXPECT_NEAR(res.rows.back().cosim_i_amp_peak_a, -25.0, 1e-6);
+
+  // The fields are appended after the existing columns, in the CSV and the JSON, and survive a
+  // shard + merge (the merge reads them back from results.csv).
+  const auto cols = piezo::io::sweep_columns(plan, true);
+  const std::vector<std::string> tail(cols.end() - 5, cols.end());
+  EXPECT_EQ(tail, (std::vector<std::string>{"error", "cosim_i_amp_peak_a", "cosim_i_branch_peak_a",
+                                            "cosim_energy_branch_j", "cosim_t_discharge_s"}));
+  namespace fs = std::filesystem;
+  const fs::path tmp = fs::path(::testing::TempDir()) / "sweep_branch";
+  fs::remove_all(tmp);
+  piezo::io::write_sweep((tmp / "whole").string(), plan, base, res, true, "");
+  std::vector<std::string> dirs;
+  for (int i = 1; i <= 2; ++i) {
+    sweep::Options o = opt;
+    std::tie(o.first, o.last) = sweep::shard_rows(fmt::format("{}/2", i), plan.size());
+    dirs.push_back((tmp / fmt::format("s{}", i)).string());
+    piezo::io::write_sweep(dirs.back(), plan, base, sweep::run(plan, base, o), true, fmt::format("{}/2", i));
+  }
+  piezo::io::merge_sweep_shards(dirs, (tmp / "merged").string());
+  for (const char* f : {"results.csv", "results.json", "run.json"})
+    EXPECT_EQ(slurp(tmp / "whole" / f), slurp(tmp / "merged" / f)) << f;
+  const auto j = nlohmann::json::parse(slurp(tmp / "whole" / "results.json"));
+  EXPECT_DOUBLE_EQ(j["rows"][2]["cosim"]["t_discharge_s"].get<double>(), res.rows[2].cosim_t_discharge_s);
+  EXPECT_DOUBLE_EQ(j["rows"][2]["cosim"]["i_branch_peak_a"].get<double>(), res.rows[2].cosim_i_branch_peak_a);
+  std::string header;
+  for (const auto& c : cols) header += (header.empty() ? "" : ",") + c;
+  const std::string csv = slurp(tmp / "whole" / "results.csv");
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), header);
+
+  // Without branches the columns are what they were (error last).
+  const Config plain = load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/default.json");
+  const auto pc = piezo::io::sweep_columns(sweep::grid_plan(plain, {"m=0.4kg:1.2kg:3"}), true);
+  EXPECT_EQ(pc.back(), "error");
+  EXPECT_EQ(std::find(pc.begin(), pc.end(), "cosim_t_discharge_s"), pc.end());
+}
+
 TEST(Sweep, ChapterSevenValuesOutOfRangeAreRefusedBeforeAnyWork) {
   const Config base = load_config(kDiss + "ch7-branch-on.json");
   auto plan_error = [&](const std::vector<std::string>& ranges) {

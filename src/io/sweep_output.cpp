@@ -42,6 +42,9 @@ std::vector<std::string> columns(const RunInfo& info) {
     c.insert(c.end(), {"cosim_status", "cosim_t_sw_s", "cosim_overshoot_pct", "cosim_undershoot_pct",
                        "cosim_settling_s", "cosim_i_peak_a"});
   c.push_back("error");
+  // Appended, so that the columns before keep their places: the ch. 7.3 move fields.
+  if (info.cosim && info.branches)
+    c.insert(c.end(), {"cosim_i_amp_peak_a", "cosim_i_branch_peak_a", "cosim_energy_branch_j", "cosim_t_discharge_s"});
   return c;
 }
 
@@ -77,6 +80,9 @@ std::string rows_csv(const RunInfo& info, const std::vector<Row>& rows) {
         f.push_back(num(v));
     }
     f.push_back(cell(r.error));
+    if (info.cosim && info.branches)
+      for (double v : {r.cosim_i_amp_peak_a, r.cosim_i_branch_peak_a, r.cosim_energy_branch_j, r.cosim_t_discharge_s})
+        f.push_back(num(v));
     std::string line;
     for (std::size_t k = 0; k < f.size(); ++k) line += (k ? "," : "") + f[k];
     out += line + "\n";
@@ -88,8 +94,10 @@ json info_json(const RunInfo& i) {
   json params = json::array();
   for (std::size_t j = 0; j < i.params.size(); ++j)
     params.push_back({{"path", i.params[j]}, {"column", column_name(i.params[j])}, {"unit", i.units[j]}, {"nominal", i.nominal[j]}});
-  return {{"mode", sweep::to_string(i.mode)}, {"config", i.config}, {"fingerprint", i.fingerprint},
-          {"total", i.total}, {"cosim", i.cosim}, {"params", params}, {"controllers", i.controllers}};
+  json j = {{"mode", sweep::to_string(i.mode)}, {"config", i.config}, {"fingerprint", i.fingerprint},
+            {"total", i.total}, {"cosim", i.cosim}, {"params", params}, {"controllers", i.controllers}};
+  if (i.branches) j["branches"] = true;  // only then: runs without branches write what they wrote before
+  return j;
 }
 
 RunInfo info_from_json(const json& j) {
@@ -100,6 +108,7 @@ RunInfo info_from_json(const json& j) {
   i.fingerprint = j.at("fingerprint").get<std::string>();
   i.total = j.at("total").get<std::size_t>();
   i.cosim = j.at("cosim").get<bool>();
+  i.branches = j.value("branches", false);
   for (const auto& p : j.at("params")) {
     i.params.push_back(p.at("path").get<std::string>());
     i.units.push_back(p.at("unit").get<std::string>());
@@ -127,6 +136,12 @@ json row_json(const RunInfo& info, const Row& r) {
     j["cosim"] = {{"status", r.cosim_status}, {"t_sw_s", n(r.cosim_t_sw_s)}, {"overshoot_pct", n(r.cosim_overshoot_pct)},
                   {"undershoot_pct", n(r.cosim_undershoot_pct)}, {"settling_s", n(r.cosim_settling_s)},
                   {"i_peak_a", n(r.cosim_i_peak_a)}};
+  if (info.cosim && info.branches) {
+    j["cosim"]["i_amp_peak_a"] = n(r.cosim_i_amp_peak_a);
+    j["cosim"]["i_branch_peak_a"] = n(r.cosim_i_branch_peak_a);
+    j["cosim"]["energy_branch_j"] = n(r.cosim_energy_branch_j);
+    j["cosim"]["t_discharge_s"] = n(r.cosim_t_discharge_s);
+  }
   if (!r.error.empty()) j["error"] = cell(r.error);  // as in the CSV, so merged shards give the same bytes
   return j;
 }
@@ -195,6 +210,9 @@ std::vector<Row> parse_rows(const RunInfo& info, const std::string& file, const 
           *v = parse_num(f[k++]);
       }
       r.error = f[k++];
+      if (info.cosim && info.branches)
+        for (double* v : {&r.cosim_i_amp_peak_a, &r.cosim_i_branch_peak_a, &r.cosim_energy_branch_j, &r.cosim_t_discharge_s})
+          *v = parse_num(f[k++]);
       rows.push_back(std::move(r));
     } catch (const std::exception& e) {
       throw std::runtime_error(fmt::format("{}: row {}: {}", file, lineno, e.what()));
@@ -272,6 +290,7 @@ RunInfo plan_info(const sweep::Plan& plan, bool cosim) {
   i.nominal = plan.nominal;
   for (const auto& c : plan.controllers) i.controllers.push_back(c.name);
   i.cosim = cosim;
+  i.branches = plan.branches;
   return i;
 }
 }  // namespace

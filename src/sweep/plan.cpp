@@ -221,6 +221,7 @@ namespace {
 Plan base_plan(const Config& base, Mode mode) {
   Plan p;
   p.mode = mode;
+  p.branches = !base.scenario.chain.branches.empty();
   p.controllers.push_back({base.scenario.name, base.scenario.controller.design()});
   return p;
 }

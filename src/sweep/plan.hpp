@@ -59,6 +59,7 @@ struct Plan {
   std::size_t samples = 0;            ///< montecarlo
   std::uint64_t seed = 1;             ///< montecarlo
   bool remap = false;                 ///< recompute the controller's x -> V map for every variant
+  bool branches = false;              ///< the base has discharge branches (co-simulation: ch. 7.3 move fields)
   std::vector<ControllerEntry> controllers;
 
   /// Variants per controller.

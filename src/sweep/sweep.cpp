@@ -67,6 +67,10 @@ Row evaluate_row(const Plan& plan, const Config& base, std::size_t index, const 
         row.cosim_undershoot_pct = m.undershoot_pct;
         row.cosim_settling_s = m.settling;
         row.cosim_i_peak_a = m.i_peak;
+        row.cosim_i_amp_peak_a = m.i_amp_peak.value_or(NAN);
+        row.cosim_i_branch_peak_a = m.i_branch_peak.value_or(NAN);
+        row.cosim_energy_branch_j = m.energy_branch.value_or(NAN);
+        row.cosim_t_discharge_s = m.t_discharge.value_or(NAN);
       }
     } catch (const std::exception& e) {
       row.cosim_status = "error";
@@ -131,6 +135,7 @@ RunInfo run_info(const Plan& plan, const Config& base, bool cosim) {
   i.fingerprint = plan.fingerprint(base);
   i.total = plan.size();
   i.cosim = cosim;
+  i.branches = plan.branches;
   return i;
 }
 

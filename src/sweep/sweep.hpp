@@ -40,6 +40,9 @@ struct Row {
   std::string cosim_status;
   double cosim_t_sw_s = NAN, cosim_overshoot_pct = NAN, cosim_undershoot_pct = NAN, cosim_settling_s = NAN,
          cosim_i_peak_a = NAN;
+  // co-simulation with discharge branches (ch. 7.3; Plan::branches): amplifier and branch current
+  // peaks (signed), energy dissipated in the branches, discharge time to 2 % of Vc
+  double cosim_i_amp_peak_a = NAN, cosim_i_branch_peak_a = NAN, cosim_energy_branch_j = NAN, cosim_t_discharge_s = NAN;
   std::vector<lti::Complex> poles;  ///< z-plane, when Options::keep_poles
 };
 
@@ -71,6 +74,7 @@ struct RunInfo {
   std::string fingerprint;           ///< Plan::fingerprint
   std::size_t total = 0;             ///< rows of the whole run
   bool cosim = false;
+  bool branches = false;             ///< Plan::branches: with cosim, the ch. 7.3 columns
   bool operator==(const RunInfo&) const = default;
 };
 RunInfo run_info(const Plan& plan, const Config& base, bool cosim);
