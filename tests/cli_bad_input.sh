@@ -36,6 +36,7 @@ B7=$src/configs/dissertation/ch7-branch-on.json
 check branch-zero-r "ch7-branch-on.json: chain.branches[0].resistance: expected > 0 Ohm, got 0 Ohm" "$B7" --set 'chain.branches[0].resistance=0'
 check branch-negative-delay "chain.branches[0].delay: expected >= 0 s, got -1 us" "$B7" --set 'chain.branches[0].delay=-1us'
 check branch-short-run "chain.branches[0].delay: 15 us is not within the simulation (t_end 10 us)" "$B7" --set simulation.t_end=10us
+check branch-after-release "chain.branches[0].delay: 600 us after RELEASE (at 2 ms at the earliest) is not within the simulation (t_end 2.5 ms)" "$B7" --set 'chain.branches[0].delay=0.6ms'
 check branch-file-late "chain.branches[0].delay: 3 ms is not within the simulation" "$B7" --set 'chain.branches=[{"resistance":"1Ohm","delay":"3ms"}]'
 check branch-index "chain.branches[1].delay: the chain has 1 discharge branch(es) (indices 0..0)" "$B7" --set 'chain.branches[1].delay=10us'
 check branch-none "default.json: chain.branches[0].delay: the chain has no discharge branches" "$src/configs/default.json" --set 'chain.branches[0].delay=10us'

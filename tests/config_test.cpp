@@ -115,6 +115,10 @@ TEST(Config, ChapterSevenBadInputNamesTheFileAndField) {
       // A shorter simulation set after the branch: the same check, on the built config.
       {on, "simulation.t_end=10us", "chain.branches[0].delay: 15 us is not within the simulation (t_end 10 us)"},
       {on, R"(chain.branches=[{"resistance":"1Ohm","delay":"3ms"}])", "chain.branches[0].delay: 3 ms is not within"},
+      // Within t_end, but RELEASE (2 ms, from the trapezoid) + 600 us is not.
+      {on, "chain.branches[0].delay=0.6ms",
+       "chain.branches[0].delay: 600 us after RELEASE (at 2 ms at the earliest) is not within the simulation "
+       "(t_end 2.5 ms): the branch would never close"},
       {on, R"(chain.branches=[{"resistance":"-2Ohm","delay":"15us"}])", "chain.branches[0].resistance: expected > 0 Ohm"},
       {on, "chain.branches[1].delay=10us", "chain.branches[1].delay: the chain has 1 discharge branch(es) (indices 0..0)"},
       {kDefault, "chain.branches[0].delay=10us", "chain.branches[0].delay: the chain has no discharge branches"},
@@ -147,6 +151,8 @@ TEST(Config, ChapterSevenBadInputNamesTheFileAndField) {
   EXPECT_NE(error_of(on, {env2, "chain.amplifier.envelope[0].i_sink=0A"})
                 .find("chain.amplifier.envelope[0].i_sink: expected > 0 A, got 0 A"),
             std::string::npos);
+  // A run that ends before RELEASE (the charge only) is not refused for its branch.
+  EXPECT_NO_THROW(load_config(on, {"simulation.t_end=1.5ms"}));
   // And the accepted values arrive where they belong.
   const auto sc = load_config(on, {"chain.branches[0].delay=20us", "chain.branches[0].resistance=0.5Ohm",
                                    "chain.amplifier.chop_slew=0.09A/us", "chain.driver=dc_supply", env2,

@@ -234,6 +234,8 @@ TEST(Sweep, ChapterSevenValuesOutOfRangeAreRefusedBeforeAnyWork) {
             "simulation (t_end 2.5 ms)");
   EXPECT_NE(plan_error({"simulation.t_end=10us:2.5ms:2"}).find("chain.branches[0].delay: 15 us is not within"),
             std::string::npos);
+  EXPECT_NE(plan_error({"chain.branches[0].delay=5us:600us:3"}).find("600 us after RELEASE (at 2 ms at the earliest)"),
+            std::string::npos);
   EXPECT_NE(plan_error({"chain.branches[0].resistance=0Ohm:2Ohm:3"}).find("expected > 0 Ohm, got 0 Ohm"),
             std::string::npos);
   EXPECT_NE(plan_error({"chain.amplifier.chop_fraction=0.5:1.5:3"}).find("chop_fraction: expected <= 1"),
@@ -242,7 +244,7 @@ TEST(Sweep, ChapterSevenValuesOutOfRangeAreRefusedBeforeAnyWork) {
   EXPECT_NE(plan_error({"chain.branches[1].delay=5us:40us:3"}).find("the chain has 1 discharge branch(es)"),
             std::string::npos);
   // Each value alone is fine, together they are not: the row says why, the others run.
-  sweep::Plan both = sweep::grid_plan(base, {"chain.branches[0].delay=15us:1ms:2", "simulation.t_end=0.5ms:2.5ms:2"});
+  sweep::Plan both = sweep::grid_plan(base, {"chain.branches[0].delay=15us:400us:2", "simulation.t_end=0.3ms:2.5ms:2"});
   EXPECT_NO_THROW(sweep::check_plan(both, base));
   const auto res = sweep::run(both, base, {});
   ASSERT_EQ(res.rows.size(), 4u);
@@ -250,7 +252,7 @@ TEST(Sweep, ChapterSevenValuesOutOfRangeAreRefusedBeforeAnyWork) {
   for (const auto& r : res.rows)
     if (!r.error.empty()) {
       ++refused;
-      EXPECT_EQ(r.error, "chain.branches[0].delay: 1 ms is not within the simulation (t_end 500 us)");
+      EXPECT_EQ(r.error, "chain.branches[0].delay: 400 us is not within the simulation (t_end 300 us)");
     }
   EXPECT_EQ(refused, 1);
 }

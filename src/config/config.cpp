@@ -1,5 +1,7 @@
 #include "config/config.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -7,6 +9,23 @@
 #include "units/quantity.hpp"
 
 namespace piezo {
+namespace {
+
+/// The earliest time a trigger input is high; NaN when it never is (or it is not known). The
+/// generator's RELEASE, qualified and after the charge, can only come later.
+double first_high(const reference::TriggerSignal& s) {
+  using K = reference::TriggerSignal::Kind;
+  switch (s.kind) {
+    case K::high: return 0.0;
+    case K::low: return NAN;
+    case K::step: return s.t;
+    case K::square: return s.duty > 0.0 ? std::min(s.t, s.until) : s.until;
+    case K::edges: return s.times.empty() ? NAN : s.times.front();
+  }
+  return NAN;
+}
+
+}  // namespace
 
 std::vector<std::string> Config::problems() const {
   std::vector<std::string> p = scenario.problems();
@@ -15,11 +34,22 @@ std::vector<std::string> Config::problems() const {
   } catch (const std::invalid_argument& e) {
     p.emplace_back(e.what());
   }
-  // A branch closes within the simulated time (a later switch would never act).
-  for (std::size_t i = 0; i < scenario.chain.branches.size(); ++i)
-    if (scenario.chain.branches[i].delay >= sim.t_end)
+  // A branch closes within the simulated time (a later switch would never act): its delay, and,
+  // when the earliest RELEASE the trigger input allows lies within the run, the delay after it (a
+  // run that ends before RELEASE, to look at the charge, has no discharge to speed up; a drive has
+  // no RELEASE).
+  const bool released = !scenario.chain.branches.empty() && !scenario.drive;
+  const double release = released ? first_high(scenario.resolved_triggers().release) : NAN;
+  for (std::size_t i = 0; i < scenario.chain.branches.size(); ++i) {
+    const double d = scenario.chain.branches[i].delay;
+    if (d >= sim.t_end)
       p.push_back(fmt::format("chain.branches[{}].delay: {} is not within the simulation (t_end {})", i,
-                              units::format(scenario.chain.branches[i].delay, "s"), units::format(sim.t_end, "s")));
+                              units::format(d, "s"), units::format(sim.t_end, "s")));
+    else if (release < sim.t_end && release + d >= sim.t_end)
+      p.push_back(fmt::format("chain.branches[{}].delay: {} after RELEASE (at {} at the earliest) is not within the "
+                              "simulation (t_end {}): the branch would never close",
+                              i, units::format(d, "s"), units::format(release, "s"), units::format(sim.t_end, "s")));
+  }
   try {
     analysis.validate();
   } catch (const std::invalid_argument& e) {
