@@ -7,6 +7,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config git ca-certificates   # toolchain
   libsundials-dev                                        # CVODE: integrates the actuator model
+  libsuitesparse-dev                                     # KLU: CVODE's sparse direct solver (multi-stack model)
   libeigen3-dev                                          # fixed-size linear algebra, matrix exponential
   libnlopt-cxx-dev                                       # optimisation (fit, tune)
   libcli11-dev                                           # command-line parsing

@@ -89,6 +89,7 @@ target_link_libraries(piezo PUBLIC
   Eigen3::Eigen NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt
   SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
   SUNDIALS::sunmatrixband_shared SUNDIALS::sunlinsolband_shared
+  SUNDIALS::sunmatrixsparse_shared SUNDIALS::sunlinsolklu_shared
   OpenMP::OpenMP_CXX)
 # Batch runs are parallel over variants; the small matrices inside one variant stay serial
 # (and every translation unit sees the same Eigen configuration).

@@ -35,7 +35,7 @@ int run_stacks(const RunArgs& a, const Config& cfg) {
   io::OutputSet outputs(a.out);
   outputs.add(trace);
   outputs.add(metrics);
-  const auto r = stacks::simulate(*sc.stacks, stacks::options_from(cfg.sim, sc.stack_solver, sc.metrics));
+  const auto r = stacks::simulate(*sc.stacks, io::stack_options(cfg));
   const auto j = io::to_json(r, cfg);
   io::write_stack_trace_csv(outputs.staging(trace), r.trace);
   io::write_atomically(outputs.staging(metrics), [&](std::ostream& o) { o << j.dump(2) << '\n'; });

@@ -14,6 +14,7 @@
 #include "io/config_loader.hpp"
 #include "io/metrics_json.hpp"
 #include "io/output_set.hpp"
+#include "io/stack_output.hpp"
 #include "stacks/delay_search.hpp"
 #include "units/quantity.hpp"
 
@@ -63,7 +64,7 @@ int run_delay(const DelayArgs& a) {
     io::OutputSet outputs(a.out);
     outputs.add(csv);
     outputs.add(js);
-    const auto r = stacks::search_delay(*sc.stacks, stacks::options_from(cfg.sim, sc.stack_solver, sc.metrics), opt);
+    const auto r = stacks::search_delay(*sc.stacks, io::stack_options(cfg), opt);
     nlohmann::json j;
     j["scenario"] = sc.name;
     j["transit_time_s"] = r.transit_time;

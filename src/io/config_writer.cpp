@@ -51,8 +51,26 @@ json section(const control::SectionDesign& d) {
 
 }  // namespace
 
+json stacks_to_json(const Config& c) {
+  const auto& a = *c.scenario.stacks;
+  json t = {{"start", a.trigger.start}, {"delay", a.trigger.delay}, {"order", a.trigger.top_down ? "top_down" : "bottom_up"}};
+  if (!a.trigger.times.empty()) t["times"] = a.trigger.times;
+  json st = {{"count", a.count}, {"elements", a.elements}, {"length", a.length}, {"area", a.area},
+             {"youngs_modulus", a.youngs}, {"density", a.density}, {"stroke", a.stroke}, {"v_nominal", a.v_nominal},
+             {"capacitance", a.capacitance}, {"coupling", a.coupling}, {"quality_factor", a.quality_factor},
+             {"load", a.load}, {"v_supply", a.v_supply}, {"r_switch", a.r_switch},
+             {"idle", a.idle_shorted ? "shorted" : "open"},
+             {"linear_solver", stacks::solver_name(c.scenario.stack_solver)}, {"trigger", t}};
+  const auto& s = c.sim;
+  return {{"name", c.scenario.name},
+          {"stacks", st},
+          {"metrics", {{"settling_band", c.scenario.metrics.settling_band}}},
+          {"simulation", {{"t_end", s.t_end}, {"output_dt", s.output_dt}, {"rtol", s.rtol}, {"atol", s.atol}, {"max_steps", s.max_steps}}}};
+}
+
 json config_to_json(const Config& c, const std::string& target_dir) {
   const Scenario& sc = c.scenario;
+  if (sc.stacks) return stacks_to_json(c);
   json j;
   j["name"] = sc.name;
   const auto& a = sc.actuator;

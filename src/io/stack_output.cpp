@@ -13,6 +13,15 @@ namespace piezo::io {
 
 using nlohmann::json;
 
+stacks::StackSimOptions stack_options(const Config& cfg) {
+  stacks::StackSimOptions o;
+  const auto& s = cfg.sim;
+  o.t_end = s.t_end, o.output_dt = s.output_dt, o.rtol = s.rtol, o.atol = s.atol, o.max_steps = s.max_steps;
+  o.solver = cfg.scenario.stack_solver;
+  o.metrics = cfg.scenario.metrics;
+  return o;
+}
+
 json to_json(const stacks::StackResult& r, const Config& cfg) {
   const auto& a = *cfg.scenario.stacks;
   json j;
@@ -39,6 +48,7 @@ json to_json(const stacks::StackResult& r, const Config& cfg) {
                 {"linear_solver", stacks::solver_name(s.solver)},
                 {"upper_bandwidth", s.mu},
                 {"lower_bandwidth", s.ml},
+                {"jacobian_nonzeros", s.nonzeros},
                 {"steps", s.steps},
                 {"rhs_evals", s.rhs_evals},
                 {"jac_evals", s.jac_evals},

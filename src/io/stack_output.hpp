@@ -12,6 +12,10 @@
 
 namespace piezo::io {
 
+/// The run options of a multi-stack config: its simulation section (t_end, output_dt, rtol, atol,
+/// max_steps), stacks.linear_solver and the metrics settings.
+stacks::StackSimOptions stack_options(const Config& cfg);
+
 /// status, message, one move (the top's metrics plus x_top_overshoot_pct), the model's derived
 /// figures (transit time, first mode, full stroke, capacitance) and stats (states, bandwidth,
 /// solver, steps).

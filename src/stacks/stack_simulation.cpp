@@ -12,8 +12,10 @@
 #include <nvector/nvector_serial.h>
 #include <sunlinsol/sunlinsol_band.h>
 #include <sunlinsol/sunlinsol_dense.h>
+#include <sunlinsol/sunlinsol_klu.h>
 #include <sunmatrix/sunmatrix_band.h>
 #include <sunmatrix/sunmatrix_dense.h>
+#include <sunmatrix/sunmatrix_sparse.h>
 
 #include <algorithm>
 #include <cmath>
@@ -26,7 +28,9 @@
 
 namespace piezo::stacks {
 
-const char* solver_name(LinearSolver s) { return s == LinearSolver::band ? "band" : "dense"; }
+const char* solver_name(LinearSolver s) {
+  return s == LinearSolver::band ? "band" : s == LinearSolver::sparse ? "sparse" : "dense";
+}
 
 namespace {
 
@@ -38,8 +42,14 @@ struct Model {
   std::vector<char> closed;    // per stack
   bool idle_shorted = false;
 
-  int iv(int i) const { return i * (1 + 2 * E); }
-  int ix(int j) const { const int i = (j - 1) / E, k = (j - 1) % E; return iv(i) + 1 + 2 * k; }  // node j >= 1
+  // Stack i's block of 1 + 2E states holds its voltage between its lower and upper half of
+  // nodes: V_i couples only to the top nodes of stack i and i - 1 (the piezo force T V_i of the
+  // interior elements cancels node by node), so the half-bandwidth is about E instead of 2E.
+  int iv(int i) const { return i * (1 + 2 * E) + 2 * (E / 2); }
+  int ix(int j) const {  // node j >= 1: position, velocity at ix(j) + 1
+    const int i = (j - 1) / E, k = (j - 1) % E;
+    return i * (1 + 2 * E) + 2 * k + (k >= E / 2 ? 1 : 0);
+  }
   int stack_of_segment(int s) const { return (s - 1) / E; }
 
   explicit Model(const StackActuator& a) {
@@ -92,16 +102,18 @@ struct Model {
       // -F_j: segment j between j-1 and j
       put(r + 1, r, -ks * im), put(r + 1, r + 1, -cs * im);
       if (j > 1) put(r + 1, ix(j - 1), ks * im), put(r + 1, ix(j - 1) + 1, cs * im);
-      put(r + 1, iv(stack_of_segment(j)), T * im);
+      // T V of segments j and j + 1: cancels unless node j is a stack's top.
+      const bool top_of_stack = j % E == 0;
+      if (top_of_stack) put(r + 1, iv(stack_of_segment(j)), T * im);
       if (j < M) {  // +F_{j+1}
         put(r + 1, ix(j + 1), ks * im), put(r + 1, ix(j + 1) + 1, cs * im);
         put(r + 1, r, -ks * im), put(r + 1, r + 1, -cs * im);
-        put(r + 1, iv(stack_of_segment(j + 1)), -T * im);
+        if (top_of_stack) put(r + 1, iv(stack_of_segment(j + 1)), -T * im);
       }
     }
     for (int i = 0; i < N; ++i) {
       const int r = iv(i);
-      if (conducting(i)) put(r, r, -1.0 / (R * C));
+      put(r, r, conducting(i) ? -1.0 / (R * C) : 0.0);  // always in the pattern (the sparse structure is fixed)
       put(r, ix((i + 1) * E) + 1, -T / C);
       if (i > 0) put(r, ix(i * E) + 1, T / C);
     }
@@ -130,6 +142,53 @@ int jac_dense(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector
   return 0;
 }
 
+/// Compressed-sparse-column pattern of the Jacobian, built once; jac_sparse fills its values.
+struct SparsePattern {
+  std::vector<sunindextype> col_ptr, row;
+  std::vector<std::vector<std::pair<int, sunindextype>>> slot;  // per column: (row, index into data)
+  void build(const Model& m) {
+    std::vector<std::vector<int>> rows(static_cast<std::size_t>(m.n));
+    m.jacobian([&](int r, int c, double) { rows[static_cast<std::size_t>(c)].push_back(r); });
+    col_ptr.assign(1, 0);
+    row.clear();
+    slot.assign(static_cast<std::size_t>(m.n), {});
+    for (int c = 0; c < m.n; ++c) {
+      auto& rc = rows[static_cast<std::size_t>(c)];
+      std::sort(rc.begin(), rc.end());
+      rc.erase(std::unique(rc.begin(), rc.end()), rc.end());
+      for (int r : rc) slot[static_cast<std::size_t>(c)].push_back({r, static_cast<sunindextype>(row.size())}), row.push_back(r);
+      col_ptr.push_back(static_cast<sunindextype>(row.size()));
+    }
+  }
+  sunindextype index(int r, int c) const {
+    for (const auto& [rr, k] : slot[static_cast<std::size_t>(c)])
+      if (rr == r) return k;
+    return -1;
+  }
+};
+
+struct SparseData {
+  const Model* model;
+  const SparsePattern* pattern;
+};
+
+int jac_sparse(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  const auto* d = static_cast<const SparseData*>(data);
+  const auto& p = *d->pattern;
+  std::copy(p.col_ptr.begin(), p.col_ptr.end(), SUNSparseMatrix_IndexPointers(J));
+  std::copy(p.row.begin(), p.row.end(), SUNSparseMatrix_IndexValues(J));
+  double* v = SUNSparseMatrix_Data(J);
+  std::fill(v, v + p.row.size(), 0.0);
+  d->model->jacobian([&](int r, int c, double x) { v[p.index(r, c)] += x; });
+  return 0;
+}
+
+int rhs_sparse(sunrealtype t, N_Vector y, N_Vector dy, void* data) {
+  static_cast<const SparseData*>(data)->model->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(dy));
+  (void)t;
+  return 0;
+}
+
 void silent(int, const char*, const char*, char*, void*) {}
 
 std::string flag_name(int flag) {
@@ -152,21 +211,28 @@ class Solver {
     for (int j = 1; j <= m.M; ++j) NV_Ith_S(atol_, m.ix(j)) = opt.atol * x_scale, NV_Ith_S(atol_, m.ix(j) + 1) = opt.atol * v_scale;
     mem_ = CVodeCreate(CV_BDF, ctx_);
     if (!mem_) throw std::runtime_error("CVodeCreate failed");
-    check(CVodeInit(mem_, rhs_fn, 0.0, y_), "CVodeInit");
+    sparse_ = {&m, &pattern_};
+    const bool sparse = opt.solver == LinearSolver::sparse;
+    check(CVodeInit(mem_, sparse ? rhs_sparse : rhs_fn, 0.0, y_), "CVodeInit");
     check(CVodeSetErrHandlerFn(mem_, silent, nullptr), "CVodeSetErrHandlerFn");
     check(CVodeSVtolerances(mem_, opt.rtol, atol_), "CVodeSVtolerances");
     m.bandwidth(mu_, ml_);
     if (opt.solver == LinearSolver::band) {
       A_ = SUNBandMatrix(m.n, mu_, ml_, ctx_);
       ls_ = SUNLinSol_Band(y_, A_, ctx_);
+    } else if (sparse) {
+      pattern_.build(m);
+      A_ = SUNSparseMatrix(m.n, m.n, static_cast<sunindextype>(pattern_.row.size()), CSC_MAT, ctx_);
+      ls_ = SUNLinSol_KLU(y_, A_, ctx_);
+      nnz_ = static_cast<long>(pattern_.row.size());
     } else {
       A_ = SUNDenseMatrix(m.n, m.n, ctx_);
       ls_ = SUNLinSol_Dense(y_, A_, ctx_);
     }
     if (!A_ || !ls_) throw std::runtime_error("could not create the linear solver");
     check(CVodeSetLinearSolver(mem_, ls_, A_), "CVodeSetLinearSolver");
-    check(CVodeSetJacFn(mem_, opt.solver == LinearSolver::band ? jac_band : jac_dense), "CVodeSetJacFn");
-    check(CVodeSetUserData(mem_, &m), "CVodeSetUserData");
+    check(CVodeSetJacFn(mem_, sparse ? jac_sparse : opt.solver == LinearSolver::band ? jac_band : jac_dense), "CVodeSetJacFn");
+    check(CVodeSetUserData(mem_, sparse ? static_cast<void*>(&sparse_) : static_cast<void*>(&m)), "CVodeSetUserData");
     check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
   }
   ~Solver() {
@@ -203,6 +269,7 @@ class Solver {
     CVodeGetNumErrTestFails(mem_, &v), s.error_test_fails = v;
     s.restarts = restarts_;
     s.mu = mu_, s.ml = ml_;
+    s.nonzeros = nnz_;
   }
 
  private:
@@ -212,7 +279,9 @@ class Solver {
   SUNMatrix A_ = nullptr;
   SUNLinearSolver ls_ = nullptr;
   int mu_ = 0, ml_ = 0;
-  long restarts_ = 0;
+  long restarts_ = 0, nnz_ = 0;
+  SparsePattern pattern_;
+  SparseData sparse_{};
   double stop_ = -1.0;
 };
 
@@ -321,14 +390,6 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
 }
 
 }  // namespace
-
-StackSimOptions options_from(const sim::SimOptions& sim, LinearSolver solver, const metrics::Options& metrics) {
-  StackSimOptions o;
-  o.t_end = sim.t_end, o.output_dt = sim.output_dt, o.rtol = sim.rtol, o.atol = sim.atol, o.max_steps = sim.max_steps;
-  o.solver = solver;
-  o.metrics = metrics;
-  return o;
-}
 
 StackResult simulate(const StackActuator& a, const StackSimOptions& opt) { return run(a, opt, true); }
 StackResult simulate_metrics(const StackActuator& a, const StackSimOptions& opt) { return run(a, opt, false); }

@@ -9,12 +9,12 @@
 #include <vector>
 
 #include "metrics/move_metrics.hpp"
-#include "sim/options.hpp"
 #include "stacks/stack_actuator.hpp"
 
 namespace piezo::stacks {
 
-enum class LinearSolver { band, dense };
+/// CVODE's direct linear solver: banded LU, sparse LU (KLU), or dense LU (small systems only).
+enum class LinearSolver { band, sparse, dense };
 const char* solver_name(LinearSolver s);
 
 struct StackSimOptions {
@@ -38,6 +38,7 @@ struct StackTrace {
 
 struct StackStats {
   int states = 0, mu = 0, ml = 0;  ///< state count, upper and lower half-bandwidth of the Jacobian
+  long nonzeros = 0;               ///< structural nonzeros of the Jacobian (sparse solver)
   LinearSolver solver = LinearSolver::band;
   long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, error_test_fails = 0, restarts = 0;
 };
@@ -56,9 +57,6 @@ struct StackResult {
   double t_end_reached = 0.0;
   StackStats stats;
 };
-
-/// The run options from a config's simulation section (t_end, output_dt, rtol, atol, max_steps).
-StackSimOptions options_from(const sim::SimOptions& sim, LinearSolver solver, const metrics::Options& metrics);
 
 /// Simulates the actuator; never throws for a failing integration (ok = false, message says
 /// where). Throws std::invalid_argument when the actuator or the options have a problem.
