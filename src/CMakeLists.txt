@@ -44,6 +44,7 @@ add_library(piezo
   sim/trace.cpp
   sim/cvode_integrator.cpp
   sim/exact_zoh.cpp
+  sim/hold_cache.cpp
   sim/fixed_step.cpp
   sim/options.cpp
   sim/driven.cpp

@@ -1,12 +1,10 @@
 // Exact propagation of the linear description with held or ramped inputs: the test oracle for
 // CVODE and the fast path for linear scenarios and drives. Over a step h with
 // u(s) = u0 + du s/h:  y(h) = Phi y + Gamma u0 + Ramp du, the three blocks from the one Van Loan
-// exponential of lti::hold_integrals, cached per step length.
-#include <cmath>
+// exponential of lti::hold_integrals, cached per step length (sim/hold_cache.hpp).
 #include <stdexcept>
-#include <vector>
 
-#include "lti/discretize.hpp"
+#include "sim/hold_cache.hpp"
 #include "sim/integrator.hpp"
 
 namespace piezo::sim {
@@ -15,10 +13,9 @@ namespace {
 class ExactZoh final : public Integrator {
  public:
   ExactZoh(const Plant& plant, const Scenario& sc)
-      : plant_(plant), force_ramps_(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()) {
-    A_ = plant.description().A;
-    B_ = plant.description().B;
-  }
+      : plant_(plant),
+        force_ramps_(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()),
+        cache_(plant.description().A, plant.description().B, true) {}
 
   void reset(double t, const State& y, const Held& h, double, Jump) override {
     t_ = t;
@@ -30,7 +27,7 @@ class ExactZoh final : public Integrator {
   void advance(double t_out, State& y) override {
     const double h = t_out - t_;
     if (h > 0.0) {
-      const Entry& e = lookup(h);
+      const HoldCache::Entry& e = cache_.get(h);
       const InputVector u0 = plant_.input(t_, held_);
       y_ = e.phi * y_ + e.gam * u0;
       if (held_.v_slope != 0.0 || force_ramps_) {  // first-order hold: the ramp part of the input
@@ -48,27 +45,9 @@ class ExactZoh final : public Integrator {
   IntegratorStats stats() const override { return stats_; }
 
  private:
-  struct Entry {
-    double h;
-    StateMatrix phi;
-    InputMatrix gam, ramp;
-  };
-  const Entry& lookup(double h) {
-    if (last_ < cache_.size() && std::fabs(cache_[last_].h - h) <= 1e-12 * h) return cache_[last_];
-    for (std::size_t i = 0; i < cache_.size(); ++i)
-      if (std::fabs(cache_[i].h - h) <= 1e-12 * h) return cache_[last_ = i];
-    const lti::HoldIntegrals z = lti::hold_integrals(A_, B_, h, true);
-    if (cache_.size() >= 64) cache_.erase(cache_.begin());
-    cache_.push_back({h, z.phi, z.gamma, z.ramp});
-    last_ = cache_.size() - 1;
-    return cache_.back();
-  }
-
   const Plant& plant_;
   bool force_ramps_;
-  Eigen::MatrixXd A_, B_;
-  std::vector<Entry> cache_;
-  std::size_t last_ = 0;
+  HoldCache cache_;
   double t_ = 0.0;
   State y_ = State::Zero();
   Held held_;
