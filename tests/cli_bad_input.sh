@@ -107,9 +107,11 @@ if [ $rc -eq 1 ]; then echo "FAIL proper-regrouped: $(cat "$tmp/e")"; fail=1; el
 
 # A CVODE failure stops the run (exit 2) with the flag's name; under the sanitizer job a leak of
 # that name (CVodeGetReturnFlagName's malloc'd string) would fail the run at exit. (Tight
-# tolerances: at the defaults CVODE needs fewer than 10 steps between two outputs.)
-"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 --set simulation.rtol=1e-10 --set simulation.atol=1e-12 >/dev/null 2>"$tmp/e"; rc=$?
-if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 4.00504214e-05 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
+# tolerances and a 2 A sink limit: on the linear loop CVODE integrates a zero remainder and
+# needs about one step per sample; at the limit it integrates the limited part.)
+"$bin" run "$C" --out "$tmp/cvode" --set simulation.max_steps=10 --set simulation.rtol=1e-10 --set simulation.atol=1e-12 \
+  --set chain.amplifier.i_sink_max=2A >/dev/null 2>"$tmp/e"; rc=$?
+if [ $rc -ne 2 ] || ! grep -qF "CVODE failed at t = 0.0200402579 s (CV_TOO_MUCH_WORK)" "$tmp/e"; then
   echo "FAIL cvode-failure: rc=$rc $(cat "$tmp/e")"; fail=1
 else echo "ok   cvode-failure: $(cat "$tmp/e")"; fi
 

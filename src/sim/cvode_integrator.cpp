@@ -1,5 +1,6 @@
-// CVODE (SUNDIALS 6.4) integrator: BDF, dense linear solver, analytic Jacobian. Restarted with
-// CVodeReInit at every discrete event and bounded by CVodeSetStopTime (cf. cvDisc_dns.c).
+// CVODE (SUNDIALS 6.4) integrator: BDF, dense linear solver, analytic Jacobian. Bounded by
+// CVodeSetStopTime at every event (cf. cvDisc_dns.c) and restarted with CVodeReInit where the
+// integrated remainder's right-hand side has a kink (docs/model.md, "CVODE formulation").
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <sunlinsol/sunlinsol_dense.h>
@@ -17,6 +18,8 @@
 #include <Eigen/LU>
 #include <fmt/format.h>
 
+#include "lti/discretize.hpp"
+#include "sim/hold_cache.hpp"
 #include "sim/integrator.hpp"
 
 namespace piezo::sim {
@@ -30,158 +33,204 @@ std::string flag_name(int flag) {
   return s;
 }
 
-/// The drive side of the electrical network (amplifier stage and R_damp + C, no back-EMF)
-/// integrated in closed form: phi' = A_ee phi + B_e u with the held input u, so
-/// phi(t0 + s) = phi_inf + e^{A_ee s} (phi(t0) - phi_inf), evaluated through the eigenvalues of
-/// the small block A_ee. CVODE integrates w = y - P phi (see make_cvode).
-class DriveSide {
+/// (e^z - 1)/lambda for z = lambda s without the cancellation of e^z - 1 at small |z|.
+std::complex<double> expm1_over(std::complex<double> lambda, double s) {
+  if (lambda == 0.0) return s;
+  const double x = lambda.real() * s, y = lambda.imag() * s;
+  const double sh = std::sin(0.5 * y);
+  const std::complex<double> em1(std::expm1(x) * std::cos(y) - 2.0 * sh * sh, std::exp(x) * std::sin(y));
+  return em1 / lambda;
+}
+
+/// The closed-form anchor of the remainder formulation: over an interval from t0 with the input
+/// u0 = u(t0) held, phi(t) is the exact ZOH solution of the whole linear description
+/// (plant::describe), phi' = A phi + B u0 from phi(t0):
+///   phi(t0 + s) = e^{A s} phi(t0) + int_0^s e^{A r} dr B u0.
+/// At output and stop times (offsets on the output grid) it uses the exact path's cached
+/// propagators (HoldCache); at CVODE's internal times (root functions, a limited right-hand side)
+/// the modal form of the same solution, from the eigen-decomposition of the scaled active block
+/// of A. Unusable when that block is not diagonalisable with a well-conditioned eigenbasis
+/// (e.g. amplifier pole = 1/(R C)); CVODE then integrates y itself.
+class Anchor {
  public:
-  explicit DriveSide(const piezo::plant::Description& d) {
-    for (int i : {kVamp, kVc})
-      if (d.active[i] && d.at != piezo::plant::InputAt::terminals) idx_[n_++] = i;
+  Anchor(const piezo::plant::Description& d, const State& scale) : A_(d.A), B_(d.B), cache_(d.A, d.B, false) {
+    for (int i = 0; i < kStates; ++i)
+      if (d.active[i]) act_[n_++] = i;
     if (n_ == 0) return;
-    Eigen::MatrixXd Aee(n_, n_);
-    be_.setZero();
-    for (int r = 0; r < n_; ++r) {
-      for (int c = 0; c < n_; ++c) Aee(r, c) = d.A(idx_[r], idx_[c]);
-      be_[r] = d.B(idx_[r], piezo::plant::kInV);
-      // Only the driving voltage may enter the electrical rows (it is held between events).
-      for (int k = 0; k < kInputs; ++k)
-        if (k != piezo::plant::kInV && d.B(idx_[r], k) != 0.0) return;
-    }
-    Eigen::EigenSolver<Eigen::MatrixXd> es(Aee);
+    // Scaled to each state's full scale: SI entries span 1 to 1e8, the eigenbasis is far better
+    // conditioned on the scaled block.
+    CMat As(n_, n_);
+    for (int r = 0; r < n_; ++r)
+      for (int c = 0; c < n_; ++c) As(r, c) = d.A(act_[r], act_[c]) * scale[act_[c]] / scale[act_[r]];
+    Eigen::ComplexEigenSolver<CMat> es(As);
     if (es.info() != Eigen::Success) return;
-    const Eigen::MatrixXcd V = es.eigenvectors();
-    const Eigen::FullPivLU<Eigen::MatrixXcd> lu(V);
-    // Repeated eigenvalues (amplifier pole = 1/(RC)): no closed form here, CVODE takes it all.
+    const CMat V = es.eigenvectors();
+    const Eigen::FullPivLU<CMat> lu(V);
     if (!lu.isInvertible() || lu.rcond() < 1e-8) return;
-    for (int r = 0; r < n_; ++r) lam_[r] = es.eigenvalues()[r];
+    const CMat Vi = lu.inverse();
+    lam_ = es.eigenvalues();
+    vs_.resize(n_, n_);  // modal -> unscaled active states
+    vis_.resize(n_, n_);  // unscaled active states -> modal
+    wb_.resize(n_, kInputs);
     for (int r = 0; r < n_; ++r)
-      for (int c = 0; c < n_; ++c) v_(r, c) = V(r, c);
-    const Eigen::MatrixXcd Vi = lu.inverse();
-    for (int r = 0; r < n_; ++r)
-      for (int c = 0; c < n_; ++c) vi_(r, c) = Vi(r, c);
-    aee_.setZero();
-    for (int r = 0; r < n_; ++r)
-      for (int c = 0; c < n_; ++c) aee_(r, c) = Aee(r, c);
-    const Eigen::MatrixXd inv = Aee.inverse();
-    for (int r = 0; r < n_; ++r) ginf_[r] = -(inv.row(r) * be_.head(n_).matrix())(0);  // phi_inf per volt
-    real_ = true;
-    for (int r = 0; r < n_; ++r) real_ = real_ && lam_[r].imag() == 0.0;
-    if (real_)
-      for (int r = 0; r < n_; ++r) {
-        lr_[r] = lam_[r].real();
-        for (int c = 0; c < n_; ++c) vr_(r, c) = v_(r, c).real(), vir_(r, c) = vi_(r, c).real();
+      for (int c = 0; c < n_; ++c) {
+        vs_(r, c) = V(r, c) * scale[act_[r]];
+        vis_(r, c) = Vi(r, c) / scale[act_[c]];
       }
+    for (int r = 0; r < n_; ++r)
+      for (int k = 0; k < kInputs; ++k) {
+        std::complex<double> s = 0.0;
+        for (int c = 0; c < n_; ++c) s += vis_(r, c) * d.B(act_[c], k);
+        wb_(r, k) = s;
+      }
+    // Check the modal form against the Van Loan propagators over one 20 us interval.
     usable_ = true;
+    const double h = 20e-6;
+    const lti::HoldIntegrals z = lti::hold_integrals(d.A, d.B, h, false);
+    for (int j = 0; j < kStates + kInputs && usable_; ++j) {
+      State y0 = State::Zero();
+      InputVector u = InputVector::Zero();
+      if (j < kStates) y0[j] = scale[j];
+      else u[j - kStates] = 1.0;
+      set(0.0, y0, u);
+      State p;
+      modal(h, p);
+      const State ref = z.phi * y0 + z.gamma * u;
+      for (int i = 0; i < kStates; ++i)
+        if (!(std::fabs(p[i] - ref[i]) <= 1e-9 * scale[i])) usable_ = false;
+    }
   }
   bool usable() const { return usable_; }
 
-  /// New anchor at t0: phi(t0) from the state y there (w = 0 afterwards) or kept continuous.
-  void anchor(double t0, double v, const State& y, bool from_state) {
-    Vec p = from_state ? Vec() : value(t0);
-    if (from_state)
-      for (int r = 0; r < n_; ++r) p[r] = y[idx_[r]];
+  /// New anchor at t0: phi(t0) = phi0 with the held input u0.
+  void set(double t0, const State& phi0, const InputVector& u0) {
     t0_ = t0;
-    v_held_ = v;
-    for (int r = 0; r < n_; ++r) inf_[r] = ginf_[r] * v;
-    // Modal coordinates of phi(t0) - phi_inf.
-    if (real_) {
-      for (int r = 0; r < n_; ++r) {
-        double c = 0.0;
-        for (int k = 0; k < n_; ++k) c += vir_(r, k) * (p[k] - inf_[k]);
-        cr_[r] = c;
-      }
+    phi0_ = phi0;
+    u0_ = u0;
+    bu0_.noalias() = B_ * u0;
+    a_.resize(n_);
+    b_.resize(n_);
+    for (int r = 0; r < n_; ++r) {
+      std::complex<double> sa = 0.0, sb = 0.0;
+      for (int c = 0; c < n_; ++c) sa += vis_(r, c) * phi0[act_[c]];
+      for (int k = 0; k < kInputs; ++k) sb += wb_(r, k) * u0[k];
+      a_[r] = sa;
+      b_[r] = sb;
+    }
+  }
+  const InputVector& u0() const { return u0_; }
+
+  /// phi(t) at an output or stop time: the exact path's propagator for the offset, computed once
+  /// per distinct offset.
+  void at_output(double t, State& phi) {
+    const double s = t - t0_;
+    if (s == 0.0) {
+      phi = phi0_;
       return;
     }
-    for (int r = 0; r < n_; ++r) {
-      std::complex<double> c = 0.0;
-      for (int k = 0; k < n_; ++k) c += vi_(r, k) * (p[k] - inf_[k]);
-      c0_[r] = c;
+    const HoldCache::Entry& e = cache_.get(s);
+    phi.noalias() = e.phi * phi0_ + e.gam * u0_;
+  }
+  /// phi(t) at any time: a cached propagator if the offset has one, else the modal form.
+  void at(double t, State& phi) const {
+    const double s = t - t0_;
+    if (s == 0.0) {
+      phi = phi0_;
+    } else if (const HoldCache::Entry* e = cache_.find(s)) {
+      phi.noalias() = e->phi * phi0_ + e->gam * u0_;
+    } else {
+      modal(s, phi);
     }
   }
-  /// P phi(t) as a full state vector (zero outside the electrical states).
-  void add(double t, State& y, double sign) const {
-    const Vec p = value(t);
-    for (int r = 0; r < n_; ++r) y[idx_[r]] += sign * p[r];
-  }
-  /// P phi'(t) = P (A_ee phi + B_e V).
-  void add_slope(double t, State& dy, double sign) const {
-    const Vec p = value(t);
-    for (int r = 0; r < n_; ++r) {
-      double s = be_[r] * v_held_;
-      for (int c = 0; c < n_; ++c) s += aee_(r, c) * p[c];
-      dy[idx_[r]] += sign * s;
-    }
-  }
+  /// phi' = A phi + B u0.
+  void slope(const State& phi, State& dphi) const { dphi.noalias() = A_ * phi + bu0_; }
 
  private:
-  using Vec = Eigen::Array<double, 2, 1>;
-  Vec value(double t) const {
-    Vec p = inf_;
-    if (real_) {  // distinct real eigenvalues (the amplifier pole and 1/(R C)): no complex arithmetic
-      std::array<double, 2> e{};
-      for (int k = 0; k < n_; ++k) e[k] = cr_[k] * std::exp(lr_[k] * (t - t0_));
-      for (int r = 0; r < n_; ++r)
-        for (int k = 0; k < n_; ++k) p[r] += vr_(r, k) * e[k];
-      return p;
-    }
-    std::array<std::complex<double>, 2> e{};
-    for (int k = 0; k < n_; ++k) e[k] = c0_[k] * std::exp(lam_[k] * (t - t0_));
+  using CMat = Eigen::Matrix<std::complex<double>, Eigen::Dynamic, Eigen::Dynamic, 0, kStates, kStates>;
+  using CVec = Eigen::Matrix<std::complex<double>, Eigen::Dynamic, 1, 0, kStates, 1>;
+  using CIn = Eigen::Matrix<std::complex<double>, Eigen::Dynamic, kInputs, 0, kStates, kInputs>;
+
+  void modal(double s, State& phi) const {
+    std::array<std::complex<double>, kStates> c{};
+    for (int k = 0; k < n_; ++k) c[k] = std::exp(lam_[k] * s) * a_[k] + expm1_over(lam_[k], s) * b_[k];
+    phi = phi0_ + s * bu0_;  // inactive states: zero rows of A
     for (int r = 0; r < n_; ++r) {
-      std::complex<double> s = 0.0;
-      for (int k = 0; k < n_; ++k) s += v_(r, k) * e[k];
-      p[r] += s.real();
+      std::complex<double> v = 0.0;
+      for (int k = 0; k < n_; ++k) v += vs_(r, k) * c[k];
+      phi[act_[r]] = v.real();
     }
-    return p;
   }
 
+  StateMatrix A_;
+  InputMatrix B_;
+  HoldCache cache_;
+  std::array<int, kStates> act_{};
   int n_ = 0;
-  std::array<int, 2> idx_{};
-  bool usable_ = false, real_ = false;
-  std::array<double, 2> lr_{}, cr_{};
-  Eigen::Matrix<double, 2, 2> vr_, vir_;
-  std::array<std::complex<double>, 2> lam_{}, c0_{};
-  Eigen::Matrix<std::complex<double>, 2, 2> v_, vi_;
-  Eigen::Matrix<double, 2, 2> aee_;
-  Vec be_ = Vec::Zero(), ginf_ = Vec::Zero(), inf_ = Vec::Zero();
-  double t0_ = 0.0, v_held_ = 0.0;
+  bool usable_ = false;
+  CVec lam_, a_, b_;
+  CMat vs_, vis_;
+  CIn wb_;
+  double t0_ = 0.0;
+  State phi0_ = State::Zero(), bu0_ = State::Zero();
+  InputVector u0_ = InputVector::Zero();
 };
 
 struct UserData {
   const Plant* plant = nullptr;
   Held held;
-  AmpMode mode = AmpMode::free;           ///< fixed between two limit crossings (root functions)
-  const DriveSide* drive_side = nullptr;  ///< set while the closed form is in use
-  /// The plant state y = w + P phi(t) for CVODE's state w.
+  AmpMode mode = AmpMode::free;  ///< fixed between two limit crossings (root functions)
+  Anchor* anchor = nullptr;      ///< set while CVODE integrates the remainder w = y - phi
+  bool linear = false;           ///< the right-hand side is the linear description alone (Plant::linear)
+  /// The plant state y = w + phi(t) for CVODE's state w.
   State state(double t, const double* w) const {
     State y = Eigen::Map<const State>(w);
-    if (drive_side) drive_side->add(t, y, 1.0);
+    if (anchor) {
+      State phi;
+      anchor->at(t, phi);
+      y += phi;
+    }
     return y;
   }
 };
 
-int rhs(sunrealtype t, N_Vector w, N_Vector wdot, void* ud) {
+int rhs(sunrealtype t, N_Vector wv, N_Vector wdot, void* ud) {
   auto* d = static_cast<UserData*>(ud);
-  const State y = d->state(t, N_VGetArrayPointer(w));
-  State dy;
-  d->plant->derivatives(t, y, d->held, d->mode, dy);
-  if (d->drive_side) d->drive_side->add_slope(t, dy, -1.0);  // w' = y' - P phi'
-  Eigen::Map<State>(N_VGetArrayPointer(wdot)) = dy;
-  return std::isfinite(dy.sum()) ? 0 : 1;  // recoverable failure on NaN/Inf
+  const Eigen::Map<const State> w(N_VGetArrayPointer(wv));
+  Eigen::Map<State> dw(N_VGetArrayPointer(wdot));
+  const auto& desc = d->plant->description();
+  if (d->anchor && d->linear) {
+    // f(w + phi) - phi' with f = A y + B u(t): w' = A w + B (u(t) - u0), zero for held inputs.
+    dw.noalias() = desc.A * w + desc.B * (d->plant->input(t, d->held) - d->anchor->u0());
+  } else if (d->anchor) {
+    State phi, dphi, dy;
+    d->anchor->at(t, phi);
+    d->plant->derivatives(t, w + phi, d->held, d->mode, dy);
+    d->anchor->slope(phi, dphi);
+    dw = dy - dphi;  // w' = y' - phi'
+  } else {
+    State dy;
+    d->plant->derivatives(t, w, d->held, d->mode, dy);
+    dw = dy;
+  }
+  return std::isfinite(dw.sum()) ? 0 : 1;  // recoverable failure on NaN/Inf
 }
 
 int jac(sunrealtype t, N_Vector w, N_Vector, SUNMatrix J, void* ud, N_Vector, N_Vector, N_Vector) {
   auto* d = static_cast<UserData*>(ud);
-  const State y = d->state(t, N_VGetArrayPointer(w));
   StateMatrix Jm;
-  d->plant->jacobian(t, y, d->held, d->mode, Jm);  // dw'/dw = dy'/dy: phi does not depend on w
+  if (d->linear) {
+    Jm = d->plant->description().A;
+  } else {
+    // dw'/dw = dy'/dy: phi does not depend on w.
+    d->plant->jacobian(t, d->state(t, N_VGetArrayPointer(w)), d->held, d->mode, Jm);
+  }
   // SUNDIALS dense matrices are column-major, like Eigen's default.
   Eigen::Map<StateMatrix>(SUNDenseMatrix_Data(J)) = Jm;
   return 0;
 }
 
-// The amplifier's current limits as root functions: the mode switches exactly at the crossing.
+// The amplifier's current limits as root functions of y = w + phi: the mode switches exactly at
+// the crossing.
 int roots(sunrealtype t, N_Vector w, sunrealtype* g, void* ud) {
   auto* d = static_cast<UserData*>(ud);
   d->plant->limit_roots(t, d->state(t, N_VGetArrayPointer(w)), d->held, g);
@@ -192,12 +241,13 @@ void silent(int, const char*, const char*, char*, void*) {}
 
 class Cvode final : public Integrator {
  public:
-  Cvode(const Plant& plant, const SimOptions& opt) : side_(plant.description()) {
+  Cvode(const Plant& plant, const SimOptions& opt) : anchor_(plant.description(), plant.scale()) {
     data_.plant = &plant;
     check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
     y_ = N_VNew_Serial(kStates, ctx_);
     N_VEnableFusedOps_Serial(y_, SUNTRUE);  // fused linear combinations in the Nordsieck updates
     atol_ = N_VNew_Serial(kStates, ctx_);
+    tmp_ = N_VNew_Serial(kStates, ctx_);
     N_VConst(0.0, y_);
     const State sc = plant.scale();
     for (int i = 0; i < kStates; ++i) NV_Ith_S(atol_, i) = opt.atol * sc[i];
@@ -214,7 +264,9 @@ class Cvode final : public Integrator {
     check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
     if (opt.max_step > 0.0) check(CVodeSetMaxStep(mem_, opt.max_step), "CVodeSetMaxStep");
     if (opt.max_order > 0) check(CVodeSetMaxOrd(mem_, opt.max_order), "CVodeSetMaxOrd");
-    if (plant.has_current_limit()) check(CVodeRootInit(mem_, 2, roots), "CVodeRootInit");
+    roots_ = plant.has_current_limit();
+    if (roots_) check(CVodeRootInit(mem_, 2, roots), "CVodeRootInit");
+    max_steps_ = opt.max_steps;
     init_step_ = opt.initial_step;
     if (init_step_ > 0.0) check(CVodeSetInitStep(mem_, init_step_), "CVodeSetInitStep");
   }
@@ -224,102 +276,221 @@ class Cvode final : public Integrator {
     SUNMatDestroy(A_);
     N_VDestroy(y_);
     N_VDestroy(atol_);
+    N_VDestroy(tmp_);
     SUNContext_Free(&ctx_);
   }
 
   void reset(double t, const State& y, const Held& h, double t_stop, Jump jump) override {
+    const Plant& plant = *data_.plant;
+    if (pending_) apply_root();  // a corner at the end of the last interval
     data_.held = h;
-    t_ = t;
-    // The closed form needs a held V (the digital loop), not a ramp or an interpolated drive.
-    const bool analytic = side_.usable() && !h.drive && h.v_slope == 0.0;
-    // A new target leaves y, phi and the right-hand side continuous but puts a kink into the
-    // third derivative of v (phi_Vc'' jumps). Carrying the BDF history across it was measured to
-    // fool the error estimate (the error against the exact path grew when the tolerances were
-    // halved), so CVODE restarts there too; the closed form spares the restart the amplifier and
-    // RC transients.
-    bool restart = !started_ || jump != Jump::none || analytic != (data_.drive_side != nullptr);
-    // phi is continuous at a change of the held target: re-anchor it there.
-    if (analytic) side_.anchor(t, h.v, y, restart);
-    data_.drive_side = analytic ? &side_ : nullptr;
-    const AmpMode mode = data_.plant->mode_of(t, y, h);
-    if (mode != data_.mode) restart = true;
+    // The anchor needs a held V (the digital loop, a held drive sample), not a ramp or an
+    // interpolated drive.
+    const bool anchored = anchor_.usable() && !h.drive && h.v_slope == 0.0;
+    const AmpMode mode = plant.mode_of(t, y, h);
+    const bool linear = anchored && plant.linear(h, mode);
+    bool restart = !started_ || jump == Jump::other || anchored != (data_.anchor != nullptr) || mode != data_.mode ||
+                   std::fabs(t - tn_) > 1e-12 * std::max(std::fabs(t), 1e-6);  // CVODE is not at t
+    // A new held target: phi is re-anchored at t and stays continuous. While the right-hand side
+    // is the linear description alone, the remainder's is w' = A w + B (u - u0) on both sides of
+    // t, smooth, and CVODE keeps its history. Otherwise (a limit, a branch, isolated, or no
+    // anchor) the kink of the input reaches the remainder (phi'' jumps); carrying the BDF history
+    // across it was measured to fool the error estimate, so CVODE restarts there.
+    if (jump == Jump::target && !linear) restart = true;
+    if (anchored) {
+      State phi0 = y;  // phi(t) = y - w(t): continuous through the re-anchoring
+      if (!restart) phi0 -= Eigen::Map<const State>(N_VGetArrayPointer(y_));
+      anchor_.set(t, phi0, plant.input(t, h));
+    }
+    data_.anchor = anchored ? &anchor_ : nullptr;
     data_.mode = mode;
+    data_.linear = linear;
     if (restart) {
-      State w = y;
-      if (analytic) side_.add(t, w, -1.0);
-      Eigen::Map<State>(N_VGetArrayPointer(y_)) = w;
-      check(CVodeReInit(mem_, t, y_), "CVodeReInit");
-      last_ = {};  // CVodeReInit zeroes CVODE's counters
-      ++restarts_;
-      started_ = true;
+      Eigen::Map<State> w(N_VGetArrayPointer(y_));
+      if (anchored) w.setZero();
+      else w = y;
+      reinit(t, y_);
       // Start with the configured step, else the step the last interval ended with: saves the
       // ramp-up after each restart.
       const double h0 = init_step_ > 0.0 ? init_step_ : h_last_;
       if (h0 > 0.0) check(CVodeSetInitStep(mem_, std::min(h0, t_stop - t)), "CVodeSetInitStep");
+    } else {
+      mark(t, Eigen::Map<const State>(N_VGetArrayPointer(y_)));  // the held input may have changed
     }
     t_stop_ = t_stop;
     check(CVodeSetStopTime(mem_, t_stop), "CVodeSetStopTime");
   }
 
   void advance(double t_out, State& y) override {
-    while (t_out > t_) {
-      sunrealtype tret = t_;
-      const int flag = CVode(mem_, t_out, y_, &tret, CV_NORMAL);
-      if (flag < 0)
-        throw std::runtime_error(fmt::format("CVODE failed at t = {:.9g} s ({})", tret, flag_name(flag)));
-      if (flag == CV_ROOT_RETURN) {
-        // A limit corner at tret: switch the mode there and restart from the corner.
-        int info[2] = {0, 0};
-        CVodeGetRootInfo(mem_, info);
-        AmpMode& m = data_.mode;
-        if (info[0] > 0) m = AmpMode::source;
-        else if (info[0] < 0 && m == AmpMode::source) m = AmpMode::free;
-        if (info[1] < 0) m = AmpMode::sink;
-        else if (info[1] > 0 && m == AmpMode::sink) m = AmpMode::free;
-        ++corners_;
-        accumulate();
-        t_ = tret;
-        check(CVodeReInit(mem_, tret, y_), "CVodeReInit");
-        last_ = {};
-        ++restarts_;
-        if (t_stop_ > tret) {
-          if (h_last_ > 0.0) check(CVodeSetInitStep(mem_, std::min(h_last_, t_stop_ - tret)), "CVodeSetInitStep");
-          check(CVodeSetStopTime(mem_, t_stop_), "CVodeSetStopTime");
-        }
+    // One CVODE step at a time (CV_ONE_STEP): the outputs are read from the step's interpolant
+    // (CVodeGetDky). CVODE checks the root functions at every step end; check_output() checks
+    // them at every output time too, as CVODE does in CV_NORMAL mode.
+    long steps = 0;
+    for (;;) {
+      if (pending_ && t_out > root_t_) {
+        apply_root();
         continue;
       }
-      t_ = t_out;
-      sunrealtype h = 0;
-      CVodeGetLastStep(mem_, &h);
-      if (h > 0) h_last_ = h;
-      accumulate();
+      if (pending_) {  // CVODE's corner at root_t_ >= t_out: nothing crosses before it
+        if (t_out >= root_t_) {
+          y = root_w_;
+        } else {
+          interpolate(t_out);
+          y = w_out_;
+        }
+        break;
+      }
+      if (t_out == tn_) {
+        y = Eigen::Map<const State>(N_VGetArrayPointer(y_));
+        break;
+      }
+      if (t_out < tn_) {
+        if (check_output(t_out)) continue;  // a corner before t_out: apply it and go on from there
+        y = w_out_;
+        break;
+      }
+      if (++steps > max_steps_)
+        throw std::runtime_error(
+            fmt::format("CVODE failed at t = {:.9g} s ({})", tn_, flag_name(CV_TOO_MUCH_WORK)));
+      step();
     }
-    y = data_.state(t_, N_VGetArrayPointer(y_));
+    if (data_.anchor) {
+      State phi;
+      anchor_.at_output(t_out, phi);
+      y += phi;
+    }
   }
 
   IntegratorStats stats() const override {
-    auto s = total_;
+    IntegratorStats s = total_;
+    counters(s);
     s.restarts = restarts_;
     s.limit_corners = corners_;
     return s;
   }
 
  private:
-  void accumulate() {
-    // Counters restart at each CVodeReInit; fold their increments into the totals.
+  /// Adds CVODE's counters since the last CVodeReInit (which zeroes them) to s.
+  void counters(IntegratorStats& s) const {
     using Getter = int (*)(void*, long*);
-    const std::array<std::pair<Getter, long IntegratorStats::*>, 5> counters = {{
+    const std::array<std::pair<Getter, long IntegratorStats::*>, 5> list = {{
         {CVodeGetNumSteps, &IntegratorStats::steps},
         {CVodeGetNumRhsEvals, &IntegratorStats::rhs_evals},
         {CVodeGetNumJacEvals, &IntegratorStats::jac_evals},
         {CVodeGetNumErrTestFails, &IntegratorStats::error_test_fails},
         {CVodeGetNumLinSolvSetups, &IntegratorStats::lin_setups},
     }};
-    for (const auto& [get, field] : counters) {
+    for (const auto& [get, field] : list) {
       long v = 0;
       get(mem_, &v);
-      total_.*field += v - last_.*field;
-      last_.*field = v;
+      s.*field += v;
+    }
+  }
+  /// CVodeReInit at t from CVODE's state w, the counters folded into the totals first.
+  void reinit(double t, N_Vector w) {
+    if (started_) counters(total_);
+    check(CVodeReInit(mem_, t, w), "CVodeReInit");
+    ++restarts_;
+    started_ = true;
+    tn_ = t;
+    pending_ = false;
+    mark(t, Eigen::Map<const State>(N_VGetArrayPointer(w)));
+  }
+  /// Root functions at t for CVODE's state w.
+  std::array<double, 2> root_values(double t, const State& w) const {
+    std::array<double, 2> g{};
+    data_.plant->limit_roots(t, data_.state(t, w.data()), data_.held, g.data());
+    return g;
+  }
+  /// A new start of the root checks at CVODE's current time t (after a restart or a reset).
+  void mark(double t, const State& w) {
+    if (!roots_) return;
+    chk_t_ = t;
+    chk_g_ = end_g_ = root_values(t, w);
+  }
+  static bool crossed(double lo, double hi) { return (lo < 0.0 && hi >= 0.0) || (lo > 0.0 && hi <= 0.0); }
+  /// One internal step towards the stop time; a root found in it is kept pending until the
+  /// outputs before it are read.
+  void step() {
+    sunrealtype tret = tn_;
+    const double t_start = tn_;
+    const int flag = CVode(mem_, t_stop_, y_, &tret, CV_ONE_STEP);
+    if (flag < 0)
+      throw std::runtime_error(fmt::format("CVODE failed at t = {:.9g} s ({})", tret, flag_name(flag)));
+    if (flag == CV_ROOT_RETURN) {
+      CVodeGetRootInfo(mem_, root_info_);
+      root_t_ = tret;
+      root_w_ = Eigen::Map<const State>(N_VGetArrayPointer(y_));
+      pending_ = true;
+      return;
+    }
+    tn_ = tret;
+    sunrealtype h = 0;
+    CVodeGetLastStep(mem_, &h);
+    if (h > 0) h_last_ = h;
+    // CVODE found no sign change over the step: the outputs inside it are checked from its start.
+    if (roots_) {
+      chk_t_ = t_start;
+      chk_g_ = end_g_;
+      end_g_ = root_values(tn_, Eigen::Map<const State>(N_VGetArrayPointer(y_)));
+    }
+  }
+  /// w at t inside the last step, from CVODE's interpolant (into w_out_).
+  void interpolate(double t) {
+    check(CVodeGetDky(mem_, t, 0, tmp_), "CVodeGetDky");
+    w_out_ = Eigen::Map<const State>(N_VGetArrayPointer(tmp_));
+  }
+  /// Interpolates w at the output time t_out inside the last step and checks the root functions
+  /// there against the last check. On a sign change the corner is located by bisection on the
+  /// step's interpolant and kept pending; returns true then.
+  bool check_output(double t_out) {
+    interpolate(t_out);
+    if (!roots_ || t_out <= chk_t_) return false;
+    const std::array<double, 2> g = root_values(t_out, w_out_);
+    if (!crossed(chk_g_[0], g[0]) && !crossed(chk_g_[1], g[1])) {
+      chk_t_ = t_out;
+      chk_g_ = g;
+      return false;
+    }
+    double lo = chk_t_, hi = t_out;
+    std::array<double, 2> g_hi = g;
+    State w_hi = w_out_;
+    const double tol = 1e-13 * (std::fabs(hi) + (hi - lo));
+    while (hi - lo > tol) {
+      const double mid = 0.5 * (lo + hi);
+      check(CVodeGetDky(mem_, mid, 0, tmp_), "CVodeGetDky");
+      const State w = Eigen::Map<const State>(N_VGetArrayPointer(tmp_));
+      const std::array<double, 2> gm = root_values(mid, w);
+      if (crossed(chk_g_[0], gm[0]) || crossed(chk_g_[1], gm[1])) {
+        hi = mid;
+        g_hi = gm;
+        w_hi = w;
+      } else {
+        lo = mid;
+      }
+    }
+    for (int i = 0; i < 2; ++i) root_info_[i] = crossed(chk_g_[i], g_hi[i]) ? (g_hi[i] > chk_g_[i] ? 1 : -1) : 0;
+    root_t_ = hi;
+    root_w_ = w_hi;
+    pending_ = true;
+    return true;
+  }
+  /// A limit corner at the pending root: switch the mode there and restart from the corner (the
+  /// anchor stays: y = w + phi is continuous and w carries the limited part).
+  void apply_root() {
+    AmpMode& m = data_.mode;
+    if (root_info_[0] > 0) m = AmpMode::source;
+    else if (root_info_[0] < 0 && m == AmpMode::source) m = AmpMode::free;
+    if (root_info_[1] < 0) m = AmpMode::sink;
+    else if (root_info_[1] > 0 && m == AmpMode::sink) m = AmpMode::free;
+    data_.linear = data_.anchor && data_.plant->linear(data_.held, m);
+    ++corners_;
+    const double t = root_t_;
+    Eigen::Map<State>(N_VGetArrayPointer(y_)) = root_w_;
+    reinit(t, y_);
+    if (t_stop_ > t) {
+      if (h_last_ > 0.0) check(CVodeSetInitStep(mem_, std::min(h_last_, t_stop_ - t)), "CVodeSetInitStep");
+      check(CVodeSetStopTime(mem_, t_stop_), "CVodeSetStopTime");
     }
   }
   static void check(int flag, const char* what) {
@@ -327,18 +498,27 @@ class Cvode final : public Integrator {
   }
 
   SUNContext ctx_ = nullptr;
-  N_Vector y_ = nullptr, atol_ = nullptr;
+  N_Vector y_ = nullptr, atol_ = nullptr;  ///< y_: CVODE's state (w while anchored, else y)
   void* mem_ = nullptr;
   SUNMatrix A_ = nullptr;
   SUNLinearSolver ls_ = nullptr;
+  Anchor anchor_;
   UserData data_;
-  double t_ = 0.0, h_last_ = 0.0, init_step_ = 0.0;
+  N_Vector tmp_ = nullptr;                 ///< interpolated state (CVodeGetDky)
+  State w_out_ = State::Zero();            ///< w at the last output inside a step
+  long max_steps_ = 0;                     ///< most steps per output (SimOptions::max_steps)
+  bool roots_ = false;                     ///< the limits are root functions
+  double chk_t_ = 0.0;                     ///< last root check, its values and those at tn_
+  std::array<double, 2> chk_g_{}, end_g_{};
+  double tn_ = 0.0;                        ///< how far CVODE has integrated (its y_ is there)
+  double h_last_ = 0.0, init_step_ = 0.0, t_stop_ = 0.0;
   bool started_ = false;
-  DriveSide side_;
+  bool pending_ = false;  ///< a root found in the last step, not applied yet
+  double root_t_ = 0.0;
+  State root_w_ = State::Zero();
+  int root_info_[2] = {0, 0};
   long restarts_ = 0, corners_ = 0;
-  double t_stop_ = 0.0;
-  IntegratorStats total_, last_;
-
+  IntegratorStats total_;  ///< counters up to the last CVodeReInit
 };
 
 }  // namespace

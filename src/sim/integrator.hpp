@@ -31,8 +31,8 @@ class Integrator {
   virtual ~Integrator() = default;
   /// Continue from (t, y) with the held input h, never stepping beyond t_stop. `jump` says what
   /// changed at t; with Jump::none the integrator keeps its history (the right-hand side is
-  /// continuous), with Jump::other it drops it. CVODE restarts at Jump::target too (see
-  /// make_cvode); the exact path needs no history.
+  /// continuous), with Jump::other it drops it. CVODE keeps it at Jump::target while the plant is
+  /// linear and restarts there otherwise (see make_cvode); the exact path needs no history.
   virtual void reset(double t, const State& y, const Held& h, double t_stop, Jump jump) = 0;
   /// Integrate to t_out (<= t_stop) and write the state there. Throws std::runtime_error on failure.
   virtual void advance(double t_out, State& y) = 0;
@@ -41,12 +41,13 @@ class Integrator {
 
 /// CVODE BDF, dense direct linear solver, analytic Jacobian (SUNDIALS 6.4), the amplifier's
 /// current limits as root functions (the mode switches at each crossing, CVODE restarts at the
-/// corner). The drive side of the electrical network (the amplifier's first-order stage and
-/// R_damp charging C, without the back-EMF T v) is integrated in closed form over each held
-/// interval: phi' = A_ee phi + B_e V, phi(t0 + s) = phi_inf + e^{A_ee s} (phi(t0) - phi_inf), and
-/// CVODE integrates w = y - P phi, whose right-hand side f(w + P phi) - P phi' carries no
-/// 300 kHz amplifier or 9.6 us RC transient after a DAC change (the change of variables is exact,
-/// also at a current limit). See docs/model.md, "CVODE formulation".
+/// corner). Over each held interval the whole linear description is integrated in closed form:
+/// phi(t) is the exact ZOH solution of phi' = A phi + B u0 from the anchor state (the exact
+/// path's propagators at output times, their modal form in between), and CVODE integrates the
+/// remainder w = y - phi with w' = f(t, w + phi) - phi'. The change of variables is exact; while
+/// no limit, branch or isolation switch is active, w' = A w + B (u - u0) and w stays 0 for held
+/// inputs. Ramped and interpolated drives (or a defective A) fall back to CVODE on y. See
+/// docs/model.md, "CVODE formulation".
 std::unique_ptr<Integrator> make_cvode(const Plant& plant, const SimOptions& opt);
 /// Exact propagation of the linear description: y(t+h) = Phi y + Gamma u(t) + Ramp (u(t+h) - u(t))
 /// for inputs that are held or ramp linearly over the step (lti::hold_integrals). The current

@@ -103,6 +103,12 @@ class Plant {
   State initial_state() const;
   /// Steady state at the constant voltage v and force f (a drive's start "at rest at 150 V").
   State equilibrium(double v, double f) const;
+  /// True when the right-hand side in this mode is the linear description alone, dy = A y + B u:
+  /// the amplifier free (or the voltage imposed), no closed branch, not isolated, H = 0.
+  bool linear(const Held& h, AmpMode mode) const {
+    if (d_.at == piezo::plant::InputAt::terminals) return true;
+    return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0 && p_.hysteresis == model::Hysteresis::none;
+  }
   /// True when the current clamp can be active (amplifier_target with finite limits).
   bool has_current_limit() const { return envelope_ || std::isfinite(i_hi_) || std::isfinite(i_lo_); }
 
