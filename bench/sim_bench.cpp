@@ -62,6 +62,24 @@ void Case2NotchLinearExact(benchmark::State& s) {
 void Case2NotchComputationDelayExact(benchmark::State& s) {
   run(s, {"simulation.integrator=exact", "controller.computation_delay=7.74us"});
 }
+// Chapter 7 runs in which CVODE integrates a non-zero remainder: the 7224's 25 A sink limit
+// active after the release (two corners), and a 1 Ohm discharge branch closing 15 us after it.
+void ch7(benchmark::State& state, const std::string& name) {
+  const auto sc = piezo::io::load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name);
+  piezo::sim::SimResult r;
+  for (auto _ : state) {
+    piezo::sim::simulate(sc.scenario, sc.sim, r);
+    benchmark::DoNotOptimize(r.metrics.data());
+  }
+  const auto& is = r.stats.integrator;
+  state.counters["steps"] = static_cast<double>(is.steps);
+  state.counters["restarts"] = static_cast<double>(is.restarts);
+  state.counters["rhs"] = static_cast<double>(is.rhs_evals);
+  state.counters["corners"] = static_cast<double>(is.limit_corners);
+  state.counters["limited_rows"] = static_cast<double>(r.stats.current_limited);
+}
+void Ch7LimitedCvode(benchmark::State& s) { ch7(s, "ch7-branch-off.json"); }
+void Ch7BranchOnCvode(benchmark::State& s) { ch7(s, "ch7-branch-on.json"); }
 void Case2NotchFreshResult(benchmark::State& state) {  // allocating a new result each run
   const auto sc = piezo::io::load_config(kConfig, {"simulation.integrator=exact"});
   for (auto _ : state) benchmark::DoNotOptimize(piezo::sim::simulate(sc.scenario, sc.sim).metrics.size());
@@ -111,6 +129,8 @@ BENCHMARK(Case2NotchLinearExact)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchAuto)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchComputationDelayExact)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchFreshResult)->Unit(benchmark::kMillisecond);
+BENCHMARK(Ch7LimitedCvode)->Unit(benchmark::kMillisecond);
+BENCHMARK(Ch7BranchOnCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK(Drive10ms25kSamplesExact)->Unit(benchmark::kMicrosecond);
 BENCHMARK(Drive10ms25kSamplesCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -239,6 +239,34 @@ TEST(Sim, CvodeLimitCornersMatchAFineFixedStepReference) {
   EXPECT_NEAR(i_min, -25.0, 1e-9);
 }
 
+TEST(Sim, CvodeRemainderMatchesExactOnTheLinearCase2LoopAndRk4AtTheLimit) {
+  // The remainder formulation (docs/model.md, "CVODE formulation"): on the linear ch. 5 case-2
+  // loop CVODE integrates w = y - phi = 0, keeps its history across the DAC changes and agrees
+  // with the exact path to 1e-6 of the stroke at the default tolerances.
+  const std::vector<std::string> lin = {"chain.adc.bits=0", "chain.dac.bits=0"};
+  const auto cv_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), lin);
+  const auto ex_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), with(lin, {"simulation.integrator=exact"}));
+  const auto cv = run_config(cv_cf), ex = run_config(ex_cf);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(cv.trace.size(), ex.trace.size());
+  EXPECT_EQ(cv.stats.current_limited, 0);
+  EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 1), 1e-6 * cv_cf.scenario.actuator.stroke);
+  EXPECT_LE(cv.stats.integrator.restarts, 2);
+  EXPECT_LT(cv.stats.integrator.steps, 2 * cv.stats.samples);  // about one step per sample
+  // Where the limit is active (ch. 7.3.1, the 7224's 25 A sink limit after the release) w carries
+  // the limited part; against the 5 ns RK4 reference to 1e-4 of the stroke.
+  const auto lim_cf = load_config(cfg("dissertation/ch7-branch-off.json"));
+  const auto rk_cf = load_config(cfg("dissertation/ch7-branch-off.json"),
+                                 {"simulation.integrator=rk4", "simulation.max_step=5ns"});
+  const auto lim = run_config(lim_cf), rk = run_config(rk_cf);
+  ASSERT_EQ(lim.status, piezo::sim::Status::ok) << lim.message;
+  ASSERT_EQ(rk.status, piezo::sim::Status::ok) << rk.message;
+  ASSERT_EQ(lim.trace.size(), rk.trace.size());
+  EXPECT_GE(lim.stats.integrator.limit_corners, 2);
+  EXPECT_GT(lim.stats.current_limited, 0);
+  EXPECT_LT(max_sample_diff(lim.trace, rk.trace, 1), 1e-4 * lim_cf.scenario.actuator.stroke);
+}
+
 TEST(Sim, ExactPathRefusesWhereALimitBecomesActiveAndAutoHandsOver) {
   const auto ex = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), with(kLimited, {"simulation.integrator=exact"})));
   EXPECT_EQ(ex.status, piezo::sim::Status::refused);
