@@ -33,13 +33,20 @@ std::string flag_name(int flag) {
   return s;
 }
 
-/// (e^z - 1)/lambda for z = lambda s without the cancellation of e^z - 1 at small |z|.
-std::complex<double> expm1_over(std::complex<double> lambda, double s) {
-  if (lambda == 0.0) return s;
+/// e^{lambda s} and (e^{lambda s} - 1)/lambda (given 1/lambda; s for lambda = 0), the second
+/// without the cancellation of e^z - 1 at small |z|: one exp, expm1 and sincos.
+void modal_factors(std::complex<double> lambda, std::complex<double> inv_lambda, double s,
+                   std::complex<double>& e, std::complex<double>& g) {
   const double x = lambda.real() * s, y = lambda.imag() * s;
-  const double sh = std::sin(0.5 * y);
-  const std::complex<double> em1(std::expm1(x) * std::cos(y) - 2.0 * sh * sh, std::exp(x) * std::sin(y));
-  return em1 / lambda;
+  if (y == 0.0) {
+    e = std::exp(x);
+    g = lambda.real() == 0.0 ? s : std::expm1(x) * inv_lambda.real();
+    return;
+  }
+  const double ex = std::exp(x), sy = std::sin(y), cy = std::cos(y);
+  const double one_minus_cos = cy > 0.0 ? sy * sy / (1.0 + cy) : 1.0 - cy;
+  e = std::complex<double>(ex * cy, ex * sy);
+  g = std::complex<double>(std::expm1(x) * cy - one_minus_cos, ex * sy) * inv_lambda;
 }
 
 /// The closed-form anchor of the remainder formulation: over an interval from t0 with the input
@@ -69,6 +76,8 @@ class Anchor {
     if (!lu.isInvertible() || lu.rcond() < 1e-8) return;
     const CMat Vi = lu.inverse();
     lam_ = es.eigenvalues();
+    inv_lam_.resize(n_);
+    for (int k = 0; k < n_; ++k) inv_lam_[k] = lam_[k] == 0.0 ? 0.0 : 1.0 / lam_[k];
     vs_.resize(n_, n_);  // modal -> unscaled active states
     vis_.resize(n_, n_);  // unscaled active states -> modal
     wb_.resize(n_, kInputs);
@@ -152,7 +161,11 @@ class Anchor {
 
   void modal(double s, State& phi) const {
     std::array<std::complex<double>, kStates> c{};
-    for (int k = 0; k < n_; ++k) c[k] = std::exp(lam_[k] * s) * a_[k] + expm1_over(lam_[k], s) * b_[k];
+    for (int k = 0; k < n_; ++k) {
+      std::complex<double> e, g;
+      modal_factors(lam_[k], inv_lam_[k], s, e, g);
+      c[k] = e * a_[k] + g * b_[k];
+    }
     phi = phi0_ + s * bu0_;  // inactive states: zero rows of A
     for (int r = 0; r < n_; ++r) {
       std::complex<double> v = 0.0;
@@ -167,7 +180,7 @@ class Anchor {
   std::array<int, kStates> act_{};
   int n_ = 0;
   bool usable_ = false;
-  CVec lam_, a_, b_;
+  CVec lam_, inv_lam_, a_, b_;
   CMat vs_, vis_;
   CIn wb_;
   double t0_ = 0.0;
