@@ -114,6 +114,7 @@ class Anchor {
   /// New anchor at t0: phi(t0) = phi0 with the held input u0.
   void set(double t0, const State& phi0, const InputVector& u0) {
     t0_ = t0;
+    memo_s_ = NAN;
     phi0_ = phi0;
     u0_ = u0;
     bu0_.noalias() = B_ * u0;
@@ -135,18 +136,25 @@ class Anchor {
     const double s = t - t0_;
     if (s == 0.0) {
       phi = phi0_;
-      return;
+    } else if (s == memo_s_) {
+      phi = memo_;
+    } else {
+      const HoldCache::Entry& e = cache_.get(s);
+      phi.noalias() = e.phi * phi0_ + e.gam * u0_;
     }
-    const HoldCache::Entry& e = cache_.get(s);
-    phi.noalias() = e.phi * phi0_ + e.gam * u0_;
   }
-  /// phi(t) at any time: a cached propagator if the offset has one, else the modal form.
+  /// phi(t) at any time: a cached propagator if the offset has one, else the modal form. The
+  /// last propagated value is kept (an output's root check and its row ask for the same time).
   void at(double t, State& phi) const {
     const double s = t - t0_;
     if (s == 0.0) {
       phi = phi0_;
+    } else if (s == memo_s_) {
+      phi = memo_;
     } else if (const HoldCache::Entry* e = cache_.find(s)) {
       phi.noalias() = e->phi * phi0_ + e->gam * u0_;
+      memo_s_ = s;
+      memo_ = phi;
     } else {
       modal(s, phi);
     }
@@ -185,6 +193,8 @@ class Anchor {
   CIn wb_;
   double t0_ = 0.0;
   State phi0_ = State::Zero(), bu0_ = State::Zero();
+  mutable double memo_s_ = NAN;  ///< offset of the last propagated value
+  mutable State memo_ = State::Zero();
   InputVector u0_ = InputVector::Zero();
 };
 
