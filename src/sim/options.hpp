@@ -26,9 +26,9 @@ struct SimOptions {
   IntegratorKind integrator = IntegratorKind::cvode;
   double rtol = 1e-6;        ///< CVODE relative tolerance
   double atol = 1e-8;        ///< CVODE absolute tolerance, as a fraction of each state's full scale
-  /// CVODE's mxstep (CVodeSetMaxNumSteps): the most internal steps one CVode() call may take to
-  /// reach its next output time. The simulator calls CVode() once per output time and once per
-  /// event (sample, DAC update, force breakpoint), so this bounds the steps between two of those.
+  /// CVODE's mxstep: the most internal steps CVODE may take to reach its next output time. The
+  /// simulator asks for every output time and every event (sample, DAC update, force
+  /// breakpoint), so this bounds the steps between two of those.
   long max_steps = 100000;
   double max_step = 0.0;     ///< [s] largest internal step (CVodeSetMaxStep); 0 = unlimited
   int max_order = 0;         ///< largest BDF order 1..5 (CVodeSetMaxOrd); 0 = CVODE's default (5)
