@@ -267,6 +267,20 @@ TEST(Sim, CvodeRemainderMatchesExactOnTheLinearCase2LoopAndRk4AtTheLimit) {
   EXPECT_LT(max_sample_diff(lim.trace, rk.trace, 1), 1e-4 * lim_cf.scenario.actuator.stroke);
 }
 
+TEST(Sim, CvodeCarriesABaseVibrationThroughTheDacChanges) {
+  // Case 3: the base vibration drives the sensor filter from the release on. CVODE keeps its
+  // history across DAC changes there too (the base input stays at its anchor value in u0, so
+  // w' is continuous); tight tolerances run through and agree with the defaults.
+  const auto a = load_config(cfg("dissertation/ch5-case3-lag.json"), {"simulation.t_end=24ms"});
+  const auto b = load_config(cfg("dissertation/ch5-case3-lag.json"),
+                             {"simulation.t_end=24ms", "simulation.rtol=1e-9", "simulation.atol=1e-11"});
+  const auto ra = run_config(a), rb = run_config(b);
+  ASSERT_EQ(ra.status, piezo::sim::Status::ok) << ra.message;
+  ASSERT_EQ(rb.status, piezo::sim::Status::ok) << rb.message;
+  EXPECT_LE(rb.stats.integrator.restarts, 3);
+  EXPECT_LT(max_sample_diff(ra.trace, rb.trace, 1), 1e-6 * a.scenario.actuator.stroke);
+}
+
 TEST(Sim, ExactPathRefusesWhereALimitBecomesActiveAndAutoHandsOver) {
   const auto ex = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), with(kLimited, {"simulation.integrator=exact"})));
   EXPECT_EQ(ex.status, piezo::sim::Status::refused);

@@ -321,9 +321,17 @@ class Cvode final : public Integrator {
     // across it was measured to fool the error estimate, so CVODE restarts there.
     if (jump == Jump::target && !linear) restart = true;
     if (anchored) {
-      State phi0 = y;  // phi(t) = y - w(t): continuous through the re-anchoring
-      if (!restart) phi0 -= Eigen::Map<const State>(N_VGetArrayPointer(y_));
-      anchor_.set(t, phi0, plant.input(t, h));
+      State phi0 = y;
+      InputVector u0 = plant.input(t, h);
+      if (!restart) {
+        phi0 -= Eigen::Map<const State>(N_VGetArrayPointer(y_));  // phi(t) = y - w(t): continuous
+        // Only the held V may jump here; the force and base inputs keep their anchor values, so
+        // B (u(t) - u0) in w' stays continuous (a base vibration or force ramp is carried by w).
+        const double v = u0[piezo::plant::kInV];
+        u0 = anchor_.u0();
+        u0[piezo::plant::kInV] = v;
+      }
+      anchor_.set(t, phi0, u0);
     }
     data_.anchor = anchored ? &anchor_ : nullptr;
     data_.mode = mode;
