@@ -52,7 +52,8 @@ void Case2NotchCvodeRtol1e4(benchmark::State& s) { run(s, {"simulation.rtol=1e-4
 // err_vs_exact is CVODE's own error (as a fraction of the stroke; the goal is < 1e-6).
 void Case2NotchLinearCvode(benchmark::State& s) { run(s, {"chain.adc.bits=0", "chain.dac.bits=0"}); }
 void Case2NotchAuto(benchmark::State& s) { run(s, {"simulation.integrator=auto"}); }
-// A CVODE run that reaches the issue's accuracy (err_vs_exact < 1e-6 of the stroke).
+// Tight tolerances. On this linear loop CVODE integrates a zero remainder (docs/model.md, "CVODE
+// formulation"), so this is the default run again; it was the first to reach 1e-6 before.
 void Case2NotchLinearCvodeRtol1e7(benchmark::State& s) {
   run(s, {"chain.adc.bits=0", "chain.dac.bits=0", "simulation.rtol=1e-7", "simulation.atol=1e-9"});
 }
