@@ -87,23 +87,34 @@ TEST(Stacks, SettlesAtTheStaticStroke) {
   EXPECT_NEAR(r.trace.v.front().back(), 120.0, 0.01);
 }
 
-TEST(Stacks, BandAndDenseSolversGiveTheSameTrajectory) {
+TEST(Stacks, BandSparseAndDenseSolversGiveTheSameTrajectory) {
   StackActuator a;
   a.elements = 8;
   a.trigger.delay = 16e-6;
   auto o = quick(0.3e-3);
+  o.solver = LinearSolver::band;
   const auto band = simulate(a, o);
+  o.solver = LinearSolver::sparse;
+  const auto sparse = simulate(a, o);
   o.solver = LinearSolver::dense;
   const auto dense = simulate(a, o);
-  ASSERT_TRUE(band.ok && dense.ok);
-  EXPECT_EQ(band.stats.mu, 2 * a.elements);
-  EXPECT_EQ(band.stats.ml, 2 * a.elements);
-  double e = 0.0;
-  for (std::size_t k = 0; k < band.trace.size(); ++k)
-    e = std::max(e, std::fabs(band.trace.d.back()[k] - dense.trace.d.back()[k]));
-  // Both are direct solvers on the same Newton systems: the trajectories differ by rounding only
-  // (well below the 1e-6 relative tolerance).
-  EXPECT_LT(e, 1e-7 * a.full_stroke());
+  ASSERT_TRUE(band.ok && dense.ok && sparse.ok);
+  // The voltage sits mid-stack: it reaches its stack's top node E + 1 rows away.
+  EXPECT_EQ(band.stats.mu, a.elements + 1);
+  EXPECT_EQ(band.stats.ml, a.elements + 1);
+  // Nonzeros per node: x' = v (1), v' on both neighbours (6); plus the voltages' couplings.
+  EXPECT_LT(sparse.stats.nonzeros, 4 * a.states());
+  double e_dense = 0.0, e_sparse = 0.0;
+  for (std::size_t k = 0; k < band.trace.size(); ++k) {
+    e_dense = std::max(e_dense, std::fabs(band.trace.d.back()[k] - dense.trace.d.back()[k]));
+    e_sparse = std::max(e_sparse, std::fabs(band.trace.d.back()[k] - sparse.trace.d.back()[k]));
+  }
+  // Band and dense LU solve the same Newton systems to rounding: the same steps, the same
+  // trajectory. KLU's pivoting differs in the last bits, which can change CVODE's step choices:
+  // the trajectories then agree to the integration tolerance (rtol 1e-6).
+  EXPECT_EQ(band.stats.steps, dense.stats.steps);
+  EXPECT_LT(e_dense, 1e-9 * a.full_stroke());
+  EXPECT_LT(e_sparse, 1e-5 * a.full_stroke());
 }
 
 TEST(Stacks, TopOvershootConvergesInTheElementCount) {

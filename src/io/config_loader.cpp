@@ -348,10 +348,10 @@ Config stacks_config(const json& d, Config cfg) {
     if (t.contains("times")) a.trigger.times = t["times"].get<std::vector<double>>();
   }
   Scenario& sc = cfg.scenario;
-  const std::string solver = j.value("linear_solver", "band");  // the schema checked the name
+  const std::string solver = j.value("linear_solver", "sparse");  // the schema checked the name
   sc.stack_solver = solver == "dense" ? stacks::LinearSolver::dense
-                    : solver == "sparse" ? stacks::LinearSolver::sparse
-                                         : stacks::LinearSolver::band;
+                    : solver == "band" ? stacks::LinearSolver::band
+                                       : stacks::LinearSolver::sparse;
   sc.stacks = a;
   if (d.contains("metrics")) sc.metrics.settling_band = num(d["metrics"], "settling_band", 0.02);
   cfg.sim.t_end = 1e-3;

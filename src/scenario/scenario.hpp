@@ -41,7 +41,7 @@ struct Scenario {
   /// lumped actuator, chain, controller, reference and disturbances are unused (and not in the
   /// config); `piezo-sim run` integrates the stress-wave model instead.
   std::optional<stacks::StackActuator> stacks;
-  stacks::LinearSolver stack_solver = stacks::LinearSolver::band;  ///< stacks.linear_solver
+  stacks::LinearSolver stack_solver = stacks::LinearSolver::sparse;  ///< stacks.linear_solver
 
   /// The SAFETY/CHARGE/RELEASE schedule the controller sees (explicit signals, else the trapezoid's).
   reference::Triggers resolved_triggers() const { return triggers.resolve(reference); }

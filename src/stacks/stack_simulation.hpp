@@ -23,7 +23,7 @@ struct StackSimOptions {
   double rtol = 1e-6;
   double atol = 1e-8;       ///< fraction of each state's full scale (V_supply, stroke, stroke * omega_1)
   long max_steps = 100000;  ///< CVODE mxstep between two outputs
-  LinearSolver solver = LinearSolver::band;
+  LinearSolver solver = LinearSolver::sparse;
   metrics::Options metrics;
 };
 
@@ -39,7 +39,7 @@ struct StackTrace {
 struct StackStats {
   int states = 0, mu = 0, ml = 0;  ///< state count, upper and lower half-bandwidth of the Jacobian
   long nonzeros = 0;               ///< structural nonzeros of the Jacobian (sparse solver)
-  LinearSolver solver = LinearSolver::band;
+  LinearSolver solver = LinearSolver::sparse;
   long steps = 0, rhs_evals = 0, jac_evals = 0, lin_setups = 0, error_test_fails = 0, restarts = 0;
 };
 
