@@ -316,7 +316,7 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
 
   const long rows = static_cast<long>(std::floor(opt.t_end / opt.output_dt + 1e-9)) + 1;
   StackTrace& tr = r.trace;
-  std::vector<double> x_top, i_total, v_sup;
+  std::vector<double> x_top, i_total, v_sup, i2_sum;
   const auto N = static_cast<std::size_t>(m.N);
   if (keep_trace) {
     tr.v.assign(N, {}), tr.i.assign(N, {}), tr.d.assign(N, {});
@@ -326,11 +326,11 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
   x_top.reserve(static_cast<std::size_t>(rows)), i_total.reserve(static_cast<std::size_t>(rows));
   auto record = [&](double t) {
     const double* y = s.y();
-    double itot = 0.0;
+    double itot = 0.0, i2 = 0.0;
     tr.t.push_back(t);
     for (int i = 0; i < m.N; ++i) {
       const double cur = m.current(i, y[m.iv(i)]);
-      itot += cur;
+      itot += cur, i2 += cur * cur;
       if (keep_trace) {
         const auto k = static_cast<std::size_t>(i);
         tr.v[k].push_back(y[m.iv(i)]), tr.i[k].push_back(cur), tr.d[k].push_back(y[m.ix((i + 1) * m.E)]);
@@ -339,6 +339,7 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
     x_top.push_back(y[m.ix(m.M)]);
     i_total.push_back(itot);
     v_sup.push_back(m.vs);
+    i2_sum.push_back(i2);
   };
 
   std::size_t next_event = 0;
@@ -382,9 +383,14 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
 
   metrics::CurveView c;
   c.t = tr.t.data(), c.y = x_top.data(), c.n = tr.t.size();
-  c.current = i_total.data(), c.voltage = v_sup.data(), c.r_damp = a.r_switch;
+  c.current = i_total.data(), c.voltage = v_sup.data();
   const double t0 = *std::min_element(r.triggers.begin(), r.triggers.end());
   r.top = metrics::evaluate(c, t0, r.t_end_reached, 0.0, r.full_stroke, opt.metrics);
+  // The switch loss is per stack (sum of I_k^2 R), not (sum of I_k)^2 R: trapezoid over the window.
+  double loss = 0.0;
+  for (std::size_t k = 1; k < tr.t.size(); ++k)
+    if (tr.t[k] > t0) loss += 0.5 * (i2_sum[k] + i2_sum[k - 1]) * (tr.t[k] - tr.t[k - 1]) * a.r_switch;
+  r.top.r_loss = loss;
   if (!keep_trace) tr.t.clear(), tr.t.shrink_to_fit();
   return r;
 }
