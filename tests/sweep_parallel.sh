@@ -18,3 +18,12 @@ done
 rows=$(($(wc -l < "$tmp/merged/results.csv") - 1))
 [ "$rows" -eq 300 ] || { echo "expected 300 rows, got $rows"; exit 1; }
 echo "4 shards through GNU parallel merged = unsharded run ($rows rows, identical bytes)"
+
+# The stack-delay search (ch. 7.4) gives the same bytes on 1 and 2 threads.
+st=(stack-delay "$src/configs/dissertation/ch7-stacks-sequential.json" --set stacks.elements=4 --range 0us:40us --steps 11)
+"$bin" "${st[@]}" --threads 1 --out "$tmp/d1" >/dev/null
+"$bin" "${st[@]}" --threads 2 --out "$tmp/d2" >/dev/null
+cmp "$tmp/d1/delays.csv" "$tmp/d2/delays.csv"
+cmp "$tmp/d1/delay.json" "$tmp/d2/delay.json"
+[ "$(($(wc -l < "$tmp/d1/delays.csv") - 1))" -eq 11 ] || { echo "expected 11 delays"; exit 1; }
+echo "stack-delay on 1 and 2 threads: identical bytes"
