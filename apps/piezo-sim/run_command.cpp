@@ -35,7 +35,12 @@ int run_stacks(const RunArgs& a, const Config& cfg) {
   io::OutputSet outputs(a.out);
   outputs.add(trace);
   outputs.add(metrics);
-  const auto r = stacks::simulate(*sc.stacks, io::stack_options(cfg));
+  stacks::StackResult r;
+  try {
+    r = stacks::simulate(*sc.stacks, io::stack_options(cfg));
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+  }
   const auto j = io::to_json(r, cfg);
   io::write_stack_trace_csv(outputs.staging(trace), r.trace);
   io::write_atomically(outputs.staging(metrics), [&](std::ostream& o) { o << j.dump(2) << '\n'; });

@@ -29,6 +29,8 @@ json to_json(const stacks::StackResult& r, const Config& cfg) {
   j["status"] = r.ok ? "ok" : "failed";
   j["message"] = r.message;
   json move = to_json(r.top);
+  move.erase("r_damp_loss_j");  // no R_damp here: the loss is the switches'
+  move["switch_loss_j"] = r.top.r_loss;
   move["x_top_overshoot_pct"] = r.top.overshoot_pct;
   move["x_top_undershoot_pct"] = r.top.undershoot_pct;
   j["moves"] = json::array({move});
@@ -86,11 +88,18 @@ std::string stack_table(const stacks::StackResult& r, const Scenario& sc) {
                               a.count, a.elements, r.stats.states, stacks::solver_name(r.stats.solver), r.stats.mu);
   s += fmt::format("  stress wave {} per stack (v = {}), first mode {}, full stroke {}\n", f(r.transit_time, "s"),
                    f(a.wave_speed(), "m/s"), f(r.first_mode_hz, "Hz"), f(r.full_stroke, "m"));
-  s += fmt::format("  triggers from {} every {} ({}; idle stacks {})\n", f(r.triggers.empty() ? NAN : r.triggers.front(), "s"),
-                   f(a.trigger.delay, "s"), a.trigger.top_down ? "top down" : "bottom up", a.idle_shorted ? "shorted" : "open");
+  if (a.trigger.times.empty()) {
+    s += fmt::format("  triggers from {} every {} ({}; idle stacks {})\n", f(a.trigger.start, "s"), f(a.trigger.delay, "s"),
+                     a.trigger.top_down ? "top down" : "bottom up", a.idle_shorted ? "shorted" : "open");
+  } else {
+    std::string t;
+    for (double x : r.triggers) t += (t.empty() ? "" : ", ") + f(x, "s");
+    s += fmt::format("  triggers (bottom first) at {} (idle stacks {})\n", t, a.idle_shorted ? "shorted" : "open");
+  }
   s += fmt::format("  top: rise {} (10-90 %), t_sw {}, overshoot {:.2f} %, undershoot {:.2f} %, settling {}\n",
                    f(m.rise, "s"), f(m.t_sw, "s"), m.overshoot_pct, m.undershoot_pct, f(m.settling, "s"));
-  s += fmt::format("  supply: peak current {}, energy {}\n", f(m.i_peak, "A"), f(m.energy, "J"));
+  s += fmt::format("  supply: peak current {}, energy {} (both directions), switch loss {}\n", f(m.i_peak, "A"),
+                   f(m.energy, "J"), f(m.r_loss, "J"));
   if (!r.ok) s += "  stopped: " + r.message + "\n";
   return s;
 }

@@ -27,9 +27,13 @@ DelayPoint evaluate(StackActuator a, const StackSimOptions& sim, double delay) {
   a.trigger.delay = delay;
   DelayPoint p;
   p.delay = delay;
-  const auto r = simulate_metrics(a, sim);
-  p.ok = r.ok;
-  p.top = r.top;
+  try {  // nothing may escape the parallel loop: a failure is a point that did not run
+    const auto r = simulate_metrics(a, sim);
+    p.ok = r.ok;
+    p.top = r.top;
+  } catch (const std::exception&) {
+    p.ok = false;
+  }
   return p;
 }
 double score(const DelayPoint& p) { return p.ok ? p.top.overshoot_pct : HUGE_VAL; }
@@ -42,6 +46,7 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
   last.trigger.delay = opt.d_max;
   if (const auto p = last.problems(sim.t_end); !p.empty())
     throw std::invalid_argument(fmt::format("--range: the longest delay {} does not fit: {}", units::format(opt.d_max, "s"), p.front()));
+  validate(last, sim);  // the options too, once, before the parallel loop
   DelaySearchResult res;
   res.transit_time = a.transit_time();
   res.grid.resize(static_cast<std::size_t>(opt.steps));

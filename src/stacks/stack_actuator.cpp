@@ -73,7 +73,8 @@ std::vector<std::string> StackActuator::problems(double t_end) const {
   positive("quality_factor", quality_factor, "");
   positive("r_switch", r_switch, "Ohm");
   if (!(load >= 0.0)) p.push_back(fmt::format("stacks.load: expected >= 0 kg, got {}", units::format(load, "kg")));
-  if (!std::isfinite(v_supply)) p.push_back("stacks.v_supply: expected a finite voltage");
+  if (!std::isfinite(v_supply) || v_supply == 0.0)
+    p.push_back(fmt::format("stacks.v_supply: expected a finite, non-zero voltage, got {}", units::format(v_supply, "V")));
   if (!trigger.times.empty() && static_cast<int>(trigger.times.size()) != count)
     p.push_back(fmt::format("stacks.trigger.times: expected one time per stack ({}), got {}", count,
                             trigger.times.size()));

@@ -32,7 +32,8 @@ struct StackActuator {
   double v_nominal = 120.0;  ///< [V] voltage of the nominal stroke
   /// [F] one stack's clamped capacitance (eq. 5.1's C); 0 = from `coupling`, see capacitance_used().
   double capacitance = 0.0;
-  /// Electromechanical coupling factor k33 of the ceramic (PIC255 datasheet: 0.69), used when
+  /// Electromechanical coupling factor k33 of the ceramic (0.69: the PIC255 datasheet value; the
+  /// chapter's PIC252 is a modified PIC255), used when
   /// `capacitance` is 0: T^2 / (k C) = k33^2 / (1 - k33^2) for a stack in the d33 mode.
   double coupling = 0.69;
   /// Mechanical quality factor of the first longitudinal mode (assumption: 80, the datasheet Q_m

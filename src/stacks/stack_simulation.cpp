@@ -1,5 +1,5 @@
-// Multi-stack stress-wave model (ch. 7.4) integrated by CVODE 6.4 with a banded or dense direct
-// linear solver. Model, per element s (length h = L/E, stiffness k_s = E A / h, mass m_s = rho A h)
+// Multi-stack stress-wave model (ch. 7.4) integrated by CVODE 6.4 with a sparse (KLU), banded or
+// dense direct linear solver. Model, per element s (length h = L/E, stiffness k_s = E A / h, mass m_s = rho A h)
 // of stack i with voltage V_i: tension F_s = k_s (x_s - x_{s-1}) + c_s (v_s - v_{s-1}) - T V_i
 // (the piezo effect as a free extension T V_i / k_s of every element of the stack, eq. 5.2's T);
 // node j: m_j v_j' = F_{j+1} - F_j (F = 0 above the top; base fixed). The lumped chain is the
@@ -99,6 +99,7 @@ struct Model {
       const int r = ix(j);
       const double im = inv_m[static_cast<std::size_t>(j - 1)];
       put(r, r + 1, 1.0);
+      put(r, r, 0.0);  // a structural diagonal: the sparse Newton matrix I - gamma J needs no insertion
       // -F_j: segment j between j-1 and j
       put(r + 1, r, -ks * im), put(r + 1, r + 1, -cs * im);
       if (j > 1) put(r + 1, ix(j - 1), ks * im), put(r + 1, ix(j - 1) + 1, cs * im);
@@ -125,20 +126,19 @@ struct Model {
   }
 };
 
-int rhs_fn(sunrealtype, N_Vector y, N_Vector dy, void* data) {
-  static_cast<const Model*>(data)->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(dy));
+int rhs_fn(sunrealtype, N_Vector y, N_Vector dy, void* data);
+
+int jac_band(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector);
+int jac_dense(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector);
+int jac_band_impl(SUNMatrix J, const Model* m) {
+  SUNMatZero(J);
+  m->jacobian([&](int r, int c, double v) { SM_ELEMENT_B(J, r, c) += v; });
   return 0;
 }
 
-int jac_band(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+int jac_dense_impl(SUNMatrix J, const Model* m) {
   SUNMatZero(J);
-  static_cast<const Model*>(data)->jacobian([&](int r, int c, double v) { SM_ELEMENT_B(J, r, c) += v; });
-  return 0;
-}
-
-int jac_dense(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
-  SUNMatZero(J);
-  static_cast<const Model*>(data)->jacobian([&](int r, int c, double v) { SM_ELEMENT_D(J, r, c) += v; });
+  m->jacobian([&](int r, int c, double v) { SM_ELEMENT_D(J, r, c) += v; });
   return 0;
 }
 
@@ -167,13 +167,14 @@ struct SparsePattern {
   }
 };
 
-struct SparseData {
+/// CVODE's user data for every solver: the model, and the pattern for the sparse one.
+struct UserData {
   const Model* model;
   const SparsePattern* pattern;
 };
 
 int jac_sparse(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
-  const auto* d = static_cast<const SparseData*>(data);
+  const auto* d = static_cast<const UserData*>(data);
   const auto& p = *d->pattern;
   std::copy(p.col_ptr.begin(), p.col_ptr.end(), SUNSparseMatrix_IndexPointers(J));
   std::copy(p.row.begin(), p.row.end(), SUNSparseMatrix_IndexValues(J));
@@ -183,10 +184,15 @@ int jac_sparse(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vecto
   return 0;
 }
 
-int rhs_sparse(sunrealtype t, N_Vector y, N_Vector dy, void* data) {
-  static_cast<const SparseData*>(data)->model->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(dy));
-  (void)t;
+int rhs_fn(sunrealtype, N_Vector y, N_Vector dy, void* data) {
+  static_cast<const UserData*>(data)->model->rhs(N_VGetArrayPointer(y), N_VGetArrayPointer(dy));
   return 0;
+}
+int jac_band(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  return jac_band_impl(J, static_cast<const UserData*>(data)->model);
+}
+int jac_dense(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector, N_Vector, N_Vector) {
+  return jac_dense_impl(J, static_cast<const UserData*>(data)->model);
 }
 
 void silent(int, const char*, const char*, char*, void*) {}
@@ -202,18 +208,32 @@ std::string flag_name(int flag) {
 class Solver {
  public:
   Solver(Model& m, const StackActuator& a, const StackSimOptions& opt) {
+    try {
+      create(m, a, opt);
+    } catch (...) {
+      release();  // what was created before the failure
+      throw;
+    }
+  }
+  ~Solver() { release(); }
+  Solver(const Solver&) = delete;
+  Solver& operator=(const Solver&) = delete;
+
+ private:
+  void create(Model& m, const StackActuator& a, const StackSimOptions& opt) {
     check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
     y_ = N_VNew_Serial(m.n, ctx_);
     atol_ = N_VNew_Serial(m.n, ctx_);
+    if (!y_ || !atol_) throw std::runtime_error("could not allocate the state vectors");
     N_VConst(0.0, y_);
-    const double x_scale = std::max(a.full_stroke(), 1e-9), v_scale = x_scale * a.first_mode();
+    const double x_scale = std::max(std::fabs(a.full_stroke()), 1e-9), v_scale = x_scale * a.first_mode();
     for (int i = 0; i < m.N; ++i) NV_Ith_S(atol_, m.iv(i)) = opt.atol * std::max(std::fabs(a.v_supply), 1.0);
     for (int j = 1; j <= m.M; ++j) NV_Ith_S(atol_, m.ix(j)) = opt.atol * x_scale, NV_Ith_S(atol_, m.ix(j) + 1) = opt.atol * v_scale;
     mem_ = CVodeCreate(CV_BDF, ctx_);
     if (!mem_) throw std::runtime_error("CVodeCreate failed");
-    sparse_ = {&m, &pattern_};
+    data_ = {&m, &pattern_};
     const bool sparse = opt.solver == LinearSolver::sparse;
-    check(CVodeInit(mem_, sparse ? rhs_sparse : rhs_fn, 0.0, y_), "CVodeInit");
+    check(CVodeInit(mem_, rhs_fn, 0.0, y_), "CVodeInit");
     check(CVodeSetErrHandlerFn(mem_, silent, nullptr), "CVodeSetErrHandlerFn");
     check(CVodeSVtolerances(mem_, opt.rtol, atol_), "CVodeSVtolerances");
     m.bandwidth(mu_, ml_);
@@ -232,31 +252,31 @@ class Solver {
     if (!A_ || !ls_) throw std::runtime_error("could not create the linear solver");
     check(CVodeSetLinearSolver(mem_, ls_, A_), "CVodeSetLinearSolver");
     check(CVodeSetJacFn(mem_, sparse ? jac_sparse : opt.solver == LinearSolver::band ? jac_band : jac_dense), "CVodeSetJacFn");
-    check(CVodeSetUserData(mem_, sparse ? static_cast<void*>(&sparse_) : static_cast<void*>(&m)), "CVodeSetUserData");
+    check(CVodeSetUserData(mem_, &data_), "CVodeSetUserData");
     check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
   }
-  ~Solver() {
-    CVodeFree(&mem_);
-    SUNLinSolFree(ls_);
-    SUNMatDestroy(A_);
-    N_VDestroy(y_);
-    N_VDestroy(atol_);
-    SUNContext_Free(&ctx_);
+  void release() {
+    if (mem_) CVodeFree(&mem_);
+    if (ls_) SUNLinSolFree(ls_), ls_ = nullptr;
+    if (A_) SUNMatDestroy(A_), A_ = nullptr;
+    if (y_) N_VDestroy(y_), y_ = nullptr;
+    if (atol_) N_VDestroy(atol_), atol_ = nullptr;
+    if (ctx_) SUNContext_Free(&ctx_);
   }
-  Solver(const Solver&) = delete;
-  Solver& operator=(const Solver&) = delete;
+
+ public:
 
   static void check(int flag, const char* what) {
     if (flag < 0) throw std::runtime_error(fmt::format("{} failed: {}", what, flag_name(flag)));
   }
   void restart(double t) {
     check(CVodeReInit(mem_, t, y_), "CVodeReInit");
-    stop_ = -1.0;  // CVodeReInit clears the stop time
+    stop_ = -1.0;  // set the stop time again after a restart
     ++restarts_;
   }
   /// Integrates to t_out, never past t_stop; returns the CVODE flag.
   int advance(double t_out, double t_stop, double& t) {
-    if (t_stop != stop_) CVodeSetStopTime(mem_, t_stop), stop_ = t_stop;
+    if (t_stop != stop_) check(CVodeSetStopTime(mem_, t_stop), "CVodeSetStopTime"), stop_ = t_stop;
     return CVode(mem_, t_out, y_, &t, CV_NORMAL);
   }
   const double* y() const { return N_VGetArrayPointer(y_); }
@@ -281,9 +301,11 @@ class Solver {
   int mu_ = 0, ml_ = 0;
   long restarts_ = 0, nnz_ = 0;
   SparsePattern pattern_;
-  SparseData sparse_{};
+  UserData data_{};
   double stop_ = -1.0;
 };
+
+}  // namespace
 
 void validate(const StackActuator& a, const StackSimOptions& opt) {
   if (!(opt.t_end > 0.0) || !std::isfinite(opt.t_end)) throw std::invalid_argument("simulation.t_end: expected > 0 s");
@@ -292,10 +314,16 @@ void validate(const StackActuator& a, const StackSimOptions& opt) {
   if (opt.t_end / opt.output_dt > 2e7)
     throw std::invalid_argument(fmt::format("simulation.output_dt: {} rows of output; at most 2e7", opt.t_end / opt.output_dt));
   if (const auto p = a.problems(opt.t_end); !p.empty()) throw std::invalid_argument(p.front());
+  const double bytes = (opt.t_end / opt.output_dt + 2) * (3.0 * a.count + 5) * 8.0;
+  if (bytes > kMaxTraceBytes)
+    throw std::invalid_argument(fmt::format("simulation.output_dt: the trace would take {:.0f} MiB ({} stacks, {:.3g} rows); at most {:.0f} MiB",
+                                            bytes / 1048576, a.count, opt.t_end / opt.output_dt, kMaxTraceBytes / 1048576));
   if (opt.solver == LinearSolver::dense && a.states() > kMaxDenseStates)
     throw std::invalid_argument(fmt::format("simulation.linear_solver: dense needs {}^2 doubles for {} states; at most {} "
                                             "states (use band)", a.states(), a.states(), kMaxDenseStates));
 }
+
+namespace {
 
 StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_trace) {
   validate(a, opt);
@@ -314,7 +342,12 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
   std::sort(events.begin(), events.end());
   events.erase(std::unique(events.begin(), events.end()), events.end());
 
-  const long rows = static_cast<long>(std::floor(opt.t_end / opt.output_dt + 1e-9)) + 1;
+  // The uniform grid, plus a last row at t_end when the grid does not land on it (so every
+  // closing before t_end takes effect within the run).
+  const long grid_rows = static_cast<long>(std::floor(opt.t_end / opt.output_dt + 1e-9)) + 1;
+  const bool extra_row = (grid_rows - 1) * opt.output_dt < opt.t_end * (1 - 1e-12);
+  const long rows = grid_rows + (extra_row ? 1 : 0);
+  auto row_time = [&](long k) { return extra_row && k == rows - 1 ? opt.t_end : k * opt.output_dt; };
   StackTrace& tr = r.trace;
   std::vector<double> x_top, i_total, v_sup, i2_sum;
   const auto N = static_cast<std::size_t>(m.N);
@@ -344,19 +377,21 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
 
   std::size_t next_event = 0;
   double t = 0.0;
-  auto close_due = [&](double now) {
+  auto close_due = [&](double now) {  // every switch due closes, then one restart
+    bool any = false;
     while (next_event < events.size() && events[next_event] <= now + 1e-9 * opt.output_dt) {
       for (int i = 0; i < m.N; ++i)
         if (r.triggers[static_cast<std::size_t>(i)] == events[next_event]) m.closed[static_cast<std::size_t>(i)] = 1;
       ++next_event;
-      s.restart(now);
+      any = true;
     }
+    if (any) s.restart(now);
   };
   close_due(0.0);
   record(0.0);
   r.ok = true;
   for (long k = 1; k < rows && r.ok; ++k) {
-    const double t_out = k * opt.output_dt;
+    const double t_out = row_time(k);
     while (r.ok) {
       // An event within a hair of the output time is taken at the output time (no 1e-21 s step).
       const bool event_first = next_event < events.size() && events[next_event] < t_out - 1e-9 * opt.output_dt;

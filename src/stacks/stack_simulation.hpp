@@ -1,7 +1,7 @@
 #pragma once
 /// @file stack_simulation.hpp
-/// CVODE (BDF, analytic Jacobian) integration of the multi-stack stress-wave model with a banded
-/// or dense direct linear solver. The state of stack i is [V_i, x_1, v_1, ..., x_E, v_E] (its
+/// CVODE (BDF, analytic Jacobian) integration of the multi-stack stress-wave model with a sparse
+/// (KLU), banded or dense direct linear solver. The state of stack i is [V_i, x_1, v_1, ..., x_E, v_E] (its
 /// voltage, then its element tops bottom up), so the Jacobian is banded with half-bandwidth 2E.
 /// Each switch closing is a discrete event: the integrator stops there and restarts.
 
@@ -58,10 +58,15 @@ struct StackResult {
   StackStats stats;
 };
 
+/// Largest trace a run may hold in memory (rows x (3 N + 5) doubles), as for the lumped model.
+inline constexpr double kMaxTraceBytes = 256.0 * 1024 * 1024;
+
 /// Simulates the actuator; never throws for a failing integration (ok = false, message says
 /// where). Throws std::invalid_argument when the actuator or the options have a problem.
 StackResult simulate(const StackActuator& a, const StackSimOptions& opt);
 /// The same without the trace (metrics and stats only), for searches.
 StackResult simulate_metrics(const StackActuator& a, const StackSimOptions& opt);
+/// Throws std::invalid_argument naming the field when the actuator or the options cannot run.
+void validate(const StackActuator& a, const StackSimOptions& opt);
 
 }  // namespace piezo::stacks
