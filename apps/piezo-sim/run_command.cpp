@@ -61,6 +61,7 @@ int run_stacks(const RunArgs& a, const Config& cfg) {
 
 int run(const RunArgs& a) {
   try {
+    if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
     const Scenario& sc = cfg.scenario;
     if (sc.stacks) return run_stacks(a, cfg);

@@ -66,7 +66,13 @@ int run_delay(const DelayArgs& a) {
     io::OutputSet outputs(a.out);
     outputs.add(csv);
     outputs.add(js);
-    const auto r = stacks::search_delay(*sc.stacks, io::stack_options(cfg), opt);
+    if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
+    stacks::DelaySearchResult r;
+    try {
+      r = stacks::search_delay(*sc.stacks, io::stack_options(cfg), opt);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+    }
     nlohmann::json j;
     j["scenario"] = sc.name;
     j["transit_time_s"] = r.transit_time;
@@ -102,7 +108,11 @@ int run_delay(const DelayArgs& a) {
                      .c_str(),
                  stdout);
     }
-    return r.best.ok ? 0 : 2;
+    if (!r.best.ok) {
+      std::fprintf(stderr, "piezo-sweep: %s: %s\n", a.config.c_str(), r.message.c_str());
+      return 2;
+    }
+    return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "piezo-sweep: %s\n", e.what());
     return 1;

@@ -28,7 +28,15 @@ double first_high(const reference::TriggerSignal& s) {
 }  // namespace
 
 std::vector<std::string> Config::problems() const {
-  if (scenario.stacks) return scenario.stacks->problems(sim.t_end);
+  if (scenario.stacks) {
+    std::vector<std::string> p = scenario.stacks->problems(sim.t_end);
+    const sim::SimOptions d;  // what a multi-stack run does not use must stay at its default
+    if (sim.integrator != d.integrator) p.emplace_back("simulation.integrator: not used with 'stacks' (CVODE BDF with stacks.linear_solver)");
+    if (sim.max_step != d.max_step || sim.max_order != d.max_order || sim.initial_step != d.initial_step ||
+        sim.divergence_factor != d.divergence_factor)
+      p.emplace_back("simulation: max_step, max_order, initial_step and divergence_factor are not used with 'stacks'");
+    return p;
+  }
   std::vector<std::string> p = scenario.problems();
   try {
     sim.validate(scenario.controller.sample_time());

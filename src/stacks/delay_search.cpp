@@ -16,9 +16,9 @@ void DelaySearchOptions::validate() const {
   if (!(d_min >= 0.0) || !(d_max > d_min) || !std::isfinite(d_max))
     throw std::invalid_argument(fmt::format("--range: expected 0 <= min < max, got {}:{}", units::format(d_min, "s"),
                                             units::format(d_max, "s")));
-  if (steps < 2 || steps > 100000) throw std::invalid_argument(fmt::format("--steps: expected 2..100000, got {}", steps));
+  if (steps < 2 || steps > 2001) throw std::invalid_argument(fmt::format("--steps: expected 2..2001, got {}", steps));
   if (!(x_tol > 0.0)) throw std::invalid_argument("x_tol: expected > 0 s");
-  if (threads < 0) throw std::invalid_argument("--threads: expected >= 0");
+  if (threads < 0 || threads > 256) throw std::invalid_argument(fmt::format("--threads: expected 0 (all cores) .. 256, got {}", threads));
 }
 
 namespace {
@@ -41,6 +41,9 @@ double score(const DelayPoint& p) { return p.ok ? p.top.overshoot_pct : HUGE_VAL
 
 DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& sim, const DelaySearchOptions& opt) {
   opt.validate();
+  if (a.count < 2) throw std::invalid_argument("stacks.count: a delay between stacks needs at least 2 stacks");
+  if (!a.trigger.times.empty())
+    throw std::invalid_argument("stacks.trigger.times: stack-delay searches one delay between adjacent stacks; remove the explicit times");
   StackActuator last = a;
   last.trigger.times.clear();
   last.trigger.delay = opt.d_max;
@@ -57,6 +60,7 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
     res.grid[static_cast<std::size_t>(i)] = evaluate(a, sim, d);
   }
   res.evaluations = opt.steps;
+  const auto failed = std::count_if(res.grid.begin(), res.grid.end(), [](const DelayPoint& p) { return !p.ok; });
   res.simultaneous = opt.d_min == 0.0 ? res.grid.front() : evaluate(a, sim, 0.0);
   const auto it = std::min_element(res.grid.begin(), res.grid.end(),
                                    [](const DelayPoint& x, const DelayPoint& y) { return score(x) < score(y); });
@@ -97,6 +101,7 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
   } else {
     res.message = fmt::format("grid of {} delays", opt.steps);
   }
+  if (failed > 0) res.message += fmt::format("; {} of the {} grid delays did not run to the end", failed, opt.steps);
   return res;
 }
 

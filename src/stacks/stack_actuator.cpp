@@ -75,6 +75,15 @@ std::vector<std::string> StackActuator::problems(double t_end) const {
   if (!(load >= 0.0)) p.push_back(fmt::format("stacks.load: expected >= 0 kg, got {}", units::format(load, "kg")));
   if (!std::isfinite(v_supply) || v_supply == 0.0)
     p.push_back(fmt::format("stacks.v_supply: expected a finite, non-zero voltage, got {}", units::format(v_supply, "V")));
+  if (p.empty()) {  // the clamped capacitance (given or from k33) and its charging time
+    const double c = capacitance_used();
+    if (!(c >= 1e-9 && c <= 1.0))
+      p.push_back(fmt::format("stacks.{}: the clamped capacitance comes out at {}; expected 1 nF .. 1 F",
+                              capacitance > 0.0 ? "capacitance" : "coupling", units::format(c, "F")));
+    else if (!(r_switch * c >= 1e-9))
+      p.push_back(fmt::format("stacks.r_switch: R C = {}; expected >= 1 ns (a faster charge is an ideal switch: use 1 ns)",
+                              units::format(r_switch * c, "s")));
+  }
   if (!trigger.times.empty() && static_cast<int>(trigger.times.size()) != count)
     p.push_back(fmt::format("stacks.trigger.times: expected one time per stack ({}), got {}", count,
                             trigger.times.size()));

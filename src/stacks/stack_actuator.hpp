@@ -77,6 +77,6 @@ inline constexpr int kMaxStacks = 64;
 inline constexpr int kMaxElements = 400;
 inline constexpr int kMaxStates = 40000;
 /// The dense linear solver stores n^2 doubles: refused beyond this many states.
-inline constexpr int kMaxDenseStates = 2000;
+inline constexpr int kMaxDenseStates = 1000;
 
 }  // namespace piezo::stacks

@@ -270,6 +270,7 @@ class Solver {
     if (flag < 0) throw std::runtime_error(fmt::format("{} failed: {}", what, flag_name(flag)));
   }
   void restart(double t) {
+    add_counters(done_);  // CVodeReInit zeroes CVODE's counters: keep what this segment did
     check(CVodeReInit(mem_, t, y_), "CVodeReInit");
     stop_ = -1.0;  // set the stop time again after a restart
     ++restarts_;
@@ -280,13 +281,19 @@ class Solver {
     return CVode(mem_, t_out, y_, &t, CV_NORMAL);
   }
   const double* y() const { return N_VGetArrayPointer(y_); }
-  void stats(StackStats& s) const {
+  void add_counters(StackStats& s) const {
     long v = 0;
-    CVodeGetNumSteps(mem_, &v), s.steps = v;
-    CVodeGetNumRhsEvals(mem_, &v), s.rhs_evals = v;
-    CVodeGetNumJacEvals(mem_, &v), s.jac_evals = v;
-    CVodeGetNumLinSolvSetups(mem_, &v), s.lin_setups = v;
-    CVodeGetNumErrTestFails(mem_, &v), s.error_test_fails = v;
+    CVodeGetNumSteps(mem_, &v), s.steps += v;
+    CVodeGetNumRhsEvals(mem_, &v), s.rhs_evals += v;
+    CVodeGetNumJacEvals(mem_, &v), s.jac_evals += v;
+    CVodeGetNumLinSolvSetups(mem_, &v), s.lin_setups += v;
+    CVodeGetNumErrTestFails(mem_, &v), s.error_test_fails += v;
+  }
+  /// Counters summed over every segment between restarts.
+  void stats(StackStats& s) const {
+    s.steps = done_.steps, s.rhs_evals = done_.rhs_evals, s.jac_evals = done_.jac_evals;
+    s.lin_setups = done_.lin_setups, s.error_test_fails = done_.error_test_fails;
+    add_counters(s);
     s.restarts = restarts_;
     s.mu = mu_, s.ml = ml_;
     s.nonzeros = nnz_;
@@ -300,6 +307,7 @@ class Solver {
   SUNLinearSolver ls_ = nullptr;
   int mu_ = 0, ml_ = 0;
   long restarts_ = 0, nnz_ = 0;
+  StackStats done_;  ///< counters of the finished segments
   SparsePattern pattern_;
   UserData data_{};
   double stop_ = -1.0;
