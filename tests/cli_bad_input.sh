@@ -78,7 +78,7 @@ st=$src/configs/dissertation/ch7-stacks-sequential.json
 check stacks-count "stacks.count: expected <= 64" "$st" --set stacks.count=65
 check stacks-zero "stacks.count: expected >= 1" "$st" --set stacks.count=0
 check stacks-states "64 stacks x 400 elements need 51264 states; the model holds at most 40000" "$st" --set stacks.count=64 --set stacks.elements=400
-check stacks-dense "stacks.linear_solver: dense needs 6408 x 6408 doubles; at most 2000 states" "$st" --set stacks.count=8 --set stacks.elements=400 --set stacks.linear_solver=dense
+check stacks-dense "stacks.linear_solver: dense needs 6408 x 6408 doubles; at most 1000 states" "$st" --set stacks.count=8 --set stacks.elements=400 --set stacks.linear_solver=dense
 check stacks-negative-r "stacks.r_switch: expected > 0 Ohm" "$st" --set stacks.r_switch=-0.1Ohm
 check stacks-late "stacks.trigger: stack 5 closes at 1.29 ms, outside the simulation [0, 1 ms)" "$st" --set stacks.trigger.delay=320us
 check stacks-times "stacks.trigger.times: expected one time per stack (5), got 2" "$st" --set 'stacks.trigger.times=["0us","10us"]'

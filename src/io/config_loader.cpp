@@ -372,7 +372,7 @@ Config stacks_config(const json& d, Config cfg) {
     throw ConfigError("simulation.output_dt", fmt::format("{:.3g} output rows; at most 2e7", cfg.sim.t_end / cfg.sim.output_dt));
   if (const auto p = a.problems(cfg.sim.t_end); !p.empty()) throw ConfigError("", p.front());
   if (sc.stack_solver == stacks::LinearSolver::dense && a.states() > stacks::kMaxDenseStates)
-    throw ConfigError("stacks.linear_solver", fmt::format("dense needs {} x {} doubles; at most {} states (use band)",
+    throw ConfigError("stacks.linear_solver", fmt::format("dense needs {} x {} doubles; at most {} states (use sparse or band)",
                                                           a.states(), a.states(), stacks::kMaxDenseStates));
   return cfg;
 }

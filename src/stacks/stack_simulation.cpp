@@ -328,7 +328,7 @@ void validate(const StackActuator& a, const StackSimOptions& opt) {
                                             bytes / 1048576, a.count, opt.t_end / opt.output_dt, kMaxTraceBytes / 1048576));
   if (opt.solver == LinearSolver::dense && a.states() > kMaxDenseStates)
     throw std::invalid_argument(fmt::format("simulation.linear_solver: dense needs {}^2 doubles for {} states; at most {} "
-                                            "states (use band)", a.states(), a.states(), kMaxDenseStates));
+                                            "states (use sparse or band)", a.states(), a.states(), kMaxDenseStates));
 }
 
 namespace {
