@@ -5,6 +5,7 @@
 #include <cmath>
 #include <complex>
 #include <string>
+#include <vector>
 
 #include <Eigen/LU>
 #include <gtest/gtest.h>
@@ -13,7 +14,9 @@
 #include "lti/discretize.hpp"
 #include "plant/plant.hpp"
 #include "plant/state_space.hpp"
+#include "sim/integrator.hpp"
 #include "sim/plant.hpp"
+#include "sim/options.hpp"
 
 namespace pl = piezo::plant;
 using piezo::io::load_config;
@@ -190,5 +193,94 @@ TEST(Plant, JacobianWithEnvelopeAndBranchIsTheFiniteDifference) {
     EXPECT_NEAR(J(piezo::sim::kVc, piezo::sim::kVamp), -0.1 / C, 1e-9 / C);
     EXPECT_NEAR(J(piezo::sim::kVc, piezo::sim::kVc), -g / C, 1e-9 / C);
     EXPECT_NEAR(plant.current(0.0, sink, h), -16.0, 1e-12);
+  }
+}
+
+// The amplifier's output impedance (ch. 7.1: 5.3 mOhm + 0.95 uH), with the current limits off
+// (an output inductance together with current limits is refused).
+namespace {
+const std::vector<std::string> kImpedance = {"chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0",
+                                             "chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+std::vector<std::string> with_impedance(std::vector<std::string> a) {
+  a.insert(a.begin(), kImpedance.begin(), kImpedance.end());
+  return a;
+}
+}  // namespace
+
+TEST(Plant, OutputInductanceIsASeventhStateOnlyWhenSet) {
+  const auto a_cf = load_config(cfg("dissertation/ch5-case2-notch.json"));
+  const auto b_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), kImpedance);
+  const pl::Description a = pl::describe(a_cf.scenario.actuator, a_cf.scenario.chain);
+  const pl::Description b = pl::describe(b_cf.scenario.actuator, b_cf.scenario.chain);
+  EXPECT_FALSE(a.active[pl::kIout]);
+  EXPECT_TRUE(b.active[pl::kIout]);
+  EXPECT_EQ(b.order(), a.order() + 1);
+  EXPECT_DOUBLE_EQ(b.r_loop, a_cf.scenario.actuator.R + 5.3e-3);
+  // The static deflection and the zero DC current are unchanged; the current output is the state.
+  const auto u = pl::input(150.0, 0.0);
+  const auto ya = a.equilibrium(u), yb = b.equilibrium(u);
+  EXPECT_NEAR(yb[pl::kPos], ya[pl::kPos], 1e-15);
+  EXPECT_NEAR(b.output(pl::kOutCurrent, yb, u), 0.0, 1e-9);
+  // Bypassed with the amplifier where the input is the amplifier's output or the terminals.
+  EXPECT_FALSE(pl::describe(b_cf.scenario.actuator, b_cf.scenario.chain, pl::InputAt::amplifier_output).active[pl::kIout]);
+  // The linear analysis carries it: still the scaled SI description (1e-10 over 10 Hz .. 30 kHz).
+  const piezo::lti::StateSpace ss = pl::plant_state_space(b_cf.scenario, true);
+  EXPECT_EQ(ss.A.rows(), b.order());
+  const piezo::lti::Rational g = piezo::lti::to_rational(ss);
+  const auto& ch = b_cf.scenario.chain;
+  const double g_in = ch.v_span / ch.x_max * ch.amp.gain;
+  EXPECT_NEAR(g.dc_gain(), 1.0, 1e-9);
+  for (double f : {10.0, 1690.0, 5000.0, 30e3}) {
+    const std::complex<double> ref = g_in * si_response(b, pl::kOutXsensed, pl::kInV, 2 * M_PI * f);
+    EXPECT_LT(std::abs(g.at(2 * M_PI * f) - ref) / std::abs(ref), 1e-10) << f << " Hz";
+  }
+}
+
+TEST(Plant, OutputInductanceWithCurrentLimitsIsRefused) {
+  try {
+    load_config(cfg("dissertation/ch5-case2-notch.json"), {"chain.amplifier.l_out=0.95uH"});
+    FAIL() << "accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("chain.amplifier.l_out"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not supported together with current limits"), std::string::npos) << e.what();
+  }
+  // r_out alone is a series resistance and goes with the limits.
+  EXPECT_NO_THROW(load_config(cfg("dissertation/ch5-case2-notch.json"), {"chain.amplifier.r_out=5.3mOhm"}));
+}
+
+TEST(Plant, OutputInductanceGivesTheSeriesRlcStepResponse) {
+  // The actuator as a pure capacitor (T = 1e-6 N/V: the mechanics load Vc by ~T^2/(k C) ~ 1e-15
+  // relative), the amplifier ideal (bandwidth 0) stepping to V = 100 V at t = 0 through
+  // R = R_damp + r_out (0.2 Ohm + 5.3 mOhm) and L = 0.95 uH: underdamped series RLC,
+  // Vc(t) = V (1 - e^{-a t} (cos wd t + a/wd sin wd t)), a = R/(2L), wd^2 = 1/(LC) - a^2,
+  // I(t) = V/(wd L) e^{-a t} sin wd t. CVODE (the remainder on the held solution) and the exact
+  // path against it to 1e-6 of V over 60 us in 0.25 us rows.
+  auto sc_cf = load_config(cfg("default.json"), with_impedance({"chain.amplifier.bandwidth=0", "actuator.R=0.2Ohm"}));
+  auto& sc = sc_cf.scenario;
+  sc.actuator.T = 1e-6;
+  const piezo::sim::Plant plant(sc);
+  const double R = 0.2 + 5.3e-3, L = 0.95e-6, C = sc.actuator.C, V = 100.0;
+  const double a = R / (2 * L), wd = std::sqrt(1.0 / (L * C) - a * a);
+  ASSERT_GT(1.0 / (L * C), a * a);  // underdamped
+  piezo::sim::Held h;
+  h.v = V;
+  const double t_end = 60e-6;
+  piezo::sim::SimOptions opt;
+  for (int which = 0; which < 2; ++which) {
+    auto in = which == 0 ? piezo::sim::make_cvode(plant, opt) : piezo::sim::make_exact(plant, sc);
+    piezo::sim::State y = plant.initial_state();
+    in->reset(0.0, y, h, t_end, piezo::sim::Jump::other);
+    double err_v = 0.0, err_i = 0.0;
+    for (int k = 1; k <= 240; ++k) {
+      const double t = k * 0.25e-6;
+      in->advance(t, y);
+      const double e = std::exp(-a * t);
+      const double vc = V * (1.0 - e * (std::cos(wd * t) + a / wd * std::sin(wd * t)));
+      const double i = V / (wd * L) * e * std::sin(wd * t);
+      err_v = std::max(err_v, std::fabs(y[pl::kVc] - vc));
+      err_i = std::max(err_i, std::fabs(plant.current(t, y, h) - i));
+    }
+    EXPECT_LT(err_v, 1e-6 * V) << (which == 0 ? "cvode" : "exact");
+    EXPECT_LT(err_i, 1e-6 * V / R) << (which == 0 ? "cvode" : "exact");
   }
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <fstream>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -471,4 +472,63 @@ TEST(Sim, CurrentChoppingAtAHighSinkSlew) {
   }
   EXPECT_GT(on, 10);
   EXPECT_NEAR(*std::min_element(slow.trace.i_amp.begin(), slow.trace.i_amp.end()), -25.0, 1e-9);
+}
+
+TEST(Sim, ZeroOutputImpedanceLeavesTheCase2NotchRunUnchanged) {
+  // r_out = l_out = 0 (explicit) is the run without the keys, row for row; switching the current
+  // limits off changes nothing either on this run (it never reaches them), which the output
+  // impedance tests below rely on.
+  const auto a = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
+  const auto b = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
+                                        {"chain.amplifier.r_out=0", "chain.amplifier.l_out=0"}));
+  const auto c = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
+                                        {"chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0"}));
+  ASSERT_EQ(a.status, piezo::sim::Status::ok) << a.message;
+  ASSERT_EQ(a.trace.size(), b.trace.size());
+  ASSERT_EQ(a.trace.size(), c.trace.size());
+  EXPECT_EQ(a.stats.current_limited, 0);
+  for (size_t i = 0; i < a.trace.size(); ++i) {
+    ASSERT_EQ(a.trace.x[i], b.trace.x[i]) << i;
+    ASSERT_EQ(a.trace.i[i], b.trace.i[i]) << i;
+    ASSERT_EQ(a.trace.x[i], c.trace.x[i]) << i;
+  }
+  EXPECT_EQ(a.metrics.at(1).t_sw, b.metrics.at(1).t_sw);
+}
+
+TEST(Sim, AmplifierOutputImpedanceBarelyMovesTheCase2Switching) {
+  // Ch. 7.1: 5.3 mOhm + 0.95 uH. L/R ~ 0.95 us is far below the 20 us sample and the 300 kHz
+  // stage's 0.53 us sits next to it; r_out adds 0.5 % to R_damp = 1 Ohm. The switching time moves
+  // by well under 1 % (measured below); CVODE agrees with the exact path to 1e-6 of the stroke.
+  const std::vector<std::string> zout = {"chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0",
+                                         "chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+  const auto base = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
+  const auto z = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"), zout));
+  ASSERT_EQ(z.status, piezo::sim::Status::ok) << z.message;
+  const double t0 = base.metrics.at(1).t_sw, t1 = z.metrics.at(1).t_sw;
+  RecordProperty("t_sw_base_us", std::to_string(t0 * 1e6));
+  RecordProperty("t_sw_zout_us", std::to_string(t1 * 1e6));
+  EXPECT_LT(std::fabs(t1 - t0), 0.01 * t0);
+  // Measured: 305.38 us -> 305.05 us (-0.33 us, -0.11 %). The run is deterministic (CVODE = exact
+  // path to ~1e-12 of the stroke, below); +-0.1 us, a third of the shift, leaves room for rounding
+  // in other builds and still fails if the impedance dropped out of the loop.
+  EXPECT_NEAR(t1 - t0, -0.33e-6, 0.1e-6);
+  // Exact path vs CVODE with the inductor state, linear loop (ideal converters).
+  const std::vector<std::string> lin = with(zout, {"chain.adc.bits=0", "chain.dac.bits=0"});
+  const auto cv_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), lin);
+  const auto ex_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), with(lin, {"simulation.integrator=exact"}));
+  const auto cv = run_config(cv_cf), ex = run_config(ex_cf);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(ex.status, piezo::sim::Status::ok) << ex.message;
+  ASSERT_EQ(cv.trace.size(), ex.trace.size());
+  EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 1), 1e-6 * cv_cf.scenario.actuator.stroke);
+  // And on the quantised loop (the run above) against the exact path.
+  const auto zx = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
+                                         with(zout, {"simulation.integrator=exact"})));
+  ASSERT_EQ(zx.status, piezo::sim::Status::ok) << zx.message;
+  ASSERT_EQ(z.trace.size(), zx.trace.size());
+  EXPECT_LT(max_sample_diff(z.trace, zx.trace, 1), 1e-6 * cv_cf.scenario.actuator.stroke);
+  std::printf("t_sw %.6g us -> %.6g us with the output impedance (%.3g %%); cvode-exact %.3g / %.3g of the stroke\n",
+              t0 * 1e6, t1 * 1e6, 100 * (t1 - t0) / t0,
+              max_sample_diff(cv.trace, ex.trace, 1) / cv_cf.scenario.actuator.stroke,
+              max_sample_diff(z.trace, zx.trace, 1) / cv_cf.scenario.actuator.stroke);
 }

@@ -28,6 +28,11 @@ struct Amplifier {
   double v_out_max = 150.0;      ///< [V]
   double i_source_max = 40.0;    ///< [A], > 0; 0 = unlimited
   double i_sink_max = 25.0;      ///< [A], magnitude of the sink limit; 0 = unlimited
+  /// Output impedance (ch. 7.1: 5.3 mOhm + 0.95 uH for the PI E-481 / AE Techron 7224 class):
+  /// r_out adds to R_damp in the drive loop; l_out > 0 makes the drive-loop current a state
+  /// (L I' = V_amp - (R_damp + r_out) I - Vc). 0 = not modelled (the default).
+  double r_out = 0.0;            ///< [Ohm]
+  double l_out = 0.0;            ///< [H]
   std::vector<EnvelopePoint> envelope;  ///< V-I envelope, ascending v; replaces the two limits when set
   /// Current chopping (ch. 7.3.1, Fig. 7.4(b)), checked at every controller sample: when the
   /// sink current reaches chop_onset x i_sink_max (23 of 25 A) with a linearised slew |I| / (time

@@ -67,6 +67,8 @@ const Entry kEntries[] = {
     {"chain.amplifier.v_out_max", S(c.scenario.chain.amp.v_out_max), nullptr, true},
     {"chain.amplifier.i_source_max", S(c.scenario.chain.amp.i_source_max), nullptr, true},
     {"chain.amplifier.i_sink_max", S(c.scenario.chain.amp.i_sink_max), nullptr, true},
+    {"chain.amplifier.r_out", S(c.scenario.chain.amp.r_out), nullptr, true},
+    {"chain.amplifier.l_out", S(c.scenario.chain.amp.l_out), nullptr, true},
     {"chain.amplifier.chop_slew", S(c.scenario.chain.amp.chop_slew), nullptr, true},
     {"chain.amplifier.chop_onset", S(c.scenario.chain.amp.chop_onset), nullptr, true},
     {"chain.amplifier.chop_fraction", S(c.scenario.chain.amp.chop_fraction), nullptr, true},

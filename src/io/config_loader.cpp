@@ -430,6 +430,8 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     c.amp.v_out_max = num(j, "v_out_max", c.amp.v_out_max);
     c.amp.i_source_max = num(j, "i_source_max", c.amp.i_source_max);
     c.amp.i_sink_max = num(j, "i_sink_max", c.amp.i_sink_max);
+    c.amp.r_out = num(j, "r_out", c.amp.r_out);
+    c.amp.l_out = num(j, "l_out", c.amp.l_out);
     c.amp.chop_slew = num(j, "chop_slew", c.amp.chop_slew);
     c.amp.chop_fraction = num(j, "chop_fraction", c.amp.chop_fraction);
     c.amp.chop_onset = num(j, "chop_onset", c.amp.chop_onset);

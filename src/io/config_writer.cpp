@@ -81,6 +81,8 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   chain["amplifier"] = {{"gain", ch.amp.gain}, {"bandwidth", ch.amp.bandwidth_hz}, {"v_out_min", ch.amp.v_out_min},
                         {"v_out_max", ch.amp.v_out_max}, {"i_source_max", ch.amp.i_source_max},
                         {"i_sink_max", ch.amp.i_sink_max}};
+  if (ch.amp.r_out != 0.0) chain["amplifier"]["r_out"] = ch.amp.r_out;
+  if (ch.amp.l_out != 0.0) chain["amplifier"]["l_out"] = ch.amp.l_out;
   if (ch.amp.chop_slew > 0.0) {
     chain["amplifier"]["chop_slew"] = ch.amp.chop_slew;
     chain["amplifier"]["chop_fraction"] = ch.amp.chop_fraction;

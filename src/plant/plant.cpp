@@ -35,6 +35,7 @@ Description describe(const model::ActuatorParams& p, const chain::SignalChain& c
   }
 
   d.active[kVel] = d.active[kPos] = true;
+  d.r_loop = p.R;
   if (at == InputAt::terminals) {
     // Vc = V imposed: eq. 5.2 driven directly, I = dq/dt = T v + C dV/dt (q = C Vc + T x).
     B(kVel, kInV) = p.T / p.m;
@@ -42,21 +43,38 @@ Description describe(const model::ActuatorParams& p, const chain::SignalChain& c
     D(kOutVc, kInV) = 1.0;
     C(kOutCurrent, kVel) = p.T;
   } else {
-    // Eq. 3.4 row 1 (with 1/(RC), see model/actuator.hpp): Vc' = (V_amp - Vc)/(RC) - (T/C) v.
+    // Drive-loop resistance: R_damp plus the amplifier's output resistance (ch. 7.1).
+    const bool amp = at == InputAt::amplifier_target;
+    d.r_loop = amp ? p.R + c.amp.r_out : p.R;
+    d.l_out = amp ? c.amp.l_out : 0.0;
+    const double R = d.r_loop;
     d.active[kVc] = true;
-    const double g = 1.0 / (p.R * p.C);
-    A.row(kVc) += g * vamp_y;
-    B.row(kVc) += g * vamp_u;
-    A(kVc, kVc) = -g;
     A(kVc, kVel) = -p.T / p.C;
     A(kVel, kVc) = p.T / p.m;
     C.row(kOutVamp) = vamp_y;
     D.row(kOutVamp) = vamp_u;
     C(kOutVc, kVc) = 1.0;
-    // I = (V_amp - Vc)/R (eq. 5.1 with H = 0).
-    C.row(kOutCurrent) = vamp_y / p.R;
-    D.row(kOutCurrent) = vamp_u / p.R;
-    C(kOutCurrent, kVc) = -1.0 / p.R;
+    if (d.l_out > 0.0) {
+      // Output inductance: L I' = V_amp - (R + r_out) I - Vc, C Vc' = I - T v (eq. 5.1 with L).
+      d.active[kIout] = true;
+      const double L = d.l_out;
+      A.row(kIout) += vamp_y / L;
+      B.row(kIout) += vamp_u / L;
+      A(kIout, kIout) = -R / L;
+      A(kIout, kVc) = -1.0 / L;
+      A(kVc, kIout) = 1.0 / p.C;
+      C(kOutCurrent, kIout) = 1.0;
+    } else {
+      // Eq. 3.4 row 1 (with 1/(RC), see model/actuator.hpp): Vc' = (V_amp - Vc)/(RC) - (T/C) v.
+      const double g = 1.0 / (R * p.C);
+      A.row(kVc) += g * vamp_y;
+      B.row(kVc) += g * vamp_u;
+      A(kVc, kVc) = -g;
+      // I = (V_amp - Vc)/R (eq. 5.1 with H = 0).
+      C.row(kOutCurrent) = vamp_y / R;
+      D.row(kOutCurrent) = vamp_u / R;
+      C(kOutCurrent, kVc) = -1.0 / R;
+    }
   }
   // Eq. 5.2: m v' = T Vc - b v - k x + F_ext; x' = v.
   A(kVel, kVel) = -p.b / p.m;

@@ -5,9 +5,11 @@
 ///
 ///   y' = A y + B u,   outputs = C y + D u,
 ///
-/// with states y = [V_amp, Vc, v, x, V_sensor, V_divider] and inputs u = [V, F_ext, 1, x_base]
+/// with states y = [V_amp, Vc, v, x, V_sensor, V_divider, I_out] and inputs u = [V, F_ext, 1, x_base]
 /// (V: the driving voltage, see InputAt; 1: carries the sensor offset; x_base: base vibration
-/// added to the measured position). A stage that is ideal (bandwidth 0) or switched off has an
+/// added to the measured position). I_out is the drive-loop current through the amplifier's
+/// output inductance (active only with chain.amplifier.l_out > 0; otherwise the current is
+/// algebraic, eq. 5.1). A stage that is ideal (bandwidth 0) or switched off has an
 /// inactive state (zero row and column, `active[i] == false`); its value is an output computed
 /// algebraically. The simulator's right-hand side and Jacobian, the exact propagation and the
 /// scaled state space of the linear analysis are all derived from this description; the
@@ -23,8 +25,8 @@
 
 namespace piezo::plant {
 
-constexpr int kStates = 6;
-enum StateIndex : int { kVamp = 0, kVc = 1, kVel = 2, kPos = 3, kVsen = 4, kVdiv = 5 };
+constexpr int kStates = 7;
+enum StateIndex : int { kVamp = 0, kVc = 1, kVel = 2, kPos = 3, kVsen = 4, kVdiv = 5, kIout = 6 };
 constexpr int kInputs = 4;
 enum InputIndex : int { kInV = 0, kInForce = 1, kInOne = 2, kInBase = 3 };
 constexpr int kOutputs = 9;
@@ -34,7 +36,8 @@ enum OutputIndex : int {
   kOutVel = 2,      ///< v [m/s]
   kOutVamp = 3,     ///< voltage in front of R_damp (amplifier output) [V]
   kOutVc = 4,       ///< voltage on the piezo capacitance [V]
-  kOutCurrent = 5,  ///< actuator current I = (V_amp - Vc)/R (terminals: T v) [A], linear part
+  kOutCurrent = 5,  ///< actuator current I = (V_amp - Vc)/(R + r_out), or the state I_out with an
+                    ///< output inductance (terminals: T v) [A], linear part
   kOutVsensor = 6,  ///< sensor output [V]
   kOutVadc = 7,     ///< divider output = ADC input [V] (before quantisation)
   kOutXsensed = 8,  ///< ADC input through the nominal chain inverse (position_from_adc) [m]
@@ -71,6 +74,9 @@ struct Description {
   std::array<bool, kStates> active{};  ///< states with dynamics (others stay constant)
   InputAt at = InputAt::amplifier_target;
   double w_amp = 0.0, w_sensor = 0.0, w_divider = 0.0;  ///< stage bandwidths [rad/s] in the model, 0 = ideal
+  /// Series resistance of the drive loop, R_damp + r_out [Ohm] (R_damp alone where the input
+  /// bypasses the amplifier), and the amplifier's output inductance [H] (0: I is algebraic).
+  double r_loop = 0.0, l_out = 0.0;
 
   /// All outputs at state y and input u.
   OutputVector outputs(const StateVector& y, const InputVector& u) const { return C * y + D * u; }
@@ -86,7 +92,8 @@ struct Description {
 
 /// Builds the description. `chain` supplies the amplifier, sensor and divider stages; a stage
 /// with bandwidth 0 is ideal (algebraic), a switched-off sensor or divider passes its input
-/// through (gain 1, no offset).
+/// through (gain 1, no offset). The amplifier's output impedance (r_out, l_out) is part of the
+/// amplifier: it is in the loop for amplifier_target and bypassed with the amplifier otherwise.
 Description describe(const model::ActuatorParams& p, const chain::SignalChain& chain,
                      InputAt at = InputAt::amplifier_target);
 

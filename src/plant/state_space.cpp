@@ -37,7 +37,7 @@ lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics) {
   const double sg = ch.sensor.enabled ? ch.sensor.gain : 1.0;
   const double dr = ch.divider.enabled ? ch.divider.ratio : 1.0;
   StateVector s;  // SI value of one scaled unit of each state
-  s << v_ref, v_ref, w0 * x_ref, x_ref, sg * x_ref, dr * sg * x_ref;
+  s << v_ref, v_ref, w0 * x_ref, x_ref, sg * x_ref, dr * sg * x_ref, v_ref / d.r_loop;
 
   int idx[kStates];
   int n = 0;

@@ -18,7 +18,9 @@ namespace piezo::plant {
 
 /// State-space model in scaled units: the active states of describe() (amplifier, Vc, v, x,
 /// sensor, divider; the chain stages only when `chain_dynamics` and their bandwidths are finite)
-/// scaled by V_ref, V_ref, w0 x_ref, x_ref, sg x_ref, dr sg x_ref, time scaled by w0 = sqrt(k/m),
+/// scaled by V_ref, V_ref, w0 x_ref, x_ref, sg x_ref, dr sg x_ref (and the output-inductance
+/// current, when chain.amplifier.l_out > 0, by V_ref / (R_damp + r_out); the output impedance is
+/// in the model with or without `chain_dynamics`), time scaled by w0 = sqrt(k/m),
 /// with V_ref the amplifier span, x_ref = T V_ref / k, sg the sensor gain and dr the divider
 /// ratio. Input: the controller output u [m]; output: the sensed position [m].
 lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics);

@@ -58,6 +58,14 @@ std::vector<std::string> Scenario::problems() const {
   const auto& c = chain;
   if (!(c.amp.v_out_max > c.amp.v_out_min)) p.emplace_back("chain.amplifier.v_out_max: must exceed v_out_min");
   for (auto& s : chain_problems(c)) p.push_back(std::move(s));
+  if (c.amp.l_out > 0.0) {
+    // The limited modes with the inductor current as a state are not implemented (sim/plant.hpp).
+    if (c.amp.i_source_max > 0.0 || c.amp.i_sink_max > 0.0 || !c.amp.envelope.empty())
+      p.emplace_back("chain.amplifier.l_out: an output inductance is not supported together with current limits "
+                     "(set i_source_max and i_sink_max to 0, no envelope)");
+    if (c.driver == chain::DriverKind::dc_supply)
+      p.emplace_back("chain.amplifier.l_out: an output inductance is not supported with driver dc_supply");
+  }
   if (c.sensor.enabled && !(c.sensor.gain != 0.0 && std::isfinite(c.sensor.gain)))
     p.emplace_back("chain.sensor.gain: must be finite and not 0");
   if (!(c.adc.v_max > c.adc.v_min)) p.emplace_back("chain.adc.v_max: must exceed v_min");

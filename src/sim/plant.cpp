@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <tuple>
 
 namespace piezo::sim {
@@ -19,17 +20,29 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
     std::tie(i_hi_, i_lo_) = amp_.limits_at(0.0);
     envelope_ = !amp_.envelope.empty();
   }
+  inductor_ = d_.active[pl::kIout];
+  // With an output inductance the drive-loop current is a state; the limited modes (the current
+  // held at a limit, left where the free dynamics pull it back) are not implemented for it, nor
+  // is an isolation switch interrupting it.
+  if (inductor_ && has_current_limit())
+    throw std::invalid_argument(
+        "chain.amplifier.l_out: an output inductance is not supported together with current limits "
+        "(set i_source_max and i_sink_max to 0 and no envelope)");
+  if (inductor_ && c.driver == chain::DriverKind::dc_supply)
+    throw std::invalid_argument("chain.amplifier.l_out: an output inductance is not supported with driver dc_supply");
   const double v = std::max({std::fabs(p_.v_max), std::fabs(p_.v_min), 1.0});
   const double sg = c.sensor.enabled ? std::fabs(c.sensor.gain) : 1.0;
   const double dr = c.divider.enabled ? c.divider.ratio : 1.0;
   const double vs = sg * p_.stroke + (c.sensor.enabled ? std::fabs(c.sensor.offset) : 0.0);
-  scale_ << v, v, p_.stroke * std::sqrt(p_.k / p_.m), p_.stroke, vs, dr * vs;
+  scale_ << v, v, p_.stroke * std::sqrt(p_.k / p_.m), p_.stroke, vs, dr * vs, v / d_.r_loop;
 }
 
 double Plant::raw_current(const State& y, const InputVector& u) const {
-  // Eq. 5.1: I = (V_amp - H(q) - Vc)/R, q = C Vc + T x (H = 0 unless a hysteresis model is set).
+  // Eq. 5.1: I = (V_amp - H(q) - Vc)/R, q = C Vc + T x (H = 0 unless a hysteresis model is set),
+  // R = R_damp + r_out. With an output inductance I is the state (H enters its derivative).
+  if (inductor_) return y[pl::kIout];
   const double q = p_.C * y[kVc] + p_.T * y[kPos];
-  return d_.output(pl::kOutCurrent, y, u) - model::hysteresis_voltage(p_, q) / p_.R;
+  return d_.output(pl::kOutCurrent, y, u) - model::hysteresis_voltage(p_, q) / d_.r_loop;
 }
 
 double Plant::current(double t, const State& y, const Held& h) const {
@@ -91,7 +104,13 @@ void Plant::derivatives(double t, const State& y, const Held& h, State& dy) cons
 void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, State& dy) const {
   const InputVector u = input(t, h);
   dy.noalias() = d_.A * y + d_.B * u;
-  if (d_.at != pl::InputAt::terminals) {
+  if (inductor_) {
+    // The Vc row carries I_out / C already; H(q) is a voltage in the loop: L I' loses it. (No
+    // limited mode and no isolation with an inductor: refused in the constructor.)
+    const double q = p_.C * y[kVc] + p_.T * y[kPos];
+    dy[pl::kIout] -= model::hysteresis_voltage(p_, q) / d_.l_out;
+    dy[kVc] -= h.g_branch * y[kVc] / p_.C;
+  } else if (d_.at != pl::InputAt::terminals) {
     // Vc' carries I_lin/C; replace it by the limited current or the one with H(q).
     const double lin = d_.output(pl::kOutCurrent, y, u);
     double I = 0.0;
@@ -110,7 +129,7 @@ void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) co
 
 void Plant::jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
-  if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals) {
+  if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals && !inductor_) {
     J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a constant limit or isolated
     if (envelope_ && !h.isolated) {  // I = limit(V_amp): dI/dy = limit' dV_amp/dy
       const auto [shi, slo] = amp_.limit_slopes_at(d_.output(pl::kOutVamp, y, input(t, h)));

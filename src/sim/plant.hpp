@@ -24,6 +24,7 @@ using State = piezo::plant::StateVector;
 using StateMatrix = piezo::plant::StateMatrix;
 using InputMatrix = piezo::plant::InputMatrix;
 using InputVector = piezo::plant::InputVector;
+using piezo::plant::kIout;
 using piezo::plant::kPos;
 using piezo::plant::kVamp;
 using piezo::plant::kVc;
@@ -47,7 +48,8 @@ struct Held {
 
 /// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
 /// +i_source_max, sink limit -i_sink_max). In `source` / `sink` the actuator current is the
-/// limit; in `free` it is the linear (V_amp - H - Vc)/R.
+/// limit; in `free` it is the linear (V_amp - H - Vc)/R, R = R_damp + r_out, or the state I_out
+/// with an output inductance (which is refused together with current limits).
 enum class AmpMode { free, source, sink };
 
 class Plant {
@@ -125,6 +127,7 @@ class Plant {
   double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;  ///< constant limits (no envelope)
   chain::Amplifier amp_;
   bool envelope_ = false;
+  bool inductor_ = false;  ///< the output inductance makes the drive-loop current a state
 };
 
 }  // namespace piezo::sim
