@@ -196,11 +196,9 @@ TEST(Plant, JacobianWithEnvelopeAndBranchIsTheFiniteDifference) {
   }
 }
 
-// The amplifier's output impedance (ch. 7.1: 5.3 mOhm + 0.95 uH), with the current limits off
-// (an output inductance together with current limits is refused).
+// The amplifier's output impedance (ch. 7.1: 5.3 mOhm + 0.95 uH).
 namespace {
-const std::vector<std::string> kImpedance = {"chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0",
-                                             "chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+const std::vector<std::string> kImpedance = {"chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
 std::vector<std::string> with_impedance(std::vector<std::string> a) {
   a.insert(a.begin(), kImpedance.begin(), kImpedance.end());
   return a;
@@ -236,26 +234,63 @@ TEST(Plant, OutputInductanceIsASeventhStateOnlyWhenSet) {
   }
 }
 
-TEST(Plant, OutputInductanceWithCurrentLimitsIsRefused) {
-  try {
-    load_config(cfg("dissertation/ch5-case2-notch.json"), {"chain.amplifier.l_out=0.95uH"});
-    FAIL() << "accepted";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("chain.amplifier.l_out"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("not supported together with current limits"), std::string::npos) << e.what();
+TEST(Plant, OutputInductanceWithAMovingOrDroppingLimitIsRefused) {
+  // A limit holds the inductor current; an envelope (the limit follows V_amp) or chopping (the
+  // limit drops) would make the state jump.
+  for (const char* set : {"chain.amplifier.chop_slew=0.09A/us",
+                          "chain.amplifier.envelope=[{\"v\":0,\"i_source\":40,\"i_sink\":25}]"}) {
+    try {
+      load_config(cfg("dissertation/ch5-case2-notch.json"), {"chain.amplifier.l_out=0.95uH", set});
+      FAIL() << "accepted: " << set;
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find("chain.amplifier.l_out: an output inductance is not supported together"),
+                std::string::npos)
+          << e.what();
+    }
   }
-  // r_out alone is a series resistance and goes with the limits.
-  EXPECT_NO_THROW(load_config(cfg("dissertation/ch5-case2-notch.json"), {"chain.amplifier.r_out=5.3mOhm"}));
+  EXPECT_NO_THROW(load_config(cfg("dissertation/ch5-case2-notch.json"), kImpedance));
+}
+
+TEST(Plant, OutputInductanceJacobianIsTheFiniteDifferenceFreeAndAtTheLimit) {
+  const auto sc_cf = load_config(cfg("default.json"), kImpedance);
+  const piezo::sim::Plant plant(sc_cf.scenario);
+  piezo::sim::Held h;
+  h.v = 100.0;
+  const piezo::sim::State scale = plant.scale();
+  piezo::sim::State y = plant.equilibrium(50.0, 0.0);
+  y[pl::kIout] = -25.0;
+  for (auto mode : {piezo::sim::AmpMode::free, piezo::sim::AmpMode::sink}) {
+    piezo::sim::StateMatrix J;
+    plant.jacobian(0.0, y, h, mode, J);
+    for (int j = 0; j < piezo::sim::kStates; ++j) {
+      const double e = 1e-6 * scale[j];
+      piezo::sim::State yp = y, ym = y, fp, fm;
+      yp[j] += e;
+      ym[j] -= e;
+      plant.derivatives(0.0, yp, h, mode, fp);
+      plant.derivatives(0.0, ym, h, mode, fm);
+      const piezo::sim::State fd = (fp - fm) / (2 * e);
+      for (int i = 0; i < piezo::sim::kStates; ++i)
+        EXPECT_NEAR(J(i, j), fd[i], 1e-7 * J.row(i).cwiseAbs().maxCoeff() + 1e-300) << i << "," << j;
+    }
+  }
+  // At the sink limit the current is held (I' = 0 on the limit) and C Vc' sees the limit.
+  piezo::sim::State dy;
+  plant.derivatives(0.0, y, h, piezo::sim::AmpMode::sink, dy);
+  EXPECT_EQ(dy[pl::kIout], 0.0);
+  EXPECT_DOUBLE_EQ(dy[pl::kVc], (-25.0 - sc_cf.scenario.actuator.T * y[pl::kVel]) / sc_cf.scenario.actuator.C);
 }
 
 TEST(Plant, OutputInductanceGivesTheSeriesRlcStepResponse) {
   // The actuator as a pure capacitor (T = 1e-6 N/V: the mechanics load Vc by ~T^2/(k C) ~ 1e-15
-  // relative), the amplifier ideal (bandwidth 0) stepping to V = 100 V at t = 0 through
+  // relative), the amplifier ideal (bandwidth 0, unlimited: the step peaks at ~200 A) stepping to
+  // V = 100 V at t = 0 through
   // R = R_damp + r_out (0.2 Ohm + 5.3 mOhm) and L = 0.95 uH: underdamped series RLC,
   // Vc(t) = V (1 - e^{-a t} (cos wd t + a/wd sin wd t)), a = R/(2L), wd^2 = 1/(LC) - a^2,
   // I(t) = V/(wd L) e^{-a t} sin wd t. CVODE (the remainder on the held solution) and the exact
   // path against it to 1e-6 of V over 60 us in 0.25 us rows.
-  auto sc_cf = load_config(cfg("default.json"), with_impedance({"chain.amplifier.bandwidth=0", "actuator.R=0.2Ohm"}));
+  auto sc_cf = load_config(cfg("default.json"), with_impedance({"chain.amplifier.bandwidth=0", "actuator.R=0.2Ohm",
+                                                                 "chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0"}));
   auto& sc = sc_cf.scenario;
   sc.actuator.T = 1e-6;
   const piezo::sim::Plant plant(sc);

@@ -475,22 +475,16 @@ TEST(Sim, CurrentChoppingAtAHighSinkSlew) {
 }
 
 TEST(Sim, ZeroOutputImpedanceLeavesTheCase2NotchRunUnchanged) {
-  // r_out = l_out = 0 (explicit) is the run without the keys, row for row; switching the current
-  // limits off changes nothing either on this run (it never reaches them), which the output
-  // impedance tests below rely on.
+  // r_out = l_out = 0 (explicit) is the run without the keys, row for row.
   const auto a = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
   const auto b = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
                                         {"chain.amplifier.r_out=0", "chain.amplifier.l_out=0"}));
-  const auto c = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
-                                        {"chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0"}));
   ASSERT_EQ(a.status, piezo::sim::Status::ok) << a.message;
   ASSERT_EQ(a.trace.size(), b.trace.size());
-  ASSERT_EQ(a.trace.size(), c.trace.size());
   EXPECT_EQ(a.stats.current_limited, 0);
   for (size_t i = 0; i < a.trace.size(); ++i) {
     ASSERT_EQ(a.trace.x[i], b.trace.x[i]) << i;
     ASSERT_EQ(a.trace.i[i], b.trace.i[i]) << i;
-    ASSERT_EQ(a.trace.x[i], c.trace.x[i]) << i;
   }
   EXPECT_EQ(a.metrics.at(1).t_sw, b.metrics.at(1).t_sw);
 }
@@ -499,8 +493,7 @@ TEST(Sim, AmplifierOutputImpedanceBarelyMovesTheCase2Switching) {
   // Ch. 7.1: 5.3 mOhm + 0.95 uH. L/R ~ 0.95 us is far below the 20 us sample and the 300 kHz
   // stage's 0.53 us sits next to it; r_out adds 0.5 % to R_damp = 1 Ohm. The switching time moves
   // by well under 1 % (measured below); CVODE agrees with the exact path to 1e-6 of the stroke.
-  const std::vector<std::string> zout = {"chain.amplifier.i_source_max=0", "chain.amplifier.i_sink_max=0",
-                                         "chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+  const std::vector<std::string> zout = {"chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
   const auto base = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
   const auto z = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"), zout));
   ASSERT_EQ(z.status, piezo::sim::Status::ok) << z.message;
@@ -531,4 +524,41 @@ TEST(Sim, AmplifierOutputImpedanceBarelyMovesTheCase2Switching) {
               t0 * 1e6, t1 * 1e6, 100 * (t1 - t0) / t0,
               max_sample_diff(cv.trace, ex.trace, 1) / cv_cf.scenario.actuator.stroke,
               max_sample_diff(z.trace, zx.trace, 1) / cv_cf.scenario.actuator.stroke);
+}
+
+TEST(Sim, OutputInductanceHeldAtTheSinkLimitMatchesTheFixedStepReference) {
+  // Ch. 7.3.1 with the 7224's output impedance: after the release the 25 A sink limit holds the
+  // inductor current (I' = 0, I = -25 A) and the amplifier leaves the limit where the loop
+  // voltage V_amp - R I_lim - Vc turns back (root functions, CVODE restarts at the corners). Against
+  // the 5 ns RK4 reference (the mode from the state inside its right-hand side) to 1e-4 of the
+  // stroke, as without the impedance; the same 478 limited rows; the exact path refuses at the
+  // limit and auto hands over and agrees with CVODE.
+  const std::vector<std::string> zout = {"chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+  const auto cv_cf = load_config(cfg("dissertation/ch7-branch-off.json"), zout);
+  const auto rk_cf = load_config(cfg("dissertation/ch7-branch-off.json"),
+                                 with(zout, {"simulation.integrator=rk4", "simulation.max_step=5ns"}));
+  const auto cv = run_config(cv_cf), rk = run_config(rk_cf);
+  const auto base = run_config(load_config(cfg("dissertation/ch7-branch-off.json")));
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(rk.status, piezo::sim::Status::ok) << rk.message;
+  ASSERT_EQ(cv.trace.size(), rk.trace.size());
+  const double stroke = cv_cf.scenario.actuator.stroke;
+  EXPECT_GE(cv.stats.integrator.limit_corners, 2);
+  EXPECT_EQ(cv.stats.current_limited, base.stats.current_limited);
+  EXPECT_EQ(cv.stats.current_limited, 478);
+  EXPECT_LT(max_sample_diff(cv.trace, rk.trace, 1), 1e-4 * stroke);
+  double dvc = 0.0;
+  for (size_t i = 0; i < cv.trace.size(); ++i) {
+    dvc = std::max(dvc, std::fabs(cv.trace.vc[i] - rk.trace.vc[i]));
+    if (cv.trace.i_amp[i] < -24.999) EXPECT_EQ(cv.trace.i_amp[i], -25.0) << i;  // held on the limit
+  }
+  EXPECT_LT(dvc, 1e-5 * 150.0);  // measured 2.4e-4 V (4.5e-4 V without the impedance)
+  EXPECT_LT(std::fabs(cv.metrics.at(1).t_sw - base.metrics.at(1).t_sw), 0.01 * base.metrics.at(1).t_sw);
+  const auto ex = run_config(load_config(cfg("dissertation/ch7-branch-off.json"), with(zout, {"simulation.integrator=exact"})));
+  EXPECT_EQ(ex.status, piezo::sim::Status::refused);
+  const auto au = run_config(load_config(cfg("dissertation/ch7-branch-off.json"), with(zout, {"simulation.integrator=auto"})));
+  ASSERT_EQ(au.status, piezo::sim::Status::ok) << au.message;
+  ASSERT_EQ(au.trace.size(), cv.trace.size());
+  EXPECT_GE(au.stats.handovers, 1);
+  EXPECT_LT(max_sample_diff(au.trace, cv.trace, 1), 1e-6 * stroke);
 }

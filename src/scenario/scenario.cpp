@@ -59,10 +59,11 @@ std::vector<std::string> Scenario::problems() const {
   if (!(c.amp.v_out_max > c.amp.v_out_min)) p.emplace_back("chain.amplifier.v_out_max: must exceed v_out_min");
   for (auto& s : chain_problems(c)) p.push_back(std::move(s));
   if (c.amp.l_out > 0.0) {
-    // The limited modes with the inductor current as a state are not implemented (sim/plant.hpp).
-    if (c.amp.i_source_max > 0.0 || c.amp.i_sink_max > 0.0 || !c.amp.envelope.empty())
-      p.emplace_back("chain.amplifier.l_out: an output inductance is not supported together with current limits "
-                     "(set i_source_max and i_sink_max to 0, no envelope)");
+    // A limit holds the inductor current: one that moves with V_amp (an envelope) or drops
+    // (chopping) would make it jump (sim/plant.hpp).
+    if (!c.amp.envelope.empty() || c.amp.chop_slew > 0.0)
+      p.emplace_back("chain.amplifier.l_out: an output inductance is not supported together with a V-I envelope or "
+                     "current chopping");
     if (c.driver == chain::DriverKind::dc_supply)
       p.emplace_back("chain.amplifier.l_out: an output inductance is not supported with driver dc_supply");
   }

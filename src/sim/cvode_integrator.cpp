@@ -256,7 +256,7 @@ int jac(sunrealtype t, N_Vector w, N_Vector, SUNMatrix J, void* ud, N_Vector, N_
 // the crossing.
 int roots(sunrealtype t, N_Vector w, sunrealtype* g, void* ud) {
   auto* d = static_cast<UserData*>(ud);
-  d->plant->limit_roots(t, d->state(t, N_VGetArrayPointer(w)), d->held, g);
+  d->plant->limit_roots(t, d->state(t, N_VGetArrayPointer(w)), d->held, d->mode, g);
   return 0;
 }
 
@@ -303,14 +303,18 @@ class Cvode final : public Integrator {
     SUNContext_Free(&ctx_);
   }
 
-  void reset(double t, const State& y, const Held& h, double t_stop, Jump jump) override {
+  void reset(double t, const State& y_in, const Held& h, double t_stop, Jump jump) override {
     const Plant& plant = *data_.plant;
     if (pending_) apply_root();  // a corner at the end of the last interval
     data_.held = h;
     // The anchor needs a held V (the digital loop, a held drive sample), not a ramp or an
     // interpolated drive.
     const bool anchored = anchor_.usable() && !h.drive && h.v_slope == 0.0;
-    const AmpMode mode = plant.mode_of(t, y, h);
+    const AmpMode mode = plant.mode_of(t, y_in, h);
+    // A mode change found here (not at a root): with an output inductance the current is put on
+    // the limit.
+    State y = y_in;
+    if (started_) plant.project(t, y, h, data_.mode, mode);
     const bool linear = anchored && plant.linear(h, mode);
     bool restart = !started_ || jump == Jump::other || anchored != (data_.anchor != nullptr) || mode != data_.mode ||
                    std::fabs(t - tn_) > 1e-12 * std::max(std::fabs(t), 1e-6);  // CVODE is not at t
@@ -430,7 +434,7 @@ class Cvode final : public Integrator {
   /// Root functions at t for CVODE's state w.
   std::array<double, 2> root_values(double t, const State& w) const {
     std::array<double, 2> g{};
-    data_.plant->limit_roots(t, data_.state(t, w.data()), data_.held, g.data());
+    data_.plant->limit_roots(t, data_.state(t, w.data()), data_.held, data_.mode, g.data());
     return g;
   }
   /// A new start of the root checks at CVODE's current time t (after a restart or a reset).
@@ -510,6 +514,7 @@ class Cvode final : public Integrator {
   /// anchor stays: y = w + phi is continuous and w carries the limited part).
   void apply_root() {
     AmpMode& m = data_.mode;
+    const AmpMode from = m;
     if (root_info_[0] > 0) m = AmpMode::source;
     else if (root_info_[0] < 0 && m == AmpMode::source) m = AmpMode::free;
     if (root_info_[1] < 0) m = AmpMode::sink;
@@ -517,6 +522,11 @@ class Cvode final : public Integrator {
     data_.linear = data_.anchor && data_.plant->linear(data_.held, m);
     ++corners_;
     const double t = root_t_;
+    // With an output inductance the current state is put on the limit (w carries the change).
+    const State y = data_.state(t, root_w_.data());
+    State yp = y;
+    data_.plant->project(t, yp, data_.held, from, m);
+    root_w_ += yp - y;
     Eigen::Map<State>(N_VGetArrayPointer(y_)) = root_w_;
     reinit(t, y_);
     if (t_stop_ > t) {

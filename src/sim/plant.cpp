@@ -21,13 +21,13 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
     envelope_ = !amp_.envelope.empty();
   }
   inductor_ = d_.active[pl::kIout];
-  // With an output inductance the drive-loop current is a state; the limited modes (the current
-  // held at a limit, left where the free dynamics pull it back) are not implemented for it, nor
-  // is an isolation switch interrupting it.
-  if (inductor_ && has_current_limit())
+  // With an output inductance the drive-loop current is a state: a limit holds it (constant
+  // limits only: an envelope or a chopped limit would make the state jump), and an isolation
+  // switch cannot interrupt it.
+  if (inductor_ && (envelope_ || amp_.chop_slew > 0.0))
     throw std::invalid_argument(
-        "chain.amplifier.l_out: an output inductance is not supported together with current limits "
-        "(set i_source_max and i_sink_max to 0 and no envelope)");
+        "chain.amplifier.l_out: an output inductance is not supported together with a V-I envelope or "
+        "current chopping");
   if (inductor_ && c.driver == chain::DriverKind::dc_supply)
     throw std::invalid_argument("chain.amplifier.l_out: an output inductance is not supported with driver dc_supply");
   const double v = std::max({std::fabs(p_.v_max), std::fabs(p_.v_min), 1.0});
@@ -45,6 +45,33 @@ double Plant::raw_current(const State& y, const InputVector& u) const {
   return d_.output(pl::kOutCurrent, y, u) - model::hysteresis_voltage(p_, q) / d_.r_loop;
 }
 
+double Plant::static_current(const State& y, const InputVector& u) const {
+  const double q = p_.C * y[kVc] + p_.T * y[kPos];
+  return (d_.output(pl::kOutVamp, y, u) - model::hysteresis_voltage(p_, q) - y[kVc]) / d_.r_loop;
+}
+
+AmpMode Plant::mode_at(const State& y, const InputVector& u, double sink_cap) const {
+  const auto [hi, lo] = limits(y, u, sink_cap);
+  if (!inductor_) {
+    const double raw = raw_current(y, u);
+    return raw > hi ? AmpMode::source : raw < lo ? AmpMode::sink : AmpMode::free;
+  }
+  // The inductor current reaches a limit continuously and stays there while the loop voltage
+  // V_amp - H - R I_lim - Vc would drive it further out (its sign is that of static_current - I_lim).
+  // The held current may drift from the limit by the integration error: a relative 1e-4 band.
+  const double I = y[pl::kIout], s = static_current(y, u);
+  if (std::isfinite(hi) && I >= hi - 1e-4 * std::fabs(hi) && s > hi) return AmpMode::source;
+  if (std::isfinite(lo) && I <= lo + 1e-4 * std::fabs(lo) && s < lo) return AmpMode::sink;
+  return AmpMode::free;
+}
+
+void Plant::project(double t, State& y, const Held& h, AmpMode from, AmpMode to) const {
+  if (!inductor_ || from == to) return;
+  const auto [hi, lo] = limits(y, input(t, h), h.sink_cap);
+  const AmpMode m = to != AmpMode::free ? to : from;
+  y[pl::kIout] = m == AmpMode::source ? hi : lo;
+}
+
 double Plant::current(double t, const State& y, const Held& h) const {
   return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h), nullptr, h.sink_cap);
 }
@@ -54,6 +81,11 @@ double Plant::current(const State& y, const InputVector& u, double v_slope, bool
   if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
   const double raw = raw_current(y, u);
   const auto [hi, lo] = limits(y, u, sink_cap);
+  if (inductor_) {
+    const AmpMode m = has_current_limit() ? mode_at(y, u, sink_cap) : AmpMode::free;
+    if (limited) *limited = m != AmpMode::free;
+    return m == AmpMode::source ? hi : m == AmpMode::sink ? lo : raw;
+  }
   const double I = std::clamp(raw, lo, hi);
   if (limited) *limited = I != raw;
   return I;
@@ -67,7 +99,8 @@ bool Plant::current_limited(const State& y, const InputVector& u, double sink_ca
   if (!has_current_limit()) return false;
   const double raw = raw_current(y, u);
   const auto [hi, lo] = limits(y, u, sink_cap);
-  return raw > hi || raw < lo;
+  // With the inductor: beyond a limit (the exact path, which does not hold it) or held there.
+  return raw > hi || raw < lo || (inductor_ && mode_at(y, u, sink_cap) != AmpMode::free);
 }
 
 std::pair<double, double> Plant::limits(const State& y, const InputVector& u, double sink_cap) const {
@@ -83,18 +116,23 @@ double Plant::output(int which, double t, const State& y, const Held& h) const {
 
 AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
   if (!has_current_limit() || d_.at == pl::InputAt::terminals || h.isolated) return AmpMode::free;
-  const InputVector u = input(t, h);
-  const double raw = raw_current(y, u);
-  const auto [hi, lo] = limits(y, u, h.sink_cap);
-  return raw > hi ? AmpMode::source : raw < lo ? AmpMode::sink : AmpMode::free;
+  return mode_at(y, input(t, h), h.sink_cap);
 }
 
 void Plant::limit_roots(double t, const State& y, const Held& h, double g[2]) const {
+  limit_roots(t, y, h, mode_of(t, y, h), g);
+}
+
+void Plant::limit_roots(double t, const State& y, const Held& h, AmpMode mode, double g[2]) const {
   const InputVector u = input(t, h);
-  const double raw = raw_current(y, u);
   const auto [hi, lo] = limits(y, u, h.sink_cap);
-  g[0] = std::isfinite(hi) ? raw - hi : -1.0;
-  g[1] = std::isfinite(lo) ? raw - lo : 1.0;
+  // Without an inductor both crossings are those of I_raw. With it, in free mode the state I
+  // reaches a limit; held at the source (sink) limit, the mode ends where the loop voltage
+  // V_amp - H - R I_lim - Vc changes sign, i.e. static_current - I_lim does; the other limit
+  // cannot be reached from there.
+  const double raw = inductor_ && mode != AmpMode::free ? static_current(y, u) : raw_current(y, u);
+  g[0] = std::isfinite(hi) && !(inductor_ && mode == AmpMode::sink) ? raw - hi : -1.0;
+  g[1] = std::isfinite(lo) && !(inductor_ && mode == AmpMode::source) ? raw - lo : 1.0;
 }
 
 void Plant::derivatives(double t, const State& y, const Held& h, State& dy) const {
@@ -105,10 +143,22 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
   const InputVector u = input(t, h);
   dy.noalias() = d_.A * y + d_.B * u;
   if (inductor_) {
-    // The Vc row carries I_out / C already; H(q) is a voltage in the loop: L I' loses it. (No
-    // limited mode and no isolation with an inductor: refused in the constructor.)
-    const double q = p_.C * y[kVc] + p_.T * y[kPos];
-    dy[pl::kIout] -= model::hysteresis_voltage(p_, q) / d_.l_out;
+    // The Vc row carries I_out / C already; H(q) is a voltage in the loop: L I' loses it. At a
+    // limit the amplifier holds the current (I' = 0) and C Vc' sees the limit. (No isolation with
+    // an inductor: refused in the constructor.)
+    if (mode == AmpMode::free) {
+      const double q = p_.C * y[kVc] + p_.T * y[kPos];
+      dy[pl::kIout] -= model::hysteresis_voltage(p_, q) / d_.l_out;
+    } else {
+      // I' = 0 on the limit. The state is pulled back onto it at the loop's own rate R/L: the
+      // anchored integrator carries y_I = w + phi with phi on the free dynamics, and its error
+      // would otherwise let y_I drift off the limit over a long limited stretch. C Vc' sees the
+      // limit itself.
+      const auto [hi, lo] = limits(y, u, h.sink_cap);
+      const double lim = mode == AmpMode::source ? hi : lo;
+      dy[pl::kIout] = -(d_.r_loop / d_.l_out) * (y[pl::kIout] - lim);
+      dy[kVc] += (lim - y[pl::kIout]) / p_.C;
+    }
     dy[kVc] -= h.g_branch * y[kVc] / p_.C;
   } else if (d_.at != pl::InputAt::terminals) {
     // Vc' carries I_lin/C; replace it by the limited current or the one with H(q).
@@ -129,6 +179,11 @@ void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) co
 
 void Plant::jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
+  if (inductor_ && mode != AmpMode::free) {  // I held at a constant limit (pulled back at R/L)
+    J.row(pl::kIout).setZero();
+    J(pl::kIout, pl::kIout) = -d_.r_loop / d_.l_out;
+    J(kVc, pl::kIout) = 0.0;
+  }
   if ((mode != AmpMode::free || h.isolated) && d_.at != pl::InputAt::terminals && !inductor_) {
     J.row(kVc) -= d_.C.row(pl::kOutCurrent) / p_.C;  // dI/dy = 0 at a constant limit or isolated
     if (envelope_ && !h.isolated) {  // I = limit(V_amp): dI/dy = limit' dV_amp/dy

@@ -49,7 +49,7 @@ struct Held {
 /// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
 /// +i_source_max, sink limit -i_sink_max). In `source` / `sink` the actuator current is the
 /// limit; in `free` it is the linear (V_amp - H - Vc)/R, R = R_damp + r_out, or the state I_out
-/// with an output inductance (which is refused together with current limits).
+/// with an output inductance (held at the limit, I' = 0, in `source` / `sink`).
 enum class AmpMode { free, source, sink };
 
 class Plant {
@@ -84,6 +84,14 @@ class Plant {
   /// (I_raw: the current the amplifier would deliver unlimited); an infinite limit gives a
   /// constant of fixed sign. The mode changes where one of them crosses zero.
   void limit_roots(double t, const State& y, const Held& h, double g[2]) const;
+  /// The same for an integrator that holds the mode: with an output inductance the crossings
+  /// depend on it (free: the state I reaches a limit; held at a limit: the loop voltage
+  /// V_amp - H - R I_lim - Vc changes sign against the limit's direction).
+  void limit_roots(double t, const State& y, const Held& h, AmpMode mode, double g[2]) const;
+  /// At a mode change from `from` to `to`: with an output inductance, puts the current state on
+  /// the limit the change is at (it reached it to the root-finding tolerance, or drifted from it by
+  /// the integration error while held). No-op otherwise.
+  void project(double t, State& y, const Held& h, AmpMode from, AmpMode to) const;
 
   /// Amplifier (driver) current: the description's (V_amp - H - Vc)/R clipped to the amplifier's
   /// limits, 0 with the isolation switch open, or T v + C dV/dt at the terminals. The actuator
@@ -116,6 +124,10 @@ class Plant {
 
  private:
   double raw_current(const State& y, const InputVector& u) const;
+  /// (V_amp - H - Vc)/R: the current the loop settles to with the inductor's voltage 0.
+  double static_current(const State& y, const InputVector& u) const;
+  /// The mode the state is in (has_current_limit() assumed).
+  AmpMode mode_at(const State& y, const InputVector& u, double sink_cap) const;
   /// {+source, -sink} limits at the state's amplifier output voltage.
   std::pair<double, double> limits(const State& y, const InputVector& u, double sink_cap) const;
 
