@@ -198,15 +198,28 @@ class Anchor {
   InputVector u0_ = InputVector::Zero();
 };
 
+/// CVODE's vectors hold the first `n` states: the output-inductance current (the last state) only
+/// when it is active. An inactive state in them would count in CVODE's WRMS norms (divided by
+/// the length) and change its step choices on every scenario without an inductor.
+State load(const double* p, int n) {
+  State y = State::Zero();
+  for (int i = 0; i < n; ++i) y[i] = p[i];
+  return y;
+}
+void store(const State& y, double* p, int n) {
+  for (int i = 0; i < n; ++i) p[i] = y[i];
+}
+
 struct UserData {
   const Plant* plant = nullptr;
+  int n = kStates;               ///< length of CVODE's vectors (see load)
   Held held;
   AmpMode mode = AmpMode::free;  ///< fixed between two limit crossings (root functions)
   Anchor* anchor = nullptr;      ///< set while CVODE integrates the remainder w = y - phi
   bool linear = false;           ///< the right-hand side is the linear description alone (Plant::linear)
   /// The plant state y = w + phi(t) for CVODE's state w.
   State state(double t, const double* w) const {
-    State y = Eigen::Map<const State>(w);
+    State y = load(w, n);
     if (anchor) {
       State phi;
       anchor->at(t, phi);
@@ -218,8 +231,8 @@ struct UserData {
 
 int rhs(sunrealtype t, N_Vector wv, N_Vector wdot, void* ud) {
   auto* d = static_cast<UserData*>(ud);
-  const Eigen::Map<const State> w(N_VGetArrayPointer(wv));
-  Eigen::Map<State> dw(N_VGetArrayPointer(wdot));
+  const State w = load(N_VGetArrayPointer(wv), d->n);
+  State dw;
   const auto& desc = d->plant->description();
   if (d->anchor && d->linear) {
     // f(w + phi) - phi' with f = A y + B u(t): w' = A w + B (u(t) - u0), zero for held inputs.
@@ -235,6 +248,7 @@ int rhs(sunrealtype t, N_Vector wv, N_Vector wdot, void* ud) {
     d->plant->derivatives(t, w, d->held, d->mode, dy);
     dw = dy;
   }
+  store(dw, N_VGetArrayPointer(wdot), d->n);
   return std::isfinite(dw.sum()) ? 0 : 1;  // recoverable failure on NaN/Inf
 }
 
@@ -248,7 +262,7 @@ int jac(sunrealtype t, N_Vector w, N_Vector, SUNMatrix J, void* ud, N_Vector, N_
     d->plant->jacobian(t, d->state(t, N_VGetArrayPointer(w)), d->held, d->mode, Jm);
   }
   // SUNDIALS dense matrices are column-major, like Eigen's default.
-  Eigen::Map<StateMatrix>(SUNDenseMatrix_Data(J)) = Jm;
+  Eigen::Map<Eigen::MatrixXd>(SUNDenseMatrix_Data(J), d->n, d->n) = Jm.topLeftCorner(d->n, d->n);
   return 0;
 }
 
@@ -266,20 +280,21 @@ class Cvode final : public Integrator {
  public:
   Cvode(const Plant& plant, const SimOptions& opt) : anchor_(plant.description(), plant.scale()) {
     data_.plant = &plant;
+    n_ = data_.n = plant.description().active[piezo::plant::kIout] ? kStates : kStates - 1;
     check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
-    y_ = N_VNew_Serial(kStates, ctx_);
+    y_ = N_VNew_Serial(n_, ctx_);
     N_VEnableFusedOps_Serial(y_, SUNTRUE);  // fused linear combinations in the Nordsieck updates
-    atol_ = N_VNew_Serial(kStates, ctx_);
-    tmp_ = N_VNew_Serial(kStates, ctx_);
+    atol_ = N_VNew_Serial(n_, ctx_);
+    tmp_ = N_VNew_Serial(n_, ctx_);
     N_VConst(0.0, y_);
     const State sc = plant.scale();
-    for (int i = 0; i < kStates; ++i) NV_Ith_S(atol_, i) = opt.atol * sc[i];
+    for (int i = 0; i < n_; ++i) NV_Ith_S(atol_, i) = opt.atol * sc[i];
     mem_ = CVodeCreate(CV_BDF, ctx_);
     if (!mem_) throw std::runtime_error("CVodeCreate failed");
     check(CVodeInit(mem_, rhs, 0.0, y_), "CVodeInit");
     check(CVodeSetErrHandlerFn(mem_, silent, nullptr), "CVodeSetErrHandlerFn");
     check(CVodeSVtolerances(mem_, opt.rtol, atol_), "CVodeSVtolerances");
-    A_ = SUNDenseMatrix(kStates, kStates, ctx_);
+    A_ = SUNDenseMatrix(n_, n_, ctx_);
     ls_ = SUNLinSol_Dense(y_, A_, ctx_);
     check(CVodeSetLinearSolver(mem_, ls_, A_), "CVodeSetLinearSolver");
     check(CVodeSetJacFn(mem_, jac), "CVodeSetJacFn");
@@ -328,7 +343,7 @@ class Cvode final : public Integrator {
       State phi0 = y;
       InputVector u0 = plant.input(t, h);
       if (!restart) {
-        phi0 -= Eigen::Map<const State>(N_VGetArrayPointer(y_));  // phi(t) = y - w(t): continuous
+        phi0 -= load(N_VGetArrayPointer(y_), n_);  // phi(t) = y - w(t): continuous
         // Only the held V may jump here; the force and base inputs keep their anchor values, so
         // B (u(t) - u0) in w' stays continuous (a base vibration or force ramp is carried by w).
         const double v = u0[piezo::plant::kInV];
@@ -341,16 +356,14 @@ class Cvode final : public Integrator {
     data_.mode = mode;
     data_.linear = linear;
     if (restart) {
-      Eigen::Map<State> w(N_VGetArrayPointer(y_));
-      if (anchored) w.setZero();
-      else w = y;
+      store(anchored ? State::Zero() : y, N_VGetArrayPointer(y_), n_);
       reinit(t, y_);
       // Start with the configured step, else the step the last interval ended with: saves the
       // ramp-up after each restart.
       const double h0 = init_step_ > 0.0 ? init_step_ : h_last_;
       if (h0 > 0.0) check(CVodeSetInitStep(mem_, std::min(h0, t_stop - t)), "CVodeSetInitStep");
     } else {
-      mark(t, Eigen::Map<const State>(N_VGetArrayPointer(y_)));  // the held input may have changed
+      mark(t, load(N_VGetArrayPointer(y_), n_));  // the held input may have changed
     }
     t_stop_ = t_stop;
     check(CVodeSetStopTime(mem_, t_stop), "CVodeSetStopTime");
@@ -376,7 +389,7 @@ class Cvode final : public Integrator {
         break;
       }
       if (t_out == tn_) {
-        y = Eigen::Map<const State>(N_VGetArrayPointer(y_));
+        y = load(N_VGetArrayPointer(y_), n_);
         break;
       }
       if (t_out < tn_) {
@@ -429,7 +442,7 @@ class Cvode final : public Integrator {
     started_ = true;
     tn_ = t;
     pending_ = false;
-    mark(t, Eigen::Map<const State>(N_VGetArrayPointer(w)));
+    mark(t, load(N_VGetArrayPointer(w), n_));
   }
   /// Root functions at t for CVODE's state w.
   std::array<double, 2> root_values(double t, const State& w) const {
@@ -455,7 +468,7 @@ class Cvode final : public Integrator {
     if (flag == CV_ROOT_RETURN) {
       CVodeGetRootInfo(mem_, root_info_);
       root_t_ = tret;
-      root_w_ = Eigen::Map<const State>(N_VGetArrayPointer(y_));
+      root_w_ = load(N_VGetArrayPointer(y_), n_);
       pending_ = true;
       return;
     }
@@ -467,13 +480,13 @@ class Cvode final : public Integrator {
     if (roots_) {
       chk_t_ = t_start;
       chk_g_ = end_g_;
-      end_g_ = root_values(tn_, Eigen::Map<const State>(N_VGetArrayPointer(y_)));
+      end_g_ = root_values(tn_, load(N_VGetArrayPointer(y_), n_));
     }
   }
   /// w at t inside the last step, from CVODE's interpolant (into w_out_).
   void interpolate(double t) {
     check(CVodeGetDky(mem_, t, 0, tmp_), "CVodeGetDky");
-    w_out_ = Eigen::Map<const State>(N_VGetArrayPointer(tmp_));
+    w_out_ = load(N_VGetArrayPointer(tmp_), n_);
   }
   /// Interpolates w at the output time t_out inside the last step and checks the root functions
   /// there against the last check. On a sign change the corner is located by bisection on the
@@ -494,7 +507,7 @@ class Cvode final : public Integrator {
     while (hi - lo > tol) {
       const double mid = 0.5 * (lo + hi);
       check(CVodeGetDky(mem_, mid, 0, tmp_), "CVodeGetDky");
-      const State w = Eigen::Map<const State>(N_VGetArrayPointer(tmp_));
+      const State w = load(N_VGetArrayPointer(tmp_), n_);
       const std::array<double, 2> gm = root_values(mid, w);
       if (crossed(chk_g_[0], gm[0]) || crossed(chk_g_[1], gm[1])) {
         hi = mid;
@@ -527,7 +540,7 @@ class Cvode final : public Integrator {
     State yp = y;
     data_.plant->project(t, yp, data_.held, from, m);
     root_w_ += yp - y;
-    Eigen::Map<State>(N_VGetArrayPointer(y_)) = root_w_;
+    store(root_w_, N_VGetArrayPointer(y_), n_);
     reinit(t, y_);
     if (t_stop_ > t) {
       if (h_last_ > 0.0) check(CVodeSetInitStep(mem_, std::min(h_last_, t_stop_ - t)), "CVodeSetInitStep");
@@ -549,6 +562,7 @@ class Cvode final : public Integrator {
   State w_out_ = State::Zero();            ///< w at the last output inside a step
   long max_steps_ = 0;                     ///< most steps per output (SimOptions::max_steps)
   bool roots_ = false;                     ///< the limits are root functions
+  int n_ = kStates;                        ///< length of CVODE's vectors (see load)
   double chk_t_ = 0.0;                     ///< last root check, its values and those at tn_
   std::array<double, 2> chk_g_{}, end_g_{};
   double tn_ = 0.0;                        ///< how far CVODE has integrated (its y_ is there)
