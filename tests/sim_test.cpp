@@ -561,4 +561,18 @@ TEST(Sim, OutputInductanceHeldAtTheSinkLimitMatchesTheFixedStepReference) {
   ASSERT_EQ(au.trace.size(), cv.trace.size());
   EXPECT_GE(au.stats.handovers, 1);
   EXPECT_LT(max_sample_diff(au.trace, cv.trace, 1), 1e-6 * stroke);
+  // The source limit: the ch. 5 case-2 open loop charged in 20 us draws the 40 A for 26 rows.
+  const std::vector<std::string> fast = with(zout, {"reference.t_tail=20us", "reference.t_lead=20us", "simulation.t_end=3ms",
+                                                    "chain.adc.bits=0", "chain.dac.bits=0"});
+  const auto src_cf = load_config(cfg("dissertation/ch5-case2-open.json"), fast);
+  const auto src = run_config(src_cf);
+  const auto src_rk = run_config(load_config(cfg("dissertation/ch5-case2-open.json"),
+                                             with(fast, {"simulation.integrator=rk4", "simulation.max_step=5ns"})));
+  ASSERT_EQ(src.status, piezo::sim::Status::ok) << src.message;
+  ASSERT_EQ(src.trace.size(), src_rk.trace.size());
+  long at_source = 0;
+  for (double i : src.trace.i_amp) at_source += i == 40.0 ? 1 : 0;
+  EXPECT_EQ(at_source, 26);
+  EXPECT_EQ(src.stats.current_limited, 26);
+  EXPECT_LT(max_sample_diff(src.trace, src_rk.trace, 1), 1e-4 * src_cf.scenario.actuator.stroke);  // measured 2.0e-11 m
 }
