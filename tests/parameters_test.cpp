@@ -183,6 +183,21 @@ TEST(ConfigWriter, DriftedScenarioWritesItsMapAsANumber) {
   EXPECT_NEAR(back.scenario.chain.x_max, 45e-6, 1e-12);
 }
 
+TEST(ConfigWriter, AmplifierOutputImpedanceRoundTrips) {
+  // chain.amplifier.r_out / l_out through the parameter layer, the writer and the loader.
+  Config c = load_config(kDefault);
+  config::set_text(c, "chain.amplifier.r_out", "5.3mOhm");
+  config::set_text(c, "chain.amplifier.l_out", "0.95uH");
+  EXPECT_DOUBLE_EQ(c.scenario.chain.amp.r_out, 5.3e-3);
+  EXPECT_DOUBLE_EQ(c.scenario.chain.amp.l_out, 0.95e-6);
+  const std::string p = (std::filesystem::path(::testing::TempDir()) / "zout.json").string();
+  piezo::io::write_config(p, c);
+  const Config back = load_config(p);
+  EXPECT_TRUE(back.same_as(c));
+  EXPECT_EQ(back.scenario.chain.amp.l_out, c.scenario.chain.amp.l_out);
+  EXPECT_THROW(config::set_text(c, "chain.amplifier.l_out", "-1uH"), std::invalid_argument);  // schema bounds
+}
+
 TEST(Scenario, ProblemsListsEveryProblemWithoutThrowing) {
   Config c = load_config(kDefault);
   EXPECT_TRUE(c.problems().empty());
