@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <fstream>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -471,4 +472,107 @@ TEST(Sim, CurrentChoppingAtAHighSinkSlew) {
   }
   EXPECT_GT(on, 10);
   EXPECT_NEAR(*std::min_element(slow.trace.i_amp.begin(), slow.trace.i_amp.end()), -25.0, 1e-9);
+}
+
+TEST(Sim, ZeroOutputImpedanceLeavesTheCase2NotchRunUnchanged) {
+  // r_out = l_out = 0 (explicit) is the run without the keys, row for row.
+  const auto a = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
+  const auto b = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
+                                        {"chain.amplifier.r_out=0", "chain.amplifier.l_out=0"}));
+  ASSERT_EQ(a.status, piezo::sim::Status::ok) << a.message;
+  ASSERT_EQ(a.trace.size(), b.trace.size());
+  EXPECT_EQ(a.stats.current_limited, 0);
+  for (size_t i = 0; i < a.trace.size(); ++i) {
+    ASSERT_EQ(a.trace.x[i], b.trace.x[i]) << i;
+    ASSERT_EQ(a.trace.i[i], b.trace.i[i]) << i;
+  }
+  EXPECT_EQ(a.metrics.at(1).t_sw, b.metrics.at(1).t_sw);
+}
+
+TEST(Sim, AmplifierOutputImpedanceBarelyMovesTheCase2Switching) {
+  // Ch. 7.1: 5.3 mOhm + 0.95 uH. L/R ~ 0.95 us is far below the 20 us sample and the 300 kHz
+  // stage's 0.53 us sits next to it; r_out adds 0.5 % to R_damp = 1 Ohm. The switching time moves
+  // by well under 1 % (measured below); CVODE agrees with the exact path to 1e-6 of the stroke.
+  const std::vector<std::string> zout = {"chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+  const auto base = run_config(load_config(cfg("dissertation/ch5-case2-notch.json")));
+  const auto z = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"), zout));
+  ASSERT_EQ(z.status, piezo::sim::Status::ok) << z.message;
+  const double t0 = base.metrics.at(1).t_sw, t1 = z.metrics.at(1).t_sw;
+  RecordProperty("t_sw_base_us", std::to_string(t0 * 1e6));
+  RecordProperty("t_sw_zout_us", std::to_string(t1 * 1e6));
+  EXPECT_LT(std::fabs(t1 - t0), 0.01 * t0);
+  // Measured: 305.38 us -> 305.05 us (-0.33 us, -0.11 %). The run is deterministic (CVODE = exact
+  // path to ~1e-12 of the stroke, below); +-0.1 us, a third of the shift, leaves room for rounding
+  // in other builds and still fails if the impedance dropped out of the loop.
+  EXPECT_NEAR(t1 - t0, -0.33e-6, 0.1e-6);
+  // Exact path vs CVODE with the inductor state, linear loop (ideal converters).
+  const std::vector<std::string> lin = with(zout, {"chain.adc.bits=0", "chain.dac.bits=0"});
+  const auto cv_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), lin);
+  const auto ex_cf = load_config(cfg("dissertation/ch5-case2-notch.json"), with(lin, {"simulation.integrator=exact"}));
+  const auto cv = run_config(cv_cf), ex = run_config(ex_cf);
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(ex.status, piezo::sim::Status::ok) << ex.message;
+  ASSERT_EQ(cv.trace.size(), ex.trace.size());
+  EXPECT_LT(max_sample_diff(cv.trace, ex.trace, 1), 1e-6 * cv_cf.scenario.actuator.stroke);
+  // And on the quantised loop (the run above) against the exact path.
+  const auto zx = run_config(load_config(cfg("dissertation/ch5-case2-notch.json"),
+                                         with(zout, {"simulation.integrator=exact"})));
+  ASSERT_EQ(zx.status, piezo::sim::Status::ok) << zx.message;
+  ASSERT_EQ(z.trace.size(), zx.trace.size());
+  EXPECT_LT(max_sample_diff(z.trace, zx.trace, 1), 1e-6 * cv_cf.scenario.actuator.stroke);
+  std::printf("t_sw %.6g us -> %.6g us with the output impedance (%.3g %%); cvode-exact %.3g / %.3g of the stroke\n",
+              t0 * 1e6, t1 * 1e6, 100 * (t1 - t0) / t0,
+              max_sample_diff(cv.trace, ex.trace, 1) / cv_cf.scenario.actuator.stroke,
+              max_sample_diff(z.trace, zx.trace, 1) / cv_cf.scenario.actuator.stroke);
+}
+
+TEST(Sim, OutputInductanceHeldAtTheSinkLimitMatchesTheFixedStepReference) {
+  // Ch. 7.3.1 with the 7224's output impedance: after the release the 25 A sink limit holds the
+  // inductor current (I' = 0, I = -25 A) and the amplifier leaves the limit where the loop
+  // voltage V_amp - R I_lim - Vc turns back (root functions, CVODE restarts at the corners). Against
+  // the 5 ns RK4 reference (the mode from the state inside its right-hand side) to 1e-4 of the
+  // stroke, as without the impedance; the same 478 limited rows; the exact path refuses at the
+  // limit and auto hands over and agrees with CVODE.
+  const std::vector<std::string> zout = {"chain.amplifier.r_out=5.3mOhm", "chain.amplifier.l_out=0.95uH"};
+  const auto cv_cf = load_config(cfg("dissertation/ch7-branch-off.json"), zout);
+  const auto rk_cf = load_config(cfg("dissertation/ch7-branch-off.json"),
+                                 with(zout, {"simulation.integrator=rk4", "simulation.max_step=5ns"}));
+  const auto cv = run_config(cv_cf), rk = run_config(rk_cf);
+  const auto base = run_config(load_config(cfg("dissertation/ch7-branch-off.json")));
+  ASSERT_EQ(cv.status, piezo::sim::Status::ok) << cv.message;
+  ASSERT_EQ(rk.status, piezo::sim::Status::ok) << rk.message;
+  ASSERT_EQ(cv.trace.size(), rk.trace.size());
+  const double stroke = cv_cf.scenario.actuator.stroke;
+  EXPECT_GE(cv.stats.integrator.limit_corners, 2);
+  EXPECT_EQ(cv.stats.current_limited, base.stats.current_limited);
+  EXPECT_EQ(cv.stats.current_limited, 478);
+  EXPECT_LT(max_sample_diff(cv.trace, rk.trace, 1), 1e-4 * stroke);
+  double dvc = 0.0;
+  for (size_t i = 0; i < cv.trace.size(); ++i) {
+    dvc = std::max(dvc, std::fabs(cv.trace.vc[i] - rk.trace.vc[i]));
+    if (cv.trace.i_amp[i] < -24.999) EXPECT_EQ(cv.trace.i_amp[i], -25.0) << i;  // held on the limit
+  }
+  EXPECT_LT(dvc, 1e-5 * 150.0);  // measured 2.4e-4 V (4.5e-4 V without the impedance)
+  EXPECT_LT(std::fabs(cv.metrics.at(1).t_sw - base.metrics.at(1).t_sw), 0.01 * base.metrics.at(1).t_sw);
+  const auto ex = run_config(load_config(cfg("dissertation/ch7-branch-off.json"), with(zout, {"simulation.integrator=exact"})));
+  EXPECT_EQ(ex.status, piezo::sim::Status::refused);
+  const auto au = run_config(load_config(cfg("dissertation/ch7-branch-off.json"), with(zout, {"simulation.integrator=auto"})));
+  ASSERT_EQ(au.status, piezo::sim::Status::ok) << au.message;
+  ASSERT_EQ(au.trace.size(), cv.trace.size());
+  EXPECT_GE(au.stats.handovers, 1);
+  EXPECT_LT(max_sample_diff(au.trace, cv.trace, 1), 1e-6 * stroke);
+  // The source limit: the ch. 5 case-2 open loop charged in 20 us draws the 40 A for 26 rows.
+  const std::vector<std::string> fast = with(zout, {"reference.t_tail=20us", "reference.t_lead=20us", "simulation.t_end=3ms",
+                                                    "chain.adc.bits=0", "chain.dac.bits=0"});
+  const auto src_cf = load_config(cfg("dissertation/ch5-case2-open.json"), fast);
+  const auto src = run_config(src_cf);
+  const auto src_rk = run_config(load_config(cfg("dissertation/ch5-case2-open.json"),
+                                             with(fast, {"simulation.integrator=rk4", "simulation.max_step=5ns"})));
+  ASSERT_EQ(src.status, piezo::sim::Status::ok) << src.message;
+  ASSERT_EQ(src.trace.size(), src_rk.trace.size());
+  long at_source = 0;
+  for (double i : src.trace.i_amp) at_source += i == 40.0 ? 1 : 0;
+  EXPECT_EQ(at_source, 26);
+  EXPECT_EQ(src.stats.current_limited, 26);
+  EXPECT_LT(max_sample_diff(src.trace, src_rk.trace, 1), 1e-4 * src_cf.scenario.actuator.stroke);  // measured 2.0e-11 m
 }
