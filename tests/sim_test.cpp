@@ -550,7 +550,9 @@ TEST(Sim, OutputInductanceHeldAtTheSinkLimitMatchesTheFixedStepReference) {
   double dvc = 0.0;
   for (size_t i = 0; i < cv.trace.size(); ++i) {
     dvc = std::max(dvc, std::fabs(cv.trace.vc[i] - rk.trace.vc[i]));
-    if (cv.trace.i_amp[i] < -24.999) EXPECT_EQ(cv.trace.i_amp[i], -25.0) << i;  // held on the limit
+    if (cv.trace.i_amp[i] < -24.999) {
+      EXPECT_EQ(cv.trace.i_amp[i], -25.0) << i;  // held on the limit
+    }
   }
   EXPECT_LT(dvc, 1e-5 * 150.0);  // measured 2.4e-4 V (4.5e-4 V without the impedance)
   EXPECT_LT(std::fabs(cv.metrics.at(1).t_sw - base.metrics.at(1).t_sw), 0.01 * base.metrics.at(1).t_sw);
