@@ -73,8 +73,8 @@ TEST(Plant, JacobianIsTheFiniteDifferenceOfTheRightHandSide) {
   h.v = 100.0;
   const piezo::sim::State scale = plant.scale();
   piezo::sim::State lin, sink;
-  lin << 80.0, 75.0, 0.01, 20e-6, 0.1, 0.03;
-  sink << 0.0, 60.0, -0.2, 20e-6, 0.1, 0.03;  // (0 - 60)/1 Ohm = -60 A, beyond the 25 A sink limit
+  lin << 80.0, 75.0, 0.01, 20e-6, 0.1, 0.03, 0.0;  // (the loop current state is inactive without l_out)
+  sink << 0.0, 60.0, -0.2, 20e-6, 0.1, 0.03, 0.0;  // (0 - 60)/1 Ohm = -60 A, beyond the 25 A sink limit
   ASSERT_FALSE(plant.current_limited(0.0, lin, h));
   ASSERT_TRUE(plant.current_limited(0.0, sink, h));
   for (const auto& y : {lin, sink}) {
@@ -170,7 +170,7 @@ TEST(Plant, JacobianWithEnvelopeAndBranchIsTheFiniteDifference) {
   const piezo::sim::Plant plant(sc_cf.scenario);
   const piezo::sim::State scale = plant.scale();
   piezo::sim::State sink;
-  sink << 60.0, 120.0, -0.2, 20e-6, 0.1, 0.03;  // raw (60 - 120)/1 Ohm = -60 A; limit at 60 V: -16 A
+  sink << 60.0, 120.0, -0.2, 20e-6, 0.1, 0.03, 0.0;  // raw (60 - 120)/1 Ohm = -60 A; limit at 60 V: -16 A
   for (double g : {0.0, 0.5}) {
     piezo::sim::Held h;
     h.v = 0.0;
