@@ -26,13 +26,19 @@ double error_vs_exact(const piezo::Config& cf, const piezo::sim::SimResult& r) {
   return e / cf.scenario.actuator.stroke;
 }
 
-void run(benchmark::State& state, const std::vector<std::string>& sets) {
-  const auto sc = piezo::io::load_config(kConfig, sets);
-  piezo::sim::SimResult r;  // reused across iterations, as tune/sweep loops do
+// Times simulate() on the config; the result is reused across iterations, as tune/sweep loops do.
+piezo::sim::SimResult time_runs(benchmark::State& state, const piezo::Config& sc) {
+  piezo::sim::SimResult r;
   for (auto _ : state) {
     piezo::sim::simulate(sc.scenario, sc.sim, r);
     benchmark::DoNotOptimize(r.metrics.data());
   }
+  return r;
+}
+
+void run(benchmark::State& state, const std::vector<std::string>& sets) {
+  const auto sc = piezo::io::load_config(kConfig, sets);
+  const auto r = time_runs(state, sc);
   const auto& is = r.stats.integrator;
   state.counters["steps"] = static_cast<double>(is.steps);
   state.counters["restarts"] = static_cast<double>(is.restarts);
@@ -67,11 +73,7 @@ void Case2NotchComputationDelayExact(benchmark::State& s) {
 // active after the release (two corners), and a 1 Ohm discharge branch closing 15 us after it.
 void ch7(benchmark::State& state, const std::string& name) {
   const auto sc = piezo::io::load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/" + name);
-  piezo::sim::SimResult r;
-  for (auto _ : state) {
-    piezo::sim::simulate(sc.scenario, sc.sim, r);
-    benchmark::DoNotOptimize(r.metrics.data());
-  }
+  const auto r = time_runs(state, sc);
   const auto& is = r.stats.integrator;
   state.counters["steps"] = static_cast<double>(is.steps);
   state.counters["restarts"] = static_cast<double>(is.restarts);

@@ -27,76 +27,71 @@ struct RunArgs {
   bool plot = false;
 };
 
-// A multi-stack scenario (ch. 7.4): the stress-wave model instead of the digital loop.
-int run_stacks(const RunArgs& a, const Config& cfg) {
-  const Scenario& sc = cfg.scenario;
+/// The one shape of a run for both models: the outputs are checked (temporaries created) before
+/// the simulation, trace.csv and metrics.json are committed together, then the table or JSON,
+/// the plots, and exit 2 when the run stopped early.
+template <class Simulate, class WriteTrace, class Table, class Plot, class Ok>
+int run_and_write(const RunArgs& a, const Config& cfg, Simulate simulate, WriteTrace write_trace, Table table, Plot plot,
+                  Ok ok) {
   const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
   const std::string metrics = (std::filesystem::path(a.out) / "metrics.json").string();
   io::OutputSet outputs(a.out);
   outputs.add(trace);
   outputs.add(metrics);
-  stacks::StackResult r;
+  decltype(simulate()) r;
   try {
-    r = stacks::simulate(*sc.stacks, io::stack_options(cfg));
+    r = simulate();
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
   }
   const auto j = io::to_json(r, cfg);
-  io::write_stack_trace_csv(outputs.staging(trace), r.trace);
+  write_trace(outputs.staging(trace), r);
   io::write_atomically(outputs.staging(metrics), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
   outputs.commit();
   if (a.json) std::fputs((j.dump() + "\n").c_str(), stdout);
-  else std::fputs((io::stack_table(r, sc) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
+  else std::fputs((table(r) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
   if (a.plot) {
-    const std::string png = (std::filesystem::path(a.out) / "stacks.png").string();
-    io::plot_stacks(trace, png, sc.name, sc.stacks->count);
-    if (!a.json) std::printf("wrote %s\n", png.c_str());
+    const std::string drawn = plot(trace, r);
+    if (!a.json) std::printf("wrote %s\n", drawn.c_str());
   }
-  if (!r.ok) {
+  if (!ok(r)) {
     std::fprintf(stderr, "piezo-sim: %s: %s\n", a.config.c_str(), r.message.c_str());
     return 2;
   }
   return 0;
 }
 
+std::string in_out(const RunArgs& a, const char* file) { return (std::filesystem::path(a.out) / file).string(); }
+
 int run(const RunArgs& a) {
   try {
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
     const Scenario& sc = cfg.scenario;
-    if (sc.stacks) return run_stacks(a, cfg);
-    // The output folder is checked (and the temporaries created) before the simulation starts.
-    const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
-    const std::string metrics = (std::filesystem::path(a.out) / "metrics.json").string();
-    io::OutputSet outputs(a.out);
-    outputs.add(trace);
-    outputs.add(metrics);
-    sim::SimResult r;
-    try {
-      r = sim::simulate(sc, cfg.sim);
-    } catch (const std::exception& e) {
-      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
-    }
-    const auto j = io::to_json(r, cfg);
-    io::write_trace_csv(outputs.staging(trace), r.trace);
-    io::write_atomically(outputs.staging(metrics), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
-    outputs.commit();
-    if (a.json) std::fputs((j.dump() + "\n").c_str(), stdout);
-    else std::fputs((io::metrics_table(r, sc) + fmt::format("wrote {}/trace.csv, {}/metrics.json\n", a.out, a.out)).c_str(), stdout);
-    if (a.plot) {
-      const std::string png = (std::filesystem::path(a.out) / "travel.png").string();
-      const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
-      const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
-      io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
-      const std::string vi = (std::filesystem::path(a.out) / "vi.png").string();
-      io::plot_vi(trace, vi, sc.name, sc.chain.amp, std::max(0.0, z0));
-      if (!a.json) std::printf("wrote %s, %s\n", png.c_str(), vi.c_str());
-    }
-    if (r.status != sim::Status::ok) {
-      std::fprintf(stderr, "piezo-sim: %s: %s\n", a.config.c_str(), r.message.c_str());
-      return 2;
-    }
-    return 0;
+    if (sc.stacks)  // a multi-stack scenario (ch. 7.4): the stress-wave model instead of the digital loop
+      return run_and_write(
+          a, cfg, [&] { return stacks::simulate(*sc.stacks, io::stack_options(cfg)); },
+          [](const std::string& f, const stacks::StackResult& r) { io::write_stack_trace_csv(f, r.trace); },
+          [&](const stacks::StackResult& r) { return io::stack_table(r, sc); },
+          [&](const std::string& trace, const stacks::StackResult&) {
+            const std::string png = in_out(a, "stacks.png");
+            io::plot_stacks(trace, png, sc.name, sc.stacks->count);
+            return png;
+          },
+          [](const stacks::StackResult& r) { return r.ok; });
+    return run_and_write(
+        a, cfg, [&] { return sim::simulate(sc, cfg.sim); },
+        [](const std::string& f, const sim::SimResult& r) { io::write_trace_csv(f, r.trace); },
+        [&](const sim::SimResult& r) { return io::metrics_table(r, sc); },
+        [&](const std::string& trace, const sim::SimResult& r) {
+          const std::string png = in_out(a, "travel.png"), vi = in_out(a, "vi.png");
+          const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
+          const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
+          io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
+          io::plot_vi(trace, vi, sc.name, sc.chain.amp, std::max(0.0, z0));
+          return png + ", " + vi;
+        },
+        [](const sim::SimResult& r) { return r.status == sim::Status::ok; });
   } catch (const std::exception& e) {
     std::fprintf(stderr, "piezo-sim: %s\n", e.what());
     return 1;

@@ -1,4 +1,5 @@
 #include "io/config_loader.hpp"
+#include "io/stack_output.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -357,23 +358,18 @@ Config stacks_config(const json& d, Config cfg) {
   cfg.sim.t_end = 1e-3;
   cfg.sim.output_dt = 0.25e-6;
   if (d.contains("simulation")) {
-    const json& s = d["simulation"];
-    for (const char* key : {"integrator", "max_step", "max_order", "initial_step", "divergence_factor"})
-      if (s.contains(key)) throw ConfigError(std::string("simulation.") + key, "not used with 'stacks' (CVODE BDF, band or dense)");
+    const json& s = d["simulation"];  // the keys a stack run does not use are refused by Config::problems()
     cfg.sim.t_end = num(s, "t_end", cfg.sim.t_end);
     cfg.sim.output_dt = num(s, "output_dt", cfg.sim.output_dt);
     cfg.sim.rtol = num(s, "rtol", cfg.sim.rtol);
     cfg.sim.atol = num(s, "atol", cfg.sim.atol);
     cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);
   }
-  if (!(cfg.sim.output_dt <= cfg.sim.t_end))
-    throw ConfigError("simulation.output_dt", fmt::format("expected <= t_end ({})", units::format(cfg.sim.t_end, "s")));
-  if (cfg.sim.t_end / cfg.sim.output_dt > 2e7)
-    throw ConfigError("simulation.output_dt", fmt::format("{:.3g} output rows; at most 2e7", cfg.sim.t_end / cfg.sim.output_dt));
-  if (const auto p = a.problems(cfg.sim.t_end); !p.empty()) throw ConfigError("", p.front());
-  if (sc.stack_solver == stacks::LinearSolver::dense && a.states() > stacks::kMaxDenseStates)
-    throw ConfigError("stacks.linear_solver", fmt::format("dense needs {} x {} doubles; at most {} states (use sparse or band)",
-                                                          a.states(), a.states(), stacks::kMaxDenseStates));
+  try {  // the run's own checks (actuator, output grid, trace size, solver), before any work
+    stacks::validate(a, stack_options(cfg));
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("", e.what());
+  }
   return cfg;
 }
 }  // namespace

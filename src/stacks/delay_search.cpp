@@ -53,8 +53,7 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
   DelaySearchResult res;
   res.transit_time = a.transit_time();
   res.grid.resize(static_cast<std::size_t>(opt.steps));
-  const int threads = opt.threads > 0 ? opt.threads : 0;
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads > 0 ? threads : omp_get_max_threads())
+#pragma omp parallel for schedule(dynamic, 1) num_threads(opt.threads > 0 ? opt.threads : omp_get_max_threads())
   for (int i = 0; i < opt.steps; ++i) {
     const double d = opt.d_min + (opt.d_max - opt.d_min) * i / (opt.steps - 1);
     res.grid[static_cast<std::size_t>(i)] = evaluate(a, sim, d);

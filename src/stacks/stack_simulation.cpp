@@ -327,8 +327,8 @@ void validate(const StackActuator& a, const StackSimOptions& opt) {
     throw std::invalid_argument(fmt::format("simulation.output_dt: the trace would take {:.0f} MiB ({} stacks, {:.3g} rows); at most {:.0f} MiB",
                                             bytes / 1048576, a.count, opt.t_end / opt.output_dt, kMaxTraceBytes / 1048576));
   if (opt.solver == LinearSolver::dense && a.states() > kMaxDenseStates)
-    throw std::invalid_argument(fmt::format("simulation.linear_solver: dense needs {}^2 doubles for {} states; at most {} "
-                                            "states (use sparse or band)", a.states(), a.states(), kMaxDenseStates));
+    throw std::invalid_argument(fmt::format("stacks.linear_solver: dense needs {} x {} doubles; at most {} states (use sparse or band)",
+                                            a.states(), a.states(), kMaxDenseStates));
 }
 
 namespace {
