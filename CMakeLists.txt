@@ -13,6 +13,7 @@ option(PIEZO_BUILD_TESTS "Build the unit tests" ON)
 option(PIEZO_BUILD_BENCH "Build the benchmarks" ON)
 option(PIEZO_BUILD_APPS "Build the command-line tools" ON)
 option(PIEZO_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
+option(PIEZO_FAST_BUILD "Unity build and precompiled headers: fewer, larger translation units (what CI builds)" OFF)
 set(PIEZO_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined (errors are fatal)")
 
 if(PIEZO_SANITIZE)
@@ -35,6 +36,13 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(OpenMP REQUIRED)  # GCC's libgomp: batch runs over variants
+
+if(PIEZO_FAST_BUILD)
+  # Most of a translation unit's time is Eigen, nlohmann-json, fmt, CLI11 and gtest: parse them
+  # once per target (precompiled header) and compile the library in a few large units.
+  set(PIEZO_PCH_HEADERS <Eigen/Dense> <nlohmann/json.hpp> <fmt/format.h> <algorithm> <cmath> <functional>
+      <map> <memory> <optional> <string> <string_view> <vector>)
+endif()
 
 include(GNUInstallDirs)
 add_subdirectory(src)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Configures and builds piezo-fms (Release) into ./build. Usage: scripts/build.sh [extra cmake args]
+# Configures and builds piezo-fms (Release, precompiled headers) into ./build.
+# Usage: scripts/build.sh [extra cmake args]   (-DPIEZO_FAST_BUILD=OFF for the plain build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release "$@" >/dev/null
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DPIEZO_FAST_BUILD=ON "$@" >/dev/null
 cmake --build build -j "$(nproc)"

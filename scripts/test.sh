@@ -1,28 +1,50 @@
 #!/usr/bin/env bash
-# The whole check, as CI runs it: set-up, Release build + tests, the same tests under
-# AddressSanitizer + UndefinedBehaviorSanitizer (own build dir, nothing shared with Release),
-# then every fuzz target for a bounded time.
-# Usage: scripts/test.sh   (PIEZO_FUZZ_SECONDS: seconds per fuzz target, default 20: 5 targets gave 2.4e6 executions in 30 s each on the shared 2-core machine, so 20 s keeps well above 1e6)
+# The whole check, as CI runs it, each suite timed:
+#   1. set-up (scripts/setup.sh --fuzz);
+#   2. Release build (gcc) + every test;
+#   3. one clang-14 build with AddressSanitizer + UndefinedBehaviorSanitizer (and libFuzzer's
+#      coverage instrumentation) for the tests, the tools and the fuzz targets: every test but
+#      those labelled slow, then every fuzz target for a bounded time.
+# Both builds use -DPIEZO_FAST_BUILD=ON (precompiled headers), the sanitizer build -O1 with line
+# tables only. Usage: scripts/test.sh
+#   PIEZO_FUZZ_SECONDS  seconds per fuzz target (default 10; two targets run at a time: eight
+#                       targets gave 2.9e6 executions in all at 10 s each on 2 cores, the aim being ≥ 1e6)
+#   PIEZO_JOBS          parallel jobs (default: the number of cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=${PIEZO_JOBS:-$(nproc)}
-step() { echo "== $* ($(date -u +%H:%M:%S))"; }
+t0=$(date +%s); last=$t0; split=()
+step() {
+  local now; now=$(date +%s)
+  [ -n "${current:-}" ] && split+=("$(printf '%-32s %4d s' "$current" $((now - last)))")
+  current=$*; last=$now
+  echo "== $* ($(date -u +%H:%M:%S))"
+}
+report() {
+  local rc=$?
+  step "$([ $rc -eq 0 ] && echo done || echo "FAILED (exit $rc)")"
+  echo "== time per step:"; printf '   %s\n' "${split[@]}"
+  echo "   total                            $(( $(date +%s) - t0 )) s"
+}
+trap report EXIT
 
 step setup
 scripts/setup.sh --fuzz
 
-step "Release build + tests"
+step "Release build"
 scripts/build.sh
+step "Release tests"
 ctest --test-dir build --output-on-failure -j "$jobs"
 
-step "ASan + UBSan build + tests (build-asan)"
-cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
-  -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1" -DPIEZO_SANITIZE=address,undefined \
-  -DPIEZO_BUILD_BENCH=OFF >/dev/null
-cmake --build build-asan -j "$jobs"
+step "ASan + UBSan build (clang-14)"
+san_flags="-O1 -gline-tables-only"
+cmake -S . -B build-san -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$san_flags" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$san_flags" \
+  -DPIEZO_SANITIZE=address,undefined -DPIEZO_BUILD_FUZZ=ON -DPIEZO_BUILD_BENCH=OFF -DPIEZO_FAST_BUILD=ON >/dev/null
+cmake --build build-san -j "$jobs"
+step "ASan + UBSan tests"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-  ctest --test-dir build-asan --output-on-failure -j "$jobs" -LE slow
+  ctest --test-dir build-san --output-on-failure -j "$jobs" -LE slow
 
-step "fuzzing"
-scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-20}"
-step done
+step fuzzing
+PIEZO_FUZZ_BUILD_DIR=build-san scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-10}"

@@ -100,6 +100,9 @@ add_library(piezo
 target_include_directories(piezo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/piezo>)
 target_include_directories(piezo PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
+if(PIEZO_FAST_BUILD)
+  target_precompile_headers(piezo PRIVATE ${PIEZO_PCH_HEADERS})
+endif()
 find_package(OpenMP REQUIRED)
 target_link_libraries(piezo PUBLIC
   Eigen3::Eigen NLopt::nlopt nlohmann_json::nlohmann_json fmt::fmt

@@ -13,7 +13,7 @@ namespace piezo::io {
 namespace {
 bool needs_quotes(std::string_view s) { return s.find_first_of(",\"\r\n") != std::string_view::npos; }
 
-std::string quoted(std::string_view s) {
+std::string quote_field(std::string_view s) {
   if (!needs_quotes(s)) return std::string(s);
   std::string q = "\"";
   for (char c : s) {
@@ -35,7 +35,7 @@ std::string format_cell(const CsvCell& c) {
   if (const auto* d = std::get_if<double>(&c)) return format_number(*d);
   if (const auto* i = std::get_if<std::int64_t>(&c)) return fmt::format("{}", *i);
   if (const auto* u = std::get_if<std::uint64_t>(&c)) return fmt::format("{}", *u);
-  return quoted(std::get<std::string>(c));
+  return quote_field(std::get<std::string>(c));
 }
 
 CsvTable::CsvTable(std::vector<std::string> columns) : columns_(std::move(columns)) {
