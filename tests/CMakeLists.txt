@@ -26,9 +26,11 @@ add_test(NAME tune_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tune_cli.sh $<TA
 add_test(NAME code_in_loop_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/code_in_loop_cli.sh $<TARGET_FILE:piezo-tune> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR})
 add_test(NAME cli_hardening23 COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_hardening23.sh $<TARGET_FILE:piezo-sim> $<TARGET_FILE:piezo-sweep> $<TARGET_FILE:piezo-fit> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune>)
 add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_parallel.sh $<TARGET_FILE:piezo-sweep> ${PROJECT_SOURCE_DIR})
-# The library's folders form a layered graph (docs/architecture.md): no folder includes back.
+# The library's folders form the layers of docs/architecture.md: no folder includes a higher layer, no cycle.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
-add_test(NAME include_cycles COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py ${PROJECT_SOURCE_DIR})
+add_test(NAME include_layers COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py ${PROJECT_SOURCE_DIR})
+# ... and it refuses a leaf folder that includes a top one, a cycle within a layer, an unlisted folder.
+add_test(NAME include_layers_mutation COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/include_layers_mutation.sh ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
 # Install into a scratch prefix and build a consumer with find_package(piezo).
 set(_consumer_flags "")
 if(PIEZO_SANITIZE)
