@@ -4,7 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include "io/config_loader.hpp"
-#include "io/stack_output.hpp"
+#include "config/stack_options.hpp"
 #include "stacks/stack_simulation.hpp"
 
 namespace {
@@ -12,7 +12,7 @@ void run(benchmark::State& state, piezo::stacks::LinearSolver solver, int elemen
   const auto cfg = piezo::io::load_config(std::string(PIEZO_SOURCE_DIR) + "/configs/dissertation/ch7-stacks-sequential.json");
   auto a = *cfg.scenario.stacks;
   a.elements = elements;
-  auto opt = piezo::io::stack_options(cfg);
+  auto opt = piezo::config::stack_options(cfg);
   opt.solver = solver;
   piezo::stacks::StackResult r;
   for (auto _ : state) {

@@ -24,6 +24,7 @@ add_library(piezo
   version/version.cpp
   units/quantity.cpp
   model/actuator.cpp
+  model/stack_actuator.cpp
   chain/signal_chain.cpp
   control/design.cpp
   control/controller.cpp
@@ -59,6 +60,7 @@ add_library(piezo
   config/config.cpp
   config/parameters.cpp
   config/range.cpp
+  config/stack_options.cpp
   io/config_loader.cpp
   io/config_writer.cpp
   io/sweep_output.cpp
@@ -70,6 +72,8 @@ add_library(piezo
   identify/edge.cpp
   identify/measurement.cpp
   identify/identify.cpp
+  identify/request.cpp
+  identify/loading_curve.cpp
   tune/spec.cpp
   tune/options.cpp
   tune/initial_design.cpp
@@ -93,7 +97,6 @@ add_library(piezo
   io/metrics_json.cpp
   io/csv_rows.cpp
   batch/batch.cpp
-  stacks/stack_actuator.cpp
   stacks/stack_simulation.cpp
   stacks/delay_search.cpp
   ${SCHEMA_CPP})

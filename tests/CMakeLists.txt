@@ -2,7 +2,7 @@ include(GoogleTest)
 set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
   sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test identify_shared_test
-  batch_test io_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test)
+  batch_test io_test app_library_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
@@ -31,6 +31,8 @@ find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME include_layers COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py ${PROJECT_SOURCE_DIR})
 # ... and it refuses a leaf folder that includes a top one, a cycle within a layer, an unlisted folder.
 add_test(NAME include_layers_mutation COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/include_layers_mutation.sh ${PROJECT_SOURCE_DIR} ${Python3_EXECUTABLE})
+# Library messages name values; only the tools name their flags (apps/common/tool.hpp).
+add_test(NAME library_messages_name_values COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_flag_messages.py ${PROJECT_SOURCE_DIR})
 # Install into a scratch prefix and build a consumer with find_package(piezo).
 set(_consumer_flags "")
 if(PIEZO_SANITIZE)

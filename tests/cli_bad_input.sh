@@ -37,7 +37,8 @@ check wrong-unit "expected a capacitance" "$src/configs/default.json" --set actu
 check negative-mass "actuator.m: expected > 0" "$src/configs/default.json" --set actuator.m=-1
 check nan "actuator.b" "$src/configs/default.json" --set 'actuator.b="nan"'
 check out-of-range "chain.divider.ratio: expected <= 1" "$src/configs/default.json" --set chain.divider.ratio=3
-check bad-set "--set expects path=value" "$src/configs/default.json" --set actuator.m
+# The library names the value (an override of the config), not the flag that gave it.
+check bad-set "actuator.m: an override expects path=value" "$src/configs/default.json" --set actuator.m
 # Chapter 7 hardware (issue 12, item 8): one line naming the field, exit 1.
 check branch-negative-r "chain.branches[0].resistance: expected > 0 Ohm, got -1 Ohm" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].resistance=-1Ohm'
 check branch-late "chain.branches[0].delay: 5 ms is not within the simulation (t_end 2.5 ms)" "$src/configs/dissertation/ch7-branch-on.json" --set 'chain.branches[0].delay=5ms'
@@ -143,7 +144,7 @@ for seed in 1e30 2e30 18446744073709551616; do
 done
 check max-steps "simulation.max_steps: expected an integer in [10, 10000000], got 1e+300" "$C" --set simulation.max_steps=1e300
 check sample-rate "controller.sample_rate: expected <= 1 MHz, got 100 MHz" "$C" --set controller.sample_rate=1e8
-check set-overflow "actuator.load: --set value: number out of range" "$C" --set actuator.load=1e999
+check set-overflow "actuator.load: override value: number out of range" "$C" --set actuator.load=1e999
 { echo '{"actuator": {'; echo "  \"load\": 1$(head -c 999 /dev/zero | tr '\0' 0)"; echo '}}'; } >"$tmp/big.json"
 check json-overflow "big.json: invalid JSON: number out of range (overflows a double) at line 2, column 11 (key actuator.load)" "$tmp/big.json"
 check rlocus-range "analysis.root_locus.gain_max: expected <= 1e+09, got 1e+300" "$C" --set analysis.root_locus.gain_min=1e-300 --set analysis.root_locus.gain_max=1e300
@@ -152,7 +153,7 @@ check json-nul "nul.json: invalid JSON: NUL byte at line" "$tmp/nul.json"
 printf '{"actuator": {"m": 1, "m": 2}}' >"$tmp/dup.json"
 check json-duplicate "dup.json: invalid JSON: key actuator.m appears twice" "$tmp/dup.json"
 check json-nul-file-name "file name contains a NUL character" "$C" --set reference.type=pwl --set 'reference.file="x.csv\u0000.json"'
-check set-empty-key "actuator.m.: --set path has an empty key" "$C" --set actuator.m.=1
+check set-empty-key "actuator.m.: override path has an empty key" "$C" --set actuator.m.=1
 printf 't,x\n0,0\n1e-3,zz\n' >"$tmp/bad.csv"
 check pwl-row "default.json: reference.file: $tmp/bad.csv: row 3: expected two finite numbers" "$C" --set reference.type=pwl --set "reference.file=$tmp/bad.csv"
 printf '0,0\n1e-3,1\n' >"$tmp/force.csv"

@@ -91,7 +91,8 @@ check overflow "beyond any plausible displacement" "$tmp/huge.csv"
 check smoothing-too-long "longer than a tenth of the window" "$cap" --input-smoothing 1s
 check window-inverted "starts after it ends" "$cap" --window :-0.1ms
 
-check prior-and-fix "k is also given to --fix" "$cap" --fix k=90N/um --prior 'k=90N/um±5%'
+# The library says the value is fixed (it names values, not flags); the tool puts --prior in front.
+check prior-and-fix "--prior 'k=90N/um±5%': k is also fixed" "$cap" --fix k=90N/um --prior 'k=90N/um±5%'
 check prior-not-free "k is not free" "$cap" --free C,T,m,b --prior 'k=90N/um+-5%'
 check prior-syntax "--prior 'k=90N/um': expected NAME=VALUE" "$cap" --prior k=90N/um
 check prior-twice "has a prior already" "$cap" --prior 'k=90N/um+-5%' --prior 'k=88N/um+-5%'

@@ -19,6 +19,7 @@
 #include "identify/identify.hpp"
 #include "io/config_loader.hpp"
 #include "io/output_set.hpp"
+#include "config/stack_options.hpp"
 #include "io/stack_output.hpp"
 #include "io/sweep_output.hpp"
 #include "scope/readers.hpp"
@@ -312,7 +313,7 @@ TEST(Harden23Csv, RaggedAndWideTablesReadOrRefuseInOneLine) {
 TEST(Harden23Stacks, WorkIsEstimatedAndBounded) {
   Config c = io::load_config(kDiss + "ch7-stacks-sequential.json",
                              {"stacks.count=64", "stacks.elements=312", "stacks.trigger.delay=10us"});
-  stacks::StackSimOptions opt = io::stack_options(c);
+  stacks::StackSimOptions opt = config::stack_options(c);
   EXPECT_DOUBLE_EQ(stacks::work_estimate(*c.scenario.stacks, opt), 40000.0 * (opt.t_end / opt.output_dt + 1));
   EXPECT_NO_THROW(stacks::validate(*c.scenario.stacks, opt));  // 1.6e8 state-steps: about 40 s
   opt.output_dt = 10e-9;

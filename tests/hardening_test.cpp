@@ -212,7 +212,7 @@ TEST(HardenConfig, OverflowingNumberNamesLineAndKeyWithoutEchoingIt) {
   EXPECT_NE(e.find("actuator.load"), std::string::npos) << e;
   EXPECT_LT(e.size(), 200u);
   const auto s = error_of(kDefault, {"actuator.load=1e999"});
-  EXPECT_NE(s.find("actuator.load: --set value: number out of range"), std::string::npos) << s;
+  EXPECT_NE(s.find("actuator.load: override value: number out of range"), std::string::npos) << s;
 }
 
 TEST(HardenConfig, IntegersAreRangeCheckedExactly) {
@@ -237,7 +237,7 @@ TEST(HardenConfig, IntegersAreRangeCheckedExactly) {
 TEST(HardenConfig, SetPathsMustHaveNoEmptyKey) {
   for (const char* s : {"actuator.m.=1", "actuator..m=1", ".actuator=1"}) {
     const auto e = error_of(kDefault, {s});
-    EXPECT_NE(e.find("--set path has an empty key"), std::string::npos) << s << ": " << e;
+    EXPECT_NE(e.find("override path has an empty key"), std::string::npos) << s << ": " << e;
   }
 }
 

@@ -261,7 +261,7 @@ TEST(IdentifyTimeBase, GapsAreRefusedOrCutAway) {
   const std::string e = error_of([&] { identify::prepare(cap, {}); });
   // Row: header on line 1, sample k on line k + 2.
   one_line_with(e, {gap + ": row " + std::to_string(s.edge + 5000 + 2) + ": time jumps from 2 ms to 2.02 ms",
-                    "(50 samples of 400 ns missing)", "expected a uniform time base", "--allow-gaps"});
+                    "(50 samples of 400 ns missing)", "expected a uniform time base", "allow_gaps fits only"});
   identify::ChannelMap map;
   map.allow_gaps = true;
   const auto m = identify::prepare(cap, map);
@@ -305,9 +305,9 @@ TEST(IdentifyPrior, ParseAndRefuse) {
   EXPECT_EQ(n2, "C");
   EXPECT_NEAR(p2.sigma, 0.2e-6, 1e-18);
   EXPECT_NEAR(identify::parse_prior(base, "T=27+-2%").second.sigma, 0.54, 1e-12);
-  one_line_with(error_of([&] { identify::parse_prior(base, "k=90N/um"); }), {"--prior 'k=90N/um': expected NAME=VALUE"});
+  one_line_with(error_of([&] { identify::parse_prior(base, "k=90N/um"); }), {"prior 'k=90N/um': expected NAME=VALUE"});  // the value; piezo-fit says --prior
   one_line_with(error_of([&] { identify::parse_prior(base, "q=1+-1"); }), {"'q' is not an actuator parameter"});
-  one_line_with(error_of([&] { identify::parse_prior(base, "k=90kg+-1%"); }), {"--prior 'k=90kg+-1%': '90kg'"});
+  one_line_with(error_of([&] { identify::parse_prior(base, "k=90kg+-1%"); }), {"prior 'k=90kg+-1%': '90kg'"});
   one_line_with(error_of([&] { identify::parse_prior(base, "k=90N/um+-0%"); }), {"expected an uncertainty > 0"});
   auto opt = fit_options();
   opt.free = {"C", "T", "m", "b"};

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "io/config_loader.hpp"
+#include "config/stack_options.hpp"
 #include "io/stack_output.hpp"
 #include "stacks/delay_search.hpp"
 #include "stacks/stack_simulation.hpp"
@@ -134,7 +135,7 @@ TEST(Stacks, SimultaneousTriggeringOvershootsAndTheDelaySearchRemovesMostOfIt) {
   ASSERT_TRUE(cfg.scenario.stacks);
   auto a = *cfg.scenario.stacks;
   a.elements = 8;  // converged to 0.5 points (test above), 2x faster
-  const auto sim = io::stack_options(cfg);
+  const auto sim = config::stack_options(cfg);
   DelaySearchOptions opt;
   opt.steps = 25;  // 2 us grid over 0..48 us
   const auto r = search_delay(a, sim, opt);

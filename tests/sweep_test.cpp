@@ -128,7 +128,7 @@ TEST(Sweep, ShardsCoverTheRowsExactlyOnce) {
       EXPECT_EQ(at, total);
     }
   for (const char* bad : {"0/3", "4/3", "3", "a/b", "1/0", "-1/2"})
-    EXPECT_NE(error_of([&] { sweep::shard_rows(bad, 10); }).find("--shard"), std::string::npos) << bad;
+    EXPECT_EQ(error_of([&] { sweep::shard_rows(bad, 10); }).rfind("shard '", 0), 0u) << bad;  // the value, not the flag
 }
 
 TEST(Sweep, BadSpecsAreRefusedBeforeAnyWork) {

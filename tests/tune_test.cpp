@@ -62,7 +62,9 @@ TEST(TuneSpec, ParsesTargetsWithUnits) {
   EXPECT_DOUBLE_EQ(tune::parse_target("bandwidth=1.5kHz").limit, 1500.0);
   EXPECT_DOUBLE_EQ(tune::limit_target(tune::Quantity::peak_s, "6dB").limit, 6.0);
   EXPECT_DOUBLE_EQ(tune::parse_target("disk_alpha=0.5").limit, 0.5);
-  EXPECT_EQ(tune::limit_target(tune::Quantity::disk_alpha, "0.5").text, "--min-disk-alpha 0.5");
+  EXPECT_EQ(tune::limit_target(tune::Quantity::disk_alpha, "0.5").text, "disk_alpha>=0.5");
+  // The library names the value (the tools put their flag in front, see apps/common/tool.hpp).
+  EXPECT_EQ(error_of([] { tune::limit_target(tune::Quantity::gm, "6deg"); }).rfind("gm limit '6deg': expected a level in dB", 0), 0u);
   EXPECT_FALSE(tune::parse_target("disk_alpha=0.5").upper());
   EXPECT_TRUE(tune::parse_target("rise=250us").upper());
   EXPECT_FALSE(tune::parse_target("gm=6dB").upper());
@@ -91,7 +93,7 @@ TEST(TuneSpec, RefusesMalformedTargetsInOneLine) {
   EXPECT_NE(error_of([&] { twice.validate(); }).find("already limited"), std::string::npos);
   tune::Spec obj;
   obj.objective = tune::Quantity::gm;
-  EXPECT_NE(error_of([&] { obj.validate(); }).find("--objective gm"), std::string::npos);
+  EXPECT_NE(error_of([&] { obj.validate(); }).find("objective gm: expected a quantity to minimise"), std::string::npos);
 }
 
 TEST(TuneSpec, RobustRangesResolveThroughTheParameterLayer) {

@@ -1,7 +1,5 @@
 // `piezo-fit FILE...`: read the captures, map their channels, fit, report, write the set.
-#include <algorithm>
 #include <cstdio>
-#include <filesystem>
 #include <memory>
 #include <new>
 #include <string>
@@ -11,16 +9,13 @@
 
 #include <fmt/format.h>
 
-#include "batch/random.hpp"
 #include "commands.hpp"
 #include "common/lists.hpp"
-#include "config/parameters.hpp"
+#include "common/tool.hpp"
 #include "identify/identify.hpp"
-#include "io/atomic_file.hpp"
+#include "identify/request.hpp"
 #include "io/config_loader.hpp"
-#include "io/config_writer.hpp"
 #include "io/fit_output.hpp"
-#include "io/gnuplot.hpp"
 #include "io/output_set.hpp"
 #include "scope/readers.hpp"
 #include "units/quantity.hpp"
@@ -96,115 +91,51 @@ identify::ChannelMap channel_map(const Args& a) {
   return m;
 }
 
+/// The fit's options from the flags; the fixes are set in `base`.
+identify::Options options_of(const Args& a, Config& base) {
+  identify::Request q;
+  q.free = split_list(a.free);
+  q.fixes = a.fixes;
+  q.bounds = a.bounds;
+  q.priors = a.priors;
+  q.per_capture = split_list(a.per_capture);
+  q.nuisance = a.nuisance;
+  q.seed = a.seed;
+  // The library names the values; these are the flags that gave them.
+  return under_flags({{"fix", "--fix"}, {"bounds", "--bounds"}, {"prior", "--prior"}, {"nuisance", "--nuisance"},
+                      {"seed", "--seed"}, {"free", "--free"}, {"per-capture", "--per-capture"}},
+                     [&] { return identify::make_options(base, q); });
+}
+
 int run(const Args& a) {
   try {
     if (a.files.empty()) throw std::invalid_argument("no capture file given (piezo-fit FILE... ; see --help)");
-    if (a.plot && !a.out.empty()) io::require_gnuplot();  // before any work
+    if (a.plot && a.out.empty()) throw std::invalid_argument("--plot needs --out DIR");
+    if (a.plot) app::require_gnuplot();  // before any work
     Config base = io::load_config(a.config, a.sets);
     io::require_lumped(base, "piezo-fit");
-    identify::Options opt;
-    opt.free = split_list(a.free);
-    std::vector<std::string> fixed;
-    for (const auto& f : a.fixes) {
-      const auto eq = f.find('=');
-      if (eq == std::string::npos || eq == 0)
-        throw std::invalid_argument(fmt::format("--fix '{}': expected NAME=VALUE with an actuator parameter, e.g. R=1ohm", f));
-      std::string sn = f.substr(0, eq);
-      if (sn.rfind("actuator.", 0) == 0) sn = sn.substr(9);
-      if (sn != "R" && sn != "C" && sn != "T" && sn != "m" && sn != "k" && sn != "b")
-        throw std::invalid_argument(fmt::format(
-            "--fix '{}': '{}' is not an actuator parameter (R C T m k b); other values are changed with --set", f, sn));
-      if (std::find(fixed.begin(), fixed.end(), sn) != fixed.end())
-        throw std::invalid_argument(fmt::format("--fix: {} is fixed twice", sn));
-      fixed.push_back(sn);
-      try {
-        config::set_text(base, sn, f.substr(eq + 1));
-      } catch (const std::exception& e) {
-        throw std::invalid_argument(fmt::format("--fix '{}': {}", f, e.what()));
-      }
-      std::erase(opt.free, sn);
-    }
-    opt.bounds = identify::parse_bounds(base, a.bounds);
-    for (const auto& text : a.priors) {
-      auto [name, prior] = identify::parse_prior(base, text);
-      if (std::find(fixed.begin(), fixed.end(), name) != fixed.end())
-        throw std::invalid_argument(fmt::format("--prior '{}': {} is also given to --fix: a parameter is either fixed or "
-                                                "estimated with a prior, not both",
-                                                text, name));
-      if (std::find(opt.free.begin(), opt.free.end(), name) == opt.free.end())
-        throw std::invalid_argument(fmt::format("--prior '{}': {} is not free (--free {}): a prior needs a parameter the "
-                                                "fit estimates",
-                                                text, name, a.free));
-      if (!opt.priors.emplace(name, prior).second)
-        throw std::invalid_argument(fmt::format("--prior '{}': {} has a prior already, expected one per parameter", text, name));
-    }
-    opt.per_capture = split_list(a.per_capture);
-    if (a.nuisance == "vibration") opt.nuisance = identify::Nuisance::vibration;
-    else if (a.nuisance == "none") opt.nuisance = identify::Nuisance::none;
-    else throw std::invalid_argument(fmt::format("--nuisance '{}': expected vibration or none", a.nuisance));
-    try {
-      opt.solver.seed = batch::parse_seed(a.seed);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(std::string("--") + e.what());
-    }
-    opt.validate();
+    const identify::Options opt = options_of(a, base);
     const identify::ChannelMap map = channel_map(a);
     scope::ReadOptions ro;
     ro.format = scope::parse_format(a.format);
-    for (std::size_t i = 0; i < a.files.size(); ++i)
-      for (std::size_t j = 0; j < i; ++j) {
-        std::error_code ec1, ec2;
-        if (std::filesystem::equivalent(a.files[i], a.files[j], ec1) && !ec1 && !ec2)
-          throw std::invalid_argument(fmt::format("{}: given twice (as '{}' and '{}'): a joint fit needs distinct captures",
-                                                  a.files[i], a.files[j], a.files[i]));
-      }
+    identify::check_distinct_files(a.files);
     const std::vector<scope::Capture> caps = scope::read_captures(a.files, ro);
     std::vector<identify::Measurement> data;
-    for (const auto& c : caps) data.push_back(identify::prepare(c, map));
+    for (const auto& c : caps)
+      data.push_back(under_flags({{"allow_gaps", "--allow-gaps"}}, [&] { return identify::prepare(c, map); }));
 
     // Every output is checked before the fit starts.
-    namespace fs = std::filesystem;
     io::OutputSet outputs(a.out);
-    outputs.set_owner("piezo-fit");  // an earlier fit's outputs that this one does not write are removed, nothing else
-    std::vector<std::string> paths;
-    auto add = [&](const std::string& name) {
-      const std::string p = (fs::path(a.out) / name).string();
-      outputs.add(p);
-      paths.push_back(p);
-      return p;
-    };
-    std::string fit_json_path, residuals_path, png;
-    std::vector<std::string> fitted_paths;
-    if (!a.out.empty()) {
-      fit_json_path = add("fit.json");
-      residuals_path = add("residuals.csv");
-      for (std::size_t c = 0; c < caps.size(); ++c)
-        fitted_paths.push_back(add(c == 0 ? "fitted.json" : fmt::format("fitted-capture{}.json", c + 1)));
-      if (a.plot) png = add("fit.png");
-    } else if (a.plot) {
-      throw std::invalid_argument("--plot needs --out DIR");
-    }
+    const std::vector<std::string> paths = a.out.empty() ? std::vector<std::string>{}
+                                                         : io::add_fit_outputs(outputs, a.out, caps.size(), a.plot);
     identify::Progress progress;
     if (::isatty(2))
       progress = [](long evals, double cost) { std::fprintf(stderr, "\rpiezo-fit: %ld evaluations, cost %.6g   ", evals, cost); };
     const identify::Result r = identify::identify(base, data, opt, progress);
     if (progress) std::fputs("\n", stderr);
-    const auto j = io::fit_json(r);
-    if (!a.out.empty()) {
-      io::write_atomically(outputs.staging(fit_json_path), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
-      const std::string csv = io::residuals_csv(r);
-      io::write_atomically(outputs.staging(residuals_path), [&](std::ostream& o) { o << csv; });
-      for (std::size_t c = 0; c < fitted_paths.size(); ++c) {
-        Config fc = identify::fitted_config(base, r, c);
-        fc.scenario.name = fs::path(a.files[0]).stem().string() + (c == 0 ? "-fitted" : fmt::format("-fitted-capture{}", c + 1));
-        io::write_config(outputs.staging(fitted_paths[c]), fc);
-      }
-      // The plot is drawn from the staged residuals, so that it is one of the set (and its manifest).
-      if (a.plot) io::plot_fit(outputs.staging(png), outputs.staging(residuals_path), r);
-      outputs.commit();
-    }
+    if (!a.out.empty()) io::write_fit_outputs(outputs, a.out, r, base, a.files[0], a.plot);
     if (a.json) {
-      std::fputs((j.dump() + "\n").c_str(), stdout);
+      std::fputs((io::fit_json(r).dump() + "\n").c_str(), stdout);
     } else {
       std::string s = io::fit_table(r);
       if (!paths.empty()) {

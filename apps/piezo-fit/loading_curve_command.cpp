@@ -4,10 +4,11 @@
 #include <string>
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 
 #include "commands.hpp"
-#include "fit/loading_curve.hpp"
+#include "common/tool.hpp"
+#include "identify/loading_curve.hpp"
+#include "io/fit_output.hpp"
 #include "scope/readers.hpp"
 #include "units/quantity.hpp"
 
@@ -31,61 +32,30 @@ int run(const Args& a) {
         throw std::invalid_argument(fmt::format("{} '{}': {}", opt, s, e.what()));
       }
     };
-    const double gain = q("--sensor-gain", a.sensor_gain, "voltage_per_length");
-    const double offset = q("--offset", a.offset, "voltage");
-    fit::LoadingCurveOptions opt;
-    opt.stiffness_std_error = q("--k-stderr", a.stiffness_se, "stiffness");
-    opt.top_fraction = q("--top", a.top, "dimensionless");
-    opt.validate();
-    const double k = q("--k", a.stiffness, "stiffness");
-    // The schema's range of actuator.k: a stiffness beyond it gives T_em in the GN/V.
-    if (!(k > 0.0 && k <= 1e12))
-      throw std::invalid_argument(fmt::format("--k '{}': expected 0 < k <= 1e6 N/um (the range of actuator.k)", a.stiffness));
-    if (!(opt.stiffness_std_error < k))
-      throw std::invalid_argument(fmt::format("--k-stderr '{}': expected below k ({})", a.stiffness_se, a.stiffness));
+    identify::LoadingCurveSetup setup;
+    setup.input = a.input;
+    setup.displacement = a.displacement;
+    setup.sensor_gain = q("--sensor-gain", a.sensor_gain, "voltage_per_length");
+    setup.offset = q("--offset", a.offset, "voltage");
+    setup.invert = a.invert;
+    setup.fit.stiffness_std_error = q("--k-stderr", a.stiffness_se, "stiffness");
+    setup.fit.top_fraction = q("--top", a.top, "dimensionless");
+    setup.stiffness = q("--k", a.stiffness, "stiffness");
+    // The library names the values; these are the flags (with the text) that gave them.
+    const std::vector<std::pair<std::string, std::string>> flags{
+        {"k standard error", fmt::format("--k-stderr '{}'", a.stiffness_se)},
+        {"k", fmt::format("--k '{}'", a.stiffness)},
+        {"sensor gain", fmt::format("--sensor-gain '{}'", a.sensor_gain)}};
+    under_flags(flags, [&] { setup.validate(); });  // before anything is read
     scope::ReadOptions ro;
     ro.format = scope::parse_format(a.format);
     const auto caps = scope::read_captures(a.files, ro);
     if (caps.size() != 1)
       throw std::invalid_argument(fmt::format("{}: expected one capture (one multi-channel file or the per-channel files "
                                               "of one capture), got {}", a.files.front(), caps.size()));
-    const auto& c = caps.front();
-    if (!(gain >= 1e-3 && gain <= 1e9))
-      throw std::invalid_argument(fmt::format("--sensor-gain '{}': expected a gain between 1 nV/um and 1 kV/um", a.sensor_gain));
-    const scope::Channel& vch = c.channel(a.input);
-    const scope::Channel& xch = c.channel(a.displacement);
-    if (&vch == &xch)
-      throw std::invalid_argument(fmt::format("{}: --input and --displacement name the same channel '{}'", c.files.front(), vch.name));
-    std::vector<double> x = xch.values;
-    const double g = a.invert ? -gain : gain;
-    for (double& y : x) y = (y - offset) / g;
-    fit::LoadingCurveResult r;
-    try {
-      r = fit::loading_curve(vch.values, x, k, opt);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(fmt::format("{}: {}", c.files.front(), e.what()));
-    }
-    if (!(r.slope > 3 * r.slope_std_error))
-      throw std::invalid_argument(fmt::format(
-          "{}: the displacement does not rise with the voltage at the top of the ramp (slope {} +- {}): check the "
-          "channels and the sensor polarity",
-          c.files.front(), units::format(r.slope, "m/V"), units::format(r.slope_std_error, "m/V")));
-    if (a.json) {
-      nlohmann::json j = {{"T_em", {{"value", r.T_em}, {"stderr", r.T_em_std_error}, {"unit", "N/V"}}},
-                          {"slope_m_per_v", {{"value", r.slope}, {"stderr", r.slope_std_error}}},
-                          {"window_v", {r.v_from, r.v_to}},
-                          {"points", r.points},
-                          {"residual_rms_m", r.residual_rms}};
-      std::fputs((j.dump() + "\n").c_str(), stdout);
-    } else {
-      std::fputs(fmt::format("T_em = {} +- {} (slope {} +- {} over {} .. {}, {} points, k = {})\n",
-                             units::format(r.T_em, "N/V"), units::format(r.T_em_std_error, "N/V"),
-                             units::format(r.slope, "m/V"), units::format(r.slope_std_error, "m/V"),
-                             units::format(r.v_from, "V"), units::format(r.v_to, "V"), r.points,
-                             units::format(k, "N/m"))
-                     .c_str(),
-                 stdout);
-    }
+    const fit::LoadingCurveResult r = identify::loading_curve(caps.front(), setup);
+    std::fputs(a.json ? (io::loading_curve_json(r).dump() + "\n").c_str() : io::loading_curve_text(r, setup.stiffness).c_str(),
+               stdout);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "piezo-fit loading-curve: %s\n", e.what());

@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/tool.hpp"
 #include "io/gnuplot.hpp"
 #include "io/analysis_output.hpp"
 #include "io/atomic_file.hpp"
@@ -77,7 +78,7 @@ analysis::AnalysisOptions options_from(const AnalyzeArgs& a, const Config& cfg) 
 
 int analyze(const AnalyzeArgs& a) {
   try {
-    if (a.plot) io::require_gnuplot();  // before any work
+    if (a.plot) app::require_gnuplot();  // before any work
     const Config cfg = io::load_config(a.config, a.sets);
     io::require_lumped(cfg, "piezo-sim analyze (a linearisation of the digital loop)");
     const Scenario& sc = cfg.scenario;
@@ -108,15 +109,6 @@ int analyze(const AnalyzeArgs& a) {
     } catch (const std::exception& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
-    // Chapter-7 hardware acts only after RELEASE; the linearisation is the loop before it.
-    if (!sc.chain.branches.empty())
-      r.notes.push_back(fmt::format("the {} discharge branch(es) are open in this linearisation (they close after "
-                                    "RELEASE; piezo-sim run simulates them)",
-                                    sc.chain.branches.size()));
-    if (sc.chain.driver == chain::DriverKind::dc_supply)
-      r.notes.push_back("the driver's isolation switch is closed in this linearisation (it opens at RELEASE)");
-    if (sc.chain.amp.chop_slew > 0.0)
-      r.notes.push_back("amplifier current chopping is not part of the linearisation");
     auto write = [&](const std::string& path, void (*writer)(const std::string&, const analysis::AnalysisResult&)) {
       if (path.empty()) return;
       writer(outputs.staging(path), r);

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/tool.hpp"
 #include "io/c_output.hpp"
 #include "io/config_loader.hpp"
 
@@ -26,7 +27,7 @@ struct ExportArgs {
 
 int run(const ExportArgs& a) {
   try {
-    const codegen::CFormat f = codegen::parse_format(a.format);
+    const codegen::CFormat f = under_flag("--c-format", "C format", [&] { return codegen::parse_format(a.format); });
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
     io::require_lumped(cfg, "piezo-sim export-c");

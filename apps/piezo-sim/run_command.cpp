@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/tool.hpp"
 #include "codegen/compare.hpp"
 #include "io/gnuplot.hpp"
 #include "io/atomic_file.hpp"
@@ -20,6 +21,7 @@
 #include "io/config_loader.hpp"
 #include "io/output_set.hpp"
 #include "io/sim_output.hpp"
+#include "config/stack_options.hpp"
 #include "io/stack_output.hpp"
 #include "io/scope_export.hpp"
 #include "sim/compiled_controller.hpp"
@@ -55,7 +57,7 @@ template <class Simulate, class WriteTrace, class Table, class Plot, class Ok, c
 int run_and_write(const RunArgs& a, const Config& cfg, Simulate simulate, WriteTrace write_trace, Table table, Plot plot,
                   Ok ok, const std::vector<std::string>& extra_names, Extra extra,
                   const std::function<void(nlohmann::json&)>& annotate = {}) {
-  if (a.plot) io::require_gnuplot();  // before any work: a run that cannot draw writes nothing
+  if (a.plot) app::require_gnuplot();  // before any work: a run that cannot draw writes nothing
   const std::string trace = (std::filesystem::path(a.out) / "trace.csv").string();
   const std::string metrics = (std::filesystem::path(a.out) / "metrics.json").string();
   io::OutputSet outputs(a.out);
@@ -99,135 +101,154 @@ int run_and_write(const RunArgs& a, const Config& cfg, Simulate simulate, WriteT
 
 std::string in_out(const RunArgs& a, const char* file) { return (std::filesystem::path(a.out) / file).string(); }
 
+/// The scope export's options from the --scope-* flags (a lumped run only).
+io::ScopeExportOptions scope_options(const RunArgs& a, const Scenario& sc) {
+  io::ScopeExportOptions exp;
+  try {
+    exp.format = scope::parse_format(a.scope_export);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(fmt::format("--scope-export: {}", e.what()));
+  }
+  if (exp.format == scope::Format::automatic)
+    throw std::invalid_argument("--scope-export: expected a layout (plain, semicolon, tek, tds, keysight, rigol, lecroy, siglent), not auto");
+  if (sc.is_stacks()) throw std::invalid_argument(fmt::format("--scope-export: {} is a multi-stack scenario; the export records a lumped run", a.config));
+  if (!a.scope_window.empty()) {
+    const auto c = a.scope_window.find(':');
+    if (c == std::string::npos)
+      throw std::invalid_argument(fmt::format("--scope-window '{}': expected T0:T1 relative to the trigger, e.g. -0.2ms:4ms", a.scope_window));
+    auto side = [&](const std::string& x) -> std::optional<double> {
+      if (x.empty()) return std::nullopt;
+      try {
+        return units::parse_as(x, units::kind("time"));
+      } catch (const std::exception& e) {
+        throw std::invalid_argument(fmt::format("--scope-window '{}': '{}': {}", a.scope_window, x, e.what()));
+      }
+    };
+    exp.t0 = side(a.scope_window.substr(0, c));
+    exp.t1 = side(a.scope_window.substr(c + 1));
+    if (exp.t0 && exp.t1 && !(*exp.t0 < *exp.t1))
+      throw std::invalid_argument(fmt::format("--scope-window '{}': the start is not before the end", a.scope_window));
+  }
+  exp.settings.noise_lsb = a.scope_noise;
+  exp.settings.seed = a.scope_seed;
+  for (const auto& v : a.scope_vdiv) {
+    const auto eq = v.find('=');
+    const int n = eq == std::string::npos ? 0 : scope::channel_number(v.substr(0, eq));
+    if (n < 1 || n > 4)
+      throw std::invalid_argument(fmt::format("--scope-per-div '{}': expected CHn=VALUE with n in 1..4, e.g. CH2=20V", v));
+    try {
+      exp.settings.per_division[n] = units::parse_as(v.substr(eq + 1), units::kind(n == 4 ? "current" : "voltage"));
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(fmt::format("--scope-per-div '{}': {}", v, e.what()));
+    }
+  }
+  exp.settings.validate();
+  if (!sc.name.empty()) exp.name = sc.name;
+  exp.with_ch1 = !sc.drive.has_value();
+  return exp;
+}
+
+/// A multi-stack scenario (ch. 7.4): the stress-wave model instead of the digital loop.
+int run_stacks(const RunArgs& a, const Config& cfg) {
+  const Scenario& sc = cfg.scenario;
+  if (!a.controller_c.empty())
+    throw std::invalid_argument("--controller-c: a multi-stack scenario (stacks) has no digital loop to run it in");
+  if (a.compare) throw std::invalid_argument("--compare: needs --controller-c DIR and a lumped scenario");
+  // The work is estimated before the run (and refused past stacks::kMaxWork); a long one says so.
+  const auto so = config::stack_options(cfg);
+  const model::StackActuator& st = sc.stack_actuator();
+  try {
+    stacks::validate(st, so);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+  }
+  if (const double w = stacks::work_estimate(st, so); w > 1e8)
+    std::fprintf(stderr, "piezo-sim: %s: about %.2g state-steps of work (%d states): a long run\n", a.config.c_str(), w,
+                 st.states());
+  return run_and_write(
+      a, cfg, [&] { return stacks::simulate(st, so); },
+      [](const std::string& f, const stacks::StackResult& r) { io::write_stack_trace_csv(f, r.trace); },
+      [&](const stacks::StackResult& r) { return io::stack_table(r, sc); },
+      [&](const std::string& trace, const stacks::StackResult&) {
+        const std::string png = in_out(a, "stacks.png");
+        io::plot_stacks(trace, png, sc.name, st.count);
+        return png;
+      },
+      [](const stacks::StackResult& r) { return r.ok; }, {},
+      [](const stacks::StackResult&, std::string&) { return std::vector<scope::ExportFile>{}; });
+}
+
+/// The lumped model in its digital loop, with the library or a compiled C controller (and the
+/// comparison of the two), and the scope export when `exp` is given.
+int run_lumped(const RunArgs& a, const Config& cfg, const std::optional<io::ScopeExportOptions>& exp) {
+  const Scenario& sc = cfg.scenario;
+  if (a.compare && a.controller_c.empty()) throw std::invalid_argument("--compare: needs --controller-c DIR");
+  if (!(a.compare_tol > 0.0) || !(a.compare_tol < 1.0))
+    throw std::invalid_argument(fmt::format("--compare-tol: expected a fraction of the stroke in (0, 1), got {:g}", a.compare_tol));
+  // The compiled controller is built (compiled, loaded, checked) before any output exists.
+  std::unique_ptr<sim::CompiledController> cc;
+  if (!a.controller_c.empty()) {
+    if (sc.drive) throw std::invalid_argument("--controller-c: the scenario is a drive (reference.type drive): no controller runs");
+    try {
+      cc = std::make_unique<sim::CompiledController>(a.controller_c, sc.chain);
+    } catch (const std::runtime_error& e) {  // the library names the C controller, the tool its flag
+      throw std::runtime_error(flag_message("--controller-c", "C controller", e.what()));
+    }
+  }
+  std::optional<codegen::Comparison> cmp;
+  const int rc = run_and_write(
+      a, cfg,
+      [&] {
+        if (!cc) return sim::simulate(sc, cfg.sim);
+        if (a.compare) {
+          cmp = codegen::compare(sc, cfg.sim, *cc, a.compare_tol);
+          return cmp->c;
+        }
+        sim::SimResult r;
+        sim::simulate(sc, cfg.sim, *cc, r);
+        return r;
+      },
+      [](const std::string& f, const sim::SimResult& r) { io::write_trace_csv(f, r.trace); },
+      [&](const sim::SimResult& r) {
+        std::string t = io::metrics_table(r, sc);
+        if (cc) t += fmt::format("controller: compiled C from {} (source hash {}, {})\n", a.controller_c,
+                                 cc->info().source_hash, cc->info().compiler_version);
+        if (cmp) t += codegen::comparison_text(*cmp);
+        return t;
+      },
+      [&](const std::string& trace, const sim::SimResult& r) {
+        const std::string png = in_out(a, "travel.png"), vi = in_out(a, "vi.png");
+        const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
+        const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
+        io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
+        io::plot_vi(trace, vi, sc.name, sc.chain.amp, std::max(0.0, z0));
+        return png + ", " + vi;
+      },
+      [](const sim::SimResult& r) { return r.status == sim::Status::ok; },
+      exp ? exp->file_names() : std::vector<std::string>{},
+      [&](const sim::SimResult& r, std::string& note) {
+        if (!exp) return std::vector<scope::ExportFile>{};
+        return under_flag("--scope-window", "scope window", [&] { return io::scope_export(r, *exp, note); });
+      },
+      [&](nlohmann::json& j) {
+        j["controller"] = cc ? io::to_json(cc->info()) : nlohmann::json{{"implementation", "library"}};
+        if (cmp) j["compare"] = io::to_json(*cmp);
+      });
+  if (rc == 0 && cmp && cmp->differ) {
+    std::fprintf(stderr, "piezo-sim: %s: --compare: the C and the library controller differ: %s\n", a.config.c_str(),
+                 cmp->reason.c_str());
+    return kDiffer;
+  }
+  return rc;
+}
+
 int run(const RunArgs& a) {
   try {
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
-    const Scenario& sc = cfg.scenario;
-    io::ScopeExportOptions exp;
-    const bool exporting = !a.scope_export.empty();
-    if (exporting) {
-      try {
-        exp.format = scope::parse_format(a.scope_export);
-      } catch (const std::exception& e) {
-        throw std::invalid_argument(fmt::format("--scope-export: {}", e.what()));
-      }
-      if (exp.format == scope::Format::automatic)
-        throw std::invalid_argument("--scope-export: expected a layout (plain, semicolon, tek, tds, keysight, rigol, lecroy, siglent), not auto");
-      if (sc.stacks) throw std::invalid_argument(fmt::format("--scope-export: {} is a multi-stack scenario; the export records a lumped run", a.config));
-      if (!a.scope_window.empty()) {
-        const auto c = a.scope_window.find(':');
-        if (c == std::string::npos)
-          throw std::invalid_argument(fmt::format("--scope-window '{}': expected T0:T1 relative to the trigger, e.g. -0.2ms:4ms", a.scope_window));
-        auto side = [&](const std::string& x) -> std::optional<double> {
-          if (x.empty()) return std::nullopt;
-          try {
-            return units::parse_as(x, units::kind("time"));
-          } catch (const std::exception& e) {
-            throw std::invalid_argument(fmt::format("--scope-window '{}': '{}': {}", a.scope_window, x, e.what()));
-          }
-        };
-        exp.t0 = side(a.scope_window.substr(0, c));
-        exp.t1 = side(a.scope_window.substr(c + 1));
-        if (exp.t0 && exp.t1 && !(*exp.t0 < *exp.t1))
-          throw std::invalid_argument(fmt::format("--scope-window '{}': the start is not before the end", a.scope_window));
-      }
-      exp.settings.noise_lsb = a.scope_noise;
-      exp.settings.seed = a.scope_seed;
-      for (const auto& v : a.scope_vdiv) {
-        const auto eq = v.find('=');
-        const int n = eq == std::string::npos ? 0 : scope::channel_number(v.substr(0, eq));
-        if (n < 1 || n > 4)
-          throw std::invalid_argument(fmt::format("--scope-per-div '{}': expected CHn=VALUE with n in 1..4, e.g. CH2=20V", v));
-        try {
-          exp.settings.per_division[n] = units::parse_as(v.substr(eq + 1), units::kind(n == 4 ? "current" : "voltage"));
-        } catch (const std::exception& e) {
-          throw std::invalid_argument(fmt::format("--scope-per-div '{}': {}", v, e.what()));
-        }
-      }
-      exp.settings.validate();
-      if (!sc.name.empty()) exp.name = sc.name;
-      exp.with_ch1 = !sc.drive.has_value();
-    }
-    const std::vector<std::string> export_names = exporting ? exp.file_names() : std::vector<std::string>{};
-    if (sc.stacks && !a.controller_c.empty())
-      throw std::invalid_argument("--controller-c: a multi-stack scenario (stacks) has no digital loop to run it in");
-    if (sc.stacks && a.compare) throw std::invalid_argument("--compare: needs --controller-c DIR and a lumped scenario");
-    if (sc.stacks) {  // a multi-stack scenario (ch. 7.4): the stress-wave model instead of the digital loop
-      // The work is estimated before the run (and refused past stacks::kMaxWork); a long one says so.
-      const auto so = io::stack_options(cfg);
-      try {
-        stacks::validate(*sc.stacks, so);
-      } catch (const std::invalid_argument& e) {
-        throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
-      }
-      if (const double w = stacks::work_estimate(*sc.stacks, so); w > 1e8)
-        std::fprintf(stderr, "piezo-sim: %s: about %.2g state-steps of work (%d states): a long run\n", a.config.c_str(), w,
-                     sc.stacks->states());
-      return run_and_write(
-          a, cfg, [&] { return stacks::simulate(*sc.stacks, io::stack_options(cfg)); },
-          [](const std::string& f, const stacks::StackResult& r) { io::write_stack_trace_csv(f, r.trace); },
-          [&](const stacks::StackResult& r) { return io::stack_table(r, sc); },
-          [&](const std::string& trace, const stacks::StackResult&) {
-            const std::string png = in_out(a, "stacks.png");
-            io::plot_stacks(trace, png, sc.name, sc.stacks->count);
-            return png;
-          },
-          [](const stacks::StackResult& r) { return r.ok; }, {},
-          [](const stacks::StackResult&, std::string&) { return std::vector<scope::ExportFile>{}; });
-    }
-    if (a.compare && a.controller_c.empty()) throw std::invalid_argument("--compare: needs --controller-c DIR");
-    if (!(a.compare_tol > 0.0) || !(a.compare_tol < 1.0))
-      throw std::invalid_argument(fmt::format("--compare-tol: expected a fraction of the stroke in (0, 1), got {:g}", a.compare_tol));
-    // The compiled controller is built (compiled, loaded, checked) before any output exists.
-    std::unique_ptr<sim::CompiledController> cc;
-    if (!a.controller_c.empty()) {
-      if (sc.drive) throw std::invalid_argument("--controller-c: the scenario is a drive (reference.type drive): no controller runs");
-      cc = std::make_unique<sim::CompiledController>(a.controller_c, sc.chain);
-    }
-    std::optional<codegen::Comparison> cmp;
-    const int rc = run_and_write(
-        a, cfg,
-        [&] {
-          if (!cc) return sim::simulate(sc, cfg.sim);
-          if (a.compare) {
-            cmp = codegen::compare(sc, cfg.sim, *cc, a.compare_tol);
-            return cmp->c;
-          }
-          sim::SimResult r;
-          sim::simulate(sc, cfg.sim, *cc, r);
-          return r;
-        },
-        [](const std::string& f, const sim::SimResult& r) { io::write_trace_csv(f, r.trace); },
-        [&](const sim::SimResult& r) {
-          std::string t = io::metrics_table(r, sc);
-          if (cc) t += fmt::format("controller: compiled C from {} (source hash {}, {})\n", a.controller_c,
-                                   cc->info().source_hash, cc->info().compiler_version);
-          if (cmp) t += codegen::comparison_text(*cmp);
-          return t;
-        },
-        [&](const std::string& trace, const sim::SimResult& r) {
-          const std::string png = in_out(a, "travel.png"), vi = in_out(a, "vi.png");
-          const double z0 = r.moves.empty() ? 0.0 : r.moves.back().t_start - 0.2e-3;
-          const double z1 = std::min(r.t_end_reached, z0 + 2.2e-3);
-          io::plot_travel(trace, png, sc.name, std::max(0.0, z0), z1 > z0 ? z1 : r.t_end_reached, sc.chain.amp.gain);
-          io::plot_vi(trace, vi, sc.name, sc.chain.amp, std::max(0.0, z0));
-          return png + ", " + vi;
-        },
-        [](const sim::SimResult& r) { return r.status == sim::Status::ok; }, export_names,
-        [&](const sim::SimResult& r, std::string& note) {
-          return exporting ? io::scope_export(r, exp, note) : std::vector<scope::ExportFile>{};
-        },
-        [&](nlohmann::json& j) {
-          j["controller"] = cc ? io::to_json(cc->info()) : nlohmann::json{{"implementation", "library"}};
-          if (cmp) j["compare"] = io::to_json(*cmp);
-        });
-    if (rc == 0 && cmp && cmp->differ) {
-      std::fprintf(stderr, "piezo-sim: %s: --compare: the C and the library controller differ: %s\n", a.config.c_str(),
-                   cmp->reason.c_str());
-      return kDiffer;
-    }
-    return rc;
+    std::optional<io::ScopeExportOptions> exp;
+    if (!a.scope_export.empty()) exp = scope_options(a, cfg.scenario);
+    return cfg.scenario.is_stacks() ? run_stacks(a, cfg) : run_lumped(a, cfg, exp);
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "piezo-sim: out of memory while running %s (nothing was written)\n", a.config.c_str());
     return 1;

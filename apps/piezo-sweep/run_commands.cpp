@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/tool.hpp"
 #include "common/lists.hpp"
 #include "batch/random.hpp"
 #include "config/range.hpp"
@@ -63,28 +64,51 @@ std::vector<sweep::ControllerEntry> controllers(const std::vector<std::string>& 
   return out;
 }
 
+/// The plan of the mode's flags, checked against the base.
+sweep::Plan plan_of(const Args& a, const Config& base) {
+  sweep::Plan plan;
+  try {
+    // The library names the values it refuses; these are the flags that gave them.
+    const std::vector<std::pair<std::string, std::string>> flags = {
+        {"parameters", "--params"}, {"range", "--range"}, {"ranges", "--param"}, {"distributions", "--dist"}, {"samples", "--samples"}};
+    if (a.mode == "sensitivity")
+      plan = under_flags(flags, [&] { return sweep::sensitivity_plan(base, split_list(a.params), a.range, a.steps); });
+    else if (a.mode == "grid") plan = under_flags(flags, [&] { return sweep::grid_plan(base, a.grid); });
+    else {
+      if (a.samples < 1 || a.samples > 50'000'000)
+        throw std::invalid_argument(fmt::format("--samples: expected 1..5e7, got {}", a.samples));
+      const std::uint64_t seed = seed_flag(a.seed);
+      plan = under_flags(flags, [&] { return sweep::montecarlo_plan(base, a.dists, static_cast<std::size_t>(a.samples), seed); });
+    }
+    plan.remap = a.remap;
+    if (!a.controllers.empty()) plan.controllers = controllers(a.controllers);
+    sweep::check_plan(plan, base);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+  }
+  return plan;
+}
+
+/// A progress bar on a terminal, at most ten redraws a second.
+void progress_bar(std::size_t done, std::size_t n) {
+  static auto last = std::chrono::steady_clock::now();
+  const auto now = std::chrono::steady_clock::now();
+  if (done != n && now - last < std::chrono::milliseconds(100)) return;
+  last = now;
+  const int w = 40, filled = n ? static_cast<int>(w * done / n) : w;
+  std::fprintf(stderr, "\r[%s%s] %zu/%zu", std::string(static_cast<std::size_t>(filled), '#').c_str(),
+               std::string(static_cast<std::size_t>(w - filled), ' ').c_str(), done, n);
+  if (done == n) std::fputc('\n', stderr);
+}
+
 int run(const Args& a) {
   const char* stage = "reading the config";
   try {
-    if (a.plot) io::require_gnuplot();
+    if (a.plot) app::require_gnuplot();
     const Config base = io::load_config(a.config, a.sets);
     io::require_lumped(base, "piezo-sweep " + a.mode);
     stage = "planning the sweep";
-    sweep::Plan plan;
-    try {
-      if (a.mode == "sensitivity") plan = sweep::sensitivity_plan(base, split_list(a.params), a.range, a.steps);
-      else if (a.mode == "grid") plan = sweep::grid_plan(base, a.grid);
-      else {
-        if (a.samples < 1 || a.samples > 50'000'000)
-          throw std::invalid_argument(fmt::format("--samples: expected 1..5e7, got {}", a.samples));
-        plan = sweep::montecarlo_plan(base, a.dists, static_cast<std::size_t>(a.samples), seed_flag(a.seed));
-      }
-      plan.remap = a.remap;
-      if (!a.controllers.empty()) plan.controllers = controllers(a.controllers);
-      sweep::check_plan(plan, base);
-    } catch (const std::invalid_argument& e) {
-      throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
-    }
+    const sweep::Plan plan = plan_of(a, base);
     sweep::Options opt;
     opt.cosim = a.cosim;
     opt.threads = a.threads;
@@ -94,7 +118,7 @@ int run(const Args& a) {
       try {
         std::tie(opt.first, opt.last) = sweep::shard_rows(a.shard, plan.size());
       } catch (const std::invalid_argument& e) {
-        throw std::runtime_error(e.what());
+        throw std::runtime_error(flag_message("--shard", "shard", e.what()));
       }
     }
     try {
@@ -102,18 +126,7 @@ int run(const Args& a) {
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
-    if (::isatty(2)) {
-      opt.progress = [](std::size_t done, std::size_t n) {
-        static auto last = std::chrono::steady_clock::now();
-        const auto now = std::chrono::steady_clock::now();
-        if (done != n && now - last < std::chrono::milliseconds(100)) return;
-        last = now;
-        const int w = 40, filled = n ? static_cast<int>(w * done / n) : w;
-        std::fprintf(stderr, "\r[%s%s] %zu/%zu", std::string(static_cast<std::size_t>(filled), '#').c_str(),
-                     std::string(static_cast<std::size_t>(w - filled), ' ').c_str(), done, n);
-        if (done == n) std::fputc('\n', stderr);
-      };
-    }
+    if (::isatty(2)) opt.progress = progress_bar;
     // The outputs are checked (and their temporaries made) before the work starts; the rows go
     // to them in index order as they are evaluated, one window at a time.
     const std::size_t total = plan.size();

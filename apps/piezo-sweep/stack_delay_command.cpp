@@ -1,8 +1,6 @@
 // `piezo-sweep stack-delay CONFIG`: the sequential-triggering delay of a multi-stack actuator
 // (ch. 7.4) that minimises the top overshoot: a grid of delays, then a refinement.
-#include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <memory>
 #include <new>
 #include <string>
@@ -11,14 +9,13 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "common/tool.hpp"
 #include "config/range.hpp"
-#include "io/atomic_file.hpp"
+#include "config/stack_options.hpp"
 #include "io/config_loader.hpp"
-#include "io/metrics_json.hpp"
 #include "io/output_set.hpp"
 #include "io/stack_output.hpp"
 #include "stacks/delay_search.hpp"
-#include "units/quantity.hpp"
 
 namespace piezo::app {
 
@@ -34,86 +31,51 @@ struct DelayArgs {
   std::string out = "out/stack-delay";
 };
 
-nlohmann::json point_json(const stacks::DelayPoint& p) {
-  nlohmann::json j = io::to_json(p.top);
-  j["delay_s"] = p.delay;
-  j["ok"] = p.ok;
-  j.erase("r_damp_loss_j");
-  j["switch_loss_j"] = p.top.r_loss;
-  j["x_top_overshoot_pct"] = p.top.overshoot_pct;
-  return j;
+/// The values the delay search names and the flags that give them.
+const std::vector<std::pair<std::string, std::string>> kFlags{
+    {"delay range", "--range"}, {"steps", "--steps"}, {"threads", "--threads"}};
+
+/// The search's options from the flags; the library names the values, the flags are put in.
+stacks::DelaySearchOptions options_of(const DelayArgs& a) {
+  stacks::DelaySearchOptions opt;
+  try {
+    config::RangeRules rules;
+    rules.relative = false;
+    rules.form = "MIN:MAX, e.g. 0us:48us";
+    const config::Interval range = config::parse_interval(a.range, "time", rules);
+    opt.d_min = range.lo;
+    opt.d_max = range.hi;
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("--range {}", e.what()));
+  }
+  opt.steps = a.steps;
+  opt.refine = !a.no_refine;
+  opt.threads = a.threads;
+  under_flags(kFlags, [&] { opt.validate(); });
+  return opt;
 }
 
 int run_delay(const DelayArgs& a) {
   try {
     const Config cfg = io::load_config(a.config, a.sets);
-    if (!cfg.scenario.stacks)
+    if (!cfg.scenario.is_stacks())
       throw std::runtime_error(fmt::format("{}: stack-delay needs a multi-stack scenario (a 'stacks' section, ch. 7.4)", a.config));
-    stacks::DelaySearchOptions opt;
-    try {
-      config::RangeRules rules;
-      rules.relative = false;
-      rules.form = "MIN:MAX, e.g. 0us:48us";
-      const config::Interval range = config::parse_interval(a.range, "time", rules);
-      opt.d_min = range.lo;
-      opt.d_max = range.hi;
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(fmt::format("--range {}", e.what()));
-    }
-    opt.steps = a.steps;
-    opt.refine = !a.no_refine;
-    opt.threads = a.threads;
-    opt.validate();
-    const auto& sc = cfg.scenario;
-    const std::string csv = (std::filesystem::path(a.out) / "delays.csv").string();
-    const std::string js = (std::filesystem::path(a.out) / "delay.json").string();
+    const stacks::DelaySearchOptions opt = options_of(a);
+    const Scenario& sc = cfg.scenario;
     io::OutputSet outputs(a.out);
-    outputs.add(csv);
-    outputs.add(js);
+    const auto [csv, js] = io::add_delay_outputs(outputs, a.out);
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     stacks::DelaySearchResult r;
     try {
-      r = stacks::search_delay(*sc.stacks, io::stack_options(cfg), opt);
+      r = under_flags(kFlags, [&] { return stacks::search_delay(sc.stack_actuator(), config::stack_options(cfg), opt); });
     } catch (const std::bad_alloc&) {
       throw;
     } catch (const std::exception& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
-    nlohmann::json j;
-    j["scenario"] = sc.name;
-    j["transit_time_s"] = r.transit_time;
-    j["best"] = point_json(r.best);
-    j["best_delay_in_transits"] = r.best.delay / r.transit_time;
-    j["simultaneous"] = point_json(r.simultaneous);
-    j["evaluations"] = r.evaluations;
-    j["message"] = r.message;
-    io::write_atomically(outputs.staging(csv), [&](std::ostream& o) {
-      o << "delay_s,ok";
-      for (const auto& c : io::move_metrics_columns("top_")) o << ',' << c;
-      o << '\n';
-      for (const auto& p : r.grid) {
-        o << fmt::format("{:.9g},{}", p.delay, p.ok ? 1 : 0);
-        for (double v : io::move_metrics_values(p.top)) o << fmt::format(",{:.9g}", v);
-        o << '\n';
-      }
-    });
-    io::write_atomically(outputs.staging(js), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
-    outputs.commit();
-    if (a.json) {
-      std::fputs((j.dump() + "\n").c_str(), stdout);
-    } else {
-      auto f = [](double v, const char* u) { return std::isnan(v) ? std::string("-") : units::format(v, u); };
-      std::fputs(fmt::format("scenario {}: stress wave {} per stack\n"
-                             "  simultaneous: top overshoot {:.2f} %, undershoot {:.2f} %, rise {}\n"
-                             "  best delay {} ({:.2f} transits): top overshoot {:.2f} %, undershoot {:.2f} %, rise {}, t_sw {}\n"
-                             "  {}\nwrote {}, {}\n",
-                             sc.name, f(r.transit_time, "s"), r.simultaneous.top.overshoot_pct,
-                             r.simultaneous.top.undershoot_pct, f(r.simultaneous.top.rise, "s"), f(r.best.delay, "s"),
-                             r.best.delay / r.transit_time, r.best.top.overshoot_pct, r.best.top.undershoot_pct,
-                             f(r.best.top.rise, "s"), f(r.best.top.t_sw, "s"), r.message, csv, js)
-                     .c_str(),
-                 stdout);
-    }
+    io::write_delay_outputs(outputs, a.out, r, sc);
+    if (a.json) std::fputs((io::delay_json(r, sc).dump() + "\n").c_str(), stdout);
+    else std::fputs((io::delay_table(r, sc) + fmt::format("wrote {}, {}\n", csv, js)).c_str(), stdout);
     if (!r.best.ok) {
       std::fprintf(stderr, "piezo-sweep: %s: %s\n", a.config.c_str(), r.message.c_str());
       return 2;

@@ -61,24 +61,32 @@ void take_count(const std::optional<int>& v, const char* flag, int lo, int& into
   into = *v;
 }
 
+/// A --min-* / --max-* flag: the limit of q, named (in its message and its text) by the flag.
+void add_limit(piezo::tune::Spec& spec, piezo::tune::Quantity q, const std::string& flag, const std::string& value) {
+  using namespace piezo;
+  if (value.empty()) return;
+  tune::Target t = app::under_flag(flag, tune::to_string(q) + " limit", [&] { return tune::limit_target(q, value); });
+  t.text = flag + " " + value;
+  spec.targets.push_back(t);
+}
+
 piezo::tune::Spec spec_of(const Args& a) {
   using namespace piezo;
   // The spec first: malformed targets are refused before anything is read or computed.
   tune::Spec spec;
   for (const auto& t : a.targets) spec.targets.push_back(tune::parse_target(t));
-  if (!a.min_gm.empty()) spec.targets.push_back(tune::limit_target(tune::Quantity::gm, a.min_gm));
-  if (!a.min_pm.empty()) spec.targets.push_back(tune::limit_target(tune::Quantity::pm, a.min_pm));
-  if (!a.min_bw.empty()) spec.targets.push_back(tune::limit_target(tune::Quantity::bandwidth, a.min_bw));
-  if (!a.max_peak_s.empty()) spec.targets.push_back(tune::limit_target(tune::Quantity::peak_s, a.max_peak_s));
-  if (!a.min_disk_alpha.empty())
-    spec.targets.push_back(tune::limit_target(tune::Quantity::disk_alpha, a.min_disk_alpha));
+  add_limit(spec, tune::Quantity::gm, "--min-gm", a.min_gm);
+  add_limit(spec, tune::Quantity::pm, "--min-pm", a.min_pm);
+  add_limit(spec, tune::Quantity::bandwidth, "--min-bandwidth", a.min_bw);
+  add_limit(spec, tune::Quantity::peak_s, "--max-peak-s", a.max_peak_s);
+  add_limit(spec, tune::Quantity::disk_alpha, "--min-disk-alpha", a.min_disk_alpha);
   try {
     spec.objective = tune::parse_quantity(a.objective);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("--objective: {}", e.what()));
   }
-  spec.response = tune::parse_response(a.response);
-  spec.validate();
+  spec.response = app::under_flag("--response", "response", [&] { return tune::parse_response(a.response); });
+  app::under_flag("--objective", "objective", [&] { spec.validate(); });
   return spec;
 }
 
@@ -118,7 +126,7 @@ int run(const Args& a) {
   try {
     const tune::Spec spec = spec_of(a);
     if (a.plot && a.out.empty()) throw std::invalid_argument("--plot: draws into the --out folder; give --out DIR");
-    if (a.plot) io::require_gnuplot();  // before any work
+    if (a.plot) app::require_gnuplot();  // before any work
     const Config cfg = io::load_config(a.config, a.sets);
     io::require_lumped(cfg, "piezo-tune");
     tune::Options opt = options_of(a, cfg);
@@ -128,7 +136,8 @@ int run(const Args& a) {
     namespace fs = std::filesystem;
     io::OutputSet outs(a.out);
     if (!a.out.empty()) io::add_tune_outputs(outs, a.out);
-    io::CodeOutput code(a.emit_c, codegen::parse_format(a.c_format), &cfg.scenario);
+    const codegen::CFormat cf = app::under_flag("--c-format", "C format", [&] { return codegen::parse_format(a.c_format); });
+    io::CodeOutput code(a.emit_c, cf, &cfg.scenario);
     if (!a.json) std::fputs(io::tune_spec_echo(spec, opt).c_str(), stdout);
     std::fflush(stdout);
 

@@ -45,6 +45,17 @@ std::vector<Root> describe_roots(const Rational& r, const Poly& p) {
   return out;
 }
 
+void add_linearisation_notes(const chain::SignalChain& c, std::vector<std::string>& notes) {
+  // Chapter-7 hardware acts only after RELEASE; the linearisation is the loop before it.
+  if (!c.branches.empty())
+    notes.push_back(fmt::format("the {} discharge branch(es) are open in this linearisation (they close after RELEASE; "
+                                "piezo-sim run simulates them)",
+                                c.branches.size()));
+  if (c.driver == chain::DriverKind::dc_supply)
+    notes.push_back("the driver's isolation switch is closed in this linearisation (it opens at RELEASE)");
+  if (c.amp.chop_slew > 0.0) notes.push_back("amplifier current chopping is not part of the linearisation");
+}
+
 AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   opt.validate();
   AnalysisResult res;
@@ -141,6 +152,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   }
   if (opt.loop.domain == Domain::discrete && ctl.delay_samples() > 0)
     res.notes.push_back(fmt::format("C(z) includes the controller's {} sample(s) of computation delay", ctl.delay_samples()));
+  if (!sc.linear_plant) add_linearisation_notes(sc.chain, res.notes);
   return res;
 }
 

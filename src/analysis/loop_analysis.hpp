@@ -67,6 +67,12 @@ struct AnalysisResult {
   std::vector<std::string> notes;  ///< assumptions the user should know about
 };
 
+/// The parts of the chain a linearisation leaves out, one note each (appended to `notes`): the
+/// ch. 7 discharge branches (open until after RELEASE), a DC-supply driver's isolation switch
+/// (closed until RELEASE) and the amplifier's current chopping. analyze() adds them for a
+/// scenario with a physical chain.
+void add_linearisation_notes(const chain::SignalChain& c, std::vector<std::string>& notes);
+
 /// Runs the whole analysis. Throws std::invalid_argument with a one-line message on bad input.
 AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt);
 

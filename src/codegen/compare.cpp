@@ -55,8 +55,8 @@ double adc_code_x(const chain::SignalChain& ch) {
 }
 
 std::string allowance_text(const Comparison& c) {
-  if (c.adc_code_x == 0.0) return fmt::format("{} (--compare-tol {:g} of the stroke)", units::format(c.allowed_dx, "m"), c.tol);
-  return fmt::format("{} (--compare-tol {:g} of the stroke + 2 ADC codes of {})", units::format(c.allowed_dx, "m"), c.tol,
+  if (c.adc_code_x == 0.0) return fmt::format("{} (tolerance {:g} of the stroke)", units::format(c.allowed_dx, "m"), c.tol);
+  return fmt::format("{} (tolerance {:g} of the stroke + 2 ADC codes of {})", units::format(c.allowed_dx, "m"), c.tol,
                      units::format(c.adc_code_x, "m"));
 }
 

@@ -185,7 +185,7 @@ std::string mul(const Fixed& f, const std::string& x) {
 std::vector<CFile> q31_isr(const control::Controller& c, const chain::SignalChain& ch, const Conversions& k) {
   if (k.adc_ideal || k.dac_ideal)
     throw std::invalid_argument(
-        "--c-format q31: needs quantised converters (chain.adc.bits and chain.dac.bits > 0); use float for ideal ones");
+        "C format q31: needs quantised converters (chain.adc.bits and chain.dac.bits > 0); use float for ideal ones");
   const double fs = q31_full_scale(c, ch);
   const double q = std::ldexp(1.0, 31) / fs;  // Q31 units per metre
   const bool ff = c.structure() == control::Structure::feedforward;
@@ -316,7 +316,7 @@ const char* format_name(CFormat f) { return f == CFormat::q31 ? "q31" : "float";
 CFormat parse_format(const std::string& name) {
   if (name == "float") return CFormat::float32;
   if (name == "q31") return CFormat::q31;
-  throw std::invalid_argument(fmt::format("--c-format: expected float or q31, got '{}'", name));
+  throw std::invalid_argument(fmt::format("C format: expected float or q31, got '{}'", name));
 }
 
 std::vector<std::string> isr_file_names(CFormat f) {

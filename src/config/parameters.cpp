@@ -607,7 +607,7 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
 std::pair<std::string, std::string> split_assignment(const std::string& a) {
   const auto eq = a.find('=');
   if (eq == std::string::npos || eq == 0)
-    throw std::invalid_argument(fmt::format("{}: --set expects path=value, e.g. reference.t_tail=150us", a));
+    throw std::invalid_argument(fmt::format("{}: an override expects path=value, e.g. reference.t_tail=150us", a));
   return {a.substr(0, eq), a.substr(eq + 1)};
 }
 

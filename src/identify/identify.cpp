@@ -14,6 +14,7 @@
 
 #include "config/parameters.hpp"
 #include "config/range.hpp"
+#include "identify/request.hpp"
 #include "sim/simulator.hpp"
 #include "units/quantity.hpp"
 
@@ -21,7 +22,7 @@ namespace piezo::identify {
 
 namespace {
 
-const std::vector<std::string> kActuator{"R", "C", "T", "m", "k", "b"};
+const std::vector<std::string>& kActuator = actuator_parameters();
 
 const char* unit_of(const std::string& s) {
   if (s == "R") return "Ohm";
@@ -492,10 +493,10 @@ std::pair<std::string, Bounds> parse_bounds(const Config& base, const std::strin
     const std::string w = e.what();
     // The range parser quotes the text itself; quote the whole argument once.
     const std::string why = w.rfind('\'', 0) == 0 && w.find("': ") != std::string::npos ? w.substr(w.find("': ") + 3) : w;
-    throw std::invalid_argument(fmt::format("--bounds '{}': {}", config::printable(text), why));
+    throw std::invalid_argument(fmt::format("bounds '{}': {}", config::printable(text), why));
   }
   if (!(b.lower > 0 && b.lower < b.upper && std::isfinite(b.upper)))
-    throw std::invalid_argument(fmt::format("--bounds '{}': expected 0 < lower < upper", config::printable(text)));
+    throw std::invalid_argument(fmt::format("bounds '{}': expected 0 < lower < upper", config::printable(text)));
   return {fitted, b};
 }
 
@@ -505,7 +506,7 @@ std::map<std::string, Bounds> parse_bounds(const Config& base, const std::vector
   for (const auto& t : texts) {
     auto [name, b] = parse_bounds(base, t);
     if (const auto it = given.find(name); it != given.end())
-      throw std::invalid_argument(fmt::format("--bounds '{}': {} already has a box ('{}')", config::printable(t), name,
+      throw std::invalid_argument(fmt::format("bounds '{}': {} already has a box ('{}')", config::printable(t), name,
                                               config::printable(it->second)));
     given[name] = t;
     out[name] = b;
@@ -519,27 +520,27 @@ std::pair<std::string, Prior> parse_prior(const Config& base, const std::string&
   if (pm == std::string::npos) pm = text.find("+-"), pm_len = 2;
   if (eq == std::string::npos || eq == 0 || pm == std::string::npos || pm < eq)
     throw std::invalid_argument(
-        fmt::format("--prior '{}': expected NAME=VALUE\u00b1UNCERTAINTY, e.g. k=90N/um\u00b110% or C=9.6uF+-0.2uF", text));
+        fmt::format("prior '{}': expected NAME=VALUE\u00b1UNCERTAINTY, e.g. k=90N/um\u00b110% or C=9.6uF+-0.2uF", text));
   const std::string name = text.substr(0, eq), mean = text.substr(eq + 1, pm - eq - 1), unc = text.substr(pm + pm_len);
   if (!contains(kActuator, name))
-    throw std::invalid_argument(fmt::format("--prior '{}': '{}' is not an actuator parameter (R C T m k b)", text, name));
+    throw std::invalid_argument(fmt::format("prior '{}': '{}' is not an actuator parameter (R C T m k b)", text, name));
   const auto& kind = units::kind(config::param(base, name).info().kind);
   Prior q;
   try {
     q.mean = units::parse_as(mean, kind);
   } catch (const std::exception& e) {
-    throw std::invalid_argument(fmt::format("--prior '{}': '{}': {}", text, mean, e.what()));
+    throw std::invalid_argument(fmt::format("prior '{}': '{}': {}", text, mean, e.what()));
   }
   try {
     if (!unc.empty() && unc.back() == '%') q.sigma = units::parse(unc).si * q.mean;
     else q.sigma = units::parse_as(unc, kind);
   } catch (const std::exception& e) {
-    throw std::invalid_argument(fmt::format("--prior '{}': '{}': expected a percentage or a {}: {}", text, unc, kind.name, e.what()));
+    throw std::invalid_argument(fmt::format("prior '{}': '{}': expected a percentage or a {}: {}", text, unc, kind.name, e.what()));
   }
   if (!(std::isfinite(q.mean) && q.mean > 0))
-    throw std::invalid_argument(fmt::format("--prior '{}': expected a value > 0", text));
+    throw std::invalid_argument(fmt::format("prior '{}': expected a value > 0", text));
   if (!(std::isfinite(q.sigma) && q.sigma > 0))
-    throw std::invalid_argument(fmt::format("--prior '{}': expected an uncertainty > 0", text));
+    throw std::invalid_argument(fmt::format("prior '{}': expected an uncertainty > 0", text));
   return {name, q};
 }
 

@@ -145,7 +145,7 @@ Config fitted_config(const Config& base, const Result& result, std::size_t captu
 /// Parses a bound "m=0.1kg:2kg" (units of the quantity) or "m=50%:200%" (of the value in `base`);
 /// names as in Options::bounds. Throws std::invalid_argument naming the text.
 std::pair<std::string, Bounds> parse_bounds(const Config& base, const std::string& text);
-/// Parses several bounds (the --bounds list) and refuses a quantity boxed twice, under any of its
+/// Parses several bounds (Options::bounds) and refuses a quantity boxed twice, under any of its
 /// names ("m" and "actuator.m"). Throws std::invalid_argument naming both texts.
 std::map<std::string, Bounds> parse_bounds(const Config& base, const std::vector<std::string>& texts);
 

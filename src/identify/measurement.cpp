@@ -108,7 +108,7 @@ std::optional<scope::Capture> check_time_base(const scope::Capture& cap, const C
   if (!map.allow_gaps) {
     const auto& g = big.front();
     throw std::invalid_argument(fmt::format(
-        "{}: {}: time jumps from {} to {} ({:.0f} samples of {} missing{}), expected a uniform time base; --allow-gaps fits "
+        "{}: {}: time jumps from {} to {} ({:.0f} samples of {} missing{}), expected a uniform time base; allow_gaps fits "
         "only the contiguous stretch that holds the falling edge",
         where, row_of(cap, g.index), units::format(g.t_before, "s"), units::format(g.t_after, "s"), g.missing,
         units::format(tb.interval, "s"), big.size() > 1 ? fmt::format(", the first of {} gaps", big.size()) : ""));
@@ -139,7 +139,7 @@ std::optional<scope::Capture> check_time_base(const scope::Capture& cap, const C
     c.values.assign(ch.values.begin() + static_cast<std::ptrdiff_t>(b), ch.values.begin() + static_cast<std::ptrdiff_t>(end));
     cut.channels.push_back(std::move(c));
   }
-  warnings.push_back(fmt::format("{}: the time base has {} gap(s) of more than {:.0f} samples (--allow-gaps): the fit uses "
+  warnings.push_back(fmt::format("{}: the time base has {} gap(s) of more than {:.0f} samples (gaps allowed): the fit uses "
                                  "only {} to {} ({} .. {}, {} samples), the stretch that holds the falling edge",
                                  where, big.size(), scope::kMaxMissingSamples, row_of(cap, b), row_of(cap, end - 1),
                                  units::format(cap.time[b], "s"), units::format(cap.time[end - 1], "s"), end - b));

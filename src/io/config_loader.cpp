@@ -1,5 +1,4 @@
 #include "io/config_loader.hpp"
-#include "io/stack_output.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -13,6 +12,7 @@
 #include "config/parameters.hpp"
 #include "config/range.hpp"
 #include "config/schema.hpp"
+#include "config/stack_options.hpp"
 #include "io/input_file.hpp"
 #include "lti/expression.hpp"
 #include "lti/system.hpp"
@@ -281,8 +281,8 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
       StrictSax probe;  // valid JSON (strictly, as in a config file) is taken as JSON, else as a string
       is_json = text.find('\0') == std::string::npos && json::sax_parse(text, &probe);
       if (!is_json && probe.error().rfind("number out of range", 0) == 0)
-        throw ConfigError(path, fmt::format("--set value: {}", probe.error()));
-      if (!is_json && probe.too_deep()) throw ConfigError(path, "--set value: nested deeper than 32 levels");
+        throw ConfigError(path, fmt::format("override value: {}", probe.error()));
+      if (!is_json && probe.too_deep()) throw ConfigError(path, "override value: nested deeper than 32 levels");
     }
     if (is_json) value = json::parse(text);
     else value = text;
@@ -294,7 +294,7 @@ void apply_overrides(json& doc, const std::vector<std::string>& sets) {
       const char ch = i < path.size() ? path[i] : '.';
       if (ch == '.' || ch == '[') {
         if (cur.empty() && !(ch == '[' || (i > 0 && path[i - 1] == ']')))
-          throw ConfigError(path, "--set path has an empty key (expected keys separated by single dots, e.g. actuator.m)");
+          throw ConfigError(path, "override path has an empty key (expected keys separated by single dots, e.g. actuator.m)");
         if (!cur.empty()) {
           keys.push_back(cur);
           bracketed.push_back(false);
@@ -472,7 +472,7 @@ Config stacks_config(const json& d, Config cfg) {
     if (d.contains(key))
       throw ConfigError(key, "not used with 'stacks' (the stacks are charged open loop by switched DC supplies); remove it");
   const json& j = d["stacks"];
-  stacks::StackActuator a;
+  model::StackActuator a;
   a.count = j.value("count", a.count);
   a.elements = j.value("elements", a.elements);
   a.length = num(j, "length", a.length);
@@ -497,9 +497,9 @@ Config stacks_config(const json& d, Config cfg) {
   }
   Scenario& sc = cfg.scenario;
   const std::string solver = j.value("linear_solver", "sparse");  // the schema checked the name
-  sc.stack_solver = solver == "dense" ? stacks::LinearSolver::dense
-                    : solver == "band" ? stacks::LinearSolver::band
-                                       : stacks::LinearSolver::sparse;
+  sc.stack_solver = solver == "dense" ? model::StackSolver::dense
+                    : solver == "band" ? model::StackSolver::band
+                                       : model::StackSolver::sparse;
   sc.stacks = a;
   if (d.contains("metrics")) sc.metrics.settling_band = num(d["metrics"], "settling_band", 0.02);
   cfg.sim.t_end = 1e-3;
@@ -513,7 +513,7 @@ Config stacks_config(const json& d, Config cfg) {
     cfg.sim.max_steps = s.value("max_steps", cfg.sim.max_steps);
   }
   try {  // the run's own checks (actuator, output grid, trace size, solver), before any work
-    stacks::validate(a, stack_options(cfg));
+    stacks::validate(a, config::stack_options(cfg));
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
@@ -885,7 +885,7 @@ Config load_config(const std::string& path, const std::vector<std::string>& sets
 }
 
 void require_lumped(const Config& cfg, const std::string& what) {
-  if (cfg.scenario.stacks)
+  if (cfg.scenario.is_stacks())
     throw std::runtime_error(fmt::format("{}: a multi-stack scenario ('stacks', ch. 7.4) has no lumped actuator or control "
                                          "loop for {}; it runs in piezo-sim run and piezo-sweep stack-delay",
                                          cfg.scenario.source, what));

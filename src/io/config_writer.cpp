@@ -60,7 +60,7 @@ json stacks_to_json(const Config& c) {
              {"capacitance", a.capacitance}, {"coupling", a.coupling}, {"quality_factor", a.quality_factor},
              {"load", a.load}, {"v_supply", a.v_supply}, {"r_switch", a.r_switch},
              {"idle", a.idle_shorted ? "shorted" : "open"},
-             {"linear_solver", stacks::solver_name(c.scenario.stack_solver)}, {"trigger", t}};
+             {"linear_solver", model::stack_solver_name(c.scenario.stack_solver)}, {"trigger", t}};
   const auto& s = c.sim;
   return {{"name", c.scenario.name},
           {"stacks", st},

@@ -2,9 +2,12 @@
 #include "io/fit_output.hpp"
 
 #include <cmath>
+#include <filesystem>
 
 #include <fmt/format.h>
 
+#include "io/atomic_file.hpp"
+#include "io/config_writer.hpp"
 #include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
 #include "units/quantity.hpp"
@@ -236,6 +239,58 @@ void plot_fit(const std::string& png, const std::string& csv, const identify::Re
   }
   body += "unset multiplot\n";
   draw_png(png, 700 * static_cast<int>(nc), 800, body);
+}
+
+namespace {
+std::string fitted_name(std::size_t c) { return c == 0 ? "fitted.json" : fmt::format("fitted-capture{}.json", c + 1); }
+}  // namespace
+
+std::vector<std::string> add_fit_outputs(OutputSet& outs, const std::string& dir, std::size_t captures, bool plot) {
+  namespace fs = std::filesystem;
+  outs.set_owner("piezo-fit");  // an earlier fit's outputs that this one does not write are removed, nothing else
+  std::vector<std::string> names{"fit.json", "residuals.csv"};
+  for (std::size_t c = 0; c < captures; ++c) names.push_back(fitted_name(c));
+  if (plot) names.emplace_back("fit.png");
+  std::vector<std::string> paths;
+  for (const auto& n : names) {
+    paths.push_back((fs::path(dir) / n).string());
+    outs.add(paths.back());
+  }
+  return paths;
+}
+
+void write_fit_outputs(OutputSet& outs, const std::string& dir, const identify::Result& r, const Config& base,
+                       const std::string& first_file, bool plot) {
+  namespace fs = std::filesystem;
+  auto in_dir = [&](const std::string& n) { return outs.staging((fs::path(dir) / n).string()); };
+  const nlohmann::json j = fit_json(r);
+  write_atomically(in_dir("fit.json"), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+  const std::string csv = residuals_csv(r);
+  write_atomically(in_dir("residuals.csv"), [&](std::ostream& o) { o << csv; });
+  const std::string stem = fs::path(first_file).stem().string();
+  for (std::size_t c = 0; c < r.captures.size(); ++c) {
+    Config fc = identify::fitted_config(base, r, c);
+    fc.scenario.name = stem + (c == 0 ? "-fitted" : fmt::format("-fitted-capture{}", c + 1));
+    write_config(in_dir(fitted_name(c)), fc);
+  }
+  // The plot is drawn from the staged residuals, so that it is one of the set (and its manifest).
+  if (plot) plot_fit(in_dir("fit.png"), in_dir("residuals.csv"), r);
+  outs.commit();
+}
+
+nlohmann::json loading_curve_json(const fit::LoadingCurveResult& r) {
+  return {{"T_em", {{"value", r.T_em}, {"stderr", r.T_em_std_error}, {"unit", "N/V"}}},
+          {"slope_m_per_v", {{"value", r.slope}, {"stderr", r.slope_std_error}}},
+          {"window_v", {r.v_from, r.v_to}},
+          {"points", r.points},
+          {"residual_rms_m", r.residual_rms}};
+}
+
+std::string loading_curve_text(const fit::LoadingCurveResult& r, double k) {
+  return fmt::format("T_em = {} +- {} (slope {} +- {} over {} .. {}, {} points, k = {})\n", units::format(r.T_em, "N/V"),
+                     units::format(r.T_em_std_error, "N/V"), units::format(r.slope, "m/V"),
+                     units::format(r.slope_std_error, "m/V"), units::format(r.v_from, "V"), units::format(r.v_to, "V"),
+                     r.points, units::format(k, "N/m"));
 }
 
 }  // namespace piezo::io

@@ -8,7 +8,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "config/config.hpp"
+#include "fit/loading_curve.hpp"
 #include "identify/identify.hpp"
+#include "io/output_set.hpp"
 
 namespace piezo::io {
 
@@ -30,5 +33,23 @@ std::string fit_table(const identify::Result& r);
 /// Draws `png`: measured and fitted displacement (um) and current (A) against time (ms), one
 /// column per capture, from the residuals CSV at `csv`. Throws std::runtime_error (gnuplot).
 void plot_fit(const std::string& png, const std::string& csv, const identify::Result& r);
+
+/// The files of a fit in `dir`: fit.json, residuals.csv, one fitted scenario per capture
+/// (fitted.json, fitted-capture2.json, ...) and fit.png when `plot`. Registers them in `outs` (its
+/// temporaries created, so that a folder that cannot be written is refused before the fit) and
+/// names piezo-fit the owner, so that an earlier fit's outputs this one does not write are
+/// removed. Returns the paths in that order.
+std::vector<std::string> add_fit_outputs(OutputSet& outs, const std::string& dir, std::size_t captures, bool plot);
+/// Writes the files add_fit_outputs() registered and commits the set. The fitted scenarios are
+/// `base` with each capture's values, named after the first capture file's stem
+/// ("<stem>-fitted", "<stem>-fitted-capture2"); the plot is drawn from the staged residuals.
+void write_fit_outputs(OutputSet& outs, const std::string& dir, const identify::Result& r, const Config& base,
+                       const std::string& first_file, bool plot);
+
+/// The loading-curve estimate (ch. 3.4.2) as JSON: T_em {value, stderr, unit}, slope_m_per_v
+/// {value, stderr}, window_v [from, to], points, residual_rms_m.
+nlohmann::json loading_curve_json(const fit::LoadingCurveResult& r);
+/// One line: T_em with its standard error, the slope, the voltage window, the points and k [N/m].
+std::string loading_curve_text(const fit::LoadingCurveResult& r, double k);
 
 }  // namespace piezo::io

@@ -14,12 +14,12 @@ bool have_gnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") =
 
 void require_gnuplot() {
   if (!have_gnuplot())
-    throw std::runtime_error("--plot needs gnuplot (Debian: apt-get install gnuplot-nox); nothing was written");
+    throw std::runtime_error("plotting needs gnuplot (Debian: apt-get install gnuplot-nox); nothing was written");
 }
 
 void draw_png(const std::string& png, int width, int height, const std::string& body) {
   if (!have_gnuplot())
-    throw std::runtime_error("--plot needs gnuplot (Debian: apt-get install gnuplot-nox); the other outputs were written");
+    throw std::runtime_error("plotting needs gnuplot (Debian: apt-get install gnuplot-nox); the other outputs were written");
   const std::string script = png + ".gp";
   write_atomically(script, [&](std::ostream& o) {
     o << fmt::format("set terminal pngcairo size {},{} noenhanced\n", width, height) << "set output '" << png

@@ -26,7 +26,7 @@ std::vector<scope::ExportFile> scope_export(const sim::SimResult& r, const Scope
     b = std::min(b, k);
     e = k + 1;
   }
-  if (e < b + 2) throw std::invalid_argument("--scope-window holds fewer than two samples of the run");
+  if (e < b + 2) throw std::invalid_argument("scope window holds fewer than two samples of the run");
   std::vector<double> t;
   for (std::size_t k = b; k < e; ++k) t.push_back(tr.t[k] - trigger);
   auto cut = [&](const std::vector<double>& v) {

@@ -1,6 +1,7 @@
 #include "io/stack_output.hpp"
 
 #include <cmath>
+#include <filesystem>
 
 #include <fmt/format.h>
 
@@ -13,13 +14,12 @@ namespace piezo::io {
 
 using nlohmann::json;
 
-stacks::StackSimOptions stack_options(const Config& cfg) {
-  stacks::StackSimOptions o;
-  const auto& s = cfg.sim;
-  o.t_end = s.t_end, o.output_dt = s.output_dt, o.rtol = s.rtol, o.atol = s.atol, o.max_steps = s.max_steps;
-  o.solver = cfg.scenario.stack_solver;
-  o.metrics = cfg.scenario.metrics;
-  return o;
+json stack_move_json(const metrics::MoveMetrics& top) {
+  json move = to_json(top);
+  move.erase("r_damp_loss_j");  // no R_damp here: the loss is the switches'
+  move["switch_loss_j"] = top.r_loss;
+  move["x_top_overshoot_pct"] = top.overshoot_pct;
+  return move;
 }
 
 json to_json(const stacks::StackResult& r, const Config& cfg) {
@@ -28,10 +28,7 @@ json to_json(const stacks::StackResult& r, const Config& cfg) {
   j["scenario"] = cfg.scenario.name;
   j["status"] = r.ok ? "ok" : "failed";
   j["message"] = r.message;
-  json move = to_json(r.top);
-  move.erase("r_damp_loss_j");  // no R_damp here: the loss is the switches'
-  move["switch_loss_j"] = r.top.r_loss;
-  move["x_top_overshoot_pct"] = r.top.overshoot_pct;
+  json move = stack_move_json(r.top);
   move["x_top_undershoot_pct"] = r.top.undershoot_pct;
   j["moves"] = json::array({move});
   j["model"] = {{"stacks", a.count},
@@ -112,6 +109,65 @@ void plot_stacks(const std::string& csv, const std::string& png, const std::stri
   const std::string body = "set datafile separator ','\nset grid\nset key bottom right\nset title '" + title +
                            "'\nset xlabel 'time [us]'\nset ylabel 'stack top displacement [um]'\n" + plot + "\n";
   draw_png(png, 1100, 700, body);
+}
+
+namespace {
+json point_json(const stacks::DelayPoint& p) {
+  json j = stack_move_json(p.top);
+  j["delay_s"] = p.delay;
+  j["ok"] = p.ok;
+  return j;
+}
+}  // namespace
+
+json delay_json(const stacks::DelaySearchResult& r, const Scenario& sc) {
+  json j;
+  j["scenario"] = sc.name;
+  j["transit_time_s"] = r.transit_time;
+  j["best"] = point_json(r.best);
+  j["best_delay_in_transits"] = r.best.delay / r.transit_time;
+  j["simultaneous"] = point_json(r.simultaneous);
+  j["evaluations"] = r.evaluations;
+  j["message"] = r.message;
+  return j;
+}
+
+std::pair<std::string, std::string> add_delay_outputs(OutputSet& outs, const std::string& dir) {
+  const std::string csv = (std::filesystem::path(dir) / "delays.csv").string();
+  const std::string js = (std::filesystem::path(dir) / "delay.json").string();
+  outs.add(csv);
+  outs.add(js);
+  return {csv, js};
+}
+
+void write_delay_outputs(OutputSet& outs, const std::string& dir, const stacks::DelaySearchResult& r, const Scenario& sc) {
+  const std::string csv = (std::filesystem::path(dir) / "delays.csv").string();
+  const std::string js = (std::filesystem::path(dir) / "delay.json").string();
+  write_atomically(outs.staging(csv), [&](std::ostream& o) {
+    o << "delay_s,ok";
+    for (const auto& c : move_metrics_columns("top_")) o << ',' << c;
+    o << '\n';
+    for (const auto& p : r.grid) {
+      o << fmt::format("{:.9g},{}", p.delay, p.ok ? 1 : 0);
+      for (double v : move_metrics_values(p.top)) o << fmt::format(",{:.9g}", v);
+      o << '\n';
+    }
+  });
+  const json j = delay_json(r, sc);
+  write_atomically(outs.staging(js), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+  outs.commit();
+}
+
+std::string delay_table(const stacks::DelaySearchResult& r, const Scenario& sc) {
+  auto f = [](double v, const char* u) { return std::isnan(v) ? std::string("-") : units::format(v, u); };
+  return fmt::format("scenario {}: stress wave {} per stack\n"
+                     "  simultaneous: top overshoot {:.2f} %, undershoot {:.2f} %, rise {}\n"
+                     "  best delay {} ({:.2f} transits): top overshoot {:.2f} %, undershoot {:.2f} %, rise {}, t_sw {}\n"
+                     "  {}\n",
+                     sc.name, f(r.transit_time, "s"), r.simultaneous.top.overshoot_pct, r.simultaneous.top.undershoot_pct,
+                     f(r.simultaneous.top.rise, "s"), f(r.best.delay, "s"), r.best.delay / r.transit_time,
+                     r.best.top.overshoot_pct, r.best.top.undershoot_pct, f(r.best.top.rise, "s"), f(r.best.top.t_sw, "s"),
+                     r.message);
 }
 
 }  // namespace piezo::io

@@ -527,7 +527,7 @@ void merge_sweep_shards(const std::vector<std::string>& dirs, const std::string&
   for (std::size_t k = 0; k < dirs.size(); ++k) {
     std::error_code ec;
     if (fs::equivalent(dirs[k], out, ec) && !ec)
-      throw std::runtime_error(fmt::format("merge: --out {} is one of the shards it reads; give a new folder", out));
+      throw std::runtime_error(fmt::format("merge: the output folder {} is one of the shards it reads; give a new folder", out));
     RunInfo i;
     pieces.push_back(read_piece(dirs[k], i));
     if (k == 0) {

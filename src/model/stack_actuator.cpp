@@ -1,4 +1,4 @@
-#include "stacks/stack_actuator.hpp"
+#include "model/stack_actuator.hpp"
 
 #include <cmath>
 
@@ -6,7 +6,12 @@
 
 #include "units/quantity.hpp"
 
-namespace piezo::stacks {
+namespace piezo::model {
+
+const char* stack_solver_name(StackSolver s) {
+  return s == StackSolver::band ? "band" : s == StackSolver::sparse ? "sparse" : "dense";
+}
+
 
 double StackActuator::wave_speed() const { return std::sqrt(youngs / density); }
 
@@ -98,4 +103,4 @@ std::vector<std::string> StackActuator::problems(double t_end) const {
   return p;
 }
 
-}  // namespace piezo::stacks
+}  // namespace piezo::model

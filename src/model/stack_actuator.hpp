@@ -1,24 +1,26 @@
 #pragma once
 /// @file stack_actuator.hpp
-/// Multi-stack piezo actuator with stress-wave dynamics (dissertation ch. 7.4, Fig. 7.11-7.13):
+/// The data of a multi-stack piezo actuator with stress-wave dynamics (dissertation ch. 7.4, Fig. 7.11-7.13):
 /// N stacks in series on a fixed base, each a chain of lumped mass-spring-damper elements, each
 /// charged from a DC supply through its own switch closed at its own trigger time. Defaults are
 /// the PI P-888.91 stack in PIC252 ceramic the chapter uses (E = 15.6e10 N/m^2, rho = 7.8e3
 /// kg/m^3, 36 mm: v = sqrt(E/rho) = 4472 m/s, eq. 7.6-7.7, 8.05 us per stack); the values the
-/// chapter leaves open are marked "assumption" and discussed in docs/model.md.
+/// chapter leaves open are marked "assumption" and discussed in docs/model.md. The engine that
+/// integrates it is stacks::simulate (src/stacks/stack_simulation.hpp); the scenario holds only
+/// this description.
 
 #include <string>
 #include <vector>
 
-namespace piezo::stacks {
+namespace piezo::model {
 
 /// When each stack's switch closes (ch. 7.4, Fig. 7.13(b), (d)).
-struct Triggering {
+struct StackTriggering {
   double start = 0.0;  ///< [s] first switch closing
   double delay = 0.0;  ///< [s] between adjacent stacks; 0 = simultaneous triggering
   bool top_down = false;  ///< false: bottom (on the base) first, as in Fig. 7.13(d)
   std::vector<double> times;  ///< [s] explicit closing time per stack, bottom first (overrides)
-  bool operator==(const Triggering&) const = default;
+  bool operator==(const StackTriggering&) const = default;
 };
 
 struct StackActuator {
@@ -46,7 +48,7 @@ struct StackActuator {
   /// voltage follows its own strain and it is stiffer, as an open-circuited piezo is), or is held
   /// at 0 V through r_switch (shorted, e.g. a half bridge). The chapter's switch topology is open.
   bool idle_shorted = false;
-  Triggering trigger;
+  StackTriggering trigger;
   bool operator==(const StackActuator&) const = default;
 
   /// Stress-wave velocity v = sqrt(E / rho) [m/s] (eq. 7.6).
@@ -79,4 +81,10 @@ inline constexpr int kMaxStates = 40000;
 /// The dense linear solver stores n^2 doubles: refused beyond this many states.
 inline constexpr int kMaxDenseStates = 1000;
 
-}  // namespace piezo::stacks
+/// CVODE's direct linear solver for the stress-wave model (config key stacks.linear_solver):
+/// banded LU, sparse LU (KLU), or dense LU (small systems only).
+enum class StackSolver { band, sparse, dense };
+/// "band", "sparse" or "dense".
+const char* stack_solver_name(StackSolver s);
+
+}  // namespace piezo::model

@@ -47,7 +47,22 @@ std::vector<std::string> chain_problems(const chain::SignalChain& c) {
 
 }  // namespace
 
+const char* to_string(ActuatorKind k) {
+  return k == ActuatorKind::lumped ? "lumped" : k == ActuatorKind::stacks ? "stacks" : "linear plant";
+}
+
+const model::StackActuator& Scenario::stack_actuator() const {
+  if (!stacks) throw std::logic_error(fmt::format("{}: a {} scenario has no multi-stack actuator", name, to_string(actuator_kind())));
+  return *stacks;
+}
+
+const LinearPlant& Scenario::plant() const {
+  if (!linear_plant) throw std::logic_error(fmt::format("{}: a {} scenario has no linear plant", name, to_string(actuator_kind())));
+  return *linear_plant;
+}
+
 std::vector<std::string> Scenario::problems() const {
+  if (stacks && linear_plant) return {"plant: a multi-stack scenario ('stacks') has no linear plant; give one of the two"};
   if (stacks) return stacks->problems(std::numeric_limits<double>::infinity());
   std::vector<std::string> p;
   try {

@@ -14,9 +14,9 @@
 #include "lti/system.hpp"
 #include "metrics/move_metrics.hpp"
 #include "model/actuator.hpp"
+#include "model/stack_actuator.hpp"
 #include "reference/drive.hpp"
 #include "reference/trajectory.hpp"
-#include "stacks/stack_simulation.hpp"
 
 namespace piezo {
 
@@ -36,6 +36,18 @@ struct LinearPlant {
            G.w0 == o.G.w0;
   }
 };
+
+/// What stands for the actuator of a scenario. The config decides it: a `stacks` section makes a
+/// multi-stack scenario, a `plant` key a linear-plant one, neither the lumped model. Each engine
+/// sits behind the kind: sim::simulate and the linear tools for `lumped`, stacks::simulate for
+/// `stacks`, analysis and tune for `linear_plant`.
+enum class ActuatorKind {
+  lumped,        ///< the ch. 3 lumped model (`Scenario::actuator`) in its chain and digital loop
+  stacks,        ///< a multi-stack stress-wave actuator (ch. 7.4, `Scenario::stacks`), open loop
+  linear_plant,  ///< a given linear plant (`Scenario::linear_plant`) in place of actuator and chain
+};
+/// "lumped", "stacks" or "linear plant".
+const char* to_string(ActuatorKind k);
 
 struct Scenario {
   std::string name;
@@ -62,8 +74,21 @@ struct Scenario {
   /// A multi-stack actuator (ch. 7.4) charged open loop by switched DC supplies. When set, the
   /// lumped actuator, chain, controller, reference and disturbances are unused (and not in the
   /// config); `piezo-sim run` integrates the stress-wave model instead.
-  std::optional<stacks::StackActuator> stacks;
-  stacks::LinearSolver stack_solver = stacks::LinearSolver::sparse;  ///< stacks.linear_solver
+  std::optional<model::StackActuator> stacks;
+  model::StackSolver stack_solver = model::StackSolver::sparse;  ///< stacks.linear_solver
+
+  /// Which of the three actuators this scenario has (`stacks` set: stacks; `linear_plant` set:
+  /// linear_plant; else lumped). problems() refuses a scenario with both set.
+  ActuatorKind actuator_kind() const {
+    return stacks ? ActuatorKind::stacks : linear_plant ? ActuatorKind::linear_plant : ActuatorKind::lumped;
+  }
+  bool is_lumped() const { return actuator_kind() == ActuatorKind::lumped; }
+  bool is_stacks() const { return actuator_kind() == ActuatorKind::stacks; }
+  bool is_linear_plant() const { return actuator_kind() == ActuatorKind::linear_plant; }
+  /// The multi-stack actuator; throws std::logic_error naming the kind when there is none.
+  const model::StackActuator& stack_actuator() const;
+  /// The linear plant; throws std::logic_error naming the kind when there is none.
+  const LinearPlant& plant() const;
 
   /// The SAFETY/CHARGE/RELEASE schedule the controller sees (explicit signals, else the trapezoid's).
   reference::Triggers resolved_triggers() const { return triggers.resolve(reference); }

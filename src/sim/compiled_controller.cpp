@@ -44,7 +44,7 @@ constexpr int kAbi = 1;
 constexpr std::uintmax_t kMaxSourceBytes = 16u << 20;
 
 std::string fail(const std::string& dir, const std::string& what) {
-  return fmt::format("--controller-c {}: {}", dir, what);
+  return fmt::format("C controller {}: {}", dir, what);
 }
 
 struct Fnv {

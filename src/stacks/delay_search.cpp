@@ -14,11 +14,11 @@ namespace piezo::stacks {
 
 void DelaySearchOptions::validate() const {
   if (!(d_min >= 0.0) || !(d_max > d_min) || !std::isfinite(d_max))
-    throw std::invalid_argument(fmt::format("--range: expected 0 <= min < max, got {}:{}", units::format(d_min, "s"),
+    throw std::invalid_argument(fmt::format("delay range: expected 0 <= min < max, got {}:{}", units::format(d_min, "s"),
                                             units::format(d_max, "s")));
-  if (steps < 2 || steps > 2001) throw std::invalid_argument(fmt::format("--steps: expected 2..2001, got {}", steps));
+  if (steps < 2 || steps > 2001) throw std::invalid_argument(fmt::format("steps: expected 2..2001, got {}", steps));
   if (!(x_tol > 0.0)) throw std::invalid_argument("x_tol: expected > 0 s");
-  if (threads < 0 || threads > 256) throw std::invalid_argument(fmt::format("--threads: expected 0 (all cores) .. 256, got {}", threads));
+  if (threads < 0 || threads > 256) throw std::invalid_argument(fmt::format("threads: expected 0 (all cores) .. 256, got {}", threads));
 }
 
 namespace {
@@ -48,7 +48,7 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
   last.trigger.times.clear();
   last.trigger.delay = opt.d_max;
   if (const auto p = last.problems(sim.t_end); !p.empty())
-    throw std::invalid_argument(fmt::format("--range: the longest delay {} does not fit: {}", units::format(opt.d_max, "s"), p.front()));
+    throw std::invalid_argument(fmt::format("delay range: the longest delay {} does not fit: {}", units::format(opt.d_max, "s"), p.front()));
   validate(last, sim);  // the options too, once, before the parallel loop
   DelaySearchResult res;
   res.transit_time = a.transit_time();

@@ -28,10 +28,6 @@
 
 namespace piezo::stacks {
 
-const char* solver_name(LinearSolver s) {
-  return s == LinearSolver::band ? "band" : s == LinearSolver::sparse ? "sparse" : "dense";
-}
-
 namespace {
 
 /// The lumped chain: layout, element constants and the switch states.

@@ -9,13 +9,20 @@
 #include <vector>
 
 #include "metrics/move_metrics.hpp"
-#include "stacks/stack_actuator.hpp"
+#include "model/stack_actuator.hpp"
 
 namespace piezo::stacks {
 
-/// CVODE's direct linear solver: banded LU, sparse LU (KLU), or dense LU (small systems only).
-enum class LinearSolver { band, sparse, dense };
-const char* solver_name(LinearSolver s);
+// The engine's names for the actuator's description (model/stack_actuator.hpp, which the
+// scenario holds without this engine).
+using model::StackActuator;
+using Triggering = model::StackTriggering;
+using LinearSolver = model::StackSolver;
+using model::kMaxDenseStates;
+using model::kMaxElements;
+using model::kMaxStacks;
+using model::kMaxStates;
+inline const char* solver_name(LinearSolver s) { return model::stack_solver_name(s); }
 
 struct StackSimOptions {
   double t_end = 1e-3;      ///< [s]

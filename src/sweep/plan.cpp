@@ -239,7 +239,7 @@ void add_param(Plan& p, const Config& base, const std::string& name, const std::
 
 Plan sensitivity_plan(const Config& base, const std::vector<std::string>& params, const std::string& range, int steps) {
   Plan p = base_plan(base, Mode::sensitivity);
-  if (params.empty()) throw std::invalid_argument("--params: expected at least one parameter, e.g. m,k,T,b");
+  if (params.empty()) throw std::invalid_argument("parameters: expected at least one parameter, e.g. m,k,T,b");
   for (const auto& n : params) add_param(p, base, n, n);
   Range r;
   try {
@@ -255,13 +255,13 @@ Plan sensitivity_plan(const Config& base, const std::vector<std::string>& params
     r.relative = true;
   } catch (const std::invalid_argument& e) {
     const std::string w = e.what();
-    throw std::invalid_argument(fmt::format("--range '{}' --steps {}: {}", config::printable(range), steps,
+    throw std::invalid_argument(fmt::format("range '{}' with {} steps: {}", config::printable(range), steps,
                                             w.substr(w.find("': ") + 3)));
   }
   // A factor of a zero nominal value is zero whatever the range.
   for (std::size_t j = 0; j < p.params.size(); ++j)
     if (p.nominal[j] == 0.0 || !std::isfinite(p.nominal[j]))
-      throw std::invalid_argument(fmt::format("--params: {} is {:g} here: a sensitivity range in % of it is empty; "
+      throw std::invalid_argument(fmt::format("parameters: {} is {:g} here: a sensitivity range in % of it is empty; "
                                               "sweep it with grid and bounds with units", p.params[j].path(), p.nominal[j]));
   p.ranges.push_back(r);
   return p;
@@ -269,20 +269,20 @@ Plan sensitivity_plan(const Config& base, const std::vector<std::string>& params
 
 Plan grid_plan(const Config& base, const std::vector<std::string>& ranges) {
   Plan p = base_plan(base, Mode::grid);
-  if (ranges.empty()) throw std::invalid_argument("--param: expected at least one range, e.g. m=0.4kg:1.2kg:9");
+  if (ranges.empty()) throw std::invalid_argument("ranges: expected at least one range, e.g. m=0.4kg:1.2kg:9");
   for (const auto& s : ranges) {
     Range r = parse_range(s, base);
     add_param(p, base, r.name, s);
     p.ranges.push_back(r);
   }
-  if (p.variants() > 50'000'000) throw std::invalid_argument(fmt::format("--param: {} variants is more than 5e7", p.variants()));
+  if (p.variants() > 50'000'000) throw std::invalid_argument(fmt::format("ranges: {} variants is more than 5e7", p.variants()));
   return p;
 }
 
 Plan montecarlo_plan(const Config& base, const std::vector<std::string>& dists, std::size_t samples, std::uint64_t seed) {
   Plan p = base_plan(base, Mode::montecarlo);
-  if (dists.empty()) throw std::invalid_argument("--dist: expected at least one distribution, e.g. m=normal(0.8kg,5%)");
-  if (samples < 1 || samples > 50'000'000) throw std::invalid_argument("--samples: expected 1..5e7");
+  if (dists.empty()) throw std::invalid_argument("distributions: expected at least one distribution, e.g. m=normal(0.8kg,5%)");
+  if (samples < 1 || samples > 50'000'000) throw std::invalid_argument("samples: expected 1..5e7");
   for (const auto& s : dists) {
     Distribution d = parse_distribution(s, base);
     add_param(p, base, d.name, s);

@@ -177,7 +177,7 @@ std::pair<std::size_t, std::size_t> shard_rows(const std::string& shard, std::si
   const long i = slash == std::string::npos ? -1 : whole(shard.substr(0, slash));
   const long n = slash == std::string::npos ? -1 : whole(shard.substr(slash + 1));
   if (n < 1 || n > 1000000 || i < 1 || i > n)
-    throw std::invalid_argument(fmt::format("--shard '{}': expected I/N with 1 <= I <= N, e.g. 3/8", shard));
+    throw std::invalid_argument(fmt::format("shard '{}': expected I/N with 1 <= I <= N, e.g. 3/8", shard));
   // Shard I of N (1-based, as Slurm array task ids) is batch shard I-1 of N.
   const batch::IndexRange r = batch::shard_range(total, static_cast<int>(i - 1), static_cast<int>(n));
   return {r.begin, r.end};

@@ -137,7 +137,7 @@ std::string to_string(Response r) { return r == Response::step ? "step" : "refer
 Response parse_response(const std::string& text) {
   if (text == "step") return Response::step;
   if (text == "reference") return Response::reference;
-  throw std::invalid_argument(fmt::format("--response '{}': expected step or reference", text));
+  throw std::invalid_argument(fmt::format("response '{}': expected step or reference", text));
 }
 
 bool Target::met(double value) const {
@@ -166,17 +166,13 @@ Target parse_target(const std::string& text) {
 }
 
 Target limit_target(Quantity q, const std::string& value) {
-  // Indexed by Quantity (every enumerator has its entry).
-  static const char* flags[] = {"", "", "", "", "", "--min-gm", "--min-pm", "--min-bandwidth", "--max-peak-s",
-                                "--min-disk-alpha"};
-  static_assert(sizeof(flags) / sizeof(flags[0]) == static_cast<std::size_t>(Quantity::disk_alpha) + 1);
   Target t;
   t.quantity = q;
-  t.text = fmt::format("{} {}", flags[static_cast<int>(q)], value);
+  t.text = fmt::format("{}{}{}", to_string(q), upper_limit(q) ? "<=" : ">=", value);
   try {
     t.limit = value_for(q, trim(value));
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(fmt::format("{} '{}': {}", flags[static_cast<int>(q)], value, e.what()));
+    throw std::invalid_argument(fmt::format("{} limit '{}': {}", to_string(q), value, e.what()));
   }
   return t;
 }
@@ -189,7 +185,7 @@ void Spec::validate() const {
                                                 to_string(targets[i].quantity), targets[j].text));
   if (!upper_limit(objective))
     throw std::invalid_argument(fmt::format(
-        "--objective {}: expected a quantity to minimise (rise, t_sw, overshoot, undershoot, settling, peak_s)",
+        "objective {}: expected a quantity to minimise (rise, t_sw, overshoot, undershoot, settling, peak_s)",
         to_string(objective)));
 }
 
@@ -219,7 +215,7 @@ std::string describe_limits(const Spec& spec) {
   std::string s;
   for (const auto& t : spec.targets)
     s += fmt::format("  {} {} {}{}\n", to_string(t.quantity), t.upper() ? "<=" : ">=", format_value(t.quantity, t.limit),
-                     t.floor ? " (default floor; --min-gm / --min-pm replace it)" : "");
+                     t.floor ? " (default floor; a gm / pm limit replaces it)" : "");
   return s;
 }
 

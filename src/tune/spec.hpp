@@ -56,8 +56,8 @@ struct Target {
 /// 2 at skew 0 already tolerates every gain from 0 to infinity). Throws std::invalid_argument
 /// ("target 'rise=fast': ...").
 Target parse_target(const std::string& text);
-/// The value of a --min-gm / --min-pm / --min-bandwidth / --max-peak-s / --min-disk-alpha flag as
-/// the target of q.
+/// A limit of q given as its value alone ("6dB": gm >= 6 dB), text "gm>=6dB"; throws
+/// std::invalid_argument naming it ("gm limit '6deg': expected a level in dB").
 Target limit_target(Quantity q, const std::string& value);
 
 /// The default robustness floors on the discretised loop: GM >= 6 dB, PM >= 40 deg.
