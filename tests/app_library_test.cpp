@@ -13,9 +13,11 @@
 #include "identify/loading_curve.hpp"
 #include "identify/request.hpp"
 #include "io/config_loader.hpp"
+#include "io/config_writer.hpp"
 #include "io/fit_output.hpp"
 #include "io/output_set.hpp"
 #include "io/stack_output.hpp"
+#include "units/quantity.hpp"
 
 using namespace piezo;
 
@@ -213,4 +215,23 @@ TEST(ToolOutputs, FitSetAndDelayReport) {
   EXPECT_NEAR(d["best_delay_in_transits"].get<double>(), 2.0, 1e-12);
   EXPECT_EQ(d["best"]["delay_s"].get<double>(), 16.1e-6);
   EXPECT_NE(io::delay_table(r, sc).find("(2.00 transits)"), std::string::npos) << io::delay_table(r, sc);
+}
+
+// `piezo-sim config --params`: every value --set can change, with its unit; a multi-stack
+// scenario lists its sections' values instead (it has no typed parameters).
+TEST(ToolOutputs, ParameterTable) {
+  const Config lumped = io::load_config(kSrc + "/configs/default.json");
+  const std::string t = io::parameter_table(lumped);
+  const auto line = [](const std::string& table, const std::string& key) {
+    const auto at = table.find("\n" + key + " ");
+    return at == std::string::npos ? std::string() : table.substr(at + 1, table.find('\n', at + 1) - at - 1);
+  };
+  const std::string m = line("\n" + t, "actuator.m");
+  EXPECT_NE(m.find(units::format(lumped.scenario.actuator.m, "kg")), std::string::npos) << m;
+  EXPECT_NE(m.find("(plant)"), std::string::npos) << m;
+  const Config st = io::load_config(kSrc + "/configs/dissertation/ch7-stacks-sequential.json");
+  const std::string s = io::parameter_table(st);
+  const std::string count = line("\n" + s, "stacks.count");
+  EXPECT_NE(count.find(" 5"), std::string::npos) << s;  // Fig. 7.11: five stacks
+  EXPECT_EQ(line("\n" + s, "actuator.m"), "");
 }

@@ -1,17 +1,13 @@
 // `piezo-sim config`: the config as the tools see it (every value explicit, SI), or its parameters.
-#include <cmath>
 #include <cstdio>
-#include <functional>
 #include <string>
 #include <vector>
 
 #include <fmt/format.h>
 
 #include "commands.hpp"
-#include "config/parameters.hpp"
 #include "io/config_loader.hpp"
 #include "io/config_writer.hpp"
-#include "units/quantity.hpp"
 
 namespace piezo::app {
 
@@ -25,35 +21,8 @@ struct ConfigArgs {
 int show(const ConfigArgs& a) {
   try {
     const Config cfg = io::load_config(a.config, a.sets);
-    if (a.params && cfg.scenario.stacks) {
-      // A multi-stack scenario has no typed parameters: list the values --set changes, in SI.
-      std::string s;
-      std::function<void(const nlohmann::json&, const std::string&)> walk = [&](const nlohmann::json& j, const std::string& at) {
-        if (j.is_object()) {
-          for (const auto& [k, v] : j.items()) walk(v, at.empty() ? k : at + "." + k);
-        } else if (j.is_array()) {
-          for (std::size_t i = 0; i < j.size(); ++i) walk(j[i], fmt::format("{}[{}]", at, i));
-        } else {
-          s += fmt::format("{:<40} {:>14}\n", at, j.is_string() ? j.get<std::string>() : j.dump());
-        }
-      };
-      const nlohmann::json doc = io::config_to_json(cfg, ".");
-      for (const char* section : {"stacks", "simulation", "metrics"})
-        if (doc.contains(section)) walk(doc[section], section);
-      std::fputs(s.c_str(), stdout);
-      return 0;
-    }
     if (a.params) {
-      std::string s;
-      for (const auto& name : config::parameter_names(cfg)) {
-        const config::Param p = config::param(cfg, name);
-        const double v = p.get(cfg);
-        const std::string text = std::isnan(v) ? std::string("unset")
-                                 : p.info().unit.empty() ? fmt::format("{:g}", v)
-                                                         : units::format(v, p.info().unit);
-        s += fmt::format("{:<40} {:>14}{}\n", name, text, p.info().plant ? "   (plant)" : "");
-      }
-      std::fputs(s.c_str(), stdout);
+      std::fputs(io::parameter_table(cfg).c_str(), stdout);
       return 0;
     }
     if (!a.out.empty()) {

@@ -2,8 +2,13 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 
+#include <fmt/format.h>
+
+#include "config/parameters.hpp"
 #include "io/atomic_file.hpp"
+#include "units/quantity.hpp"
 
 namespace piezo::io {
 
@@ -196,6 +201,34 @@ void write_config(const std::string& path, const Config& c) {
   const std::string dir = std::filesystem::path(path).parent_path().string();
   const json j = config_to_json(c, dir);
   write_atomically(path, [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+}
+
+std::string parameter_table(const Config& cfg) {
+  std::string s;
+  if (cfg.scenario.is_stacks()) {
+    std::function<void(const json&, const std::string&)> walk = [&](const json& j, const std::string& at) {
+      if (j.is_object()) {
+        for (const auto& [k, v] : j.items()) walk(v, at.empty() ? k : at + "." + k);
+      } else if (j.is_array()) {
+        for (std::size_t i = 0; i < j.size(); ++i) walk(j[i], fmt::format("{}[{}]", at, i));
+      } else {
+        s += fmt::format("{:<40} {:>14}\n", at, j.is_string() ? j.get<std::string>() : j.dump());
+      }
+    };
+    const json doc = config_to_json(cfg, ".");
+    for (const char* section : {"stacks", "simulation", "metrics"})
+      if (doc.contains(section)) walk(doc[section], section);
+    return s;
+  }
+  for (const auto& name : config::parameter_names(cfg)) {
+    const config::Param p = config::param(cfg, name);
+    const double v = p.get(cfg);
+    const std::string text = std::isnan(v)            ? std::string("unset")
+                             : p.info().unit.empty() ? fmt::format("{:g}", v)
+                                                     : units::format(v, p.info().unit);
+    s += fmt::format("{:<40} {:>14}{}\n", name, text, p.info().plant ? "   (plant)" : "");
+  }
+  return s;
 }
 
 }  // namespace piezo::io

@@ -17,5 +17,9 @@ namespace piezo::io {
 nlohmann::json config_to_json(const Config& c, const std::string& target_dir);
 /// Writes config_to_json(c, folder of path) to `path` atomically (temporary file + rename).
 void write_config(const std::string& path, const Config& c);
+/// Every value `--set` (config::set_text) can change, one line each: "path  value unit" with a
+/// "(plant)" mark for the plant's parameters (config::parameter_names); a multi-stack scenario,
+/// which has no typed parameters, lists its stacks, simulation and metrics values in SI.
+std::string parameter_table(const Config& c);
 
 }  // namespace piezo::io
