@@ -84,7 +84,8 @@ TEST(TuneSpec, RefusesMalformedTargetsInOneLine) {
       {"gm=6", "expected a level in dB"},
       {"disk_alpha=3", "expected a disk margin alpha in (0, 2]"},
       {"disk_alpha=half", "expected a number"}};
-  for (const auto& [text, want] : bad) {
+  for (const auto& [text_binding, want] : bad) {
+    const std::string& text = text_binding;  // clang 14 does not capture structured bindings
     const std::string e = error_of([&] { tune::parse_target(text); });
     EXPECT_NE(e.find(want), std::string::npos) << text << ": " << e;
     EXPECT_EQ(e.find('\n'), std::string::npos) << e;
