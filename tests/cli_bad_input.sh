@@ -125,7 +125,7 @@ fi
 
 # --- hardening: every input class of the issue, exit 1 and one line naming file and key
 C=$src/configs/default.json
-check tf-exponent "default.json: controller.tf: transfer function '(z^1e300)/(z^2-1)': factors of degree > 2" "$C" --set 'controller.tf="(z^1e300)/(z^2-1)"'
+check tf-exponent "default.json: controller.tf: transfer function '(z^1e300)/(z^2-1)': at character 5: the exponent must be a whole number" "$C" --set 'controller.tf="(z^1e300)/(z^2-1)"'
 check tf-int-exponent "default.json: controller.tf" "$C" --set 'controller.tf="(z^2147483648)/(z^2-1)"'
 many=""; for i in $(seq 500); do many="$many(z-0.5)/(z-0.4)"; done
 check tf-500-factors "controller.tf: expected at most 1024 characters, got 7500" "$C" --set "controller.tf=\"$many\""

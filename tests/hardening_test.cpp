@@ -131,15 +131,22 @@ TEST(HardenUnits, PowersAreBounded) {
 
 // --- transfer functions
 TEST(HardenTf, HugeExponentsAreRefusedNotCast) {
-  for (const char* t : {"(z^1e300)/(z^2-1)", "(z^2147483648)/(z^2-1)", "(z^3)/(z^2-1)", "(z^-1)/(z-1)"}) {
+  const std::pair<const char*, const char*> bad[] = {{"(z^1e300)/(z^2-1)", "whole number"},
+                                                     {"(z^2147483648)/(z^2-1)", "exponent above 64"},
+                                                     {"(z^3)/(z^2-1)", "improper"}};
+  for (const auto& [t, want] : bad) {
     try {
       control::parse_tf(t);
       ADD_FAILURE() << t;
     } catch (const std::invalid_argument& e) {
-      EXPECT_TRUE(std::string(e.what()).find("degree > 2") != std::string::npos ||
-                  std::string(e.what()).find("whole number") != std::string::npos)
-          << e.what();
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
     }
+  }
+  // A negative power is a delay: z^-1 / (z - 1) = 1 / (z (z - 1)), one second-order section.
+  const auto p = control::parse_tf("(z^-1)/(z-1)");
+  for (const std::complex<double> z : {std::complex<double>(2.0, 0.0), std::polar(1.0, 0.3)}) {
+    const auto want = 1.0 / (z * (z - 1.0));
+    EXPECT_LT(std::abs(eval(p, z) - want), 1e-14 * std::abs(want));
   }
 }
 

@@ -89,13 +89,15 @@ class Controller {
   double raw_ = 0.0;
 };
 
-/// Parses the dissertation's printed form, e.g.
-/// "0.296 (z-0.7)/(z-1) * (z^2-1.922z+0.966)/(z^2-1.719z+0.757)", into a gain and sections:
-/// the i-th numerator factor is paired with the i-th denominator factor; when that leaves a
-/// section improper, numerator factors are regrouped onto the denominators so every section is
-/// proper (e.g. "(z-0.5)*(z-0.6)/(z^2-1.5z+0.5)"). Factors are polynomials in z of degree <= 2;
-/// at most kMaxTfFactors per side and kMaxTfLength characters. Throws std::invalid_argument with
-/// the position of the problem, or when the function is improper.
+/// Parses a transfer function in z written as text, of any degree, e.g. the dissertation's
+/// printed form "0.296 (z-0.7)/(z-1) * (z^2-1.922z+0.966)/(z^2-1.719z+0.757)", into a gain and
+/// sections. The text is read by the one transfer-function parser (lti::parse_factored: sums,
+/// products, quotients, integer powers). Factors are kept as written; one of degree > 2 is split
+/// at its roots into real factors of degree <= 2. The i-th numerator factor is paired with the
+/// i-th denominator factor; when that leaves a section improper, numerator factors are regrouped
+/// onto the denominators so every section is proper (e.g. "(z-0.5)*(z-0.6)/(z^2-1.5z+0.5)").
+/// At most kMaxTfFactors factors per side (as written) and kMaxTfLength characters. Throws
+/// std::invalid_argument with the position of the problem, or when the function is improper.
 inline constexpr std::size_t kMaxTfLength = 1024;
 inline constexpr std::size_t kMaxTfFactors = 16;
 struct ParsedTf {

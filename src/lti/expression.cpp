@@ -2,10 +2,12 @@
 
 #include <cctype>
 #include <cmath>
-#include <cstdlib>
 #include <stdexcept>
+#include <string_view>
 
 #include <fmt/format.h>
+
+#include "units/quantity.hpp"
 
 namespace piezo::lti {
 
@@ -15,25 +17,51 @@ struct Rat {
   Poly num{0.0}, den{1.0};
 };
 
+// A parsed sub-expression: its value as one rational function, and the same value as a gain
+// times polynomial factors as written (a sum is one factor over one factor).
+struct Node {
+  Rat r;
+  double gain = 1.0;
+  std::vector<Poly> num, den;
+};
+
 int degree_of(const Poly& p) { return poly_degree(p); }
+
+// Appends a factor (a constant folds into the gain).
+void add_factor(const Poly& p, double& gain, std::vector<Poly>& list, bool divide) {
+  if (degree_of(p) <= 0) {
+    const double c = p.empty() ? 0.0 : p.back();
+    gain = divide ? gain / c : gain * c;
+  } else {
+    list.push_back(p);
+  }
+}
 
 class Parser {
  public:
   Parser(const std::string& s, char var) : s_(s), var_(var) {}
 
-  Rat parse() {
-    Rat r = expr();
+  Node parse() {
+    Node n = expr();
     skip();
     if (i_ < s_.size()) fail(fmt::format("unexpected '{}'", s_[i_]));
-    return r;
+    return n;
   }
 
  private:
   [[noreturn]] void fail(const std::string& what) const {
     throw std::invalid_argument(fmt::format("at character {}: {}", i_ + 1, what));
   }
+  // Blanks, and the middle dot U+00B7 and the sign U+00D7 (they multiply as juxtaposition does).
   void skip() {
-    while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_]))) ++i_;
+    for (;;) {
+      while (i_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[i_]))) ++i_;
+      if (i_ + 1 < s_.size() && ((static_cast<unsigned char>(s_[i_]) == 0xC2 && static_cast<unsigned char>(s_[i_ + 1]) == 0xB7) ||
+                                 (static_cast<unsigned char>(s_[i_]) == 0xC3 && static_cast<unsigned char>(s_[i_ + 1]) == 0x97)))
+        i_ += 2;
+      else
+        return;
+    }
   }
   bool peek(char c) {
     skip();
@@ -63,17 +91,43 @@ class Parser {
         if (!std::isfinite(c)) fail("a coefficient is not finite");
     return r;
   }
-  Rat add(const Rat& a, const Rat& b, double sign) const {
-    return checked({poly_axpby(1.0, poly_mul(a.num, b.den), sign, poly_mul(b.num, a.den)), poly_mul(a.den, b.den)});
+  Node add(const Node& a, const Node& b, double sign) const {
+    Node n;
+    n.r = checked({poly_axpby(1.0, poly_mul(a.r.num, b.r.den), sign, poly_mul(b.r.num, a.r.den)), poly_mul(a.r.den, b.r.den)});
+    add_factor(n.r.num, n.gain, n.num, false);
+    add_factor(n.r.den, n.gain, n.den, true);
+    return n;
   }
-  Rat mul(const Rat& a, const Rat& b) const { return checked({poly_mul(a.num, b.num), poly_mul(a.den, b.den)}); }
-  Rat div(const Rat& a, const Rat& b) const {
-    if (degree_of(b.num) < 0) fail("division by zero");
-    return checked({poly_mul(a.num, b.den), poly_mul(a.den, b.num)});
+  Node mul(const Node& a, const Node& b) const {
+    Node n;
+    n.r = checked({poly_mul(a.r.num, b.r.num), poly_mul(a.r.den, b.r.den)});
+    n.gain = a.gain * b.gain;
+    n.num = a.num;
+    n.num.insert(n.num.end(), b.num.begin(), b.num.end());
+    n.den = a.den;
+    n.den.insert(n.den.end(), b.den.begin(), b.den.end());
+    return n;
+  }
+  Node div(const Node& a, const Node& b) const {
+    if (degree_of(b.r.num) < 0) fail("division by zero");
+    Node n;
+    n.r = checked({poly_mul(a.r.num, b.r.den), poly_mul(a.r.den, b.r.num)});
+    n.gain = a.gain / b.gain;
+    n.num = a.num;
+    n.num.insert(n.num.end(), b.den.begin(), b.den.end());
+    n.den = a.den;
+    n.den.insert(n.den.end(), b.num.begin(), b.num.end());
+    return n;
+  }
+  static Node constant(double v) {
+    Node n;
+    n.r = Rat{{v}, {1.0}};
+    n.gain = v;
+    return n;
   }
 
-  Rat expr() {
-    Rat r = term();
+  Node expr() {
+    Node r = term();
     for (;;) {
       if (peek('+')) {
         ++i_;
@@ -86,8 +140,8 @@ class Parser {
       }
     }
   }
-  Rat term() {
-    Rat r = factor();
+  Node term() {
+    Node r = factor();
     for (;;) {
       if (peek('*')) {
         ++i_;
@@ -102,18 +156,19 @@ class Parser {
       }
     }
   }
-  Rat factor() {
+  Node factor() {
     if (peek('-')) {
       ++i_;
-      Rat r = factor();
-      for (double& c : r.num) c = -c;
+      Node r = factor();
+      for (double& c : r.r.num) c = -c;
+      r.gain = -r.gain;
       return r;
     }
     if (peek('+')) {
       ++i_;
       return factor();
     }
-    Rat base = primary();
+    Node base = primary();
     if (!peek('^')) return base;
     ++i_;
     skip();
@@ -123,37 +178,40 @@ class Parser {
     long n = 0;
     while (i_ < s_.size() && std::isdigit(static_cast<unsigned char>(s_[i_]))) {
       n = n * 10 + (s_[i_++] - '0');
-      if (n > kMaxExpressionDegree) fail(fmt::format("exponent above {}", kMaxExpressionDegree));
+      if (n > kMaxExpressionDegree) fail(fmt::format("exponent above {} (a whole number is expected)", kMaxExpressionDegree));
     }
     if (i_ == start) fail("expected an integer exponent after '^'");
-    Rat r;
-    r.num = {1.0};
+    if (i_ < s_.size() && (s_[i_] == '.' || s_[i_] == 'e' || s_[i_] == 'E'))
+      fail("the exponent must be a whole number");
+    Node r = constant(1.0);
     for (long k = 0; k < n; ++k) r = mul(r, base);
-    return negative ? div(Rat{{1.0}, {1.0}}, r) : r;
+    return negative ? div(constant(1.0), r) : r;
   }
-  Rat primary() {
+  Node primary() {
     skip();
     if (i_ >= s_.size()) fail("unexpected end, expected a number, '" + std::string(1, var_) + "' or '('");
     const char c = s_[i_];
     if (c == '(') {
       ++i_;
-      Rat r = expr();
+      Node r = expr();
       if (!peek(')')) fail("expected ')'");
       ++i_;
       return r;
     }
     if (c == var_) {
       ++i_;
-      return Rat{{1.0, 0.0}, {1.0}};
+      Node n;
+      n.r = Rat{{1.0, 0.0}, {1.0}};
+      n.num.push_back({1.0, 0.0});
+      return n;
     }
     if (std::isdigit(static_cast<unsigned char>(c)) || c == '.') {
-      const char* begin = s_.c_str() + i_;
-      char* end = nullptr;
-      const double v = std::strtod(begin, &end);
-      if (end == begin) fail("expected a number");
-      i_ += static_cast<std::size_t>(end - begin);
+      double v = 0.0;
+      const std::size_t used = units::scan_number(std::string_view(s_).substr(i_), v);
+      if (used == 0) fail("expected a number");
       if (!std::isfinite(v)) fail("number out of range");
-      return Rat{{v}, {1.0}};
+      i_ += used;
+      return constant(v);
     }
     fail(fmt::format("unexpected '{}' (expected a number, '{}' or '(')", c, var_));
   }
@@ -166,7 +224,7 @@ class Parser {
 }  // namespace
 
 ParsedRational parse_rational(const std::string& text, char var) {
-  Rat r = Parser(text, var).parse();
+  Rat r = Parser(text, var).parse().r;
   if (degree_of(r.den) < 0) throw std::invalid_argument("the denominator is zero");
   const double lead = r.den.front();
   for (double& c : r.num) c /= lead;
@@ -174,6 +232,15 @@ ParsedRational parse_rational(const std::string& text, char var) {
   ParsedRational out;
   out.num = std::move(r.num);
   out.den = std::move(r.den);
+  return out;
+}
+
+FactoredRational parse_factored(const std::string& text, char var) {
+  Node n = Parser(text, var).parse();
+  FactoredRational out;
+  out.gain = n.gain;
+  out.num = std::move(n.num);
+  out.den = std::move(n.den);
   return out;
 }
 
