@@ -104,6 +104,11 @@ int run(const RunArgs& a) {
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
     const Scenario& sc = cfg.scenario;
+    io::require_model(cfg, "piezo-sim run");
+    if (sc.linear_plant && (!a.controller_c.empty() || !a.scope_export.empty()))
+      throw std::invalid_argument(fmt::format("{}: a linear plant (plant.type {}) runs the library controller without a "
+                                              "chain: --controller-c, --compare and --scope-export need the physical one",
+                                              a.config, sc.linear_plant->type));
     io::ScopeExportOptions exp;
     const bool exporting = !a.scope_export.empty();
     if (exporting) {

@@ -46,6 +46,11 @@ disturbance::Force& force(Config& c) {
   if (!c.scenario.disturbance.force) throw std::invalid_argument("the scenario has no external force");
   return *c.scenario.disturbance.force;
 }
+LinearPlant& tf_plant(Config& c) {
+  if (!c.scenario.linear_plant || c.scenario.linear_plant->type != "tf")
+    throw std::invalid_argument("the scenario has no tf plant (plant.type tf)");
+  return *c.scenario.linear_plant;
+}
 metrics::Hcb& hcb(Config& c) {
   if (!c.scenario.hcb) throw std::invalid_argument("the scenario has no hcb section");
   return *c.scenario.hcb;
@@ -72,6 +77,8 @@ const Entry kEntries[] = {
     {"chain.amplifier.chop_slew", S(c.scenario.chain.amp.chop_slew), nullptr, true},
     {"chain.amplifier.chop_onset", S(c.scenario.chain.amp.chop_onset), nullptr, true},
     {"chain.amplifier.chop_fraction", S(c.scenario.chain.amp.chop_fraction), nullptr, true},
+    {"plant.num[]", [](Config& c, std::size_t i) -> Ref { return &tf_plant(c).num.at(i); }, nullptr, true},
+    {"plant.den[]", [](Config& c, std::size_t i) -> Ref { return &tf_plant(c).den.at(i); }, nullptr, true},
     {"chain.amplifier.envelope[].v", ENV(v), nullptr, true},
     {"chain.amplifier.envelope[].i_source", ENV(i_source), nullptr, true},
     {"chain.amplifier.envelope[].i_sink", ENV(i_sink), nullptr, true},
@@ -176,6 +183,10 @@ const IndexedList kLists[] = {
      [](const Config& c) { return c.scenario.chain.branches.size(); }},
     {"chain.amplifier.envelope[]", "the amplifier", "envelope point(s)", "V-I envelope",
      [](const Config& c) { return c.scenario.chain.amp.envelope.size(); }},
+    {"plant.num[]", "the tf plant", "numerator coefficient(s)", "tf plant (plant.type tf)",
+     [](const Config& c) { return c.scenario.linear_plant ? c.scenario.linear_plant->num.size() : std::size_t{0}; }},
+    {"plant.den[]", "the tf plant", "denominator coefficient(s)", "tf plant (plant.type tf)",
+     [](const Config& c) { return c.scenario.linear_plant ? c.scenario.linear_plant->den.size() : std::size_t{0}; }},
 };
 
 const IndexedList* list_of(const std::string& pattern) {
@@ -411,6 +422,17 @@ std::string Param::try_set(Config& c, double v) const {
   }
   const Ref r = ref_(c, index_);
   if (std::string why = type_problem(r, v); !why.empty()) return fmt::format("{}: {}", info_.path, why);
+  if (info_.path.rfind("plant.", 0) == 0) {  // a tf plant's coefficient: G follows
+    LinearPlant& lp = *c.scenario.linear_plant;
+    std::vector<double> num = lp.num, den = lp.den;
+    (info_.path.rfind("plant.num", 0) == 0 ? num : den).at(index_) = v;
+    try {
+      lp.set_coefficients(num, den);
+    } catch (const std::invalid_argument& e) {
+      return fmt::format("{}: {}", info_.path, e.what());
+    }
+    return {};
+  }
   write(r, v);
   // Copies the analysis keeps of other sections' values (the config holds each once).
   if (info_.path == "metrics.settling_band") c.analysis.report.settling_band = v;

@@ -5,7 +5,8 @@
 /// `controller.sections[1].frequency`, `reference.t_tail`, `simulation.output_dt`, the chapter-7
 /// hardware (`chain.amplifier.i_sink_max`, `.chop_slew`, `.chop_onset`, `.chop_fraction`,
 /// `chain.amplifier.envelope[0].i_sink`, `chain.branches[0].resistance`, `chain.branches[0].delay`,
-/// and the text parameter `chain.driver`), ... An index steps into the list its path names (design
+/// and the text parameter `chain.driver`), a tf plant's coefficients `plant.num[0]`, `plant.den[2]`
+/// (G is recomputed on set), ... An index steps into the list its path names (design
 /// sections, discharge branches, envelope points); the list's length is not a parameter.
 /// fit, tune, sweep and `--set` all change values through this one layer.
 ///

@@ -47,6 +47,7 @@ std::vector<std::string> columns(const RunInfo& info) {
   // Appended, so that the columns before keep their places: the ch. 7.3 move fields.
   if (info.cosim && info.branches)
     c.insert(c.end(), {"cosim_i_amp_peak_a", "cosim_i_branch_peak_a", "cosim_energy_branch_j", "cosim_t_discharge_s"});
+  c.push_back("disk_alpha");  // last, for the same reason
   return c;
 }
 
@@ -84,6 +85,7 @@ std::string row_line(const RunInfo& info, const Row& r) {
     if (info.cosim && info.branches)
       for (double v : {r.cosim_i_amp_peak_a, r.cosim_i_branch_peak_a, r.cosim_energy_branch_j, r.cosim_t_discharge_s})
         f.push_back(num(v));
+    f.push_back(num(r.disk_alpha));
     std::string line;
     for (std::size_t k = 0; k < f.size(); ++k) line += (k ? "," : "") + f[k];
     return line + "\n";
@@ -142,7 +144,7 @@ json row_json(const RunInfo& info, const Row& r) {
             {"max_pole_freq_hz", n(r.max_pole_freq_hz)}, {"gm_db", n(r.gm_db)}, {"pm_deg", n(r.pm_deg)},
             {"ms", n(r.ms)}, {"dominant_wn_hz", n(r.dominant_wn_hz)}, {"dominant_zeta", n(r.dominant_zeta)},
             {"rise_s", n(r.rise_s)}, {"overshoot_pct", n(r.overshoot_pct)}, {"undershoot_pct", n(r.undershoot_pct)},
-            {"settling_s", n(r.settling_s)}};
+            {"settling_s", n(r.settling_s)}, {"disk_alpha", n(r.disk_alpha)}};
   if (info.mode == Mode::sensitivity) {
     j["param"] = column_name(info.params.at(static_cast<std::size_t>(r.variant.param)));
     j["factor"] = r.variant.factor;
@@ -225,6 +227,7 @@ Row parse_row(const RunInfo& info, const std::vector<std::string>& cols, const s
     if (info.cosim && info.branches)
       for (double* v : {&r.cosim_i_amp_peak_a, &r.cosim_i_branch_peak_a, &r.cosim_energy_branch_j, &r.cosim_t_discharge_s})
         *v = parse_num(f[k++]);
+    r.disk_alpha = parse_num(f[k++]);
     return r;
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: row {}: {}", file, lineno, e.what()));

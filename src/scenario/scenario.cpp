@@ -6,10 +6,46 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "units/quantity.hpp"
 
 namespace piezo {
+
+lti::Rational linear_plant_function(const lti::Poly& num, const lti::Poly& den, double dt) {
+  if (dt <= 0.0) return lti::from_s_coefficients(num, den);
+  lti::Rational G;
+  G.num = lti::poly_trim(num);
+  G.den = lti::poly_trim(den);
+  G.domain = lti::Domain::discrete;
+  G.Ts = dt;
+  G.validate("transfer function");
+  const double lead = G.den.front();
+  for (double& c : G.num) c /= lead;
+  for (double& c : G.den) c /= lead;
+  return G;
+}
+
+void LinearPlant::require_model(const std::string& what) const {
+  if (measured())
+    throw std::invalid_argument(fmt::format(
+        "plant: a measured frequency response (type frd) has no model for {}; piezo-sim analyze gives its margins and "
+        "sensitivity peaks, poles, step responses, runs, tunes and sweeps need a tf / zpk / ss / expr plant",
+        what));
+}
+
+void LinearPlant::set_coefficients(const std::vector<double>& n, const std::vector<double>& d) {
+  const double dt = G.domain == lti::Domain::discrete ? G.Ts : 0.0;
+  lti::Rational g = linear_plant_function(n, d, dt);
+  nlohmann::json j = config.empty() ? nlohmann::json::object() : nlohmann::json::parse(config);
+  j["num"] = n;
+  j["den"] = d;
+  G = std::move(g);
+  num = n;
+  den = d;
+  config = j.dump();
+}
+
 namespace {
 
 std::string amps(double v) { return units::format(v, "A"); }

@@ -24,18 +24,39 @@ namespace piezo {
 /// physical actuator and chain in the linear tools (analyze, tune). Its input is what the
 /// controller outputs, its output what the controller reads.
 struct LinearPlant {
-  std::string type;  ///< "tf" | "zpk" | "ss" | "expr", as configured
+  std::string type;  ///< "tf" | "zpk" | "ss" | "expr" | "frd", as configured
   /// G(s) in sigma = s/w0 (continuous; w0 the geometric mean of the pole magnitudes, 1 without
   /// poles) or G(z) at Ts (discrete, "dt").
   lti::Rational G;
-  /// The config's "plant" section as given (JSON text, quantities in SI), written back unchanged
-  /// by the config writer.
+  /// The config's "plant" section as given (JSON text, quantities in SI), written back by the
+  /// config writer (with the coefficients below as they are now).
   std::string config;
+  /// A "tf" plant's coefficients as configured (descending powers of s, or of z with "dt"): the
+  /// parameters plant.num[i] and plant.den[i]; empty for the other types.
+  std::vector<double> num, den;
+  /// Recomputes G (and the config text) from num and den after a change of a coefficient, in
+  /// G's domain and sample time. Throws std::invalid_argument (the plant is then unchanged) for
+  /// an invalid function (a zero leading denominator coefficient, an improper one).
+  void set_coefficients(const std::vector<double>& num, const std::vector<double>& den);
+  /// A measured frequency response (type "frd"): frequencies [Hz] and G there (continuous,
+  /// G(j 2 pi f)). Such a plant has no model: G above is unused, and only analyze's margins and
+  /// sensitivity peaks take it (analysis::analyze_frd).
+  std::vector<double> frd_f_hz;
+  std::vector<lti::Complex> frd_G;
+  bool measured() const { return type == "frd"; }
+  /// Throws std::invalid_argument, one line naming `what` (e.g. "piezo-sim run"), when the plant
+  /// is measured data: what needs a model (poles, step, run, tune, sweep) cannot use it.
+  void require_model(const std::string& what) const;
   bool operator==(const LinearPlant& o) const {
     return type == o.type && G.num == o.G.num && G.den == o.G.den && G.domain == o.G.domain && G.Ts == o.G.Ts &&
-           G.w0 == o.G.w0;
+           G.w0 == o.G.w0 && frd_f_hz == o.frd_f_hz && frd_G == o.frd_G;
   }
 };
+
+/// G of a linear plant from its numerator and denominator in descending powers: continuous
+/// (dt = 0; scaled as lti::from_s_coefficients) or discrete at dt (denominator monic). Throws
+/// std::invalid_argument as lti::Rational::validate.
+lti::Rational linear_plant_function(const lti::Poly& num, const lti::Poly& den, double dt);
 
 struct Scenario {
   std::string name;

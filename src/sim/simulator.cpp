@@ -12,6 +12,7 @@
 
 #include "batch/random.hpp"
 #include "sim/hold_cache.hpp"
+#include "sim/linear_plant_simulation.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::sim {
@@ -246,10 +247,6 @@ namespace {
 void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* ctrl_in, SimResult& res,
                    const MetricsRun* lean) {
   const auto wall0 = std::chrono::steady_clock::now();
-  if (sc.linear_plant)
-    throw std::invalid_argument(fmt::format("plant: a linear plant (type {}) is analysed and tuned, not co-simulated; the "
-                                            "co-simulation runs the physical actuator and chain",
-                                            sc.linear_plant->type));
   opt.validate(sc.controller.sample_time());
   res.status = Status::ok;
   res.message.clear();
@@ -257,6 +254,10 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
   res.stats = {};
   res.t_end_reached = 0.0;
   res.trace.clear();
+  if (sc.linear_plant) {  // a tf / zpk / ss / expr plant: its own engine (linear_plant_simulation.cpp)
+    simulate_linear_plant(sc, opt, ctrl_in, res, lean);
+    return;
+  }
   if (sc.drive) {
     detail::simulate_drive(sc, opt, res);
     res.stats.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

@@ -46,6 +46,7 @@ Row evaluate_row(const Plan& plan, const Config& base, std::size_t index, const 
     row.gm_db = s.gm.value;
     row.pm_deg = s.pm.value;
     row.ms = s.sensitivity_peak.value;
+    row.disk_alpha = s.disk_margin.alpha;
     if (s.stable && s.step_bounded) {
       row.rise_s = s.step.rise;
       row.overshoot_pct = s.step.overshoot_pct;

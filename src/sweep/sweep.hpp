@@ -36,6 +36,8 @@ struct Row {
   double dominant_wn_hz = NAN, dominant_zeta = NAN;
   double gm_db = NAN, pm_deg = NAN, ms = NAN;
   double rise_s = NAN, overshoot_pct = NAN, undershoot_pct = NAN, settling_s = NAN;
+  /// alpha_max of the disk margin (skew analysis.disk_skew; 0 for a loop unstable under unity feedback)
+  double disk_alpha = NAN;
   // co-simulation (last move of the reference), when Options::cosim
   std::string cosim_status;
   double cosim_t_sw_s = NAN, cosim_overshoot_pct = NAN, cosim_undershoot_pct = NAN, cosim_settling_s = NAN,
