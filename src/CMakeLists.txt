@@ -42,6 +42,7 @@ add_library(piezo
   plant/state_space.cpp
   analysis/loop_evaluator.cpp
   analysis/loop_analysis.cpp
+  analysis/frd_analysis.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp
@@ -51,6 +52,7 @@ add_library(piezo
   sim/options.cpp
   sim/driven.cpp
   sim/simulator.cpp
+  sim/linear_plant_simulation.cpp
   sim/compiled_controller.cpp
   codegen/isr_code.cpp
   codegen/compare.cpp

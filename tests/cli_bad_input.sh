@@ -123,6 +123,31 @@ else
   echo "ok   analyze unstable: exit 3, stable=false"
 fi
 
+# --- a measured plant (frd): what needs a model is refused in one line
+F=$src/configs/linear/frd-resonant.json
+check frd-run "plant: a measured frequency response (type frd) has no model for piezo-sim run" "$F"
+check_analyze frd-pz "--pz: a measured frequency response (plant type frd) has no poles" "$F" --pz "$tmp/frd-pz.csv"
+check_analyze frd-step "--step: a measured frequency response (plant type frd)" "$F" --step "$tmp/frd-step.csv"
+printf 'f_hz,db,deg\n10,0,0\n5,0,0\n' >"$tmp/frd-order.csv"
+echo "{\"plant\": {\"type\": \"frd\", \"file\": \"$tmp/frd-order.csv\"}, \"controller\": {\"type\": \"feedback\", \"tf\": \"1\"}}" >"$tmp/frd-order.json"
+check_analyze frd-order "plant.file: $tmp/frd-order.csv: row 3: frequency must increase" "$tmp/frd-order.json"
+if [ -n "$tune" ]; then
+  "$tune" --config "$F" --out "$tmp/frd-tune" >/dev/null 2>"$tmp/e"; rc=$?
+  if [ $rc -ne 1 ] || [ "$(wc -l <"$tmp/e")" -ne 1 ] || ! grep -qF "has no model for piezo-tune" "$tmp/e" || [ -e "$tmp/frd-tune" ]; then
+    echo "FAIL tune frd: rc=$rc $(cat "$tmp/e")"; fail=1
+  else
+    echo "ok   tune frd: $(cat "$tmp/e")"
+  fi
+fi
+if [ -n "$sweep" ]; then
+  "$sweep" sensitivity "$F" --params controller.gain --out "$tmp/frd-sweep" >/dev/null 2>"$tmp/e"; rc=$?
+  if [ $rc -ne 1 ] || [ "$(wc -l <"$tmp/e")" -ne 1 ] || ! grep -qF "has no model for piezo-sweep sensitivity" "$tmp/e" || [ -e "$tmp/frd-sweep" ]; then
+    echo "FAIL sweep frd: rc=$rc $(cat "$tmp/e")"; fail=1
+  else
+    echo "ok   sweep frd: $(cat "$tmp/e")"
+  fi
+fi
+
 # --- hardening: every input class of the issue, exit 1 and one line naming file and key
 C=$src/configs/default.json
 check tf-exponent "default.json: controller.tf: transfer function '(z^1e300)/(z^2-1)': at character 5: the exponent must be a whole number" "$C" --set 'controller.tf="(z^1e300)/(z^2-1)"'

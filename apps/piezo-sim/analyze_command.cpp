@@ -75,6 +75,52 @@ analysis::AnalysisOptions options_from(const AnalyzeArgs& a, const Config& cfg) 
   return o;
 }
 
+// A measured plant (plant type frd): margins, disk margin and peaks from the data; what needs a
+// model is refused in one line.
+int analyze_measured(const AnalyzeArgs& a, const Scenario& sc, const analysis::AnalysisOptions& opt) {
+  namespace fs = std::filesystem;
+  for (const auto& [flag, given] : {std::pair{"--pz", !a.pz.empty()}, std::pair{"--step", !a.step.empty()},
+                                    std::pair{"--rlocus", !a.rlocus.empty()}, std::pair{"--plot", a.plot}})
+    if (given)
+      throw std::runtime_error(fmt::format("{}: {}: a measured frequency response (plant type frd) has no poles, zeros or "
+                                           "step response; analyze gives its margins and sensitivity peaks",
+                                           a.config, flag));
+  analysis::FrdAnalysis r;
+  try {
+    r = analysis::analyze_frd(sc, opt);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
+  }
+  const std::string bode = !a.bode.empty() ? a.bode : a.out.empty() ? std::string() : (fs::path(a.out) / "bode.csv").string();
+  const std::string js = a.out.empty() ? std::string() : (fs::path(a.out) / "analysis.json").string();
+  io::OutputSet outputs(a.out);
+  for (const auto* p : {&bode, &js})
+    if (!p->empty()) outputs.add(*p);
+  std::vector<std::string> wrote;
+  if (!bode.empty()) {
+    io::write_bode_csv(outputs.staging(bode), r);
+    wrote.push_back(bode);
+  }
+  const auto j = io::to_json(r, sc);
+  if (!js.empty()) {
+    io::write_atomically(outputs.staging(js), [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+    wrote.push_back(js);
+  }
+  outputs.commit();
+  if (a.json) {
+    std::fputs((j.dump() + "\n").c_str(), stdout);
+  } else {
+    std::string s = io::analysis_table(r, sc);
+    if (!wrote.empty()) {
+      s += "wrote";
+      for (const auto& w : wrote) s += " " + w;
+      s += "\n";
+    }
+    std::fputs(s.c_str(), stdout);
+  }
+  return r.margins_positive ? 0 : 3;
+}
+
 int analyze(const AnalyzeArgs& a) {
   try {
     if (a.plot) io::require_gnuplot();  // before any work
@@ -89,6 +135,7 @@ int analyze(const AnalyzeArgs& a) {
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
+    if (sc.linear_plant && sc.linear_plant->measured()) return analyze_measured(a, sc, opt);
     namespace fs = std::filesystem;
     std::vector<std::string> wrote;
     const std::string out = a.out.empty() && a.plot ? (fs::path("out") / sc.name).string() : a.out;

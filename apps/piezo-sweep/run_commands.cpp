@@ -69,6 +69,7 @@ int run(const Args& a) {
     if (a.plot) io::require_gnuplot();
     const Config base = io::load_config(a.config, a.sets);
     io::require_lumped(base, "piezo-sweep " + a.mode);
+    io::require_model(base, "piezo-sweep " + a.mode);
     stage = "planning the sweep";
     sweep::Plan plan;
     try {

@@ -121,6 +121,7 @@ int run(const Args& a) {
     if (a.plot) io::require_gnuplot();  // before any work
     const Config cfg = io::load_config(a.config, a.sets);
     io::require_lumped(cfg, "piezo-tune");
+    io::require_model(cfg, "piezo-tune");
     tune::Options opt = options_of(a, cfg);
     tune::fit_to_plant(opt, cfg);  // a tf / zpk / ss / expr plant: the verdict is the linear loop
 

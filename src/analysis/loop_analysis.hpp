@@ -67,8 +67,32 @@ struct AnalysisResult {
   std::vector<std::string> notes;  ///< assumptions the user should know about
 };
 
-/// Runs the whole analysis. Throws std::invalid_argument with a one-line message on bad input.
+/// Runs the whole analysis. Throws std::invalid_argument with a one-line message on bad input
+/// (and for a measured plant, which has no model: analyze_frd).
 AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt);
+
+/// What a measured frequency response (plant type "frd") gives: the loop on the data's grid.
+struct FrdAnalysis {
+  AnalysisOptions options;
+  std::vector<BodeRow> bode;   ///< at the data's frequencies (below Nyquist in the discrete domain); Gc = G = the data
+  Margins margins;             ///< crossings between data points, by cubics in log f (|L| in dB, unwrapped phase)
+  Peak sensitivity_peak;       ///< max |S| (between the points by the same cubics)
+  Peak closed_loop_peak;       ///< max |T|
+  lti::DiskMargin disk_margin; ///< alpha_max = 1 / max |S + (sigma - 1)/2|
+  double f_min_hz = NAN, f_max_hz = NAN;  ///< the range the figures come from
+  /// The nearest gain and phase margins are >= 0: with a stable open loop, a stable closed loop
+  /// (false: unstable, disk margin 0).
+  bool margins_positive = true;
+  std::vector<std::string> notes;
+};
+
+/// The loop L = C G on a measured G(j w): continuous domain, L = C's static gain times G;
+/// discrete, L(e^{jwTs}) = C(e^{jwTs}) G(jw) H(jw) e^{-jw tau} z^{-d} with the ZOH's
+/// H(jw) = (1 - e^{-jwTs}) / (jwTs), the computation delay tau and analysis.delay_samples d, at
+/// the data's frequencies below Nyquist (the data above Nyquist is assumed not to alias back).
+/// Margins and peaks come from the data; nothing that needs a model (stability, poles, step).
+/// Throws std::invalid_argument unless sc.linear_plant is measured.
+FrdAnalysis analyze_frd(const Scenario& sc, const AnalysisOptions& opt);
 
 /// Roots of a polynomial of r, as Root records.
 std::vector<Root> describe_roots(const Rational& r, const Poly& p);

@@ -96,6 +96,7 @@ LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const 
   report_.validate();
   Ts_ = sc.controller.sample_time();
   // The plant: the scenario's linear plant when it has one, else the physical actuator and chain.
+  if (sc.linear_plant) sc.linear_plant->require_model("the loop's poles, margins of a model and step responses");
   const bool linear_discrete = sc.linear_plant && sc.linear_plant->G.domain == Domain::discrete;
   const lti::StateSpace ss = sc.linear_plant ? (linear_discrete ? lti::StateSpace{} : lti::to_state_space(sc.linear_plant->G))
                                              : plant::plant_state_space(sc, loop_.chain_dynamics);

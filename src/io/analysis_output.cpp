@@ -59,6 +59,35 @@ double db_shown(double mag) {
 }
 }  // namespace
 
+// Every margin as a list plus the nearest ones (gm_db, pm_deg, dm_s with their frequencies).
+static void put_margins(json& j, const lti::Margins& mg, bool disc, double Ts) {
+  j["margins"] = json::array();
+  for (const auto& m : mg.gain)
+    j["margins"].push_back({{"type", "gain"}, {"value", num_or_null(m.value)}, {"unit", "dB"}, {"freq_hz", m.freq_hz}});
+  for (const auto& m : mg.phase)
+    j["margins"].push_back({{"type", "phase"}, {"value", m.value}, {"unit", "deg"}, {"freq_hz", m.freq_hz}});
+  for (const auto& m : mg.delay) {
+    json d{{"type", "delay"}, {"value", m.value}, {"unit", "s"}, {"freq_hz", m.freq_hz}};
+    if (disc) d["samples"] = m.value / Ts;
+    j["margins"].push_back(d);
+  }
+  j["gm_db"] = num_or_null(mg.gm.value);
+  j["gm_freq_hz"] = num_or_null(mg.gm.freq_hz);
+  j["pm_deg"] = num_or_null(mg.pm.value);
+  j["pm_freq_hz"] = num_or_null(mg.pm.freq_hz);
+  j["dm_s"] = num_or_null(mg.dm.value);
+  j["dm_freq_hz"] = num_or_null(mg.dm.freq_hz);
+}
+
+// Infinite ends of the gain interval (a disk reaching 0 or infinity) print as null.
+static json disk_json(const lti::DiskMargin& dm) {
+  return {{"alpha", num_or_null(dm.alpha)},
+          {"gm_db", {num_or_null(dm.gm_lo_db), num_or_null(dm.gm_hi_db)}},
+          {"pm_deg", num_or_null(dm.pm_deg)},
+          {"w_rad_s", num_or_null(dm.w_rad_s)},
+          {"skew", dm.skew}};
+}
+
 json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
   const bool disc = r.options.loop.domain == lti::Domain::discrete;
   json j;
@@ -72,33 +101,12 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
     j["controller_delay_samples"] = sc.controller.delay_samples();
   }
   j["chain_dynamics"] = r.options.loop.chain_dynamics;
-  j["margins"] = json::array();
-  for (const auto& m : r.margins.gain)
-    j["margins"].push_back({{"type", "gain"}, {"value", num_or_null(m.value)}, {"unit", "dB"}, {"freq_hz", m.freq_hz}});
-  for (const auto& m : r.margins.phase)
-    j["margins"].push_back({{"type", "phase"}, {"value", m.value}, {"unit", "deg"}, {"freq_hz", m.freq_hz}});
-  for (const auto& m : r.margins.delay) {
-    json d{{"type", "delay"}, {"value", m.value}, {"unit", "s"}, {"freq_hz", m.freq_hz}};
-    if (disc) d["samples"] = m.value / r.plant.Ts;
-    j["margins"].push_back(d);
-  }
-  j["gm_db"] = num_or_null(r.margins.gm.value);
-  j["gm_freq_hz"] = num_or_null(r.margins.gm.freq_hz);
-  j["pm_deg"] = num_or_null(r.margins.pm.value);
-  j["pm_freq_hz"] = num_or_null(r.margins.pm.freq_hz);
-  j["dm_s"] = num_or_null(r.margins.dm.value);
-  j["dm_freq_hz"] = num_or_null(r.margins.dm.freq_hz);
+  put_margins(j, r.margins, disc, r.plant.Ts);
   j["bandwidth_hz"] = num_or_null(r.bandwidth_hz);
   j["sensitivity_peak"] = num_or_null(r.sensitivity_peak.value);
   j["sensitivity_peak_hz"] = num_or_null(r.sensitivity_peak.freq_hz);
   j["modulus_margin"] = num_or_null(1.0 / r.sensitivity_peak.value);
-  // Infinite ends of the gain interval (a disk reaching 0 or infinity) print as null.
-  const lti::DiskMargin& dm = r.disk_margin;
-  j["disk_margin"] = {{"alpha", num_or_null(dm.alpha)},
-                      {"gm_db", {num_or_null(dm.gm_lo_db), num_or_null(dm.gm_hi_db)}},
-                      {"pm_deg", num_or_null(dm.pm_deg)},
-                      {"w_rad_s", num_or_null(dm.w_rad_s)},
-                      {"skew", dm.skew}};
+  j["disk_margin"] = disk_json(r.disk_margin);
   j["closed_loop_peak"] = num_or_null(r.closed_loop_peak.value);
   j["closed_loop_peak_hz"] = num_or_null(r.closed_loop_peak.freq_hz);
   j["plant_peak"] = num_or_null(r.plant_peak.value);
@@ -226,13 +234,13 @@ std::string analysis_table(const analysis::AnalysisResult& r, const Scenario& sc
   return s;
 }
 
-void write_bode_csv(const std::string& path, const analysis::AnalysisResult& r) {
+static void write_bode_rows(const std::string& path, const std::vector<analysis::BodeRow>& rows) {
   write_atomically(path, [&](std::ostream& o) {
     o << "f_hz,Gc_db,Gc_deg,G_db,G_deg,C_db,C_deg,L_db,L_deg,T_db,T_deg,S_db,S_deg\n";
     // Phases are unwrapped along the grid, starting from the principal value at f_min.
     std::array<double, 6> prev{}, off{};
-    for (std::size_t i = 0; i < r.bode.size(); ++i) {
-      const auto& b = r.bode[i];
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const auto& b = rows[i];
       const std::array<lti::Complex, 6> v{b.Gc, b.G, b.C, b.L, b.T, b.S};
       std::string line = fmt::format("{:.8g}", b.f_hz);
       for (std::size_t k = 0; k < 6; ++k) {
@@ -248,6 +256,59 @@ void write_bode_csv(const std::string& path, const analysis::AnalysisResult& r) 
       o << line << '\n';
     }
   });
+}
+
+void write_bode_csv(const std::string& path, const analysis::AnalysisResult& r) { write_bode_rows(path, r.bode); }
+void write_bode_csv(const std::string& path, const analysis::FrdAnalysis& r) { write_bode_rows(path, r.bode); }
+
+json to_json(const analysis::FrdAnalysis& r, const Scenario& sc) {
+  const bool disc = r.options.loop.domain == lti::Domain::discrete;
+  json j;
+  j["scenario"] = sc.name;
+  j["plant_type"] = "frd";
+  j["domain"] = disc ? "discrete" : "continuous";
+  if (disc) {
+    j["sample_time_s"] = sc.controller.sample_time();
+    j["plant_delay_samples"] = r.options.loop.plant_delay_samples;
+    j["controller_delay_samples"] = sc.controller.delay_samples();
+  }
+  j["data_points"] = r.bode.size();
+  j["data_f_min_hz"] = r.f_min_hz;
+  j["data_f_max_hz"] = r.f_max_hz;
+  j["margins_positive"] = r.margins_positive;
+  put_margins(j, r.margins, disc, sc.controller.sample_time());
+  j["sensitivity_peak"] = num_or_null(r.sensitivity_peak.value);
+  j["sensitivity_peak_hz"] = num_or_null(r.sensitivity_peak.freq_hz);
+  j["modulus_margin"] = num_or_null(1.0 / r.sensitivity_peak.value);
+  j["disk_margin"] = disk_json(r.disk_margin);
+  j["closed_loop_peak"] = num_or_null(r.closed_loop_peak.value);
+  j["closed_loop_peak_hz"] = num_or_null(r.closed_loop_peak.freq_hz);
+  j["notes"] = r.notes;
+  return j;
+}
+
+std::string analysis_table(const analysis::FrdAnalysis& r, const Scenario& sc) {
+  const bool disc = r.options.loop.domain == lti::Domain::discrete;
+  const double Ts = sc.controller.sample_time();
+  std::string s = disc ? fmt::format("{}: discrete loop C(z) G(jw) ZOH at {} (Ts {}), measured plant (frd)\n", sc.name,
+                                     fq(1.0 / Ts), ft(Ts))
+                       : fmt::format("{}: continuous loop C(s) G(jw), measured plant (frd)\n", sc.name);
+  s += fmt::format("  data       {} points, {} .. {}\n", r.bode.size(), fq(r.f_min_hz), fq(r.f_max_hz));
+  s += r.margins.gain.empty() && r.margins.phase.empty() ? "  margins    none (no crossing)\n" : "  margins\n";
+  for (const auto& m : r.margins.gain) s += fmt::format("    gain   {:>9.3f} dB  at {}\n", m.value, fq(m.freq_hz));
+  for (std::size_t i = 0; i < r.margins.phase.size(); ++i)
+    s += fmt::format("    phase  {:>9.3f} deg at {}   delay margin {}\n", r.margins.phase[i].value,
+                     fq(r.margins.phase[i].freq_hz), ft(r.margins.delay[i].value));
+  if (!r.margins_positive) s += "  closed loop UNSTABLE (a negative margin, the open loop taken as stable)\n";
+  else s += fmt::format("  peaks      |T| {:.2f} dB at {}, |S| {:.2f} dB at {} (modulus margin {:.3f})\n",
+                   db_shown(r.closed_loop_peak.value), fq(r.closed_loop_peak.freq_hz), db_shown(r.sensitivity_peak.value),
+                   fq(r.sensitivity_peak.freq_hz), 1.0 / r.sensitivity_peak.value);
+  const lti::DiskMargin& dm = r.disk_margin;
+  auto dbs = [](double v) { return std::isfinite(v) ? fmt::format("{:+.3f}", v) : std::string(v < 0 ? "-inf" : "+inf"); };
+  s += fmt::format("  disk       alpha {:.4f} (skew {:g}): gain {} .. {} dB with phase +-{:.3f} deg at {}\n", dm.alpha, dm.skew,
+                   dbs(dm.gm_lo_db), dbs(dm.gm_hi_db), dm.pm_deg, fq(dm.w_rad_s / (2.0 * M_PI)));
+  for (const auto& n : r.notes) s += "  note: " + n + "\n";
+  return s;
 }
 
 void write_pz_csv(const std::string& path, const analysis::AnalysisResult& r) {

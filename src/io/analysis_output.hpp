@@ -19,6 +19,12 @@ nlohmann::json to_json(const analysis::AnalysisResult& r, const Scenario& sc);
 std::string analysis_table(const analysis::AnalysisResult& r, const Scenario& sc);
 /// f_hz then |.| dB and phase deg (unwrapped along the grid) for Gc (continuous plant), G, C, L, T, S.
 void write_bode_csv(const std::string& path, const analysis::AnalysisResult& r);
+
+/// The same writers for a measured plant (plant type frd): margins, disk margin and peaks from
+/// the data, the Bode rows at the data's frequencies; no poles or step.
+nlohmann::json to_json(const analysis::FrdAnalysis& r, const Scenario& sc);
+std::string analysis_table(const analysis::FrdAnalysis& r, const Scenario& sc);
+void write_bode_csv(const std::string& path, const analysis::FrdAnalysis& r);
 /// One row per pole/zero of the plant, controller and closed loop: z (or s), s, wn, zeta.
 void write_pz_csv(const std::string& path, const analysis::AnalysisResult& r);
 /// t_s, y of the closed-loop step response.

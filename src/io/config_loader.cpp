@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -110,6 +111,11 @@ void read_two_columns(const std::string& path, std::vector<double>& a, std::vect
 }
 
 void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b) {
+  parse_columns(text, path, {&a, &b}, "time");
+}
+
+void parse_columns(const std::string& text, const std::string& path, const std::vector<std::vector<double>*>& cols,
+                   const char* first) {
   // One number filling a whole cell (spaces around it allowed), in the one number grammar.
   auto cell = [](std::string_view c, double& v) {
     while (!c.empty() && (c.front() == ' ')) c.remove_prefix(1);
@@ -117,6 +123,10 @@ void parse_two_columns(const std::string& text, const std::string& path, std::ve
     return !c.empty() && units::scan_number(c, v) == c.size();
   };
   auto shown = [](const std::string& l) { return l.size() <= 60 ? l : l.substr(0, 60) + "..."; };
+  const std::size_t n = cols.size();
+  const char* expected = n == 2 ? "two" : n == 3 ? "three" : "more";
+  std::vector<double>& a = *cols.front();
+  std::vector<double> v(n);
   size_t row = 0, begin = 0;
   while (begin < text.size()) {
     size_t end = text.find('\n', begin);
@@ -129,18 +139,27 @@ void parse_two_columns(const std::string& text, const std::string& path, std::ve
     if (line.find('\0') != std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: contains a NUL byte", path, row));
     for (char& c : line)
       if (c == ';' || c == '\t') c = ',';
-    const auto comma = line.find(',');
-    if (comma == std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: expected two columns", path, row));
-    double v0 = 0.0, v1 = 0.0;
-    const bool ok0 = cell(std::string_view(line).substr(0, comma), v0);
-    const bool ok1 = cell(std::string_view(line).substr(comma + 1), v1);
-    if (!ok0 && !ok1 && a.empty()) continue;  // header
-    if (!ok0 || !ok1 || !std::isfinite(v0) || !std::isfinite(v1))
-      throw std::runtime_error(fmt::format("{}: row {}: expected two finite numbers, got '{}'", path, row, shown(line)));
-    if (!a.empty() && !(v0 > a.back()))
-      throw std::runtime_error(fmt::format("{}: row {}: time must increase", path, row));
-    a.push_back(v0);
-    b.push_back(v1);
+    if (line.find(',') == std::string::npos)
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns", path, row, expected));
+    std::size_t cells = 0, at = 0, ok = 0;
+    bool finite = true;
+    for (;;) {
+      const std::size_t comma = line.find(',', at);
+      const std::string_view c = std::string_view(line).substr(at, comma == std::string::npos ? std::string::npos : comma - at);
+      if (cells < n) {
+        if (cell(c, v[cells])) ++ok, finite = finite && std::isfinite(v[cells]);
+      }
+      ++cells;
+      if (comma == std::string::npos) break;
+      at = comma + 1;
+    }
+    if (ok == 0 && a.empty()) continue;  // header
+    if (cells != n && n > 2)
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", path, row, expected, cells));
+    if (ok != n || !finite || (n == 2 && cells != 2))
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} finite numbers, got '{}'", path, row, expected, shown(line)));
+    if (!a.empty() && !(v[0] > a.back())) throw std::runtime_error(fmt::format("{}: row {}: {} must increase", path, row, first));
+    for (std::size_t k = 0; k < n; ++k) cols[k]->push_back(v[k]);
   }
   if (a.size() < 2) throw std::runtime_error(fmt::format("{}: expected at least two rows", path));
 }
@@ -358,14 +377,35 @@ std::vector<double> flat_numbers(const json& v, const std::string& key) {
   return out;
 }
 
-/// The "plant" section: a linear plant in one of its forms, continuous or discrete ("dt").
-LinearPlant linear_plant(const json& p) {
+/// A measured frequency response: f [Hz], magnitude (dB or linear), phase [deg] per row.
+void read_frd(const json& p, const std::string& file, LinearPlant& lp) {
+  const bool db = p.value("magnitude", "db") == "db";
+  std::vector<double> f, mag, ph;
+  try {
+    parse_columns(read_input_file(file, kMaxTableBytes), file, {&f, &mag, &ph}, "frequency");
+  } catch (const std::runtime_error& e) {
+    throw ConfigError("plant.file", e.what());
+  }
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (!(f[i] > 0.0)) throw ConfigError("plant.file", fmt::format("{}: frequencies must be > 0 Hz, got {:g}", file, f[i]));
+    const double m = db ? std::pow(10.0, mag[i] / 20.0) : mag[i];
+    if (!(m > 0.0) || !std::isfinite(m))
+      throw ConfigError("plant.file", fmt::format("{}: a magnitude must be finite and > 0{}, got {:g} at {:g} Hz", file,
+                                                  db ? " (in dB: finite)" : "", mag[i], f[i]));
+    lp.frd_f_hz.push_back(f[i]);
+    lp.frd_G.push_back(std::polar(m, ph[i] * M_PI / 180.0));
+  }
+}
+
+/// The "plant" section: a linear plant in one of its forms, continuous or discrete ("dt"), or a
+/// measured frequency response ("frd", its file resolved by `resolve`).
+LinearPlant linear_plant(const json& p, const std::function<std::string(const std::string&)>& resolve) {
   LinearPlant lp;
   lp.type = p["type"].get<std::string>();
   lp.config = p.dump();
   const bool discrete = p.contains("dt");
   const double dt = discrete ? p["dt"].get<double>() : 0.0;
-  const char* used[] = {"num", "den", "zeros", "poles", "gain", "A", "B", "C", "D", "tf"};
+  const char* used[] = {"num", "den", "zeros", "poles", "gain", "A", "B", "C", "D", "tf", "file", "magnitude"};
   auto allowed = [&](std::initializer_list<const char*> keys) {
     for (const char* k : used) {
       bool ok = false;
@@ -378,6 +418,16 @@ LinearPlant linear_plant(const json& p) {
     return p[k];
   };
   lti::Poly num, den;
+  if (lp.type == "frd") {
+    allowed({"file", "magnitude"});
+    if (discrete) throw ConfigError("plant.dt", "not used by a 'frd' plant (the data is G(jw) of a continuous plant)");
+    const std::string file = std::filesystem::absolute(resolve(need("file").get<std::string>())).lexically_normal().string();
+    read_frd(p, file, lp);
+    json j = p;
+    j["file"] = file;
+    lp.config = j.dump();
+    return lp;
+  }
   if (lp.type == "tf") {
     allowed({"num", "den"});
     num = need("num").get<std::vector<double>>();
@@ -447,20 +497,13 @@ LinearPlant linear_plant(const json& p) {
     }
   }
   try {
-    if (discrete) {
-      lp.G.num = lti::poly_trim(num);
-      lp.G.den = lti::poly_trim(den);
-      lp.G.domain = lti::Domain::discrete;
-      lp.G.Ts = dt;
-      lp.G.validate("transfer function");
-      const double lead = lp.G.den.front();
-      for (double& c : lp.G.num) c /= lead;
-      for (double& c : lp.G.den) c /= lead;
-    } else {
-      lp.G = lti::from_s_coefficients(num, den);
-    }
+    lp.G = linear_plant_function(num, den, discrete ? dt : 0.0);
   } catch (const std::invalid_argument& e) {
     throw ConfigError("plant", e.what());
+  }
+  if (lp.type == "tf") {
+    lp.num = num;
+    lp.den = den;
   }
   return lp;
 }
@@ -694,7 +737,7 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
 
   // --- a linear plant in place of the actuator and chain
   if (d.contains("plant")) {
-    sc.linear_plant = linear_plant(d["plant"]);
+    sc.linear_plant = linear_plant(d["plant"], resolve);
     const double Ts = sc.controller.sample_time();
     if (plant_discrete && !(std::abs(sc.linear_plant->G.Ts - Ts) <= 1e-9 * Ts))
       throw ConfigError("plant.dt", fmt::format("{} differs from the controller's sample time {} (controller.sample_rate)",
@@ -881,6 +924,15 @@ Config load_config(const std::string& path, const std::vector<std::string>& sets
   } catch (const std::exception& e) {
     // --set text is echoed in the message: its control bytes are escaped.
     throw std::runtime_error(fmt::format("{}: {}", config::printable(path), config::printable(e.what(), 4000)));
+  }
+}
+
+void require_model(const Config& cfg, const std::string& what) {
+  if (!cfg.scenario.linear_plant) return;
+  try {
+    cfg.scenario.linear_plant->require_model(what);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(fmt::format("{}: {}", cfg.scenario.source, e.what()));
   }
 }
 

@@ -35,6 +35,9 @@ Config load_config(const std::string& path, const std::vector<std::string>& sets
 /// ("stacks", ch. 7.4), which has no lumped actuator, controller or loop: `what` names the tool
 /// or command that needs one ("piezo-sim analyze").
 void require_lumped(const Config& cfg, const std::string& what);
+/// Throws std::runtime_error("<source>: plant: ...") when the scenario's plant is a measured
+/// frequency response (plant type frd), which has no model for `what` ("piezo-tune").
+void require_model(const Config& cfg, const std::string& what);
 
 /// The default scenario the tools use without --config: `configs/default.json` in the working
 /// directory if it exists, else the installed copy (<datadir>/piezo-fms/configs/default.json),
@@ -48,5 +51,10 @@ void read_two_columns(const std::string& path, std::vector<double>& a, std::vect
 /// The parsing step of read_two_columns: `text` is the file's content, `path` names it in errors.
 /// Linear in the text; every number uses units::scan_number's grammar.
 void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b);
+/// The same reader for n = cols.size() >= 2 numeric columns (the frd plant's f, magnitude,
+/// phase): the first column must increase (`first` names it in the message, "time" for the
+/// two-column tables); a row has exactly n cells.
+void parse_columns(const std::string& text, const std::string& path, const std::vector<std::vector<double>*>& cols,
+                   const char* first = "time");
 
 }  // namespace piezo::io
