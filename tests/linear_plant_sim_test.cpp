@@ -3,6 +3,7 @@
 // without any library code: the plant's exact ZOH solution from Eigen's matrix exponential of
 // the augmented matrix [[A, B], [0, 0]] h (not lti::hold_integrals), the controller's difference
 // equation written out, the computation delay as the split of each sample interval.
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <fstream>
@@ -18,6 +19,7 @@
 #include "analysis/loop_analysis.hpp"
 #include "config/parameters.hpp"
 #include "io/config_loader.hpp"
+#include "io/sweep_output.hpp"
 #include "sim/simulator.hpp"
 #include "sweep/plan.hpp"
 #include "sweep/sweep.hpp"
@@ -192,7 +194,9 @@ TEST(LinearPlantRun, DiscretePlantStepsOncePerSampleAndDivergenceIsReported) {
   for (std::size_t n = 0; n <= 50; ++n) {
     ASSERT_LT(2 * n, r.trace.size());
     EXPECT_NEAR(r.trace.x[2 * n], y, 1e-15) << n;
-    if (2 * n + 1 < r.trace.size()) EXPECT_NEAR(r.trace.x[2 * n + 1], y, 1e-15) << n;
+    if (2 * n + 1 < r.trace.size()) {
+      EXPECT_NEAR(r.trace.x[2 * n + 1], y, 1e-15) << n;
+    }
     y = 0.9 * y + 0.1 * 0.5 * (1.0 - y);
   }
   // 1 + 0.5 * 0.1/(z - 0.9) * ... with gain 40: pole 0.9 - 4 = -3.1, outside the unit circle.
@@ -254,6 +258,8 @@ TEST(LinearPlantSweep, SweepsPlantCoefficientsByPathWithTheDiskColumn) {
   const analysis::AnalysisResult a = analysis::analyze(base.scenario, base.analysis);
   EXPECT_NEAR(res.rows[2].disk_alpha, disk_alpha_by_definition(a.loop), 1e-7);
   EXPECT_LT(res.rows[4].disk_alpha, res.rows[2].disk_alpha);  // more plant gain, less margin
+  const auto cols = io::sweep_columns(plan, false);
+  EXPECT_NE(std::find(cols.begin(), cols.end(), "disk_alpha"), cols.end());
   // The parameter changes G itself (and the config written back): num[0] = 2 x nominal.
   Config c = base;
   config::set(c, "plant.num[0]", 2.0 * base.scenario.linear_plant->num[0]);
@@ -308,12 +314,12 @@ TEST(LinearPlantFrd, MarginsAndPeaksFromTheData) {
     EXPECT_TRUE(r.margins_positive);
   }
   // Three times the gain: GM 6.02 - 9.54 = -3.52 dB, unstable (as the model says): disk margin 0.
-  const Config hot = io::config_from_json({{"plant", {{"type", "frd"}, {"file", write_frd("hot.csv", 401, false)}}},
+  const Config hot = io::config_from_json({{"plant", {{"type", "frd"}, {"file", write_frd("hot.csv", 4001, false)}}},
                                            {"controller", {{"type", "feedback"}, {"tf", "3"}}},
                                            {"analysis", {{"domain", "continuous"}}}},
                                           ".", "hot.json");
   const analysis::FrdAnalysis h = analysis::analyze_frd(hot.scenario, hot.analysis);
-  EXPECT_NEAR(h.margins.gm.value, 20 * std::log10(2.0 / 3.0), 1e-4);  // 401 points: 1.25e-2 decades apart
+  EXPECT_NEAR(h.margins.gm.value, 20 * std::log10(2.0 / 3.0), 1e-6);
   EXPECT_FALSE(h.margins_positive);
   EXPECT_EQ(h.disk_margin.alpha, 0.0);
 }

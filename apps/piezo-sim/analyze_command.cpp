@@ -22,6 +22,8 @@
 namespace piezo::app {
 
 namespace {
+namespace fs = std::filesystem;
+
 struct AnalyzeArgs {
   std::string config;
   std::vector<std::string> sets;
@@ -78,7 +80,6 @@ analysis::AnalysisOptions options_from(const AnalyzeArgs& a, const Config& cfg) 
 // A measured plant (plant type frd): margins, disk margin and peaks from the data; what needs a
 // model is refused in one line.
 int analyze_measured(const AnalyzeArgs& a, const Scenario& sc, const analysis::AnalysisOptions& opt) {
-  namespace fs = std::filesystem;
   for (const auto& [flag, given] : {std::pair{"--pz", !a.pz.empty()}, std::pair{"--step", !a.step.empty()},
                                     std::pair{"--rlocus", !a.rlocus.empty()}, std::pair{"--plot", a.plot}})
     if (given)
@@ -128,7 +129,6 @@ int analyze(const AnalyzeArgs& a) {
     io::require_lumped(cfg, "piezo-sim analyze (a linearisation of the digital loop)");
     const Scenario& sc = cfg.scenario;
     analysis::AnalysisOptions opt;
-    analysis::AnalysisResult r;
     try {
       opt = options_from(a, cfg);
       opt.validate();
@@ -136,7 +136,6 @@ int analyze(const AnalyzeArgs& a) {
       throw std::runtime_error(fmt::format("{}: {}", a.config, e.what()));
     }
     if (sc.linear_plant && sc.linear_plant->measured()) return analyze_measured(a, sc, opt);
-    namespace fs = std::filesystem;
     std::vector<std::string> wrote;
     const std::string out = a.out.empty() && a.plot ? (fs::path("out") / sc.name).string() : a.out;
     auto in_out = [&](const std::string& explicit_path, const char* name) {
@@ -150,6 +149,7 @@ int analyze(const AnalyzeArgs& a) {
     io::OutputSet outputs(out);
     for (const auto* p : {&bode, &pz, &step, &rl, &js})
       if (!p->empty()) outputs.add(*p);
+    analysis::AnalysisResult r;
     try {
       r = analysis::analyze(sc, opt);
     } catch (const std::exception& e) {

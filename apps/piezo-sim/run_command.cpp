@@ -99,16 +99,23 @@ int run_and_write(const RunArgs& a, const Config& cfg, Simulate simulate, WriteT
 
 std::string in_out(const RunArgs& a, const char* file) { return (std::filesystem::path(a.out) / file).string(); }
 
+// A linear plant runs without a chain (and a measured one not at all): the flags that need the
+// physical chain are refused before any work.
+void require_chain_for_flags(const RunArgs& a, const Config& cfg) {
+  io::require_model(cfg, "piezo-sim run");
+  const auto& lp = cfg.scenario.linear_plant;
+  if (lp && (!a.controller_c.empty() || !a.scope_export.empty()))
+    throw std::invalid_argument(fmt::format("{}: a linear plant (plant.type {}) runs the library controller without a "
+                                            "chain: --controller-c, --compare and --scope-export need the physical one",
+                                            a.config, lp->type));
+}
+
 int run(const RunArgs& a) {
   try {
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
     const Scenario& sc = cfg.scenario;
-    io::require_model(cfg, "piezo-sim run");
-    if (sc.linear_plant && (!a.controller_c.empty() || !a.scope_export.empty()))
-      throw std::invalid_argument(fmt::format("{}: a linear plant (plant.type {}) runs the library controller without a "
-                                              "chain: --controller-c, --compare and --scope-export need the physical one",
-                                              a.config, sc.linear_plant->type));
+    require_chain_for_flags(a, cfg);
     io::ScopeExportOptions exp;
     const bool exporting = !a.scope_export.empty();
     if (exporting) {

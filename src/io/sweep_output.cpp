@@ -39,7 +39,7 @@ std::vector<std::string> columns(const RunInfo& info) {
     c.push_back(column_name(p) + "_factor");
   }
   c.insert(c.end(), {"max_pole_radius", "stable", "gm_db", "pm_deg", "rise_s", "overshoot_pct", "undershoot_pct",
-                     "settling_s", "ms", "dominant_wn_hz", "dominant_zeta", "max_pole_freq_hz"});
+                     "settling_s", "ms", "dominant_wn_hz", "dominant_zeta", "max_pole_freq_hz", "disk_alpha"});
   if (info.cosim)
     c.insert(c.end(), {"cosim_status", "cosim_t_sw_s", "cosim_overshoot_pct", "cosim_undershoot_pct",
                        "cosim_settling_s", "cosim_i_peak_a"});
@@ -47,7 +47,6 @@ std::vector<std::string> columns(const RunInfo& info) {
   // Appended, so that the columns before keep their places: the ch. 7.3 move fields.
   if (info.cosim && info.branches)
     c.insert(c.end(), {"cosim_i_amp_peak_a", "cosim_i_branch_peak_a", "cosim_energy_branch_j", "cosim_t_discharge_s"});
-  c.push_back("disk_alpha");  // last, for the same reason
   return c;
 }
 
@@ -74,7 +73,7 @@ std::string row_line(const RunInfo& info, const Row& r) {
     for (double v : {r.max_pole_radius}) f.push_back(num(v));
     f.push_back(r.error.empty() && r.stable ? "1" : "0");
     for (double v : {r.gm_db, r.pm_deg, r.rise_s, r.overshoot_pct, r.undershoot_pct, r.settling_s, r.ms,
-                     r.dominant_wn_hz, r.dominant_zeta, r.max_pole_freq_hz})
+                     r.dominant_wn_hz, r.dominant_zeta, r.max_pole_freq_hz, r.disk_alpha})
       f.push_back(num(v));
     if (info.cosim) {
       f.push_back(cell(r.cosim_status));
@@ -85,7 +84,6 @@ std::string row_line(const RunInfo& info, const Row& r) {
     if (info.cosim && info.branches)
       for (double v : {r.cosim_i_amp_peak_a, r.cosim_i_branch_peak_a, r.cosim_energy_branch_j, r.cosim_t_discharge_s})
         f.push_back(num(v));
-    f.push_back(num(r.disk_alpha));
     std::string line;
     for (std::size_t k = 0; k < f.size(); ++k) line += (k ? "," : "") + f[k];
     return line + "\n";
@@ -215,7 +213,7 @@ Row parse_row(const RunInfo& info, const std::vector<std::string>& cols, const s
     r.max_pole_radius = parse_num(f[k++]);
     r.stable = f[k++] == "1";
     for (double* v : {&r.gm_db, &r.pm_deg, &r.rise_s, &r.overshoot_pct, &r.undershoot_pct, &r.settling_s, &r.ms,
-                      &r.dominant_wn_hz, &r.dominant_zeta, &r.max_pole_freq_hz})
+                      &r.dominant_wn_hz, &r.dominant_zeta, &r.max_pole_freq_hz, &r.disk_alpha})
       *v = parse_num(f[k++]);
     if (info.cosim) {
       r.cosim_status = f[k++];
@@ -227,7 +225,6 @@ Row parse_row(const RunInfo& info, const std::vector<std::string>& cols, const s
     if (info.cosim && info.branches)
       for (double* v : {&r.cosim_i_amp_peak_a, &r.cosim_i_branch_peak_a, &r.cosim_energy_branch_j, &r.cosim_t_discharge_s})
         *v = parse_num(f[k++]);
-    r.disk_alpha = parse_num(f[k++]);
     return r;
   } catch (const std::exception& e) {
     throw std::runtime_error(fmt::format("{}: row {}: {}", file, lineno, e.what()));

@@ -29,8 +29,8 @@ lti::Rational linear_plant_function(const lti::Poly& num, const lti::Poly& den, 
 void LinearPlant::require_model(const std::string& what) const {
   if (measured())
     throw std::invalid_argument(fmt::format(
-        "plant: a measured frequency response (type frd) has no model for {}; piezo-sim analyze gives its margins and "
-        "sensitivity peaks, poles, step responses, runs, tunes and sweeps need a tf / zpk / ss / expr plant",
+        "plant: a measured frequency response (type frd) has no model for {}: piezo-sim analyze gives its margins and "
+        "sensitivity peaks; poles, step responses, runs, tunes and sweeps need a tf / zpk / ss / expr plant",
         what));
 }
 
