@@ -242,10 +242,22 @@ int run_lumped(const RunArgs& a, const Config& cfg, const std::optional<io::Scop
   return rc;
 }
 
+// A linear plant runs without a chain (and a measured one not at all): the flags that need the
+// physical chain are refused before any work.
+void require_chain_for_flags(const RunArgs& a, const Config& cfg) {
+  io::require_model(cfg, "piezo-sim run");
+  const auto& lp = cfg.scenario.linear_plant;
+  if (lp && (!a.controller_c.empty() || !a.scope_export.empty()))
+    throw std::invalid_argument(fmt::format("{}: a linear plant (plant.type {}) runs the library controller without a "
+                                            "chain: --controller-c, --compare and --scope-export need the physical one",
+                                            a.config, lp->type));
+}
+
 int run(const RunArgs& a) {
   try {
     if (a.out.empty()) throw std::invalid_argument("--out: expected a folder name");
     const Config cfg = io::load_config(a.config, a.sets);
+    require_chain_for_flags(a, cfg);
     std::optional<io::ScopeExportOptions> exp;
     if (!a.scope_export.empty()) exp = scope_options(a, cfg.scenario);
     return cfg.scenario.is_stacks() ? run_stacks(a, cfg) : run_lumped(a, cfg, exp);

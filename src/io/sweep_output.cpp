@@ -39,7 +39,7 @@ std::vector<std::string> columns(const RunInfo& info) {
     c.push_back(column_name(p) + "_factor");
   }
   c.insert(c.end(), {"max_pole_radius", "stable", "gm_db", "pm_deg", "rise_s", "overshoot_pct", "undershoot_pct",
-                     "settling_s", "ms", "dominant_wn_hz", "dominant_zeta", "max_pole_freq_hz"});
+                     "settling_s", "ms", "dominant_wn_hz", "dominant_zeta", "max_pole_freq_hz", "disk_alpha"});
   if (info.cosim)
     c.insert(c.end(), {"cosim_status", "cosim_t_sw_s", "cosim_overshoot_pct", "cosim_undershoot_pct",
                        "cosim_settling_s", "cosim_i_peak_a"});
@@ -73,7 +73,7 @@ std::string row_line(const RunInfo& info, const Row& r) {
     for (double v : {r.max_pole_radius}) f.push_back(num(v));
     f.push_back(r.error.empty() && r.stable ? "1" : "0");
     for (double v : {r.gm_db, r.pm_deg, r.rise_s, r.overshoot_pct, r.undershoot_pct, r.settling_s, r.ms,
-                     r.dominant_wn_hz, r.dominant_zeta, r.max_pole_freq_hz})
+                     r.dominant_wn_hz, r.dominant_zeta, r.max_pole_freq_hz, r.disk_alpha})
       f.push_back(num(v));
     if (info.cosim) {
       f.push_back(cell(r.cosim_status));
@@ -142,7 +142,7 @@ json row_json(const RunInfo& info, const Row& r) {
             {"max_pole_freq_hz", n(r.max_pole_freq_hz)}, {"gm_db", n(r.gm_db)}, {"pm_deg", n(r.pm_deg)},
             {"ms", n(r.ms)}, {"dominant_wn_hz", n(r.dominant_wn_hz)}, {"dominant_zeta", n(r.dominant_zeta)},
             {"rise_s", n(r.rise_s)}, {"overshoot_pct", n(r.overshoot_pct)}, {"undershoot_pct", n(r.undershoot_pct)},
-            {"settling_s", n(r.settling_s)}};
+            {"settling_s", n(r.settling_s)}, {"disk_alpha", n(r.disk_alpha)}};
   if (info.mode == Mode::sensitivity) {
     j["param"] = column_name(info.params.at(static_cast<std::size_t>(r.variant.param)));
     j["factor"] = r.variant.factor;
@@ -213,7 +213,7 @@ Row parse_row(const RunInfo& info, const std::vector<std::string>& cols, const s
     r.max_pole_radius = parse_num(f[k++]);
     r.stable = f[k++] == "1";
     for (double* v : {&r.gm_db, &r.pm_deg, &r.rise_s, &r.overshoot_pct, &r.undershoot_pct, &r.settling_s, &r.ms,
-                      &r.dominant_wn_hz, &r.dominant_zeta, &r.max_pole_freq_hz})
+                      &r.dominant_wn_hz, &r.dominant_zeta, &r.max_pole_freq_hz, &r.disk_alpha})
       *v = parse_num(f[k++]);
     if (info.cosim) {
       r.cosim_status = f[k++];
