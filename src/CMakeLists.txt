@@ -42,6 +42,8 @@ add_library(piezo
   plant/state_space.cpp
   analysis/loop_evaluator.cpp
   analysis/loop_analysis.cpp
+  solvers/cvode.cpp
+  solvers/nlopt_driver.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp
@@ -77,6 +79,7 @@ add_library(piezo
   tune/rank.cpp
   tune/tune.cpp
   io/atomic_file.cpp
+  text/file.cpp
   io/input_file.cpp
   io/output_set.cpp
   io/sim_output.cpp

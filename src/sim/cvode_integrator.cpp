@@ -1,9 +1,7 @@
 // CVODE (SUNDIALS 6.4) integrator: BDF, dense linear solver, analytic Jacobian. Bounded by
 // CVodeSetStopTime at every event (cf. cvDisc_dns.c) and restarted with CVodeReInit where the
 // integrated remainder's right-hand side has a kink (docs/model.md, "CVODE formulation").
-#include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
-#include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
 #include <algorithm>
@@ -11,6 +9,7 @@
 #include <cmath>
 #include <complex>
 #include <cstdlib>
+#include <memory>
 #include <string>
 #include <stdexcept>
 
@@ -19,19 +18,14 @@
 #include <fmt/format.h>
 
 #include "lti/discretize.hpp"
+#include "solvers/cvode.hpp"
 #include "sim/hold_cache.hpp"
 #include "sim/integrator.hpp"
 
 namespace piezo::sim {
 namespace {
 
-// CVodeGetReturnFlagName returns a malloc'd string: copy it and free it.
-std::string flag_name(int flag) {
-  char* name = CVodeGetReturnFlagName(flag);
-  std::string s = name ? name : fmt::format("flag {}", flag);
-  std::free(name);
-  return s;
-}
+using solvers::cvode_flag_name;
 
 /// e^{lambda s} and (e^{lambda s} - 1)/lambda (given 1/lambda; s for lambda = 0), the second
 /// without the cancellation of e^z - 1 at small |z|: one exp, expm1 and sincos.
@@ -274,48 +268,32 @@ int roots(sunrealtype t, N_Vector w, sunrealtype* g, void* ud) {
   return 0;
 }
 
-void silent(int, const char*, const char*, char*, void*) {}
-
 class Cvode final : public Integrator {
  public:
   Cvode(const Plant& plant, const SimOptions& opt) : anchor_(plant.description(), plant.scale()) {
     data_.plant = &plant;
     n_ = data_.n = plant.description().active[piezo::plant::kIout] ? kStates : kStates - 1;
-    check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
-    y_ = N_VNew_Serial(n_, ctx_);
-    N_VEnableFusedOps_Serial(y_, SUNTRUE);  // fused linear combinations in the Nordsieck updates
-    atol_ = N_VNew_Serial(n_, ctx_);
-    tmp_ = N_VNew_Serial(n_, ctx_);
-    N_VConst(0.0, y_);
+    solvers::CvodeSetup setup;
+    setup.n = n_;
+    setup.rhs = rhs;
+    setup.jac = jac;
+    setup.user_data = &data_;
+    setup.rtol = opt.rtol;
     const State sc = plant.scale();
-    for (int i = 0; i < n_; ++i) NV_Ith_S(atol_, i) = opt.atol * sc[i];
-    mem_ = CVodeCreate(CV_BDF, ctx_);
-    if (!mem_) throw std::runtime_error("CVodeCreate failed");
-    check(CVodeInit(mem_, rhs, 0.0, y_), "CVodeInit");
-    check(CVodeSetErrHandlerFn(mem_, silent, nullptr), "CVodeSetErrHandlerFn");
-    check(CVodeSVtolerances(mem_, opt.rtol, atol_), "CVodeSVtolerances");
-    A_ = SUNDenseMatrix(n_, n_, ctx_);
-    ls_ = SUNLinSol_Dense(y_, A_, ctx_);
-    check(CVodeSetLinearSolver(mem_, ls_, A_), "CVodeSetLinearSolver");
-    check(CVodeSetJacFn(mem_, jac), "CVodeSetJacFn");
-    check(CVodeSetUserData(mem_, &data_), "CVodeSetUserData");
-    check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
-    if (opt.max_step > 0.0) check(CVodeSetMaxStep(mem_, opt.max_step), "CVodeSetMaxStep");
-    if (opt.max_order > 0) check(CVodeSetMaxOrd(mem_, opt.max_order), "CVodeSetMaxOrd");
+    for (int i = 0; i < n_; ++i) setup.atol.push_back(opt.atol * sc[i]);
+    setup.max_steps = opt.max_steps;
+    setup.max_step = opt.max_step;
+    setup.max_order = opt.max_order;
     roots_ = plant.has_current_limit();
-    if (roots_) check(CVodeRootInit(mem_, 2, roots), "CVodeRootInit");
+    if (roots_) setup.roots = 2, setup.root_fn = roots;
+    setup.initial_step = opt.initial_step;
+    setup.fused_ops = true;  // fused linear combinations in the Nordsieck updates
+    cv_ = std::make_unique<solvers::CvodeSolver>(setup);
+    mem_ = cv_->mem();
+    y_ = cv_->y();
+    tmp_ = cv_->scratch();
     max_steps_ = opt.max_steps;
     init_step_ = opt.initial_step;
-    if (init_step_ > 0.0) check(CVodeSetInitStep(mem_, init_step_), "CVodeSetInitStep");
-  }
-  ~Cvode() override {
-    CVodeFree(&mem_);
-    SUNLinSolFree(ls_);
-    SUNMatDestroy(A_);
-    N_VDestroy(y_);
-    N_VDestroy(atol_);
-    N_VDestroy(tmp_);
-    SUNContext_Free(&ctx_);
   }
 
   void reset(double t, const State& y_in, const Held& h, double t_stop, Jump jump) override {
@@ -399,7 +377,7 @@ class Cvode final : public Integrator {
       }
       if (++steps > max_steps_)
         throw std::runtime_error(
-            fmt::format("CVODE failed at t = {:.9g} s ({})", tn_, flag_name(CV_TOO_MUCH_WORK)));
+            fmt::format("CVODE failed at t = {:.9g} s ({})", tn_, cvode_flag_name(CV_TOO_MUCH_WORK)));
       step();
     }
     if (data_.anchor) {
@@ -420,19 +398,9 @@ class Cvode final : public Integrator {
  private:
   /// Adds CVODE's counters since the last CVodeReInit (which zeroes them) to s.
   void counters(IntegratorStats& s) const {
-    using Getter = int (*)(void*, long*);
-    const std::array<std::pair<Getter, long IntegratorStats::*>, 5> list = {{
-        {CVodeGetNumSteps, &IntegratorStats::steps},
-        {CVodeGetNumRhsEvals, &IntegratorStats::rhs_evals},
-        {CVodeGetNumJacEvals, &IntegratorStats::jac_evals},
-        {CVodeGetNumErrTestFails, &IntegratorStats::error_test_fails},
-        {CVodeGetNumLinSolvSetups, &IntegratorStats::lin_setups},
-    }};
-    for (const auto& [get, field] : list) {
-      long v = 0;
-      get(mem_, &v);
-      s.*field += v;
-    }
+    const solvers::CvodeCounters c = cv_->counters();
+    s.steps += c.steps, s.rhs_evals += c.rhs_evals, s.jac_evals += c.jac_evals;
+    s.error_test_fails += c.error_test_fails, s.lin_setups += c.lin_setups;
   }
   /// CVodeReInit at t from CVODE's state w, the counters folded into the totals first.
   void reinit(double t, N_Vector w) {
@@ -464,7 +432,7 @@ class Cvode final : public Integrator {
     const double t_start = tn_;
     const int flag = CVode(mem_, t_stop_, y_, &tret, CV_ONE_STEP);
     if (flag < 0)
-      throw std::runtime_error(fmt::format("CVODE failed at t = {:.9g} s ({})", tret, flag_name(flag)));
+      throw std::runtime_error(fmt::format("CVODE failed at t = {:.9g} s ({})", tret, cvode_flag_name(flag)));
     if (flag == CV_ROOT_RETURN) {
       CVodeGetRootInfo(mem_, root_info_);
       root_t_ = tret;
@@ -547,18 +515,14 @@ class Cvode final : public Integrator {
       check(CVodeSetStopTime(mem_, t_stop_), "CVodeSetStopTime");
     }
   }
-  static void check(int flag, const char* what) {
-    if (flag < 0) throw std::runtime_error(fmt::format("{} failed ({})", what, flag));
-  }
+  static void check(int flag, const char* what) { solvers::cvode_check(flag, what); }
 
-  SUNContext ctx_ = nullptr;
-  N_Vector y_ = nullptr, atol_ = nullptr;  ///< y_: CVODE's state (w while anchored, else y)
+  std::unique_ptr<solvers::CvodeSolver> cv_;  ///< owns every SUNDIALS object
+  N_Vector y_ = nullptr;                   ///< CVODE's state (w while anchored, else y)
   void* mem_ = nullptr;
-  SUNMatrix A_ = nullptr;
-  SUNLinearSolver ls_ = nullptr;
   Anchor anchor_;
   UserData data_;
-  N_Vector tmp_ = nullptr;                 ///< interpolated state (CVodeGetDky)
+  N_Vector tmp_ = nullptr;                 ///< interpolated state (CVodeGetDky; owned by cv_)
   State w_out_ = State::Zero();            ///< w at the last output inside a step
   long max_steps_ = 0;                     ///< most steps per output (SimOptions::max_steps)
   bool roots_ = false;                     ///< the limits are root functions

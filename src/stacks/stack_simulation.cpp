@@ -8,11 +8,7 @@
 // (idle: open) or -V_i / R (idle: shorted).
 #include "stacks/stack_simulation.hpp"
 
-#include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
-#include <sunlinsol/sunlinsol_band.h>
-#include <sunlinsol/sunlinsol_dense.h>
-#include <sunlinsol/sunlinsol_klu.h>
 #include <sunmatrix/sunmatrix_band.h>
 #include <sunmatrix/sunmatrix_dense.h>
 #include <sunmatrix/sunmatrix_sparse.h>
@@ -20,10 +16,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <memory>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
+#include "solvers/cvode.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::stacks {
@@ -195,80 +193,47 @@ int jac_dense(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* data, N_Vector
   return jac_dense_impl(J, static_cast<const UserData*>(data)->model);
 }
 
-void silent(int, const char*, const char*, char*, void*) {}
-
-std::string flag_name(int flag) {
-  char* name = CVodeGetReturnFlagName(flag);
-  std::string s = name ? name : fmt::format("flag {}", flag);
-  std::free(name);
+/// The CVODE set-up of one run: tolerances scaled per state, the solver's matrix layout.
+solvers::CvodeSetup cvode_setup(const Model& m, const StackActuator& a, const StackSimOptions& opt, void* data) {
+  solvers::CvodeSetup s;
+  s.n = m.n;
+  s.rhs = rhs_fn;
+  s.user_data = data;
+  s.rtol = opt.rtol;
+  s.max_steps = opt.max_steps;
+  s.atol.assign(static_cast<std::size_t>(m.n), 0.0);
+  const double x_scale = std::max(std::fabs(a.full_stroke()), 1e-9), v_scale = x_scale * a.first_mode();
+  auto tol = [&](int i) -> double& { return s.atol[static_cast<std::size_t>(i)]; };
+  for (int i = 0; i < m.N; ++i) tol(m.iv(i)) = opt.atol * std::max(std::fabs(a.v_supply), 1.0);
+  for (int j = 1; j <= m.M; ++j) tol(m.ix(j)) = opt.atol * x_scale, tol(m.ix(j) + 1) = opt.atol * v_scale;
+  m.bandwidth(s.mu, s.ml);
+  s.linear = opt.solver == LinearSolver::band     ? solvers::CvodeLinear::band
+             : opt.solver == LinearSolver::sparse ? solvers::CvodeLinear::sparse
+                                                  : solvers::CvodeLinear::dense;
+  s.jac = opt.solver == LinearSolver::sparse ? jac_sparse : opt.solver == LinearSolver::band ? jac_band : jac_dense;
   return s;
 }
 
-/// Owns the SUNDIALS objects of one run.
+/// One run's CVODE (solvers::CvodeSolver owns the SUNDIALS objects) and its counters across restarts.
 class Solver {
  public:
   Solver(Model& m, const StackActuator& a, const StackSimOptions& opt) {
-    try {
-      create(m, a, opt);
-    } catch (...) {
-      release();  // what was created before the failure
-      throw;
+    data_ = {&m, &pattern_};
+    solvers::CvodeSetup setup = cvode_setup(m, a, opt, &data_);
+    mu_ = setup.mu, ml_ = setup.ml;
+    if (opt.solver == LinearSolver::sparse) {
+      pattern_.build(m);
+      nnz_ = static_cast<long>(pattern_.row.size());
+      setup.nonzeros = nnz_;
     }
+    cv_ = std::make_unique<solvers::CvodeSolver>(setup);
+    mem_ = cv_->mem();
+    y_ = cv_->y();
   }
-  ~Solver() { release(); }
   Solver(const Solver&) = delete;
   Solver& operator=(const Solver&) = delete;
 
- private:
-  void create(Model& m, const StackActuator& a, const StackSimOptions& opt) {
-    check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
-    y_ = N_VNew_Serial(m.n, ctx_);
-    atol_ = N_VNew_Serial(m.n, ctx_);
-    if (!y_ || !atol_) throw std::runtime_error("could not allocate the state vectors");
-    N_VConst(0.0, y_);
-    const double x_scale = std::max(std::fabs(a.full_stroke()), 1e-9), v_scale = x_scale * a.first_mode();
-    for (int i = 0; i < m.N; ++i) NV_Ith_S(atol_, m.iv(i)) = opt.atol * std::max(std::fabs(a.v_supply), 1.0);
-    for (int j = 1; j <= m.M; ++j) NV_Ith_S(atol_, m.ix(j)) = opt.atol * x_scale, NV_Ith_S(atol_, m.ix(j) + 1) = opt.atol * v_scale;
-    mem_ = CVodeCreate(CV_BDF, ctx_);
-    if (!mem_) throw std::runtime_error("CVodeCreate failed");
-    data_ = {&m, &pattern_};
-    const bool sparse = opt.solver == LinearSolver::sparse;
-    check(CVodeInit(mem_, rhs_fn, 0.0, y_), "CVodeInit");
-    check(CVodeSetErrHandlerFn(mem_, silent, nullptr), "CVodeSetErrHandlerFn");
-    check(CVodeSVtolerances(mem_, opt.rtol, atol_), "CVodeSVtolerances");
-    m.bandwidth(mu_, ml_);
-    if (opt.solver == LinearSolver::band) {
-      A_ = SUNBandMatrix(m.n, mu_, ml_, ctx_);
-      ls_ = SUNLinSol_Band(y_, A_, ctx_);
-    } else if (sparse) {
-      pattern_.build(m);
-      A_ = SUNSparseMatrix(m.n, m.n, static_cast<sunindextype>(pattern_.row.size()), CSC_MAT, ctx_);
-      ls_ = SUNLinSol_KLU(y_, A_, ctx_);
-      nnz_ = static_cast<long>(pattern_.row.size());
-    } else {
-      A_ = SUNDenseMatrix(m.n, m.n, ctx_);
-      ls_ = SUNLinSol_Dense(y_, A_, ctx_);
-    }
-    if (!A_ || !ls_) throw std::runtime_error("could not create the linear solver");
-    check(CVodeSetLinearSolver(mem_, ls_, A_), "CVodeSetLinearSolver");
-    check(CVodeSetJacFn(mem_, sparse ? jac_sparse : opt.solver == LinearSolver::band ? jac_band : jac_dense), "CVodeSetJacFn");
-    check(CVodeSetUserData(mem_, &data_), "CVodeSetUserData");
-    check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
-  }
-  void release() {
-    if (mem_) CVodeFree(&mem_);
-    if (ls_) SUNLinSolFree(ls_), ls_ = nullptr;
-    if (A_) SUNMatDestroy(A_), A_ = nullptr;
-    if (y_) N_VDestroy(y_), y_ = nullptr;
-    if (atol_) N_VDestroy(atol_), atol_ = nullptr;
-    if (ctx_) SUNContext_Free(&ctx_);
-  }
-
- public:
-
-  static void check(int flag, const char* what) {
-    if (flag < 0) throw std::runtime_error(fmt::format("{} failed: {}", what, flag_name(flag)));
-  }
+  static void check(int flag, const char* what) { solvers::cvode_check(flag, what); }
   void restart(double t) {
     add_counters(done_);  // CVodeReInit zeroes CVODE's counters: keep what this segment did
     check(CVodeReInit(mem_, t, y_), "CVodeReInit");
@@ -282,12 +247,9 @@ class Solver {
   }
   const double* y() const { return N_VGetArrayPointer(y_); }
   void add_counters(StackStats& s) const {
-    long v = 0;
-    CVodeGetNumSteps(mem_, &v), s.steps += v;
-    CVodeGetNumRhsEvals(mem_, &v), s.rhs_evals += v;
-    CVodeGetNumJacEvals(mem_, &v), s.jac_evals += v;
-    CVodeGetNumLinSolvSetups(mem_, &v), s.lin_setups += v;
-    CVodeGetNumErrTestFails(mem_, &v), s.error_test_fails += v;
+    const solvers::CvodeCounters c = cv_->counters();
+    s.steps += c.steps, s.rhs_evals += c.rhs_evals, s.jac_evals += c.jac_evals;
+    s.lin_setups += c.lin_setups, s.error_test_fails += c.error_test_fails;
   }
   /// Counters summed over every segment between restarts.
   void stats(StackStats& s) const {
@@ -300,11 +262,9 @@ class Solver {
   }
 
  private:
-  SUNContext ctx_ = nullptr;
-  N_Vector y_ = nullptr, atol_ = nullptr;
+  std::unique_ptr<solvers::CvodeSolver> cv_;
+  N_Vector y_ = nullptr;
   void* mem_ = nullptr;
-  SUNMatrix A_ = nullptr;
-  SUNLinearSolver ls_ = nullptr;
   int mu_ = 0, ml_ = 0;
   long restarts_ = 0, nnz_ = 0;
   StackStats done_;  ///< counters of the finished segments
@@ -419,7 +379,7 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
       const int flag = s.advance(t_stop, std::max(horizon, t_stop), t);
       if (flag < 0) {
         r.ok = false;
-        r.message = fmt::format("CVODE stopped at t = {}: {}", units::format(t, "s"), flag_name(flag));
+        r.message = fmt::format("CVODE stopped at t = {}: {}", units::format(t, "s"), solvers::cvode_flag_name(flag));
         break;
       }
       if (t_stop < t_out) {
