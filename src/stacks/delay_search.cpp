@@ -5,9 +5,9 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
-#include <nlopt.hpp>
 #include <omp.h>
 
+#include "solvers/nlopt_driver.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::stacks {
@@ -71,30 +71,26 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
   if (opt.refine) {
     const std::size_t k = static_cast<std::size_t>(it - res.grid.begin());
     const double lo = res.grid[k == 0 ? 0 : k - 1].delay, hi = res.grid[std::min(k + 1, res.grid.size() - 1)].delay;
-    nlopt::opt o(nlopt::LN_SBPLX, 1);
-    o.set_lower_bounds(std::vector<double>{lo * 1e6});
-    o.set_upper_bounds(std::vector<double>{hi * 1e6});
-    o.set_xtol_abs(opt.x_tol * 1e6);
-    o.set_maxeval(60);
+    solvers::MinimizeOptions o;
+    o.algorithm = nlopt::LN_SBPLX;
+    o.lower = {lo * 1e6};
+    o.upper = {hi * 1e6};
+    o.xtol_abs = opt.x_tol * 1e6;
+    o.max_evaluations = 60;
     struct Ctx { const StackActuator* a; const StackSimOptions* sim; DelayPoint best; long n; } ctx{&a, &sim, res.best, 0};
-    o.set_min_objective(
-        [](const std::vector<double>& x, std::vector<double>&, void* data) {
-          auto* c = static_cast<Ctx*>(data);
-          const DelayPoint p = evaluate(*c->a, *c->sim, x[0] * 1e-6);
-          ++c->n;
-          if (score(p) < score(c->best)) c->best = p;
+    const auto m = solvers::minimize(
+        [&ctx](const double* x) {
+          const DelayPoint p = evaluate(*ctx.a, *ctx.sim, x[0] * 1e-6);
+          ++ctx.n;
+          if (score(p) < score(ctx.best)) ctx.best = p;
           return std::min(score(p), 1e6);
         },
-        &ctx);
-    std::vector<double> x{res.best.delay * 1e6};
-    double f = 0.0;
-    try {
-      o.optimize(x, f);
+        {res.best.delay * 1e6}, o);
+    if (m.stop.empty())
       res.message = fmt::format("grid of {} delays, then Sbplx in [{}, {}]: {} evaluations", opt.steps,
                                 units::format(lo, "s"), units::format(hi, "s"), ctx.n);
-    } catch (const std::exception& e) {
-      res.message = fmt::format("refinement stopped ({}); best of the grid and {} refinement evaluations", e.what(), ctx.n);
-    }
+    else
+      res.message = fmt::format("refinement stopped ({}); best of the grid and {} refinement evaluations", m.stop, ctx.n);
     res.best = ctx.best;
     res.evaluations += ctx.n;
   } else {

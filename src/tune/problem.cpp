@@ -6,10 +6,9 @@
 #include <limits>
 #include <stdexcept>
 
-#include <nlopt.hpp>
-
 #include "batch/batch.hpp"
 #include "batch/random.hpp"
+#include "solvers/nlopt_driver.hpp"
 
 namespace piezo::tune::detail {
 
@@ -329,7 +328,7 @@ void Problem::loop_part(const control::Controller& C, Eval& e) {
     if (i == 0 && stage_ == Stage::linear && opt_.effort_limits)
       e.effort = effort_of(cfg_.scenario, ev.move_u(), cfg_.scenario.controller.sample_time());
     if (spec_.objective == Quantity::settling) {
-      const double band = ev.report_options().settling_band;
+      const double band = ev.settling_band();
       const double st = spec_.response == Response::step
                             ? smooth_settling(ev.step_t(), ev.step_y(), 0.0, 0.0, s.final_value, band)
                             : smooth_settling(ev.move_t(), ev.move_y(), ev.reference_move().t_start,
@@ -487,40 +486,27 @@ void Problem::reset_tracking() {
   last_u_.clear();
 }
 
-namespace {
-double nlopt_objective(unsigned, const double* u, double*, void* data) {
-  auto* p = static_cast<Problem*>(data);
-  return p->objective(p->at(u));
-}
-
-void nlopt_constraints(unsigned m, double* result, unsigned, const double* u, double*, void* data) {
-  auto* p = static_cast<Problem*>(data);
-  const Eval& e = p->at(u);
-  for (unsigned i = 0; i < m; ++i) result[i] = e.c[i];
-}
-}  // namespace
-
 void run_stage(Problem& pb, int algorithm, unsigned n, int evals, std::vector<double>& x, double step,
                std::uint64_t seed) {
   if (evals <= 0) return;
-  const auto alg = static_cast<nlopt::algorithm>(algorithm);
-  nlopt::srand(seed);  // ISRES's own random numbers: the same seed gives the same candidates
-  nlopt::opt o(alg, n);
-  o.set_lower_bounds(std::vector<double>(n, 0.0));
-  o.set_upper_bounds(std::vector<double>(n, 1.0));
-  o.set_min_objective(nlopt_objective, &pb);
-  o.add_inequality_mconstraint(nlopt_constraints, &pb, std::vector<double>(pb.constraints(), 1e-9));
-  o.set_maxeval(evals);
-  if (alg == nlopt::LN_COBYLA) {
-    o.set_initial_step(step);
-    o.set_xtol_rel(1e-6);
+  solvers::MinimizeOptions o;
+  o.algorithm = static_cast<nlopt::algorithm>(algorithm);
+  o.lower.assign(n, 0.0);
+  o.upper.assign(n, 1.0);
+  o.max_evaluations = evals;
+  o.seed = seed;  // ISRES's own random numbers: the same seed gives the same candidates
+  o.constraints = pb.constraints();
+  if (o.algorithm == nlopt::LN_COBYLA) {
+    o.initial_step = {step};
+    o.xtol_rel = 1e-6;
   }
-  double f = 0;
-  try {
-    o.optimize(x, f);
-  } catch (const std::exception&) {
-    // roundoff-limited or forced stops keep the best tracked candidate
-  }
+  // Roundoff-limited or forced stops keep the best tracked candidate (Problem tracks it).
+  x = solvers::minimize([&pb](const double* u) { return pb.objective(pb.at(u)); }, x, o,
+                        [&pb](const double* u, double* c) {
+                          const Eval& e = pb.at(u);
+                          for (std::size_t i = 0; i < pb.constraints(); ++i) c[i] = e.c[i];
+                        })
+          .x;
 }
 
 }  // namespace piezo::tune::detail

@@ -7,11 +7,11 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
-#include <nlopt.hpp>
 
 #include "analysis/loop_evaluator.hpp"
 #include "batch/random.hpp"
 #include "sim/simulator.hpp"
+#include "solvers/nlopt_driver.hpp"
 #include "tune/encoding.hpp"
 #include "tune/initial_design.hpp"
 #include "tune/problem.hpp"
