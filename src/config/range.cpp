@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 
 #include "config/parameters.hpp"
+#include "text/text.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::config {
@@ -30,10 +31,7 @@ std::string printable(std::string_view text, std::size_t max) {
 
 namespace {
 
-std::string_view trim(std::string_view s) {
-  const auto b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
-  return b == std::string_view::npos ? std::string_view() : s.substr(b, e - b + 1);
-}
+using text::trim;
 
 bool is_percent(std::string_view t) { return !t.empty() && t.back() == '%'; }
 
@@ -59,14 +57,8 @@ double bound(std::string_view text, std::string_view part, std::string_view kind
 }
 
 std::vector<std::string_view> fields(std::string_view s) {
-  std::vector<std::string_view> out;
-  std::size_t i = 0;
-  while (true) {
-    const auto j = s.find(':', i);
-    out.push_back(trim(s.substr(i, j == std::string_view::npos ? std::string_view::npos : j - i)));
-    if (j == std::string_view::npos || out.size() > 3) break;
-    i = j + 1;
-  }
+  auto out = text::split(s, ':', text::kBlanks);
+  if (out.size() > 4) out.resize(4);  // too many either way
   return out;
 }
 

@@ -15,8 +15,10 @@
 #include "io/atomic_file.hpp"
 #include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
+#include "io/input_file.hpp"
 #include "io/output_set.hpp"
 #include "config/range.hpp"
+#include "text/text.hpp"
 
 namespace piezo::io {
 
@@ -171,22 +173,10 @@ double parse_num(const std::string& t) {
   return v;
 }
 
-std::vector<std::string> split_line(const std::string& line) {
-  std::vector<std::string> f;
-  std::size_t i = 0;
-  while (true) {
-    const auto j = line.find(',', i);
-    f.push_back(line.substr(i, j == std::string::npos ? std::string::npos : j - i));
-    if (j == std::string::npos) break;
-    i = j + 1;
-  }
-  return f;
-}
-
 /// A row back from a results.csv line written by row_line (numbers round-trip at 17 digits).
 Row parse_row(const RunInfo& info, const std::vector<std::string>& cols, const std::string& file, std::size_t lineno,
               const std::string& line) {
-  const auto f = split_line(line);
+  const auto f = text::split_copy(line, ',');
   if (f.size() != cols.size())
     throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", file, lineno, cols.size(), f.size()));
   try {
@@ -239,13 +229,12 @@ void require_file(const std::string& path) {
   if (!std::filesystem::is_regular_file(st)) throw std::runtime_error(fmt::format("{}: not a regular file", path));
 }
 
+/// Largest shard file (run.json, poles.csv) read whole by a merge.
+constexpr std::uintmax_t kMaxShardFileBytes = std::uintmax_t{1} << 30;
+
 std::string read_text(const std::string& path) {
   require_file(path);
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(fmt::format("{}: cannot open file", path));
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
+  return read_input_file(path, kMaxShardFileBytes);
 }
 
 std::string header(const RunInfo& info) {

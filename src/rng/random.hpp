@@ -1,6 +1,7 @@
 #pragma once
 /// @file random.hpp
-/// Portable random numbers for batch runs and sensor noise: the same seed gives the same
+/// The one random-number module: portable random numbers for batch runs, sensor noise, scope
+/// noise, Sobol shifts and tuning seeds. The same seed gives the same
 /// sequence with every compiler and standard library (std::normal_distribution and
 /// std::uniform_real_distribution do not: their algorithms are implementation-defined).
 ///
@@ -14,17 +15,20 @@
 ///    Everything but the one std::log is integer arithmetic or correctly rounded IEEE
 ///    operations; the log comes from the platform's libm.
 ///  - seeds: derive_seed(base, index) gives each variant of a batch its own stream, whatever
-///    the order or thread in which the variants are evaluated.
+///    the order or thread in which the variants are evaluated;
+///  - box_muller(bits): a standard normal from any 64-bit generator passed in (the scope
+///    export's noise draws it from std::mt19937_64, whose sequence the standard fixes).
 
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 #include <string_view>
 
-namespace piezo::batch {
+namespace piezo::rng {
 
 /// A seed from text: a whole decimal number in [0, 2^64), nothing else (no sign, no wrap, no
 /// saturation). Throws std::invalid_argument("seed 'text': expected a whole number 0..2^64-1").
@@ -101,6 +105,15 @@ class Xoshiro256ss {
   std::uint64_t s_[4]{};
 };
 
+/// A standard normal from two draws of the 64-bit generator `bits` (Box-Muller, cosine branch):
+/// u1 = (top 53 bits + 1/2) 2^-53 in (0, 1), u2 = top 53 bits 2^-53, sqrt(-2 ln u1) cos(2 pi u2).
+template <class Bits>
+double box_muller(Bits& bits) {
+  const double u1 = (static_cast<double>(bits() >> 11) + 0.5) * 0x1p-53;
+  const double u2 = static_cast<double>(bits() >> 11) * 0x1p-53;
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+}
+
 /// Uniform and normal variates from xoshiro256** (see the file comment for the exact rules).
 class Rng {
  public:
@@ -139,4 +152,4 @@ class Rng {
   bool has_spare_ = false;
 };
 
-}  // namespace piezo::batch
+}  // namespace piezo::rng

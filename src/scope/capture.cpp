@@ -1,5 +1,5 @@
 #include "scope/capture.hpp"
-#include "scope/text.hpp"
+#include "text/text.hpp"
 
 #include <fmt/format.h>
 

@@ -10,6 +10,8 @@
 
 #include <fmt/format.h>
 
+#include "rng/random.hpp"
+
 namespace piezo::scope {
 
 namespace {
@@ -19,11 +21,7 @@ namespace {
 class Gauss {
  public:
   explicit Gauss(std::uint64_t seed) : rng_(seed) {}
-  double operator()() {
-    const double u1 = (static_cast<double>(rng_() >> 11) + 0.5) * 0x1p-53;
-    const double u2 = static_cast<double>(rng_() >> 11) * 0x1p-53;
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
-  }
+  double operator()() { return rng::box_muller(rng_); }
 
  private:
   std::mt19937_64 rng_;

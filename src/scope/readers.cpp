@@ -1,5 +1,6 @@
 #include "scope/readers.hpp"
-#include "scope/text.hpp"
+#include "text/file.hpp"
+#include "text/text.hpp"
 
 #include <fmt/format.h>
 
@@ -29,11 +30,9 @@ using text::istarts;
 
 bool is_space(char c) noexcept { return c == ' ' || c == '\t'; }
 
-std::string_view trim(std::string_view s) noexcept {
-  while (!s.empty() && (is_space(s.front()) || s.front() == '"')) s.remove_prefix(1);
-  while (!s.empty() && (is_space(s.back()) || s.back() == '"')) s.remove_suffix(1);
-  return s;
-}
+/// What a cell is trimmed of: blanks and the quotes around it.
+constexpr std::string_view kCell = " \t\"";
+std::string_view cell_text(std::string_view s) noexcept { return text::trim(s, kCell); }
 
 // Short printable excerpt of a cell or line for messages.
 std::string excerpt(std::string_view s) {
@@ -64,7 +63,7 @@ class Lines {
   // Next line that is not blank; false at the end.
   bool next_nonblank(std::string_view& line) noexcept {
     while (next(line))
-      if (!trim(line).empty()) return true;
+      if (!cell_text(line).empty()) return true;
     return false;
   }
   std::size_t row() const noexcept { return row_; }
@@ -77,15 +76,8 @@ class Lines {
 };
 
 // Cells of a header or metadata line, trimmed, trailing empty cells dropped.
-std::vector<std::string_view> split(std::string_view line, char delim) {
-  std::vector<std::string_view> out;
-  std::size_t start = 0;
-  while (true) {
-    const auto d = line.find(delim, start);
-    out.push_back(trim(line.substr(start, d == std::string_view::npos ? std::string_view::npos : d - start)));
-    if (d == std::string_view::npos) break;
-    start = d + 1;
-  }
+std::vector<std::string_view> cells_of(std::string_view line, char delim) {
+  auto out = text::split(line, delim, kCell);
   while (!out.empty() && out.back().empty()) out.pop_back();
   return out;
 }
@@ -150,7 +142,7 @@ struct RowSpec {
 
 std::size_t count_cells(std::string_view line, char delim) {
   std::size_t n = 1 + static_cast<std::size_t>(std::count(line.begin(), line.end(), delim));
-  if (!line.empty() && trim(line.substr(line.find_last_of(delim) + 1)).empty() && n > 1) --n;  // trailing delimiter
+  if (!line.empty() && cell_text(line.substr(line.find_last_of(delim) + 1)).empty() && n > 1) --n;  // trailing delimiter
   return n;
 }
 
@@ -163,7 +155,7 @@ std::size_t count_cells(std::string_view line, char delim) {
                            const char* end) {
   while (p < end && is_space(*p)) ++p;
   const auto* d = static_cast<const char*>(std::memchr(p, sp.delim, static_cast<std::size_t>(end - p)));
-  const std::string_view cell = trim(std::string_view(p, static_cast<std::size_t>((d ? d : end) - p)));
+  const std::string_view cell = cell_text(std::string_view(p, static_cast<std::size_t>((d ? d : end) - p)));
   if (cell.empty()) throw ReadError(file, row, fmt::format("column {} is empty, expected a number", sp.skip + col + 1));
   throw ReadError(file, row,
                   fmt::format("column {} is '{}', expected a number{}", sp.skip + col + 1, excerpt(cell),
@@ -192,7 +184,7 @@ void parse_row(std::string_view line, const RowSpec& sp, double* out, const std:
     if (!std::isfinite(v))
       throw ReadError(file, row,
                       fmt::format("column {} is '{}', expected a finite number", sp.skip + c + 1,
-                                  excerpt(trim(std::string_view(p, static_cast<std::size_t>(q - p))))));
+                                  excerpt(cell_text(std::string_view(p, static_cast<std::size_t>(q - p))))));
     out[c] = v;
     if (c + 1 < sp.ncols) {
       if (q == end) ragged(file, row, line, sp);
@@ -218,7 +210,7 @@ std::size_t read_table(Lines& lines, const std::string& file, const RowSpec& sp,
   std::size_t first_row = 0, blank_row = 0;
   while (lines.next(line)) {
     const std::size_t r = lines.row();
-    if (trim(line).empty()) {
+    if (cell_text(line).empty()) {
       if (!blank_row) blank_row = r;
       continue;
     }
@@ -238,7 +230,7 @@ struct Unit {
 };
 
 Unit si_unit(std::string_view text) {
-  text = trim(text);
+  text = cell_text(text);
   if (text.empty()) return {};
   if (iequal(text, "volt") || iequal(text, "volts")) return {"V", 1.0};
   if (iequal(text, "ampere") || iequal(text, "amperes") || iequal(text, "amp") || iequal(text, "amps"))
@@ -279,8 +271,8 @@ Unit unit_in_name(std::string_view name, bool time_column) {
 }
 
 double meta_number(std::string_view text) {
-  text = trim(text);
-  if (const auto colon = text.find(':'); colon != std::string_view::npos) text = trim(text.substr(colon + 1));
+  text = cell_text(text);
+  if (const auto colon = text.find(':'); colon != std::string_view::npos) text = cell_text(text.substr(colon + 1));
   double v = 0.0;
   const char* e = parse_number(text.data(), text.data() + text.size(), ',', false, v);
   return (e == text.data() + text.size() && !text.empty() && std::isfinite(v)) ? v : 0.0;
@@ -374,7 +366,7 @@ Capture read_delimited(std::string_view text, const std::string& file, char deli
   std::string_view line;
   if (!lines.next_nonblank(line)) throw ReadError(file, 0, "empty file, expected a header row and samples");
   const std::size_t header_row = lines.row();
-  const auto cells = split(line, delim);
+  const auto cells = cells_of(line, delim);
   if (cells.size() < 2)
     throw ReadError(file, header_row,
                     fmt::format("expected a header row 'time{}channel...' with at least one channel", delim));
@@ -406,7 +398,7 @@ std::vector<std::string_view> metadata_until(Lines& lines, Capture& c, const std
                                              std::string_view layout) {
   std::string_view line;
   while (lines.next(line)) {
-    auto cells = split(line, ',');
+    auto cells = cells_of(line, ',');
     if (!cells.empty() && iequal(cells[0], header)) return cells;
     if (lines.row() >= kMetaRows) break;
     add_meta(c, cells);
@@ -441,7 +433,7 @@ Capture read_tek(std::string_view text, const std::string& file) {
   std::vector<std::string> names(head.begin() + 1, head.end());
   std::vector<Unit> units;
   if (const auto* vu = meta(meta_block, "Vertical Units")) {
-    const auto u = split(*vu, ',');
+    const auto u = cells_of(*vu, ',');
     if (u.size() == names.size())
       for (const auto& s : u) units.push_back(si_unit(s));
   }
@@ -468,21 +460,21 @@ Capture read_tds(std::string_view text, const std::string& file) {
   std::string_view line;
   std::size_t first = 0, blank = 0;
   while (lines.next(line)) {
-    if (trim(line).empty()) {
+    if (cell_text(line).empty()) {
       if (!blank) blank = lines.row();
       continue;
     }
     if (blank) throw ReadError(file, blank, "blank line inside the data, expected a row of numbers");
     if (!first) {
       first = lines.row();
-      auto cells = split(line, ',');
+      auto cells = cells_of(line, ',');
       if (cells.empty() || !iequal(cells[0], "Record Length"))
         throw ReadError(file, first, "expected 'Record Length,...' in column A (Tektronix TDS layout)");
     }
     if (line.front() != ',' && lines.row() <= kMetaRows) {  // metadata in columns A-B
       const auto a = line.find(',');
       const auto b = a == std::string_view::npos ? a : line.find(',', a + 1);
-      add_meta(c, split(line.substr(0, b), ','));
+      add_meta(c, cells_of(line.substr(0, b), ','));
     }
     parse_row(line, sp, row, file, lines.row());
     cols[0].push_back(row[0]);
@@ -513,12 +505,12 @@ Capture read_keysight(std::string_view text, const std::string& file) {
   std::string_view line;
   if (!lines.next_nonblank(line)) throw ReadError(file, 0, "empty file, expected the Keysight layout");
   const std::size_t r1 = lines.row();
-  const auto head = split(line, ',');
+  const auto head = cells_of(line, ',');
   if (head.size() < 2 || !iequal(head[0], "x-axis"))
     throw ReadError(file, r1, "expected 'x-axis,1,2,...' (Keysight InfiniiVision header)");
   if (!lines.next(line)) throw ReadError(file, r1, "header row is not followed by the 'second,Volt,...' unit row");
   const std::size_t r2 = lines.row();
-  const auto unit_row = split(line, ',');
+  const auto unit_row = cells_of(line, ',');
   if (unit_row.size() != head.size() || is_number(unit_row[0]))
     throw ReadError(file, r2, fmt::format("expected a unit row 'second,Volt,...' with {} cells", head.size()));
   const Unit tu = si_unit(unit_row[0]);
@@ -541,7 +533,7 @@ Capture read_rigol(std::string_view text, const std::string& file) {
   std::string_view line;
   if (!lines.next_nonblank(line)) throw ReadError(file, 0, "empty file, expected the Rigol layout");
   const std::size_t r1 = lines.row();
-  const auto head = split(line, ',');
+  const auto head = cells_of(line, ',');
   if (head.size() < 2 || !iequal(head[0], "X"))
     throw ReadError(file, r1, "expected 'X,CH1,...,Start,Increment' (Rigol header)");
   std::size_t nch = head.size() - 1;
@@ -557,7 +549,7 @@ Capture read_rigol(std::string_view text, const std::string& file) {
   if (nch == 0) throw ReadError(file, r1, "no channel column, expected 'X,CH1,...'");
   if (!lines.next(line)) throw ReadError(file, r1, "header row is not followed by the 'Sequence,Volt,...' unit row");
   const std::size_t r2 = lines.row();
-  const auto unit_row = split(line, ',');
+  const auto unit_row = cells_of(line, ',');
   if (unit_row.size() < nch + 1 + (indexed ? 2 : 0))
     throw ReadError(file, r2,
                     fmt::format("{} cells, expected {} ('Sequence,Volt,...{}')", unit_row.size(),
@@ -597,7 +589,7 @@ Capture read_lecroy(std::string_view text, const std::string& file) {
   Lines lines(text);
   std::string_view line;
   if (!lines.next_nonblank(line)) throw ReadError(file, 0, "empty file, expected the LeCroy layout");
-  const auto id = split(line, ',');
+  const auto id = cells_of(line, ',');
   if (id.empty() || !istarts(id[0], "LECROY"))
     throw ReadError(file, lines.row(), "expected 'LECROY<model>,...' (Teledyne LeCroy header)");
   Capture c;
@@ -605,7 +597,7 @@ Capture read_lecroy(std::string_view text, const std::string& file) {
   add_meta(c, id);
   std::vector<std::string_view> head;
   while (lines.next(line)) {
-    auto cells = split(line, ',');
+    auto cells = cells_of(line, ',');
     if (!cells.empty() && iequal(cells[0], "Time")) {
       head = std::move(cells);
       break;
@@ -692,8 +684,8 @@ Format detect(std::string_view text, const std::string& file) {
   const std::size_t r1 = lines.row();
   std::vector<std::string_view> head{line};  // the first non-blank line and the lines after it
   while (head.size() < kMetaRows && lines.next(line)) head.push_back(line);
-  if (istarts(trim(head[0]), "LECROY")) return Format::lecroy;
-  const auto cells = split(head[0], ',');
+  if (istarts(cell_text(head[0]), "LECROY")) return Format::lecroy;
+  const auto cells = cells_of(head[0], ',');
   const std::string_view c0 = cells.empty() ? std::string_view{} : cells[0];
   if (iequal(c0, "Record Length")) {
     if (cells.size() > 1 && istarts(cells[1], "Analog")) return Format::siglent;
@@ -702,14 +694,14 @@ Format detect(std::string_view text, const std::string& file) {
   if (iequal(c0, "x-axis")) return Format::keysight;
   if (iequal(c0, "X") && cells.size() >= 2) {
     const bool has_start = std::any_of(cells.begin(), cells.end(), [](auto c) { return iequal(c, "Start"); });
-    const auto second = head.size() > 1 ? trim(head[1]) : std::string_view{};
+    const auto second = head.size() > 1 ? cell_text(head[1]) : std::string_view{};
     if (has_start || istarts(second, "Sequence") || istarts(second, "Second")) return Format::rigol;
   }
   const bool semi = head[0].find(';') != std::string_view::npos;
   // A metadata block whose last row is the Tektronix "TIME,CH1,..." header.
   if (!semi && !c0.empty() && !is_number(c0) && !iequal(c0, "TIME"))
     for (std::size_t i = 1; i < head.size(); ++i) {
-      const auto c = split(head[i], ',');
+      const auto c = cells_of(head[i], ',');
       if (c.empty()) continue;
       if (iequal(c[0], "TIME")) return Format::tek;
       if (is_number(c[0])) break;
@@ -717,7 +709,7 @@ Format detect(std::string_view text, const std::string& file) {
   // A header row, then (if anything) a row starting with a number.
   auto data_follows = [&](char delim) {
     for (std::size_t i = 1; i < head.size(); ++i) {
-      const auto c = split(head[i], delim);
+      const auto c = cells_of(head[i], delim);
       if (c.empty()) continue;
       double v = 0.0;
       const char* b = c[0].data();
@@ -727,13 +719,13 @@ Format detect(std::string_view text, const std::string& file) {
     return true;
   };
   if (semi) {
-    const auto sc = split(head[0], ';');
+    const auto sc = cells_of(head[0], ';');
     if (sc.size() >= 2 && !sc[0].empty() && !is_number(sc[0]) && data_follows(';')) return Format::semicolon;
   }
   if (cells.size() >= 2 && !c0.empty() && !is_number(c0) && data_follows(',')) return Format::plain;
-  const std::string why = is_number(c0) || (semi && is_number(split(head[0], ';')[0]))
+  const std::string why = is_number(c0) || (semi && is_number(cells_of(head[0], ';')[0]))
                               ? "it holds numbers where a header row or a vendor metadata block is expected"
-                              : "'" + excerpt(trim(head[0])) + "' starts none of them";
+                              : "'" + excerpt(cell_text(head[0])) + "' starts none of them";
   throw ReadError(file, r1, fmt::format("unknown layout (tried {}): {}", kTried, why));
 }
 
@@ -763,22 +755,24 @@ Capture parse(std::string_view text, const std::string& file, Format format) {
 }
 
 Capture read_file(const std::string& path, const ReadOptions& options) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  const auto st = fs::status(path, ec);
-  if (ec || !fs::exists(st)) throw ReadError(path, 0, "cannot open: no such file");
-  if (!fs::is_regular_file(st)) throw ReadError(path, 0, "not a regular file, expected a scope export");
-  const auto size = fs::file_size(path, ec);
-  if (ec) throw ReadError(path, 0, "cannot read the file size: " + ec.message());
-  if (size > options.max_bytes)
-    throw ReadError(
-        path, 0, fmt::format("{} bytes, expected at most {} bytes (ReadOptions::max_bytes)", size, options.max_bytes));
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
-  if (!f) throw ReadError(path, 0, std::string("cannot open: ") + std::strerror(errno));
-  std::unique_ptr<char[]> buf(new char[size + 1]);  // uninitialised: the read fills it
-  const std::size_t n = std::fread(buf.get(), 1, size, f.get());
-  if (n != size) throw ReadError(path, 0, fmt::format("read {} of {} bytes", n, size));
-  return parse(std::string_view(buf.get(), n), path, options.format);
+  const text::FileText f = text::read_bounded(path, options.max_bytes);
+  using F = text::ReadFailure;
+  switch (f.failure) {
+    case F::none: break;
+    case F::empty_name:
+    case F::nul_in_name: throw ReadError(path, 0, "cannot open: no such file");
+    case F::cannot_open:
+      throw ReadError(path, 0, f.error == ENOENT ? std::string("cannot open: no such file")
+                                                 : std::string("cannot open: ") + std::strerror(f.error));
+    case F::folder:
+    case F::not_regular: throw ReadError(path, 0, "not a regular file, expected a scope export");
+    case F::too_large:
+      throw ReadError(path, 0,
+                      fmt::format("{} bytes, expected at most {} bytes (ReadOptions::max_bytes)", f.size, options.max_bytes));
+    case F::read_error: throw ReadError(path, 0, std::string("read failed: ") + std::strerror(f.error));
+    case F::grew: throw ReadError(path, 0, "the file grew while it was read");
+  }
+  return parse(f.data, path, options.format);
 }
 
 std::vector<Capture> read_captures(const std::vector<std::string>& paths, const ReadOptions& options) {

@@ -7,6 +7,7 @@
 
 #include "batch/random.hpp"
 #include "config/range.hpp"
+#include "text/text.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::sweep {
@@ -22,10 +23,7 @@ std::string to_string(Mode m) {
 
 namespace {
 
-std::string trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
-  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
-}
+using text::trim;
 
 bool is_percent(const std::string& t) { return !t.empty() && t.back() == '%'; }
 
@@ -53,7 +51,7 @@ std::pair<std::string, std::string> name_and_rest(const std::string& spec, const
   const auto eq = spec.find('=');
   if (eq == std::string::npos || eq == 0)
     throw std::invalid_argument(fmt::format("'{}': expected name=..., e.g. {}", spec, example));
-  return {trim(spec.substr(0, eq)), trim(spec.substr(eq + 1))};
+  return {std::string(trim(spec.substr(0, eq))), std::string(trim(spec.substr(eq + 1)))};
 }
 
 config::Param resolve(const Config& base, const std::string& name, const std::string& spec) {
@@ -71,17 +69,6 @@ config::Param resolve(const Config& base, const std::string& name, const std::st
   }
 }
 
-std::vector<std::string> split(const std::string& s, char sep) {
-  std::vector<std::string> out;
-  std::size_t i = 0;
-  while (true) {
-    const auto j = s.find(sep, i);
-    out.push_back(trim(s.substr(i, j == std::string::npos ? std::string::npos : j - i)));
-    if (j == std::string::npos) break;
-    i = j + 1;
-  }
-  return out;
-}
 
 }  // namespace
 
@@ -108,8 +95,8 @@ Distribution parse_distribution(const std::string& spec, const Config& base) {
   if (open == std::string::npos || rest.back() != ')')
     throw std::invalid_argument(
         fmt::format("'{}': expected normal(mean,sd), uniform(lo,hi) or lognormal(median,sigma)", spec));
-  const std::string kind = trim(rest.substr(0, open));
-  const auto args = split(rest.substr(open + 1, rest.size() - open - 2), ',');
+  const std::string kind(trim(rest.substr(0, open)));
+  const auto args = text::split_copy(std::string_view(rest).substr(open + 1, rest.size() - open - 2), ',', text::kBlanks);
   if (args.size() != 2 || args[0].empty() || args[1].empty())
     throw std::invalid_argument(fmt::format("'{}': expected two arguments, e.g. {}=normal(0.8kg,5%)", spec, name));
   Distribution d;

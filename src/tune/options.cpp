@@ -6,6 +6,8 @@
 #include <fmt/format.h>
 
 #include "config/parameters.hpp"
+#include "config/range.hpp"
+#include "text/text.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::tune {
@@ -41,69 +43,48 @@ Verdict parse_verdict(const std::string& text) {
   throw std::invalid_argument(fmt::format("verdict '{}': expected cosim or model", text));
 }
 
-namespace {
-std::string trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
-  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
-}
-
-double bound_value(const config::Param& p, const std::string& text, bool percent) {
-  if (percent) {
-    const units::Quantity q = units::parse(text);
-    if (!(q.si > 0.0)) throw std::invalid_argument("expected a percentage above 0 %");
-    return q.si;
-  }
-  if (!p.info().kind.empty()) return units::parse_as(text, units::kind(p.info().kind));
-  const units::Quantity q = units::parse(text);
-  if (q.dim != units::Dimension{}) throw std::invalid_argument("expected a plain number");
-  return q.si;
-}
-}  // namespace
-
 RobustRange parse_robust(const std::string& text, const Config& base) {
   RobustRange r;
   r.text = text;
-  const auto eq = text.find('=');
-  if (eq == std::string::npos || eq == 0)
-    throw std::invalid_argument(fmt::format("robust range '{}': expected name=lo:hi, e.g. m=50%:150%", text));
-  r.name = trim(text.substr(0, eq));
-  const std::string rest = trim(text.substr(eq + 1));
-  const auto colon = rest.find(':');
-  if (colon == std::string::npos || rest.find(':', colon + 1) != std::string::npos)
-    throw std::invalid_argument(fmt::format("robust range '{}': expected name=lo:hi, e.g. {}=50%:150%", text, r.name));
-  const std::string a = trim(rest.substr(0, colon)), b = trim(rest.substr(colon + 1));
+  double nominal = 0.0;
+  std::string unit;
   try {
-    const config::Param p = config::param(base, r.name);
-    r.path = p.path();
-    if (!p.info().plant)
-      throw std::invalid_argument(fmt::format("{} is not a parameter of the plant (robust mode varies the actuator "
-                                              "or the chain; the controller's x -> V map stays nominal)",
-                                              p.path()));
-    const bool pa = !a.empty() && a.back() == '%', pb = !b.empty() && b.back() == '%';
-    if (pa != pb) throw std::invalid_argument("give both bounds in % or both with units");
-    r.relative = pa;
-    r.lo = bound_value(p, a, pa);
-    r.hi = bound_value(p, b, pb);
-    if (!(r.hi > r.lo)) throw std::invalid_argument("expected lo < hi");
-    const double nominal = p.get(base);
-    if (r.relative && nominal == 0.0)
-      throw std::invalid_argument(fmt::format("{} is 0 in the scenario, so a range in % of it is empty; give the "
-                                              "bounds with units",
-                                              p.path()));
-    for (double v : {r.lo, r.hi}) {
-      const double x = r.relative ? v * nominal : v;
-      const std::string why = p.check(x);
-      if (!why.empty()) throw std::invalid_argument(why);
+    // What the tune asks beyond a range of the config (config::parse_range): a plant parameter,
+    // and for a range in % a nonzero nominal value, each named as the tune names it.
+    if (const auto eq = text.find('='); eq != std::string::npos && eq > 0) {
+      const config::Param p = config::param(base, std::string(text::trim(std::string_view(text).substr(0, eq))));
+      if (!p.info().plant)
+        throw std::invalid_argument(fmt::format("{} is not a parameter of the plant (robust mode varies the actuator "
+                                                "or the chain; the controller's x -> V map stays nominal)",
+                                                p.path()));
+      nominal = p.get(base);
+      unit = p.info().unit;
+      if (nominal == 0.0 && text.find('%', eq) != std::string::npos)
+        throw std::invalid_argument(fmt::format("{} is 0 in the scenario, so a range in % of it is empty; give the "
+                                                "bounds with units",
+                                                p.path()));
     }
-    // Ranges so narrow or so wide that the box's evaluators would work at the edge of double
-    // precision (1e-300 % of a stiffness) are refused rather than failing deep in the analysis.
-    const double lo_si = r.relative ? r.lo * nominal : r.lo, hi_si = r.relative ? r.hi * nominal : r.hi;
-    if (nominal != 0.0 && (std::fabs(lo_si / nominal) < 1e-3 || std::fabs(hi_si / nominal) > 1e3))
-      throw std::invalid_argument(fmt::format("expected bounds within 0.1 % .. 100000 % of the nominal {}",
-                                              units::format(nominal, p.info().unit)));
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("robust range '{}': {}", text, e.what()));
   }
+  config::RangeRules rules;
+  rules.form = "name=lo:hi, e.g. m=50%:150%";
+  config::Range g;
+  try {
+    g = config::parse_range(base, text, rules);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("robust range ") + e.what());  // "'<text>': why"
+  }
+  r.name = g.name;
+  r.path = g.path;
+  r.relative = g.interval.relative;
+  r.lo = g.interval.lo;
+  r.hi = g.interval.hi;
+  // Ranges so narrow or so wide that the box's evaluators would work at the edge of double
+  // precision (1e-300 % of a stiffness) are refused rather than failing deep in the analysis.
+  if (nominal != 0.0 && (std::fabs(g.lo_si() / nominal) < 1e-3 || std::fabs(g.hi_si() / nominal) > 1e3))
+    throw std::invalid_argument(fmt::format("robust range '{}': expected bounds within 0.1 % .. 100000 % of the nominal {}",
+                                            text, units::format(nominal, unit)));
   return r;
 }
 

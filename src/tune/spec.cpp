@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "text/text.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::tune {
@@ -22,10 +23,7 @@ constexpr Name kNames[] = {{Quantity::rise, "rise"},         {Quantity::t_sw, "t
                            {Quantity::pm, "pm"},             {Quantity::bandwidth, "bandwidth"},
                            {Quantity::peak_s, "peak_s"},     {Quantity::disk_alpha, "disk_alpha"}};
 
-std::string trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t"), e = s.find_last_not_of(" \t");
-  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
-}
+using text::trim;
 
 /// "<number><suffix>" with one of the given suffixes (empty text after the number refused).
 double number_with_suffix(const std::string& text, std::initializer_list<std::string_view> suffixes,
@@ -33,7 +31,7 @@ double number_with_suffix(const std::string& text, std::initializer_list<std::st
   double v = 0;
   const std::size_t used = units::scan_number(text, v);
   if (used == 0) throw std::invalid_argument(fmt::format("expected {}", what));
-  std::string rest = trim(text.substr(used));
+  std::string rest(trim(text.substr(used)));
   for (auto s : suffixes)
     if (rest == s) {
       if (!std::isfinite(v)) throw std::invalid_argument("number out of range");
@@ -151,7 +149,7 @@ Target parse_target(const std::string& text) {
     throw std::invalid_argument(fmt::format("target '{}': expected name=value, e.g. rise=250us", text));
   Target t;
   t.text = text;
-  const std::string name = trim(text.substr(0, eq)), value = trim(text.substr(eq + 1));
+  const std::string name(trim(text.substr(0, eq))), value(trim(text.substr(eq + 1)));
   try {
     t.quantity = parse_quantity(name);
   } catch (const std::invalid_argument& e) {
@@ -174,7 +172,7 @@ Target limit_target(Quantity q, const std::string& value) {
   t.quantity = q;
   t.text = fmt::format("{} {}", flags[static_cast<int>(q)], value);
   try {
-    t.limit = value_for(q, trim(value));
+    t.limit = value_for(q, std::string(trim(value)));
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("{} '{}': {}", flags[static_cast<int>(q)], value, e.what()));
   }

@@ -8,6 +8,8 @@
 
 #include <fmt/format.h>
 
+#include "text/text.hpp"
+
 namespace piezo::units {
 namespace {
 
@@ -172,12 +174,6 @@ Factor parse_unit(std::string_view u) {
   return total;
 }
 
-std::string trim(std::string_view s) {
-  size_t a = 0, b = s.size();
-  while (a < b && std::isspace(static_cast<unsigned char>(s[a]))) ++a;
-  while (b > a && std::isspace(static_cast<unsigned char>(s[b - 1]))) --b;
-  return std::string(s.substr(a, b - a));
-}
 
 // Text as echoed in an error message: long input is cut, so the message stays one short line.
 std::string shown(std::string_view t) {
@@ -253,13 +249,13 @@ std::size_t scan_number(std::string_view t, double& value) {
 Quantity parse(std::string_view text) {
   if (text.size() > kMaxQuantityLength)
     throw std::invalid_argument(fmt::format("value is {} characters long (at most {})", text.size(), kMaxQuantityLength));
-  std::string s = trim(text);
+  std::string s(text::trim(text, text::kWhiteSpace));
   if (s.empty()) throw std::invalid_argument("empty value");
   double v = 0.0;
   const std::size_t used = scan_number(s, v);
   if (used == 0) throw std::invalid_argument("'" + s + "' does not start with a number");
   if (!std::isfinite(v)) throw std::invalid_argument("'" + s + "' is not a finite number");
-  std::string unit = trim(std::string_view(s).substr(used));
+  std::string unit(text::trim(std::string_view(s).substr(used), text::kWhiteSpace));
   Factor f = parse_unit(unit);
   return {v * f.scale, f.dim, unit.empty()};
 }
