@@ -119,7 +119,7 @@ void check_against_analyze(const Scenario& sc, const AnalysisOptions& o, const s
   expect_same(s.disk_margin.alpha, dm.alpha, what + " disk margin");
   expect_same(s.disk_margin.w_rad_s, dm.w_rad_s, what + " disk margin freq", 1e-5);
   expect_same(s.disk_margin.pm_deg, r.disk_margin.pm_deg, what + " disk PM of analyze");
-  const StepResult st = step_response(r.closed, o.report.step_duration, o.report.settling_band);
+  const StepResult st = step_response(r.closed, o.report.step_duration, r.settling_band);
   expect_same(s.final_value, st.final_value, what + " final value");
   EXPECT_EQ(s.step_bounded, st.bounded && r.stable) << what;
   if (s.step_bounded) expect_same_metrics(s.step, st.m, what + " step");

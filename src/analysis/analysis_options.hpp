@@ -24,11 +24,10 @@ struct LoopOptions {
   void validate() const;
 };
 
-/// What to report about the loop: time-response windows, the settling band, the Bode grid and
-/// the root locus.
+/// What to report about the loop: time-response windows, the Bode grid and the root locus. The
+/// settling band is the scenario's own (Scenario::metrics.settling_band), stored there once.
 struct ReportOptions {
   double step_duration = 10e-3;  ///< [s] window of the unit step and of the reference-move response
-  double settling_band = 0.02;   ///< relative band of the settling time (metrics module)
   /// [s] the reference moves considered end here (the config's simulation.t_end): the
   /// reference-move response follows the last move that starts before it, as the co-simulation does.
   double reference_end = 40e-3;

@@ -27,7 +27,6 @@ void ReportOptions::validate() const {
   if (!(f_max_hz >= 0.0) || (f_max_hz > 0.0 && f_max_hz <= f_min_hz)) bad("f_max: expected 0 (auto) or > f_min");
   if (bode_points != 0 && (bode_points < 2 || bode_points > 1000000)) bad("bode_points: expected 2..1000000");
   if (!(step_duration > 0.0) || step_duration > 100.0) bad("step_duration: expected 0 < t <= 100 s");
-  if (!(settling_band > 0.0 && settling_band < 1.0)) bad("settling_band: expected 0 < band < 1");
   if (root_locus && !(rl_gain_min > 0.0 && rl_gain_max > rl_gain_min)) bad("root_locus: expected 0 < gain_min < gain_max");
   if (root_locus && (rl_points < 2 || rl_points > 100000)) bad("root_locus.points: expected 2..100000");
   if (!(disk_skew >= -1.0 && disk_skew <= 1.0)) bad("disk_skew: expected -1 <= skew <= 1");
@@ -51,6 +50,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   res.options = opt;
   // The summary quantities come from the evaluator; the rest are the extras of a full report.
   LoopEvaluator ev(sc, opt.loop, opt.report);
+  res.settling_band = ev.settling_band();
   const control::Controller& ctl = sc.controller;
   const LoopSummary& s = ev.evaluate(ctl);
   res.plant_continuous = ev.plant_continuous();

@@ -37,6 +37,7 @@ struct RootLocusPoint {
 
 struct AnalysisResult {
   AnalysisOptions options;
+  double settling_band = 0.02;  ///< the band the step and move metrics used (the scenario's)
   Rational plant_continuous;  ///< normalised G(s) with the chain poles that were included
   Rational plant;             ///< G in the loop's domain (G_d(z) with plant delay, or G(s))
   Rational controller;        ///< C(z) (controller delay included) or the static gain

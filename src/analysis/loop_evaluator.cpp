@@ -91,7 +91,7 @@ StepResult step_response(const lti::Rational& T, double duration, double band) {
 }
 
 LoopEvaluator::LoopEvaluator(const Scenario& sc, const LoopOptions& loop, const ReportOptions& report)
-    : loop_(loop), report_(report), hcb_(sc.hcb) {
+    : loop_(loop), report_(report), band_(sc.metrics.settling_band), hcb_(sc.hcb) {
   loop_.validate();
   report_.validate();
   Ts_ = sc.controller.sample_time();
@@ -204,6 +204,19 @@ const LoopSummary& LoopEvaluator::evaluate(const control::Controller& C) {
 
 const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, control::Structure structure) {
   feedback_ = structure == control::Structure::feedback;
+  form_loop(c_num, c_den);
+  LoopSummary& s = sum_;
+  s = LoopSummary{};
+  s.feedback = feedback_;
+  closed_loop_poles(s);
+  if (loop_.domain == Domain::discrete) margins_discrete(s);
+  else margins_continuous(s);
+  step_and_move(s);
+  return s;
+}
+
+// Stage 1: C (its continuous analogue in the s domain), L = C G and the characteristic 1 + L.
+void LoopEvaluator::form_loop(PolyView c_num, PolyView c_den) {
   const bool discrete = loop_.domain == Domain::discrete;
   if (!discrete && loop_.plant_delay_samples != 0)
     throw std::invalid_argument("analysis.delay_samples: a sample delay needs the discrete domain");
@@ -239,10 +252,11 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
   std::fill_n(ch_.begin(), n_ch_, 0.0);
   for (std::size_t i = 0; i < nl_den_; ++i) ch_[n_ch_ - nl_den_ + i] += l_den_[i];
   for (std::size_t i = 0; i < nl_num_; ++i) ch_[n_ch_ - nl_num_ + i] += l_num_[i];
+}
 
-  LoopSummary& s = sum_;
-  s = LoopSummary{};
-  s.feedback = feedback_;
+// Stage 2: the closed-loop poles; stability from them, the dominant one decays slowest.
+void LoopEvaluator::closed_loop_poles(LoopSummary& s) {
+  const bool discrete = loop_.domain == Domain::discrete;
   const RationalView T = closed();
   // Closed-loop poles; stability from them, the dominant one decays slowest (largest Re s).
   // Only the largest ones need the double-double polish: they set the radius and hold the
@@ -275,70 +289,82 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
     s.max_pole_real = real;
     s.stable = real < 0.0;
   }
-  if (!discrete) {
-    const lti::NearestMargins m = lti::nearest_margins(L);
-    s.gm = m.gm;
-    s.pm = m.pm;
-    s.dm = m.dm;
-    if (s.stable) {
-      s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
-      if (s.feedback) s.sensitivity_peak = lti::peak_gain(sensitivity());
-    }
-    s.disk_margin = s.feedback && !s.stable ? lti::disk_of(0.0, report_.disk_skew) : lti::disk_margin(L, report_.disk_skew);
-  } else {
-    // Margins, bandwidth and Ms on one grid refined around the poles and zeros, in the w-plane,
-    // of L, T and S: the closed-loop poles just found, the open-loop poles (the plant's, cached,
-    // and C(z)'s) and the open-loop zeros (likewise). Each function's own poles and zeros are
-    // among them (lti::FeatureGrid).
-    std::array<Complex, 5 * kCap> f{};
-    std::size_t nf = 0;
-    auto add_w = [&](Complex z) {
-      if (nf < f.size()) f[nf++] = (z - 1.0) / (z + 1.0);  // z = -1 maps to infinity: ignored
-    };
-    std::array<Complex, kCap> cr{};
-    for (std::size_t i = 0; i < n_poles_; ++i) add_w(roots_[i]);
-    for (const Complex& z : plant_poles_z_) add_w(z);
-    const std::size_t ncp = lti::poly_roots_z_to(cd, cr, false);
-    for (std::size_t i = 0; i < ncp; ++i) add_w(cr[i]);
-    for (const Complex& z : plant_zeros_z_) add_w(z);
-    const std::size_t ncz = lti::poly_roots_z_to(cn, cr, false);
-    for (std::size_t i = 0; i < ncz; ++i) add_w(cr[i]);
-    const lti::FeatureGrid grid(std::span<const Complex>(f.data(), nf));
-    // L = N/D in the w-plane once; T = N/(N+D) and S = D/(N+D) have the same size and map linearly.
-    const lti::CurvePolys pl(L);
-    const lti::NearestMargins m = lti::nearest_margins_grid(L, grid, &pl);
-    s.gm = m.gm;
-    s.pm = m.pm;
-    s.dm = m.dm;
-    // The grid holds the closed-loop poles of a feedback loop only; a feed-forward C G's disk
-    // margin (of C G under unity feedback, as its margins) takes the root-based route.
-    s.disk_margin = s.feedback ? lti::disk_of(0.0, report_.disk_skew) : lti::disk_margin(L, report_.disk_skew);
-    if (s.stable) {
-      std::array<double, kCap> nd{};
-      const std::size_t n = pl.N.size();
-      for (std::size_t i = 0; i < n; ++i) nd[i] = pl.N[i] + pl.D[i];
-      const PolyView sum(nd.data(), n);
-      if (s.feedback) {
-        const lti::CurvePolys pt(pl.N.span(), sum), ps(pl.D.span(), sum);
-        s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pt) / (2.0 * M_PI);
-        s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), grid, &ps);
-        s.disk_margin = lti::disk_margin_grid(L, grid, report_.disk_skew, &pl);
-      } else {
-        s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pl) / (2.0 * M_PI);  // T = L
-      }
+}
+
+// Stage 3 in the s domain: margins, bandwidth, Ms and the disk margin from the roots.
+void LoopEvaluator::margins_continuous(LoopSummary& s) {
+  const RationalView L = loop(), T = closed();
+  const lti::NearestMargins m = lti::nearest_margins(L);
+  s.gm = m.gm;
+  s.pm = m.pm;
+  s.dm = m.dm;
+  if (s.stable) {
+    s.bandwidth_hz = lti::bandwidth(T) / (2.0 * M_PI);
+    if (s.feedback) s.sensitivity_peak = lti::peak_gain(sensitivity());
+  }
+  s.disk_margin = s.feedback && !s.stable ? lti::disk_of(0.0, report_.disk_skew) : lti::disk_margin(L, report_.disk_skew);
+}
+
+// Stage 3 in the z domain: margins, bandwidth, Ms and the disk margin on one feature grid.
+void LoopEvaluator::margins_discrete(LoopSummary& s) {
+  const RationalView L = loop(), T = closed(), C = controller();
+  const PolyView cn = C.num, cd = C.den;
+  // Margins, bandwidth and Ms on one grid refined around the poles and zeros, in the w-plane,
+  // of L, T and S: the closed-loop poles just found, the open-loop poles (the plant's, cached,
+  // and C(z)'s) and the open-loop zeros (likewise). Each function's own poles and zeros are
+  // among them (lti::FeatureGrid).
+  std::array<Complex, 5 * kCap> f{};
+  std::size_t nf = 0;
+  auto add_w = [&](Complex z) {
+    if (nf < f.size()) f[nf++] = (z - 1.0) / (z + 1.0);  // z = -1 maps to infinity: ignored
+  };
+  std::array<Complex, kCap> cr{};
+  for (std::size_t i = 0; i < n_poles_; ++i) add_w(roots_[i]);
+  for (const Complex& z : plant_poles_z_) add_w(z);
+  const std::size_t ncp = lti::poly_roots_z_to(cd, cr, false);
+  for (std::size_t i = 0; i < ncp; ++i) add_w(cr[i]);
+  for (const Complex& z : plant_zeros_z_) add_w(z);
+  const std::size_t ncz = lti::poly_roots_z_to(cn, cr, false);
+  for (std::size_t i = 0; i < ncz; ++i) add_w(cr[i]);
+  const lti::FeatureGrid grid(std::span<const Complex>(f.data(), nf));
+  // L = N/D in the w-plane once; T = N/(N+D) and S = D/(N+D) have the same size and map linearly.
+  const lti::CurvePolys pl(L);
+  const lti::NearestMargins m = lti::nearest_margins_grid(L, grid, &pl);
+  s.gm = m.gm;
+  s.pm = m.pm;
+  s.dm = m.dm;
+  // The grid holds the closed-loop poles of a feedback loop only; a feed-forward C G's disk
+  // margin (of C G under unity feedback, as its margins) takes the root-based route.
+  s.disk_margin = s.feedback ? lti::disk_of(0.0, report_.disk_skew) : lti::disk_margin(L, report_.disk_skew);
+  if (s.stable) {
+    std::array<double, kCap> nd{};
+    const std::size_t n = pl.N.size();
+    for (std::size_t i = 0; i < n; ++i) nd[i] = pl.N[i] + pl.D[i];
+    const PolyView sum(nd.data(), n);
+    if (s.feedback) {
+      const lti::CurvePolys pt(pl.N.span(), sum), ps(pl.D.span(), sum);
+      s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pt) / (2.0 * M_PI);
+      s.sensitivity_peak = lti::peak_gain_grid(sensitivity(), grid, &ps);
+      s.disk_margin = lti::disk_margin_grid(L, grid, report_.disk_skew, &pl);
+    } else {
+      s.bandwidth_hz = lti::bandwidth_grid(T, grid, 3.0, &pl) / (2.0 * M_PI);  // T = L
     }
   }
+}
 
-  // Unit step of T, then the reference move (a step move is the same curve, scaled).
+// Stage 4: the unit step of T, then the reference move (a step move is the same curve, scaled).
+void LoopEvaluator::step_and_move(LoopSummary& s) {
+  const bool discrete = loop_.domain == Domain::discrete;
+  const RationalView T = closed();
   s.final_value = T.dc_gain();
-  const double band = report_.settling_band;
+  const double band = band_;
   if (!discrete) {
     StepResult st = step_response(lti::to_rational(T), report_.step_duration, band);
     cont_t_ = std::move(st.t);
     cont_y_ = std::move(st.y);
     s.step_bounded = st.bounded && s.stable;
     if (s.step_bounded) s.step = st.m;
-    return s;
+    return;
   }
   const double limit = blow_up_limit(s.final_value);
   const std::size_t k = lti::filter(T, ones_, step_y_, limit);
@@ -364,7 +390,6 @@ const LoopSummary& LoopEvaluator::evaluate(PolyView c_num, PolyView c_den, contr
                                  metrics::Options{band}, hcb_);
     }
   }
-  return s;
 }
 
 std::span<const double> LoopEvaluator::move_u() {

@@ -118,6 +118,8 @@ class LoopEvaluator {
   const lti::Peak& plant_peak() const { return plant_peak_; }  ///< max |G(s)| (the resonance)
   const LoopOptions& loop_options() const { return loop_; }
   const ReportOptions& report_options() const { return report_; }
+  /// The settling band of the step and move metrics: the scenario's metrics.settling_band.
+  double settling_band() const { return band_; }
   /// The scenario reference's last move (meaningful when the summary's has_move is true).
   const reference::Move& reference_move() const { return move_; }
 
@@ -147,9 +149,16 @@ class LoopEvaluator {
  private:
   static constexpr std::size_t kCap = kMaxOrder + 1;  // coefficients
   void check_ts(double Ts) const;
+  // The stages of evaluate().
+  void form_loop(lti::PolyView c_num, lti::PolyView c_den);
+  void closed_loop_poles(LoopSummary& s);
+  void margins_continuous(LoopSummary& s);
+  void margins_discrete(LoopSummary& s);
+  void step_and_move(LoopSummary& s);
 
   LoopOptions loop_;
   ReportOptions report_;
+  double band_ = 0.02;  // Scenario::metrics.settling_band
   lti::Rational plant_c_, plant_;
   std::vector<lti::Complex> plant_poles_z_;  // roots of G_d(z)'s denominator (discrete domain)
   std::vector<lti::Complex> plant_zeros_z_;  // and of its numerator

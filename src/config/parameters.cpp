@@ -412,8 +412,7 @@ std::string Param::try_set(Config& c, double v) const {
   const Ref r = ref_(c, index_);
   if (std::string why = type_problem(r, v); !why.empty()) return fmt::format("{}: {}", info_.path, why);
   write(r, v);
-  // Copies the analysis keeps of other sections' values (the config holds each once).
-  if (info_.path == "metrics.settling_band") c.analysis.report.settling_band = v;
+  // Copies the analysis keeps of other sections' values.
   if (info_.path == "simulation.t_end") c.analysis.report.reference_end = v;
   return {};
 }

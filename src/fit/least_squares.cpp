@@ -13,7 +13,9 @@
 
 #include <Eigen/Dense>
 #include <fmt/format.h>
-#include <nlopt.hpp>
+
+#include "batch/random.hpp"
+#include "solvers/nlopt_driver.hpp"
 
 namespace piezo::fit {
 
@@ -92,13 +94,6 @@ constexpr std::array<JoeKuoRow, 30> kJoeKuo{{
 constexpr int kSobolBits = 32;
 constexpr int kSobolMaxDim = 1 + static_cast<int>(kJoeKuo.size());
 
-std::uint64_t splitmix64(std::uint64_t& state) {
-  std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
 // ---------------------------------------------------------------------------------------------
 // Parameter transform: theta <-> u (log or linear) <-> z in [0, 1].
 struct Transform {
@@ -174,35 +169,6 @@ class Evaluator {
   std::vector<double> theta_, r_;
 };
 
-// NLopt objective context: counts into one stage, keeps the best point seen (NLopt may stop with
-// roundoff_limited after having seen a better point than the one it returns) and carries an
-// exception of the callback through NLopt's C code unchanged.
-struct NloptContext {
-  Evaluator* ev = nullptr;
-  long* counter = nullptr;
-  double best = kInf;
-  std::vector<double> best_z;
-  std::exception_ptr error;
-  nlopt::opt* opt = nullptr;
-};
-
-double nlopt_objective(unsigned n, const double* z, double* grad, void* data) {
-  auto* c = static_cast<NloptContext*>(data);
-  (void)grad;  // derivative-free algorithms only
-  try {
-    const double f = c->ev->cost_z(z, *c->counter);
-    if (f < c->best) {
-      c->best = f;
-      c->best_z.assign(z, z + n);
-    }
-    return f;
-  } catch (...) {
-    c->error = std::current_exception();
-    c->opt->force_stop();
-    return kInf;
-  }
-}
-
 struct LocalResult {
   std::vector<double> z;
   double cost = kInf;
@@ -210,67 +176,36 @@ struct LocalResult {
   std::string error;  // NLopt's own failure, if any
 };
 
-/// Bounded derivative-free local run in z space.
+/// Bounded derivative-free local run in z space: the best point seen (NLopt may stop with
+/// roundoff_limited after having seen a better point than the one it returns).
 LocalResult bobyqa(Evaluator& ev, const std::vector<double>& z0, double xtol, double initial_step, int max_evals,
                    long& counter) {
   const std::size_t p = ev.p();
+  solvers::MinimizeOptions o;
   // BOBYQA needs at least two variables; one-parameter problems use Subplex.
-  nlopt::opt opt(p >= 2 ? nlopt::LN_BOBYQA : nlopt::LN_SBPLX, static_cast<unsigned>(p));
-  opt.set_lower_bounds(std::vector<double>(p, 0.0));
-  opt.set_upper_bounds(std::vector<double>(p, 1.0));
-  opt.set_xtol_abs(xtol);
-  opt.set_ftol_rel(0.0);
-  opt.set_maxeval(max_evals);
-  std::vector<double> step(p);
+  o.algorithm = p >= 2 ? nlopt::LN_BOBYQA : nlopt::LN_SBPLX;
+  o.lower.assign(p, 0.0);
+  o.upper.assign(p, 1.0);
+  o.xtol_abs = xtol;
+  o.ftol_rel = 0.0;
+  o.max_evaluations = max_evals;
+  o.initial_step.resize(p);
   for (std::size_t j = 0; j < p; ++j) {
     // The initial trust region must fit into the box around z0.
     const double room = std::max(z0[j], 1.0 - z0[j]);
-    step[j] = std::min(initial_step, 0.5 * room);
+    o.initial_step[j] = std::min(initial_step, 0.5 * room);
   }
-  opt.set_initial_step(step);
-  NloptContext ctx;
-  ctx.ev = &ev;
-  ctx.counter = &counter;
-  ctx.opt = &opt;
-  opt.set_min_objective(nlopt_objective, &ctx);
+  const solvers::MinimizeResult m =
+      solvers::minimize([&](const double* z) { return ev.cost_z(z, counter); }, z0, o);
   LocalResult res;
-  std::vector<double> z = z0;
-  double f = kInf;
-  try {
-    res.code = opt.optimize(z, f);
-  } catch (const nlopt::forced_stop&) {
-    if (ctx.error) std::rethrow_exception(ctx.error);
-    res.code = nlopt::FORCED_STOP;
-  } catch (const nlopt::roundoff_limited&) {
-    res.code = nlopt::ROUNDOFF_LIMITED;
-  } catch (const std::exception& e) {
-    if (ctx.error) std::rethrow_exception(ctx.error);
-    res.code = nlopt::FAILURE;
-    res.error = e.what();
-  }
-  if (ctx.error) std::rethrow_exception(ctx.error);
-  if (ctx.best < kInf) {
-    res.z = ctx.best_z;
-    res.cost = ctx.best;
-  } else {
-    res.z = z0;
-  }
+  res.code = m.code;
+  if (m.code == nlopt::FAILURE) res.error = m.stop;
+  res.z = m.best;
+  res.cost = m.best_f;
   return res;
 }
 
-std::string nlopt_result_text(nlopt::result r) {
-  switch (r) {
-    case nlopt::SUCCESS: return "success";
-    case nlopt::STOPVAL_REACHED: return "stop value reached";
-    case nlopt::FTOL_REACHED: return "cost tolerance reached";
-    case nlopt::XTOL_REACHED: return "parameter tolerance reached";
-    case nlopt::MAXEVAL_REACHED: return "evaluation limit reached";
-    case nlopt::MAXTIME_REACHED: return "time limit reached";
-    case nlopt::ROUNDOFF_LIMITED: return "limited by round-off";
-    case nlopt::FORCED_STOP: return "forced stop";
-    default: return "failure";
-  }
-}
+using solvers::nlopt_result_text;
 
 /// Central-difference Jacobian d r / d theta (n x p). A parameter too close to a bound for a
 /// central step uses the one-sided second-order formula towards the inside. Returns false when
@@ -511,8 +446,8 @@ std::vector<double> sobol_points(int dim, int count, std::uint64_t seed) {
   }
   std::vector<std::uint32_t> shift(static_cast<std::size_t>(dim), 0u);
   if (seed != 0) {
-    std::uint64_t state = seed;
-    for (auto& s : shift) s = static_cast<std::uint32_t>(splitmix64(state) >> 32);
+    batch::SplitMix64 sm(seed);
+    for (auto& s : shift) s = static_cast<std::uint32_t>(sm.next() >> 32);
   }
   std::vector<double> out(static_cast<std::size_t>(dim) * static_cast<std::size_t>(count));
   std::vector<std::uint32_t> x(static_cast<std::size_t>(dim), 0u);
@@ -543,67 +478,60 @@ double nrmse_fit_percent(const std::vector<double>& measured, const std::vector<
   return 100.0 * (1.0 - std::sqrt(num / den));
 }
 
-Summary solve(const Problem& problem, const Options& options) {
-  problem.validate();
-  options.validate();
-  const auto t0 = std::chrono::steady_clock::now();
-  Evaluator ev(problem, options);
-  const std::size_t p = ev.p(), n = ev.n_data();  // n: the data's residuals (the priors' follow them)
+namespace {
+
+/// Stage 1, the global search: Sobol samples of the transformed box, loose BOBYQA runs from the
+/// start point and the best distinct samples. Lowers (z_best, c_best) to the best point found.
+// Why this and not GN_MLSL_LDS / GN_CRS2_LM / GN_ISRES: the low-discrepancy samples cover the box
+// evenly in log space, their number is fixed in advance (a known evaluation budget), the result
+// depends on no global random state (NLopt's stochastic methods share one process-wide seed),
+// each stage's evaluations are counted, and a start point from a preset is always one of the
+// local starts. The local runs from several distinct good samples handle the several valleys a
+// damped oscillation's frequency produces.
+void global_stage(Evaluator& ev, const Options& options, const std::vector<double>& z_start, double initial_cost,
+                  Evaluations& E, std::vector<double>& z_best, double& c_best) {
+  const std::size_t p = ev.p();
   const int pi = static_cast<int>(p);
-  Summary S;
-  S.num_residuals = n;
-  auto& E = S.evaluations;
-
-  std::vector<double> z_start(p);
-  for (std::size_t j = 0; j < p; ++j) z_start[j] = ev.transforms()[j].z(problem.parameters[j].start);
-  S.initial_cost = ev.cost_z(z_start.data(), E.global_samples);
-
-  // ---- 1. global stage: Sobol samples of the transformed box, loose BOBYQA from the best ----
-  // Why this and not GN_MLSL_LDS / GN_CRS2_LM / GN_ISRES: the low-discrepancy samples cover the box
-  // evenly in log space, their number is fixed in advance (a known evaluation budget), the result
-  // depends on no global random state (NLopt's stochastic methods share one process-wide seed),
-  // each stage's evaluations are counted, and a start point from a preset is always one of the
-  // local starts. The local runs from several distinct good samples handle the several valleys a
-  // damped oscillation's frequency produces.
-  std::vector<double> z_best = z_start;
-  double c_best = S.initial_cost;
-  if (options.global_starts > 0) {
-    if (pi > kSobolMaxDim)
-      throw std::invalid_argument(fmt::format("least squares: the global stage supports at most {} parameters, got {}", kSobolMaxDim, pi));
-    const int ns = options.global_samples > 0 ? options.global_samples : std::max(128, 64 * pi);
-    const auto pts = sobol_points(pi, ns, options.seed);
-    std::vector<std::pair<double, int>> ranked;  // (cost, index); index -1 = start point
-    ranked.emplace_back(S.initial_cost, -1);
-    for (int i = 0; i < ns; ++i) ranked.emplace_back(ev.cost_z(&pts[static_cast<std::size_t>(i) * p], E.global_samples), i);
-    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-    auto point = [&](int idx) {
-      return idx < 0 ? z_start : std::vector<double>(pts.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(idx) * p),
-                                                     pts.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(idx + 1) * p));
-    };
-    std::vector<std::vector<double>> starts{z_start};
-    for (const auto& [c, idx] : ranked) {
-      if (static_cast<int>(starts.size()) > options.global_starts) break;
-      if (idx < 0 || c >= options.failure_cost) continue;
-      auto z = point(idx);
-      bool distinct = true;
-      for (const auto& s : starts) {
-        double d = 0;
-        for (std::size_t j = 0; j < p; ++j) d = std::max(d, std::abs(s[j] - z[j]));
-        if (d < 0.02) distinct = false;
-      }
-      if (distinct) starts.push_back(std::move(z));
-    }
-    const int max_local = options.global_max_evaluations > 0 ? options.global_max_evaluations : 100 * (pi + 1);
+  if (pi > kSobolMaxDim)
+    throw std::invalid_argument(fmt::format("least squares: the global stage supports at most {} parameters, got {}", kSobolMaxDim, pi));
+  const int ns = options.global_samples > 0 ? options.global_samples : std::max(128, 64 * pi);
+  const auto pts = sobol_points(pi, ns, options.seed);
+  std::vector<std::pair<double, int>> ranked;  // (cost, index); index -1 = start point
+  ranked.emplace_back(initial_cost, -1);
+  for (int i = 0; i < ns; ++i) ranked.emplace_back(ev.cost_z(&pts[static_cast<std::size_t>(i) * p], E.global_samples), i);
+  std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  auto point = [&](int idx) {
+    return idx < 0 ? z_start : std::vector<double>(pts.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(idx) * p),
+                                                   pts.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(idx + 1) * p));
+  };
+  std::vector<std::vector<double>> starts{z_start};
+  for (const auto& [c, idx] : ranked) {
+    if (static_cast<int>(starts.size()) > options.global_starts) break;
+    if (idx < 0 || c >= options.failure_cost) continue;
+    auto z = point(idx);
+    bool distinct = true;
     for (const auto& s : starts) {
-      const auto res = bobyqa(ev, s, options.global_xtol, 0.1, max_local, E.global_local);
-      if (res.cost < c_best) {
-        c_best = res.cost;
-        z_best = res.z;
-      }
+      double d = 0;
+      for (std::size_t j = 0; j < p; ++j) d = std::max(d, std::abs(s[j] - z[j]));
+      if (d < 0.02) distinct = false;
+    }
+    if (distinct) starts.push_back(std::move(z));
+  }
+  const int max_local = options.global_max_evaluations > 0 ? options.global_max_evaluations : 100 * (pi + 1);
+  for (const auto& s : starts) {
+    const auto res = bobyqa(ev, s, options.global_xtol, 0.1, max_local, E.global_local);
+    if (res.cost < c_best) {
+      c_best = res.cost;
+      z_best = res.z;
     }
   }
+}
 
-  // ---- 2. refinement: BOBYQA with tight tolerances ----
+/// Stage 2, the refinement: BOBYQA with tight tolerances from the best point. Sets the verdict
+/// and the message of the summary from how it stopped.
+void refine_stage(Evaluator& ev, const Options& options, Summary& S, std::vector<double>& z_best, double& c_best) {
+  const int pi = static_cast<int>(ev.p());
+  auto& E = S.evaluations;
   const int max_refine = options.refine_max_evaluations > 0 ? options.refine_max_evaluations : 500 * (pi + 1);
   const auto ref = bobyqa(ev, z_best, options.refine_xtol, 1e-3, max_refine, E.refine);
   if (ref.cost <= c_best) {
@@ -614,26 +542,28 @@ Summary solve(const Problem& problem, const Options& options) {
                  ref.code == nlopt::ROUNDOFF_LIMITED) &&
                 c_best < options.failure_cost;
   S.message = "refine (BOBYQA): " + nlopt_result_text(ref.code) + (ref.error.empty() ? "" : " (" + ref.error + ")");
+}
 
-  // ---- 3. Levenberg-Marquardt polish ----
-  if (options.polish && options.polish_max_iterations > 0 && c_best < options.failure_cost) {
-    const auto pol = polish(ev, options, z_best, c_best, E.polish);
-    // The polish may end a rounding error above the refined cost: its point is then the better
-    // one (it solved the normal equations; the cost cannot tell the two apart).
-    if (pol.cost <= c_best * (1.0 + 8.0 * std::numeric_limits<double>::epsilon())) {
-      c_best = pol.cost;
-      z_best = pol.z;
-    }
-    // A polish the model could not support leaves the refinement's verdict standing.
-    if (!pol.evaluation_failed) S.converged = pol.converged;
-    S.message += fmt::format("; {} after {} iterations", pol.message, pol.iterations);
+/// Stage 3, the Levenberg-Marquardt polish of the refined point.
+void polish_stage(Evaluator& ev, const Options& options, Summary& S, std::vector<double>& z_best, double& c_best) {
+  if (!(options.polish && options.polish_max_iterations > 0 && c_best < options.failure_cost)) return;
+  auto& E = S.evaluations;
+  const auto pol = polish(ev, options, z_best, c_best, E.polish);
+  // The polish may end a rounding error above the refined cost: its point is then the better
+  // one (it solved the normal equations; the cost cannot tell the two apart).
+  if (pol.cost <= c_best * (1.0 + 8.0 * std::numeric_limits<double>::epsilon())) {
+    c_best = pol.cost;
+    z_best = pol.z;
   }
-  if (!(c_best < options.failure_cost)) {
-    S.converged = false;
-    S.message = "the model could not be evaluated at any point tried";
-  }
+  // A polish the model could not support leaves the refinement's verdict standing.
+  if (!pol.evaluation_failed) S.converged = pol.converged;
+  S.message += fmt::format("; {} after {} iterations", pol.message, pol.iterations);
+}
 
-  // ---- 4. statistics at the optimum ----
+/// The residuals, sums of squares and cost at z (the optimum); false when the model fails there.
+bool residuals_at(Evaluator& ev, const Options& options, const std::vector<double>& z_best, std::size_t n, Summary& S) {
+  auto& E = S.evaluations;
+  const std::size_t p = ev.p();
   S.theta.resize(p);
   ev.to_theta(z_best.data(), S.theta.data());
   S.residuals.assign(ev.n(), kNaN);
@@ -645,15 +575,27 @@ Summary solve(const Problem& problem, const Options& options) {
   for (std::size_t i = 0; i < ev.n(); ++i) (i < n ? S.ssr : S.prior_ssr) += S.residuals[i] * S.residuals[i];
   S.residuals.resize(n);
   S.cost = ok_final ? 0.5 * (S.ssr + S.prior_ssr) : options.failure_cost;
+  return ok_final;
+}
+
+/// Stage 4, the covariance at the optimum (in the manner of Ceres' Covariance): independent
+/// residuals, Newey-West over blocks with the rounding error of quantised readings, and the
+/// priors' information; fills the summary's covariance, correlation and condition number.
+Covariance covariance_stage(Evaluator& ev, const Problem& problem, const Options& options, bool ok_final, Summary& S) {
+  auto& E = S.evaluations;
+  const std::size_t p = ev.p(), n = ev.n_data();
+  Covariance out;
+  std::vector<double>& se = out.std_error;
+  bool& have_cov = out.available;
+  std::vector<double>& taus = out.correlation_time;
   const auto P = static_cast<Eigen::Index>(p);
   S.covariance = Eigen::MatrixXd::Constant(P, P, kNaN);
   S.correlation = Eigen::MatrixXd::Constant(P, P, kNaN);
   S.covariance_data = S.covariance;
   S.correlation_data = S.correlation;
   S.residual_variance = n > p ? S.ssr / static_cast<double>(n - p) : kNaN;
-  std::vector<double> se(p, kInf);
-  bool have_cov = false;
-  std::vector<double> taus(problem.blocks.size(), 1.0);
+  se.assign(p, kInf);
+  taus.assign(problem.blocks.size(), 1.0);
   if (ok_final && jacobian_theta(ev, options, S.theta, S.jacobian, E.jacobian)) {
     S.jacobian.conservativeResize(static_cast<Eigen::Index>(n), P);  // the data's rows: the priors enter below
     // SVD of the column-equilibrated Jacobian: J = Jn D with unit-norm columns of Jn.
@@ -764,6 +706,15 @@ Summary solve(const Problem& problem, const Options& options) {
   if (!ok_final) S.warnings.push_back("the model cannot be evaluated at the optimum: no covariance");
   else if (!have_cov && n <= p) S.warnings.push_back(fmt::format("{} residuals for {} parameters: no covariance", n, p));
   else if (!have_cov) S.warnings.push_back("the Jacobian could not be evaluated or has a zero column: no covariance");
+  return out;
+}
+
+/// The estimates with their bounds, and the warnings of parameters at a bound or correlated.
+void report_estimates(const Evaluator& ev, const Problem& problem, const Options& options, const std::vector<double>& z_best,
+                      const Covariance& cov, Summary& S) {
+  const std::size_t p = ev.p();
+  const std::vector<double>& se = cov.std_error;
+  const bool have_cov = cov.available;
 
   for (std::size_t j = 0; j < p; ++j) {
     const auto& q = problem.parameters[j];
@@ -809,9 +760,11 @@ Summary solve(const Problem& problem, const Options& options) {
           names, options.correlation_threshold, S.parameters[bi].name, S.parameters[bj].name, rho(bi, bj)));
     }
   }
-  if (!S.converged) S.warnings.push_back("not converged: " + S.message);
+}
 
-  // ---- NRMSE per block: ||y - yhat|| = ||sigma r|| ----
+/// The NRMSE per block: ||y - yhat|| = ||sigma r||, with the blocks' correlation times.
+void block_fits(const Problem& problem, const Covariance& cov, Summary& S) {
+  const std::vector<double>& taus = cov.correlation_time;
   for (std::size_t ib = 0; ib < problem.blocks.size(); ++ib) {
     const auto& b = problem.blocks[ib];
     BlockFit f{b.name, b.measured.size()};
@@ -834,6 +787,42 @@ Summary solve(const Problem& problem, const Options& options) {
     if (!(den > 0)) S.warnings.push_back(fmt::format("residual block {} has constant data: no NRMSE", b.name));
     S.blocks.push_back(f);
   }
+}
+
+}  // namespace
+
+Summary solve(const Problem& problem, const Options& options) {
+  problem.validate();
+  options.validate();
+  const auto t0 = std::chrono::steady_clock::now();
+  Evaluator ev(problem, options);
+  const std::size_t p = ev.p(), n = ev.n_data();  // n: the data's residuals (the priors' follow them)
+  Summary S;
+  S.num_residuals = n;
+  auto& E = S.evaluations;
+
+  std::vector<double> z_start(p);
+  for (std::size_t j = 0; j < p; ++j) z_start[j] = ev.transforms()[j].z(problem.parameters[j].start);
+  S.initial_cost = ev.cost_z(z_start.data(), E.global_samples);
+
+  std::vector<double> z_best = z_start;
+  double c_best = S.initial_cost;
+  if (options.global_starts > 0) global_stage(ev, options, z_start, S.initial_cost, E, z_best, c_best);
+  refine_stage(ev, options, S, z_best, c_best);
+  polish_stage(ev, options, S, z_best, c_best);
+  if (!(c_best < options.failure_cost)) {
+    S.converged = false;
+    S.message = "the model could not be evaluated at any point tried";
+  }
+
+  const bool ok_final = residuals_at(ev, options, z_best, n, S);
+  S.termination = !ok_final || !(c_best < options.failure_cost) ? solvers::Termination::failure
+                  : S.converged                                  ? solvers::Termination::converged
+                                                                 : solvers::Termination::no_convergence;
+  const Covariance cov = covariance_stage(ev, problem, options, ok_final, S);
+  report_estimates(ev, problem, options, z_best, cov, S);
+  if (!S.converged) S.warnings.push_back("not converged: " + S.message);
+  block_fits(problem, cov, S);
   E.failed = ev.failed;
   S.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return S;

@@ -35,6 +35,8 @@
 
 #include <Eigen/Core>
 
+#include "solvers/termination.hpp"
+
 namespace piezo::fit {
 
 /// Residual callback: writes n weighted residuals for the parameter vector theta (p values, SI).
@@ -162,10 +164,23 @@ struct BlockFit {
   bool operator==(const BlockFit&) const = default;
 };
 
+/// The outcome of the covariance stage at the optimum (as Ceres' Covariance stands beside its
+/// solver): the standard errors it gives and the blocks' correlation times. The matrices
+/// themselves are in the Summary (covariance, correlation, their data-only forms, the Jacobian).
+struct Covariance {
+  bool available = false;               ///< the Jacobian gave a covariance (n > p, no zero column)
+  std::vector<double> std_error;        ///< per parameter in SI; +inf without a covariance
+  std::vector<double> correlation_time; ///< per residual block (1 for independent residuals)
+};
+
 /// What solve() found.
 struct Summary {
   bool converged = false;      ///< the refinement/polish met its tolerance at a finite cost
+  /// converged; no_convergence (a finite cost, a tolerance not met); failure (the model could not
+  /// be evaluated at the optimum or anywhere tried).
+  solvers::Termination termination = solvers::Termination::failure;
   std::string message;         ///< why the last stage stopped, in words
+  bool usable() const { return solvers::usable(termination); }
   double initial_cost = 0;     ///< cost at the start point
   double cost = 0;             ///< 1/2 SSR at the optimum
   double ssr = 0;              ///< sum of squared weighted residuals of the data (the priors' terms excluded)

@@ -14,6 +14,7 @@
 
 #include "config/parameters.hpp"
 #include "config/range.hpp"
+#include "plant/state_space.hpp"
 #include "sim/simulator.hpp"
 #include "units/quantity.hpp"
 
@@ -179,19 +180,15 @@ void Options::validate() const {
   solver.validate();
 }
 
-Result identify(const Config& base, const std::vector<Measurement>& data, const Options& opt,
-                const Progress& progress) {
-  opt.validate();
-  if (data.empty()) throw std::invalid_argument("no capture to fit");
-  const auto t_start = std::chrono::steady_clock::now();
+namespace {
+
+/// The free coordinates of theta and their boxes: the actuator's free parameters (one per capture
+/// for a per-capture one) and the vibration nuisance of each displacement capture.
+std::vector<Slot> free_coordinates(const Config& base, const std::vector<Measurement>& data, const Options& opt,
+                                   fit::Problem& prob) {
   const std::size_t nc = data.size();
   const bool vib = opt.nuisance == Nuisance::vibration;
-  for (const auto& m : data)
-    if (!m.displacement && !m.current) throw std::invalid_argument("a capture has neither displacement nor current");
-
-  // Free coordinates and their boxes.
   std::vector<Slot> slots;
-  fit::Problem prob;
   auto box = [&](const std::string& name, double start, Bounds dflt) {
     const auto it = opt.bounds.find(name);
     const Bounds b = it != opt.bounds.end() ? it->second : dflt;
@@ -239,8 +236,12 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
       }
     }
   }
+  return slots;
+}
 
-  // Residual layout and blocks.
+/// The residual layout: one block per channel and capture, in capture order.
+std::vector<Work> residual_layout(const Config& base, const std::vector<Measurement>& data, fit::Problem& prob) {
+  const std::size_t nc = data.size();
   std::vector<Work> work(nc);
   std::size_t n = 0;
   for (std::size_t c = 0; c < nc; ++c) {
@@ -259,100 +260,112 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
     }
   }
   prob.num_residuals = n;
-  sim::SimOptions so = base.sim;
-  so.integrator = sim::IntegratorKind::exact;
+  return work;
+}
 
+/// Runs every capture at theta on the exact path: the residuals of each channel after the
+/// nuisance projection, and on request the curves and nuisance estimates of a Result.
+class CaptureModel {
+ public:
+  CaptureModel(const Config& base, const std::vector<Measurement>& data, const Options& opt, std::vector<Slot> slots,
+               std::vector<Work> work, const Progress& progress)
+      : data(data), slots(std::move(slots)), work(std::move(work)), progress(progress),
+        vib(opt.nuisance == Nuisance::vibration), so(base.sim) {
+    so.integrator = sim::IntegratorKind::exact;
+  }
+  /// Fills the residuals (when r != nullptr) and the curves (record); false when a run fails.
+  bool operator()(const double* theta, double* r, Result* record);
+
+  const std::vector<Measurement>& data;
+  std::vector<Slot> slots;
+  std::vector<Work> work;
+  const Progress& progress;
+  const bool vib;
+  sim::SimOptions so;
   long evaluations = 0;
+
+ private:
   double best = HUGE_VAL;
-  auto last_report = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point last_report = std::chrono::steady_clock::now();
   std::vector<double> d, nfit, col_s, col_c;
-  // Runs every capture at theta; fills the residuals (when r != nullptr) and the curves (record).
-  auto model = [&](const double* theta, double* r, Result* record) -> bool {
-    for (std::size_t j = 0; j < slots.size(); ++j) {
-      const Slot& s = slots[j];
-      for (std::size_t c : s.captures) {
-        if (s.kind == Slot::vib_f) work[c].f = theta[j];
-        else if (s.kind == Slot::vib_tau) work[c].tau = theta[j];
-        else if (!s.param->try_set(work[c].cfg, theta[j]).empty()) return false;
-      }
+};
+
+bool CaptureModel::operator()(const double* theta, double* r, Result* record) {
+  const std::size_t nc = data.size();
+  for (std::size_t j = 0; j < slots.size(); ++j) {
+    const Slot& s = slots[j];
+    for (std::size_t c : s.captures) {
+      if (s.kind == Slot::vib_f) work[c].f = theta[j];
+      else if (s.kind == Slot::vib_tau) work[c].tau = theta[j];
+      else if (!s.param->try_set(work[c].cfg, theta[j]).empty()) return false;
     }
-    double cost = 0;
-    for (std::size_t c = 0; c < nc; ++c) {
-      const Measurement& m = data[c];
-      Work& w = work[c];
-      sim::run_driven(w.cfg.scenario, m.drive, m.t, so, w.run);
-      if (w.run.status != sim::Status::ok) return false;
-      CaptureResult* cr = record ? &record->captures[c] : nullptr;
-      if (m.displacement) {
-        const auto& y = m.displacement->values;
-        d.resize(y.size());
-        for (std::size_t k = 0; k < y.size(); ++k) d[k] = y[k] - w.run.x_sensed[k];
-        const Eigen::Vector3d coef = project(m, vib, w.f, w.tau, d, nfit, col_s, col_c);
-        const double inv = 1.0 / m.displacement->sigma;
-        for (std::size_t k = 0; k < y.size(); ++k) {
-          const double rk = (d[k] - nfit[k]) * inv;
-          cost += rk * rk;
-          if (r) r[w.x_begin + k] = rk;
-        }
-        if (cr) {
-          cr->x_measured = y;
-          cr->x_nuisance = nfit;
-          cr->x_fitted.resize(y.size());
-          for (std::size_t k = 0; k < y.size(); ++k) cr->x_fitted[k] = w.run.x_sensed[k] + nfit[k];
-          if (vib) {
-            VibrationEstimate ve;
-            ve.amplitude = std::hypot(coef[0], coef[1]);
-            ve.phase = std::atan2(coef[1], coef[0]);  // A sin(ws + phi) = A cos(phi) sin + A sin(phi) cos
-            cr->vibration = ve;
-          }
-          if (m.offset_auto) cr->offset = coef[2];
-        }
-      }
-      if (m.current) {
-        const auto& y = m.current->values;
-        const double inv = 1.0 / m.current->sigma;
-        for (std::size_t k = 0; k < y.size(); ++k) {
-          const double rk = (y[k] - w.run.current[k]) * inv;
-          cost += rk * rk;
-          if (r) r[w.i_begin + k] = rk;
-        }
-        if (cr) {
-          cr->i_measured = y;
-          cr->i_fitted = w.run.current;
-        }
+  }
+  double cost = 0;
+  for (std::size_t c = 0; c < nc; ++c) {
+    const Measurement& m = data[c];
+    Work& w = work[c];
+    sim::run_driven(w.cfg.scenario, m.drive, m.t, so, w.run);
+    if (w.run.status != sim::Status::ok) return false;
+    CaptureResult* cr = record ? &record->captures[c] : nullptr;
+    if (m.displacement) {
+      const auto& y = m.displacement->values;
+      d.resize(y.size());
+      for (std::size_t k = 0; k < y.size(); ++k) d[k] = y[k] - w.run.x_sensed[k];
+      const Eigen::Vector3d coef = project(m, vib, w.f, w.tau, d, nfit, col_s, col_c);
+      const double inv = 1.0 / m.displacement->sigma;
+      for (std::size_t k = 0; k < y.size(); ++k) {
+        const double rk = (d[k] - nfit[k]) * inv;
+        cost += rk * rk;
+        if (r) r[w.x_begin + k] = rk;
       }
       if (cr) {
-        cr->t = m.t;
-        cr->actuator = w.cfg.scenario.actuator;
+        cr->x_measured = y;
+        cr->x_nuisance = nfit;
+        cr->x_fitted.resize(y.size());
+        for (std::size_t k = 0; k < y.size(); ++k) cr->x_fitted[k] = w.run.x_sensed[k] + nfit[k];
+        if (vib) {
+          VibrationEstimate ve;
+          ve.amplitude = std::hypot(coef[0], coef[1]);
+          ve.phase = std::atan2(coef[1], coef[0]);  // A sin(ws + phi) = A cos(phi) sin + A sin(phi) cos
+          cr->vibration = ve;
+        }
+        if (m.offset_auto) cr->offset = coef[2];
       }
     }
-    ++evaluations;
-    if (progress && std::isfinite(cost)) {
-      best = std::min(best, 0.5 * cost);
-      const auto now = std::chrono::steady_clock::now();
-      if (now - last_report > std::chrono::milliseconds(200)) {
-        last_report = now;
-        progress(evaluations, best);
+    if (m.current) {
+      const auto& y = m.current->values;
+      const double inv = 1.0 / m.current->sigma;
+      for (std::size_t k = 0; k < y.size(); ++k) {
+        const double rk = (y[k] - w.run.current[k]) * inv;
+        cost += rk * rk;
+        if (r) r[w.i_begin + k] = rk;
+      }
+      if (cr) {
+        cr->i_measured = y;
+        cr->i_fitted = w.run.current;
       }
     }
-    return std::isfinite(cost);
-  };
-  prob.residuals = [&](const double* theta, double* r) { return model(theta, r, nullptr); };
+    if (cr) {
+      cr->t = m.t;
+      cr->actuator = w.cfg.scenario.actuator;
+    }
+  }
+  ++evaluations;
+  if (progress && std::isfinite(cost)) {
+    best = std::min(best, 0.5 * cost);
+    const auto now = std::chrono::steady_clock::now();
+    if (now - last_report > std::chrono::milliseconds(200)) {
+      last_report = now;
+      progress(evaluations, best);
+    }
+  }
+  return std::isfinite(cost);
+}
 
-  Result res;
-  // Sobol points of the global stage: 0 asks for identify's 27 p (at least 128) rather than the
-  // estimator's 64 p: the four shared captures' optima are the same to 7 digits with 28 % fewer
-  // evaluations (docs/fit.md: evaluation counts).
-  fit::Options solver = opt.solver;
-  if (solver.global_samples == 0)
-    solver.global_samples = std::max(128, 27 * static_cast<int>(prob.parameters.size()));
-  res.summary = fit::solve(prob, solver);
-  res.captures.resize(nc);
-  if (!model(res.summary.theta.data(), nullptr, &res))
-    throw std::runtime_error("the model cannot be evaluated at the optimum (a driven run failed)");
-
-  // Parameters: R C T m k b, then per capture and nuisance.
+/// The estimates: R C T m k b (fixed ones at their configured value), then per capture and nuisance.
+void collect_estimates(const Config& base, const Options& opt, const std::vector<Slot>& slots, Result& res) {
   const fit::Summary& s = res.summary;
+  const std::size_t nc = res.captures.size();
   auto estimate = [&](std::size_t j, const std::string& name, const std::string& unit) {
     const fit::Estimate& e = s.parameters[j];
     ParameterEstimate pe{name, unit, e.value, e.std_error, e.std_error_data, std::nullopt, false, e.at_bound, e.lower, e.upper};
@@ -378,8 +391,13 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
     if (sl.kind == Slot::vib_f) res.captures[c].vibration->frequency = estimate(j, "vib_f", "Hz");
     if (sl.kind == Slot::vib_tau) res.captures[c].vibration->decay = estimate(j, "vib_tau", "s");
   }
+}
 
-  // Derived quantities per capture (delta method over the free coordinates).
+/// Per capture: the derived quantities (delta method over the free coordinates), NRMSE and RMS
+/// per channel; then the NRMSE per role over all captures.
+void derive_quantities(const std::vector<Measurement>& data, const std::vector<Slot>& slots, Result& res) {
+  const fit::Summary& s = res.summary;
+  const std::size_t nc = data.size();
   for (std::size_t c = 0; c < nc; ++c) {
     CaptureResult& cr = res.captures[c];
     cr.files = data[c].files;
@@ -398,10 +416,10 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
       return v;
     };
     const auto& a = cr.actuator;
-    const double fr = std::sqrt(a.k / a.m) / (2 * std::numbers::pi);
+    const double fr = plant::resonance_hz(a);
     cr.derived.resonance_hz = delta(s, terms({{"k", 0.5}, {"m", -0.5}}), fr);
     cr.derived.t_p_min = delta(s, terms({{"k", -0.5}, {"m", 0.5}}), 1.0 / (3.0 * fr));
-    cr.derived.damping_ratio = delta(s, terms({{"b", 1.0}, {"k", -0.5}, {"m", -0.5}}), a.b / (2 * std::sqrt(a.k * a.m)));
+    cr.derived.damping_ratio = delta(s, terms({{"b", 1.0}, {"k", -0.5}, {"m", -0.5}}), plant::damping_ratio(a));
     cr.derived.static_gain = delta(s, terms({{"T", 1.0}, {"k", -1.0}}), a.T / a.k);
     const auto& m = data[c];
     auto put = [&](const MeasuredChannel& ch, const std::vector<double>& y, const std::vector<double>& yhat) {
@@ -428,8 +446,12 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
     }
     if (!y.empty()) res.nrmse_pct[role] = fit::nrmse_fit_percent(y, yhat);
   }
+}
 
-  // Identifiability in words.
+/// Identifiability in words (warnings) and when the result should not be used (problems).
+void assess(const std::vector<Measurement>& data, const Options& opt, Result& res) {
+  const fit::Summary& s = res.summary;
+  const std::size_t nc = data.size();
   for (const auto& w : s.warnings) res.warnings.push_back(w);
   const bool any_current = std::any_of(data.begin(), data.end(), [](const Measurement& m) { return m.current.has_value(); });
   const bool any_x = std::any_of(data.begin(), data.end(), [](const Measurement& m) { return m.displacement.has_value(); });
@@ -462,7 +484,40 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
                                        std::sqrt(s.residual_variance)));
   if (!opt.per_capture.empty() && nc == 1)
     res.warnings.push_back("per-capture parameters with a single capture: they are ordinary free parameters");
-  res.evaluations = evaluations;
+}
+
+}  // namespace
+
+Result identify(const Config& base, const std::vector<Measurement>& data, const Options& opt,
+                const Progress& progress) {
+  opt.validate();
+  if (data.empty()) throw std::invalid_argument("no capture to fit");
+  const auto t_start = std::chrono::steady_clock::now();
+  const std::size_t nc = data.size();
+  for (const auto& m : data)
+    if (!m.displacement && !m.current) throw std::invalid_argument("a capture has neither displacement nor current");
+
+  fit::Problem prob;
+  std::vector<Slot> slots = free_coordinates(base, data, opt, prob);
+  std::vector<Work> work = residual_layout(base, data, prob);
+  CaptureModel model(base, data, opt, std::move(slots), std::move(work), progress);
+  prob.residuals = [&](const double* theta, double* r) { return model(theta, r, nullptr); };
+
+  Result res;
+  // Sobol points of the global stage: 0 asks for identify's 27 p (at least 128) rather than the
+  // estimator's 64 p: the four shared captures' optima are the same to 7 digits with 28 % fewer
+  // evaluations (docs/fit.md: evaluation counts).
+  fit::Options solver = opt.solver;
+  if (solver.global_samples == 0)
+    solver.global_samples = std::max(128, 27 * static_cast<int>(prob.parameters.size()));
+  res.summary = fit::solve(prob, solver);
+  res.captures.resize(nc);
+  if (!model(res.summary.theta.data(), nullptr, &res))
+    throw std::runtime_error("the model cannot be evaluated at the optimum (a driven run failed)");
+  collect_estimates(base, opt, model.slots, res);
+  derive_quantities(data, model.slots, res);
+  assess(data, opt, res);
+  res.evaluations = model.evaluations;
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;
 }

@@ -148,17 +148,16 @@ std::optional<scope::Capture> check_time_base(const scope::Capture& cap, const C
 
 }  // namespace
 
-Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
-  map.validate();
-  const std::string where = files_of(whole);
-  if (whole.time.size() < 10)
-    throw std::invalid_argument(fmt::format("{}: {} samples; at least 10 are needed for a fit", where, whole.time.size()));
-  std::vector<std::string> time_warnings;
-  const std::optional<scope::Capture> stretch = check_time_base(whole, map, where, time_warnings);
-  const scope::Capture& cap = stretch ? *stretch : whole;
-  const std::size_t n = cap.time.size();
-  if (n < 10)
-    throw std::invalid_argument(fmt::format("{}: the stretch that holds the falling edge has {} samples; at least 10 are needed for a fit", where, n));
+namespace {
+
+/// The channels of the three roles, each a channel of its own holding plausible values.
+struct Roles {
+  const scope::Channel* vin = nullptr;
+  const scope::Channel* xch = nullptr;
+  const scope::Channel* ich = nullptr;
+};
+
+Roles find_roles(const scope::Capture& cap, const ChannelMap& map, const std::string& where) {
   auto find = [&](const std::string& name, const char* what) -> const scope::Channel& {
     const scope::Channel* ch = cap.find(name);
     if (!ch)
@@ -193,15 +192,14 @@ Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
   plausible(vin, 1e5, 1.0, 0.0, "drive voltage");
   if (xch) plausible(*xch, 1.0, map.invert ? -map.sensor_gain : map.sensor_gain, map.offset.value_or(0.0), "displacement");
   if (ich) plausible(*ich, 1e5, 1.0, 0.0, "current");
+  return {&vin, xch, ich};
+}
 
-  Measurement m;
-  m.files = cap.files;
-  m.input = map.input;
-  m.warnings = std::move(time_warnings);
-
-  // The falling edge of the drive: level and noise from robust statistics, the edge a sustained
-  // departure (identify/edge.hpp), so that quantisation flicker and spikes before it do not count.
-  const auto& v = vin.values;
+/// The falling edge of the drive: level and noise from robust statistics, the edge a sustained
+/// departure (identify/edge.hpp), so that quantisation flicker and spikes before it do not count.
+/// Sets the edge time and the levels of m.
+FallingEdge locate_edge(const scope::Capture& cap, const std::vector<double>& v, const ChannelMap& map,
+                        const std::string& where, Measurement& m) {
   const FallingEdge edge = find_falling_edge(v);
   const double v_low = edge.low;
   const double level = edge.level.median;
@@ -245,8 +243,13 @@ Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
   m.t_edge = cap.time[ke];
   m.v_high = level;
   m.v_low = v_low;
+  return edge;
+}
 
-  // The window.
+/// The fit window [i0, i1) of the capture (map's window or the edge less pre_edge to the end);
+/// copies its time base and drive into m.
+std::pair<std::size_t, std::size_t> cut_window(const scope::Capture& cap, const std::vector<double>& v, const ChannelMap& map,
+                                               const std::string& where, Measurement& m) {
   const double t_first = cap.time.front(), t_last = cap.time.back();
   const double w0 = map.window_start.value_or(std::max(t_first, m.t_edge - map.pre_edge));
   const double w1 = map.window_end.value_or(t_last);
@@ -273,8 +276,16 @@ Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
   m.drive.t = m.t;
   m.drive.v.assign(v.begin() + static_cast<std::ptrdiff_t>(i0), v.begin() + static_cast<std::ptrdiff_t>(i1));
   m.drive.hold = reference::DriveHold::linear;
+  return {i0, i1};
+}
 
-  // De-quantise the drive: one step period of the staircase on the edge.
+/// De-quantises the drive: a moving average over one step period of the staircase on the edge
+/// (or the map's input smoothing).
+void smooth_drive(const scope::Capture& cap, const std::vector<double>& v, const ChannelMap& map, const FallingEdge& edge,
+                  const std::string& where, Measurement& m) {
+  const std::size_t n = cap.time.size();
+  const double v_low = edge.low, tol = edge.tolerance;
+  const std::size_t k50 = edge.half, ke = edge.start;
   const double dt = (cap.time.back() - cap.time.front()) / static_cast<double>(n - 1);
   m.input_lsb = smallest_step(v, 0, n);
   double width = 0;
@@ -304,45 +315,74 @@ Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
       m.drive.v[k] = (prefix[b] - prefix[a]) / static_cast<double>(b - a);
     }
   }
+}
+
+/// A measured channel in SI over the window [i0, i1), its noise floor from the n_pre samples
+/// before the edge (the whole capture's, not only the window's).
+MeasuredChannel measure(const scope::Channel& ch, const std::string& name, const char* role, const char* unit, double gain,
+                        double offset, std::size_t i0, std::size_t i1, std::size_t n_pre, const std::string& where,
+                        Measurement& m) {
+  MeasuredChannel mc;
+  mc.name = name;
+  mc.role = role;
+  mc.unit = unit;
+  mc.values.resize(i1 - i0);
+  for (std::size_t k = i0; k < i1; ++k) mc.values[k - i0] = (ch.values[k] - offset) / gain;
+  std::vector<double> si(ch.values.size());
+  for (std::size_t k = 0; k < si.size(); ++k) si[k] = (ch.values[k] - offset) / gain;
+  mc.pre_edge_samples = n_pre;
+  mc.pre_edge_std = stats(si, 0, n_pre).std;
+  mc.lsb = smallest_step(si, 0, si.size());
+  mc.sigma = std::max(mc.pre_edge_std, mc.lsb / std::sqrt(12.0));
+  if (n_pre < 20)
+    m.warnings.push_back(fmt::format("{}: only {} samples before the falling edge: the noise floor of {} is {}", where,
+                                     n_pre, name, n_pre < 2 ? "taken from its quantisation step" : "uncertain"));
+  double lo = HUGE_VAL, hi = -HUGE_VAL;
+  for (double y : mc.values) lo = std::min(lo, y), hi = std::max(hi, y);
+  if (!(mc.sigma > 0)) {
+    mc.sigma = 1e-6 * std::max(hi - lo, 1e-300);
+    m.warnings.push_back(fmt::format("{}: {} shows no noise and no quantisation step: weighted with 1e-6 of its range", where, name));
+  }
+  if (!(hi - lo > 10 * mc.sigma))
+    throw std::invalid_argument(fmt::format("{}: {} ({}) does not move inside the window: its range {} {} is within "
+                                            "10 noise sigma",
+                                            where, name, role, fmt::format("{:.3g}", hi - lo), unit));
+  return mc;
+}
+
+}  // namespace
+
+Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
+  map.validate();
+  const std::string where = files_of(whole);
+  if (whole.time.size() < 10)
+    throw std::invalid_argument(fmt::format("{}: {} samples; at least 10 are needed for a fit", where, whole.time.size()));
+  std::vector<std::string> time_warnings;
+  const std::optional<scope::Capture> stretch = check_time_base(whole, map, where, time_warnings);
+  const scope::Capture& cap = stretch ? *stretch : whole;
+  const std::size_t n = cap.time.size();
+  if (n < 10)
+    throw std::invalid_argument(fmt::format("{}: the stretch that holds the falling edge has {} samples; at least 10 are needed for a fit", where, n));
+  const Roles roles = find_roles(cap, map, where);
+
+  Measurement m;
+  m.files = cap.files;
+  m.input = map.input;
+  m.warnings = std::move(time_warnings);
+  const auto& v = roles.vin->values;
+  const FallingEdge edge = locate_edge(cap, v, map, where, m);
+  const auto [i0, i1] = cut_window(cap, v, map, where, m);
+  smooth_drive(cap, v, map, edge, where, m);
   m.drive.at = map.input_at;
 
   // Samples before the edge (the whole capture's, not only the window's) give the noise floor.
   const auto n_pre = static_cast<std::size_t>(std::lower_bound(cap.time.begin(), cap.time.end(), m.t_edge) - cap.time.begin());
-  auto measure = [&](const scope::Channel& ch, const std::string& name, const char* role, const char* unit, double gain,
-                     double offset) {
-    MeasuredChannel mc;
-    mc.name = name;
-    mc.role = role;
-    mc.unit = unit;
-    mc.values.resize(i1 - i0);
-    for (std::size_t k = i0; k < i1; ++k) mc.values[k - i0] = (ch.values[k] - offset) / gain;
-    std::vector<double> si(ch.values.size());
-    for (std::size_t k = 0; k < si.size(); ++k) si[k] = (ch.values[k] - offset) / gain;
-    mc.pre_edge_samples = n_pre;
-    mc.pre_edge_std = stats(si, 0, n_pre).std;
-    mc.lsb = smallest_step(si, 0, si.size());
-    mc.sigma = std::max(mc.pre_edge_std, mc.lsb / std::sqrt(12.0));
-    if (n_pre < 20)
-      m.warnings.push_back(fmt::format("{}: only {} samples before the falling edge: the noise floor of {} is {}", where,
-                                       n_pre, name, n_pre < 2 ? "taken from its quantisation step" : "uncertain"));
-    double lo = HUGE_VAL, hi = -HUGE_VAL;
-    for (double y : mc.values) lo = std::min(lo, y), hi = std::max(hi, y);
-    if (!(mc.sigma > 0)) {
-      mc.sigma = 1e-6 * std::max(hi - lo, 1e-300);
-      m.warnings.push_back(fmt::format("{}: {} shows no noise and no quantisation step: weighted with 1e-6 of its range", where, name));
-    }
-    if (!(hi - lo > 10 * mc.sigma))
-      throw std::invalid_argument(fmt::format("{}: {} ({}) does not move inside the window: its range {} {} is within "
-                                              "10 noise sigma",
-                                              where, name, role, fmt::format("{:.3g}", hi - lo), unit));
-    return mc;
-  };
-  if (xch) {
+  if (roles.xch) {
     const double gain = map.invert ? -map.sensor_gain : map.sensor_gain;
     m.offset_auto = !map.offset.has_value();
-    m.displacement = measure(*xch, map.displacement, "displacement", "m", gain, map.offset.value_or(0.0));
+    m.displacement = measure(*roles.xch, map.displacement, "displacement", "m", gain, map.offset.value_or(0.0), i0, i1, n_pre, where, m);
   }
-  if (ich) m.current = measure(*ich, map.current, "current", "A", 1.0, 0.0);
+  if (roles.ich) m.current = measure(*roles.ich, map.current, "current", "A", 1.0, 0.0, i0, i1, n_pre, where, m);
   return m;
 }
 

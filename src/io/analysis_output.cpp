@@ -125,7 +125,7 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
                {"undershoot_pct", r.step.bounded ? m["undershoot_pct"] : json(nullptr)},
                {"t_peak_s", m["t_peak_s"]},
                {"settling_s", m["settling_s"]},
-               {"settling_band", r.options.report.settling_band}};
+               {"settling_band", r.settling_band}};
   if (r.has_move) {
     const json mm = to_json(r.move.m);
     j["move"] = {{"t_start_s", mm["t_start_s"]},
@@ -213,7 +213,7 @@ std::string analysis_table(const analysis::AnalysisResult& r, const Scenario& sc
   const auto& m = r.step.m;
   if (r.step.bounded)
     s += fmt::format("  step       rise {}, overshoot {:.2f} %, undershoot {:.2f} %, settling {} ({:g} %), final {:.4g}\n",
-                     ft(m.rise), m.overshoot_pct, m.undershoot_pct, ft(m.settling), r.options.report.settling_band * 100,
+                     ft(m.rise), m.overshoot_pct, m.undershoot_pct, ft(m.settling), r.settling_band * 100,
                      r.step.final_value);
   else
     s += "  step       unbounded (unstable loop)\n";

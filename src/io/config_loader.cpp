@@ -16,6 +16,7 @@
 #include "io/input_file.hpp"
 #include "lti/expression.hpp"
 #include "lti/system.hpp"
+#include "text/text.hpp"
 #include "units/quantity.hpp"
 #include "piezo_build_info.hpp"
 
@@ -112,8 +113,7 @@ void read_two_columns(const std::string& path, std::vector<double>& a, std::vect
 void parse_two_columns(const std::string& text, const std::string& path, std::vector<double>& a, std::vector<double>& b) {
   // One number filling a whole cell (spaces around it allowed), in the one number grammar.
   auto cell = [](std::string_view c, double& v) {
-    while (!c.empty() && (c.front() == ' ')) c.remove_prefix(1);
-    while (!c.empty() && (c.back() == ' ')) c.remove_suffix(1);
+    c = text::trim(c, " ");
     return !c.empty() && units::scan_number(c, v) == c.size();
   };
   auto shown = [](const std::string& l) { return l.size() <= 60 ? l : l.substr(0, 60) + "..."; };
@@ -521,54 +521,43 @@ Config stacks_config(const json& d, Config cfg) {
 }
 }  // namespace
 
-Config config_from_json(const json& raw, const std::string& base_dir, const std::string& source) {
-  json d = validate_and_normalise(raw, scenario_schema());
-  // A linear plant stands in for the actuator and chain: their defaults (unused by the linear
-  // tools) and a unit step reference fill what the scenario leaves out.
-  if (d.contains("plant")) {
-    if (!d.contains("actuator")) d["actuator"] = json::object();
-    if (!d.contains("reference")) d["reference"] = {{"type", "step"}, {"x1", 1.0}};
-  }
-  Config cfg;
-  Scenario& sc = cfg.scenario;
-  sc.source = source;
-  sc.name = d.value("name", std::filesystem::path(source).stem().string());
-  if (d.contains("stacks")) return stacks_config(d, std::move(cfg));
-  for (const char* key : {"actuator", "controller", "reference"})
-    if (!d.contains(key)) throw ConfigError(key, "required key is missing");
-  auto resolve = [&](const std::string& f) {
-    std::filesystem::path p(f);
-    return p.is_absolute() ? p.string() : (std::filesystem::path(base_dir) / p).string();
-  };
+namespace {
 
-  // --- actuator
-  const json& a = d["actuator"];
-  {
-    std::optional<double> load;
-    if (a.contains("load")) load = a["load"].get<double>();
-    try {
-      sc.actuator = model::preset(a.value("preset", "PPA40L"), a.contains("m") ? std::nullopt : load);
-    } catch (const std::invalid_argument& e) {
-      throw ConfigError("", e.what());
-    }
-    auto& p = sc.actuator;
-    p.R = num(a, "R", p.R);
-    p.C = num(a, "C", p.C);
-    p.T = num(a, "T", p.T);
-    p.m = num(a, "m", p.m);
-    p.k = num(a, "k", p.k);
-    p.b = num(a, "b", p.b);
-    p.stroke = num(a, "stroke", p.stroke);
-    p.v_min = num(a, "v_min", p.v_min);
-    p.v_max = num(a, "v_max", p.v_max);
-    try {
-      p.validate();
-    } catch (const std::invalid_argument& e) {
-      throw ConfigError("", e.what());
-    }
-  }
+/// f as given when absolute, else relative to base_dir.
+std::string resolve_path(const std::string& base_dir, const std::string& f) {
+  std::filesystem::path p(f);
+  return p.is_absolute() ? p.string() : (std::filesystem::path(base_dir) / p).string();
+}
 
-  // --- signal chain
+/// The "actuator" section: a preset and its overrides.
+void read_actuator(const json& a, Scenario& sc) {
+  std::optional<double> load;
+  if (a.contains("load")) load = a["load"].get<double>();
+  try {
+    sc.actuator = model::preset(a.value("preset", "PPA40L"), a.contains("m") ? std::nullopt : load);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("", e.what());
+  }
+  auto& p = sc.actuator;
+  p.R = num(a, "R", p.R);
+  p.C = num(a, "C", p.C);
+  p.T = num(a, "T", p.T);
+  p.m = num(a, "m", p.m);
+  p.k = num(a, "k", p.k);
+  p.b = num(a, "b", p.b);
+  p.stroke = num(a, "stroke", p.stroke);
+  p.v_min = num(a, "v_min", p.v_min);
+  p.v_max = num(a, "v_max", p.v_max);
+  try {
+    p.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError("", e.what());
+  }
+}
+
+/// The "chain" section: amplifier, sensor, divider, ADC, DAC, branches, driver, level shift and
+/// the x -> V mapping (x_max 'auto' from the actuator's DC gain).
+void read_chain(const json& d, Scenario& sc) {
   const json ch = d.value("chain", json::object());
   auto& c = sc.chain;
   if (ch.contains("amplifier")) {
@@ -650,12 +639,13 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     if (!(c.x_max > 0.0))
       throw ConfigError("chain.mapping.x_max", "'auto' needs a positive span, amplifier gain and level-shift gain");
   }
+}
 
-  // --- controller (kept as designed; the Controller object is built from the design)
+/// The "controller" section, kept as designed; the Controller object is built from the design.
+void read_controller(const json& d, Scenario& sc, bool plant_discrete) {
   const json& cj = d["controller"];
   control::ControllerDesign cd;
   // A discrete linear plant sets the default rate: the loop runs at its sample time.
-  const bool plant_discrete = d.contains("plant") && d["plant"].contains("dt");
   cd.sample_rate = num(cj, "sample_rate", plant_discrete ? 1.0 / d["plant"]["dt"].get<double>() : 50e3);
   if (cj.contains("saturation")) {
     const json& s = cj["saturation"];
@@ -691,17 +681,20 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
   } catch (const std::invalid_argument& e) {
     throw ConfigError("controller", e.what());
   }
+}
 
-  // --- a linear plant in place of the actuator and chain
-  if (d.contains("plant")) {
-    sc.linear_plant = linear_plant(d["plant"]);
-    const double Ts = sc.controller.sample_time();
-    if (plant_discrete && !(std::abs(sc.linear_plant->G.Ts - Ts) <= 1e-9 * Ts))
-      throw ConfigError("plant.dt", fmt::format("{} differs from the controller's sample time {} (controller.sample_rate)",
-                                                units::format(sc.linear_plant->G.Ts, "s"), units::format(Ts, "s")));
-  }
+/// The "plant" section: a linear plant in place of the actuator and chain.
+void read_plant(const json& d, Scenario& sc, bool plant_discrete) {
+  sc.linear_plant = linear_plant(d["plant"]);
+  const double Ts = sc.controller.sample_time();
+  if (plant_discrete && !(std::abs(sc.linear_plant->G.Ts - Ts) <= 1e-9 * Ts))
+    throw ConfigError("plant.dt", fmt::format("{} differs from the controller's sample time {} (controller.sample_rate)",
+                                              units::format(sc.linear_plant->G.Ts, "s"), units::format(Ts, "s")));
+}
 
-  // --- reference and triggers
+/// The "reference" and "triggers" sections (files relative to base_dir).
+void read_reference(const json& d, Scenario& sc, const std::string& base_dir) {
+  auto resolve = [&](const std::string& f) { return resolve_path(base_dir, f); };
   const json& r = d["reference"];
   const auto rtype = r["type"].get<std::string>();
   if (rtype != "drive" && (r.contains("at") || r.contains("hold")))
@@ -754,8 +747,11 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     if (t.contains("charge")) sc.triggers.charge = trigger(t["charge"]);
     if (t.contains("release")) sc.triggers.release = trigger(t["release"]);
   }
+}
 
-  // --- disturbances
+/// The "disturbance", "hcb" and "metrics" sections (files relative to base_dir).
+void read_disturbances(const json& d, Scenario& sc, const std::string& base_dir) {
+  auto resolve = [&](const std::string& f) { return resolve_path(base_dir, f); };
   if (d.contains("disturbance")) {
     const json& dj = d["disturbance"];
     if (dj.contains("base_vibration")) {
@@ -795,8 +791,10 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     sc.hcb = metrics::Hcb{h["v_dc"].get<double>(), h["l_s"].get<double>(), num(h, "i_0", 0.0)};
   }
   if (d.contains("metrics")) sc.metrics.settling_band = num(d["metrics"], "settling_band", 0.02);
+}
 
-  // --- simulation options
+/// The "simulation" section, checked against the controller's sample time.
+void read_simulation(const json& d, Config& cfg) {
   if (d.contains("simulation")) {
     const json& s = d["simulation"];
     cfg.sim.t_end = num(s, "t_end", cfg.sim.t_end);
@@ -811,13 +809,15 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     cfg.sim.divergence_factor = num(s, "divergence_factor", cfg.sim.divergence_factor);
   }
   try {
-    cfg.sim.validate(sc.controller.sample_time());
+    cfg.sim.validate(cfg.scenario.controller.sample_time());
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
+}
 
-  // --- linear-analysis defaults
-  cfg.analysis.report.settling_band = sc.metrics.settling_band;
+/// The linear-analysis defaults and the "analysis" section.
+void read_analysis(const json& d, Config& cfg) {
+  const Scenario& sc = cfg.scenario;
   cfg.analysis.report.reference_end = cfg.sim.t_end;
   for (std::size_t i = 0; i < sc.chain.branches.size(); ++i)
     if (sc.chain.branches[i].delay >= cfg.sim.t_end)
@@ -851,6 +851,34 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
   } catch (const std::invalid_argument& e) {
     throw ConfigError("", e.what());
   }
+}
+
+}  // namespace
+
+Config config_from_json(const json& raw, const std::string& base_dir, const std::string& source) {
+  json d = validate_and_normalise(raw, scenario_schema());
+  // A linear plant stands in for the actuator and chain: their defaults (unused by the linear
+  // tools) and a unit step reference fill what the scenario leaves out.
+  if (d.contains("plant")) {
+    if (!d.contains("actuator")) d["actuator"] = json::object();
+    if (!d.contains("reference")) d["reference"] = {{"type", "step"}, {"x1", 1.0}};
+  }
+  Config cfg;
+  Scenario& sc = cfg.scenario;
+  sc.source = source;
+  sc.name = d.value("name", std::filesystem::path(source).stem().string());
+  if (d.contains("stacks")) return stacks_config(d, std::move(cfg));
+  for (const char* key : {"actuator", "controller", "reference"})
+    if (!d.contains(key)) throw ConfigError(key, "required key is missing");
+  const bool plant_discrete = d.contains("plant") && d["plant"].contains("dt");
+  read_actuator(d["actuator"], sc);
+  read_chain(d, sc);
+  read_controller(d, sc, plant_discrete);
+  if (d.contains("plant")) read_plant(d, sc, plant_discrete);
+  read_reference(d, sc, base_dir);
+  read_disturbances(d, sc, base_dir);
+  read_simulation(d, cfg);
+  read_analysis(d, cfg);
   return cfg;
 }
 

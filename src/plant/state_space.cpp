@@ -1,25 +1,32 @@
 #include "plant/state_space.hpp"
 
 #include <cmath>
+#include <numbers>
 #include <stdexcept>
 
 namespace piezo::plant {
 
+double resonance_hz(const model::ActuatorParams& p) { return std::sqrt(p.k / p.m) / (2 * std::numbers::pi); }
+
+double damping_ratio(const model::ActuatorParams& p) { return p.b / (2 * std::sqrt(p.k * p.m)); }
+
+void actuator_tf_s(const model::ActuatorParams& p, lti::Poly& num, lti::Poly& den) {
+  // Eq. 4.2: G(s) = T / (R C m s^3 + (m + R C b) s^2 + (T^2 R + b + R C k) s + k).
+  num = {p.T};
+  den = {p.R * p.C * p.m, p.m + p.R * p.C * p.b, p.T * p.T * p.R + p.b + p.R * p.C * p.k, p.k};
+}
+
 lti::Rational actuator_tf(const model::ActuatorParams& p) {
-  // Eq. 4.2: G(s) = T / (R C m s^3 + (m + R C b) s^2 + (T^2 R + b + R C k) s + k), s = w0 sigma.
+  // Eq. 4.2's coefficients (actuator_tf_s) in sigma = s / w0, divided by k.
+  lti::Poly num, den;
+  actuator_tf_s(p, num, den);
   const double w0 = std::sqrt(p.k / p.m);
   lti::Rational g;
   g.domain = lti::Domain::continuous;
   g.w0 = w0;
-  g.num = {p.T / p.k};
-  g.den = {p.R * p.C * p.m * w0 * w0 * w0 / p.k, (p.m + p.R * p.C * p.b) * w0 * w0 / p.k,
-           (p.T * p.T * p.R + p.b + p.R * p.C * p.k) * w0 / p.k, 1.0};
+  g.num = {num[0] / p.k};
+  g.den = {den[0] * w0 * w0 * w0 / p.k, den[1] * w0 * w0 / p.k, den[2] * w0 / p.k, den[3] / p.k};
   return g;
-}
-
-void actuator_tf_s(const model::ActuatorParams& p, lti::Poly& num, lti::Poly& den) {
-  num = {p.T};
-  den = {p.R * p.C * p.m, p.m + p.R * p.C * p.b, p.T * p.T * p.R + p.b + p.R * p.C * p.k, p.k};
 }
 
 lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics) {

@@ -25,6 +25,11 @@ namespace piezo::plant {
 /// ratio. Input: the controller output u [m]; output: the sensed position [m].
 lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics);
 
+/// The mechanical resonance f_r = sqrt(k/m) / (2 pi) [Hz] of the actuator (eq. 3.4's spring-mass part).
+double resonance_hz(const model::ActuatorParams& p);
+/// The mechanical damping ratio zeta = b / (2 sqrt(k m)).
+double damping_ratio(const model::ActuatorParams& p);
+
 /// G(s) of eq. 4.2 alone, X/V_in [m/V], as a rational function in sigma = s/w0, w0 = sqrt(k/m).
 lti::Rational actuator_tf(const model::ActuatorParams& p);
 /// The same with the coefficients in powers of s, as eq. 4.2 prints them (num {T}, den {RCm,
