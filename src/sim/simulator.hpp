@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "solvers/termination.hpp"
 #include "metrics/move_metrics.hpp"
 #include "reference/trajectory.hpp"
 #include "scenario/scenario.hpp"
@@ -47,6 +48,14 @@ struct SimStats {
 struct SimResult {
   Status status = Status::ok;
   std::string message;                ///< why it stopped early, if it did
+  /// The status in the one vocabulary: ok -> converged, stopped -> stopped, diverged and
+  /// refused -> failure.
+  solvers::Termination termination() const {
+    return status == Status::ok ? solvers::Termination::converged
+           : status == Status::stopped ? solvers::Termination::stopped
+                                       : solvers::Termination::failure;
+  }
+  bool usable() const { return solvers::usable(termination()); }
   std::vector<std::string> warnings;  ///< non-fatal observations (limits hit, ...)
   Trace trace;
   std::vector<reference::Move> moves;

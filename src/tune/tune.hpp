@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "solvers/termination.hpp"
 #include "config/config.hpp"
 #include "control/design.hpp"
 #include "metrics/move_metrics.hpp"
@@ -136,6 +137,14 @@ struct Result {
   /// below its rise cannot be met by tracking it.
   metrics::MoveMetrics reference;
   std::string statement;  ///< one paragraph: what was met, or which targets cannot be, the binding limit and the compromise
+  /// converged: the winner meets every target; no_convergence: the best compromise, some target
+  /// missed; failure: no family tuned, or the winner's own co-simulation did not run to its end.
+  solvers::Termination termination() const {
+    if (families.empty() || (verification.done && verification.status != "ok")) return solvers::Termination::failure;
+    return feasible ? solvers::Termination::converged : solvers::Termination::no_convergence;
+  }
+  bool usable() const { return solvers::usable(termination()); }
+  const std::string& message() const { return statement; }
 };
 
 /// The dissertation's starting point for a family on this loop (GUIDE §4): notch at the plant
