@@ -35,12 +35,9 @@ struct DelayArgs {
 };
 
 nlohmann::json point_json(const stacks::DelayPoint& p) {
-  nlohmann::json j = io::to_json(p.top);
+  nlohmann::json j = io::stack_move_json(p.top);
   j["delay_s"] = p.delay;
   j["ok"] = p.ok;
-  j.erase("r_damp_loss_j");
-  j["switch_loss_j"] = p.top.r_loss;
-  j["x_top_overshoot_pct"] = p.top.overshoot_pct;
   return j;
 }
 

@@ -47,6 +47,14 @@ json to_json(const MoveMetrics& m) {
   return o;
 }
 
+json to_json(const MoveMetrics& m, std::initializer_list<std::string_view> keys) {
+  json o = json::object();
+  for (const auto& f : kFields)
+    for (const std::string_view k : keys)
+      if (k == f.key) o[f.key] = num_or_null(m.*f.member);
+  return o;
+}
+
 std::vector<std::string> move_metrics_columns(std::string_view prefix) {
   std::vector<std::string> c;
   c.reserve(kFields.size() + 2);

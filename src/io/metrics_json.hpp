@@ -6,6 +6,7 @@
 /// overshoot_pct, undershoot_pct, t_peak_s, settling_s, steady_state_error_m, i_peak_a,
 /// p_peak_w, energy_j, r_damp_loss_j; undefined values (NaN) are JSON null.
 
+#include <initializer_list>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -19,6 +20,8 @@ namespace piezo::io {
 /// Every scalar field under its key, plus "hcb": {i_peak_a, energy_j} when the HCB figures
 /// (eq. 2.1-2.2) were computed.
 nlohmann::json to_json(const metrics::MoveMetrics& m);
+/// Only the scalar fields named in `keys` (e.g. {"rise_s", "t_sw_s"}), as to_json() writes them.
+nlohmann::json to_json(const metrics::MoveMetrics& m, std::initializer_list<std::string_view> keys);
 
 /// Column names of the flat form, each prefixed by `prefix`: the scalar keys above, then
 /// hcb_i_peak_a and hcb_energy_j.

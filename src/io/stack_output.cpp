@@ -22,16 +22,21 @@ stacks::StackSimOptions stack_options(const Config& cfg) {
   return o;
 }
 
+json stack_move_json(const metrics::MoveMetrics& top) {
+  json move = to_json(top);
+  move.erase("r_damp_loss_j");  // no R_damp here: the loss is the switches'
+  move["switch_loss_j"] = top.r_loss;
+  move["x_top_overshoot_pct"] = top.overshoot_pct;
+  return move;
+}
+
 json to_json(const stacks::StackResult& r, const Config& cfg) {
   const auto& a = *cfg.scenario.stacks;
   json j;
   j["scenario"] = cfg.scenario.name;
   j["status"] = r.ok ? "ok" : "failed";
   j["message"] = r.message;
-  json move = to_json(r.top);
-  move.erase("r_damp_loss_j");  // no R_damp here: the loss is the switches'
-  move["switch_loss_j"] = r.top.r_loss;
-  move["x_top_overshoot_pct"] = r.top.overshoot_pct;
+  json move = stack_move_json(r.top);
   move["x_top_undershoot_pct"] = r.top.undershoot_pct;
   j["moves"] = json::array({move});
   j["model"] = {{"stacks", a.count},

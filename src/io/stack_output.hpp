@@ -20,6 +20,9 @@ stacks::StackSimOptions stack_options(const Config& cfg);
 /// figures (transit time, first mode, full stroke, capacitance) and stats (states, bandwidth,
 /// solver, steps).
 nlohmann::json to_json(const stacks::StackResult& r, const Config& cfg);
+/// The top's move of a stack run (io::to_json of the metrics, the loss as switch_loss_j in place
+/// of r_damp_loss_j, and x_top_overshoot_pct): the run's "moves" and each stack-delay point.
+nlohmann::json stack_move_json(const metrics::MoveMetrics& top);
 /// t_s, then per stack k = 1..N: d<k>_m (its top), v<k>_V, i<k>_A.
 void write_stack_trace_csv(const std::string& path, const stacks::StackTrace& tr);
 std::string stack_table(const stacks::StackResult& r, const Scenario& sc);

@@ -21,11 +21,7 @@ namespace {
 nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 nlohmann::json time_metrics(const metrics::MoveMetrics& m) {
-  return {{"rise_s", num(m.rise)},
-          {"t_sw_s", num(m.t_sw)},
-          {"overshoot_pct", num(m.overshoot_pct)},
-          {"undershoot_pct", num(m.undershoot_pct)},
-          {"settling_s", num(m.settling)}};
+  return to_json(m, {"rise_s", "t_sw_s", "overshoot_pct", "undershoot_pct", "settling_s"});
 }
 
 nlohmann::json loop_json(const LoopNumbers& n, Response r) {
