@@ -2,7 +2,7 @@ include(GoogleTest)
 set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
   sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test identify_shared_test
-  batch_test io_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test)
+  batch_test io_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test solvers_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
@@ -29,6 +29,9 @@ add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_para
 # The library's folders form a layered graph (docs/architecture.md): no folder includes back.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME include_cycles COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py ${PROJECT_SOURCE_DIR})
+# No function in src/ longer than 150 lines, none in apps/ longer than 80 (named exceptions listed in the script).
+add_test(NAME function_length COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py ${PROJECT_SOURCE_DIR})
+add_test(NAME function_length_self_test COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py --self-test)
 # Install into a scratch prefix and build a consumer with find_package(piezo).
 set(_consumer_flags "")
 if(PIEZO_SANITIZE)

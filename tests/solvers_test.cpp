@@ -1,0 +1,188 @@
+// The one-place helpers below the engines: the CVODE wrapper, the NLopt driver, the status
+// vocabulary, the text module, the bounded file read and the random-number module.
+#include <gtest/gtest.h>
+
+#include <nvector/nvector_serial.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include <unistd.h>
+
+#include "rng/random.hpp"
+#include "solvers/cvode.hpp"
+#include "solvers/nlopt_driver.hpp"
+#include "solvers/termination.hpp"
+#include "text/file.hpp"
+#include "text/text.hpp"
+
+using namespace piezo;
+
+namespace {
+
+// y' = -2 y: the exact solution e^{-2 t} checks the wrapper's set-up end to end.
+int decay(sunrealtype, N_Vector y, N_Vector dy, void*) {
+  NV_Ith_S(dy, 0) = -2.0 * NV_Ith_S(y, 0);
+  return 0;
+}
+int decay_jac(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void*, N_Vector, N_Vector, N_Vector) {
+  SM_ELEMENT_D(J, 0, 0) = -2.0;
+  return 0;
+}
+
+solvers::CvodeSetup decay_setup() {
+  solvers::CvodeSetup s;
+  s.n = 1;
+  s.rhs = decay;
+  s.jac = decay_jac;
+  s.rtol = 1e-10;
+  s.atol = {1e-14};
+  return s;
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Cvode, IntegratesTheDecayToItsExactValue) {
+  solvers::CvodeSolver cv(decay_setup());
+  NV_Ith_S(cv.y(), 0) = 1.0;
+  solvers::cvode_check(CVodeReInit(cv.mem(), 0.0, cv.y()), "CVodeReInit");
+  double t = 0.0;
+  solvers::cvode_check(CVode(cv.mem(), 1.0, cv.y(), &t, CV_NORMAL), "CVode");
+  // rtol 1e-10: the global error of BDF stays within ~1e-8 of e^-2 over one time constant pair.
+  EXPECT_NEAR(NV_Ith_S(cv.y(), 0), std::exp(-2.0), 1e-8);
+  EXPECT_DOUBLE_EQ(t, 1.0);
+  const solvers::CvodeCounters c = cv.counters();
+  EXPECT_GT(c.steps, 10);
+  EXPECT_GE(c.rhs_evals, c.steps);
+}
+
+TEST(Cvode, AFailedSetUpThrowsNamingTheCallAndTheFlag) {
+  solvers::CvodeSetup s = decay_setup();
+  s.rtol = -1.0;  // CVodeSVtolerances refuses a negative relative tolerance
+  EXPECT_EQ(error_of([&] { solvers::CvodeSolver cv(s); }), "CVodeSVtolerances failed: CV_ILL_INPUT");
+  s = decay_setup();
+  s.atol = {};
+  EXPECT_NE(error_of([&] { solvers::CvodeSolver cv(s); }).find("n states need n absolute tolerances"), std::string::npos);
+  EXPECT_EQ(solvers::cvode_flag_name(CV_TOO_MUCH_WORK), "CV_TOO_MUCH_WORK");
+}
+
+TEST(NloptDriver, FindsTheMinimumAndKeepsTheBestPoint) {
+  solvers::MinimizeOptions o;
+  o.algorithm = nlopt::LN_BOBYQA;
+  o.lower = {-1.0, -1.0};
+  o.upper = {1.0, 1.0};
+  o.xtol_abs = 1e-10;
+  o.max_evaluations = 500;
+  const auto r = solvers::minimize(
+      [](const double* x) { return (x[0] - 0.3) * (x[0] - 0.3) + (x[1] + 0.2) * (x[1] + 0.2); }, {0.0, 0.0}, o);
+  ASSERT_TRUE(r.ended_normally());
+  EXPECT_NEAR(r.best[0], 0.3, 1e-6);
+  EXPECT_NEAR(r.best[1], -0.2, 1e-6);
+  EXPECT_LE(r.best_f, r.f);  // the best point seen is never worse than NLopt's
+  EXPECT_GT(r.evaluations, 5);
+}
+
+TEST(NloptDriver, CarriesTheObjectivesExceptionThrough) {
+  solvers::MinimizeOptions o;
+  o.lower = {-1.0};
+  o.upper = {1.0};
+  o.max_evaluations = 100;
+  int n = 0;
+  EXPECT_EQ(error_of([&] {
+              solvers::minimize(
+                  [&](const double* x) {
+                    if (++n == 5) throw std::runtime_error("model failed at the fifth point");
+                    return x[0] * x[0];
+                  },
+                  {0.5}, o);
+            }),
+            "model failed at the fifth point");
+  EXPECT_EQ(n, 5);  // NLopt stopped at once
+}
+
+TEST(NloptDriver, SeedsNloptsOwnGenerator) {
+  auto run = [](std::uint64_t seed) {
+    solvers::MinimizeOptions o;
+    o.algorithm = nlopt::GN_ISRES;
+    o.lower = {-2.0, -2.0};
+    o.upper = {2.0, 2.0};
+    o.max_evaluations = 300;
+    o.seed = seed;
+    return solvers::minimize(
+        [](const double* x) { return 100 * std::pow(x[1] - x[0] * x[0], 2) + std::pow(1 - x[0], 2); }, {0.0, 0.0}, o);
+  };
+  const auto a = run(7), b = run(7), c = run(8);
+  EXPECT_EQ(a.best, b.best);  // the same seed: the same candidates, bit for bit
+  EXPECT_NE(a.best, c.best);  // another seed: other candidates
+}
+
+TEST(Termination, OneVocabulary) {
+  using solvers::Termination;
+  EXPECT_TRUE(solvers::usable(Termination::converged));
+  EXPECT_TRUE(solvers::usable(Termination::no_convergence));
+  EXPECT_TRUE(solvers::usable(Termination::stopped));
+  EXPECT_FALSE(solvers::usable(Termination::failure));
+  EXPECT_STREQ(solvers::termination_name(Termination::no_convergence), "no_convergence");
+}
+
+TEST(Text, TrimAndSplit) {
+  EXPECT_EQ(text::trim("  m = 1 \t"), "m = 1");
+  EXPECT_EQ(text::trim(" \t "), "");
+  EXPECT_EQ(text::trim("\" 5 \"", " \t\""), "5");
+  EXPECT_EQ(text::trim("\n x\r\n", text::kWhiteSpace), "x");
+  const auto f = text::split(" a : b::c ", ':', text::kBlanks);
+  ASSERT_EQ(f.size(), 4u);
+  EXPECT_EQ(f[0], "a");
+  EXPECT_EQ(f[1], "b");
+  EXPECT_EQ(f[2], "");
+  EXPECT_EQ(f[3], "c");
+  EXPECT_EQ(text::split_copy("x,,y", ','), (std::vector<std::string>{"x", "", "y"}));
+  EXPECT_EQ(text::split("", ',').size(), 1u);
+  EXPECT_TRUE(text::istarts("LeCroy WaveRunner", "LECROY"));
+  EXPECT_FALSE(text::iequal("time", "times"));
+}
+
+TEST(Text, BoundedRead) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("piezo_text_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string file = (dir / "a.csv").string();
+  std::ofstream(file) << "t,v\n0,1\n";
+  const text::FileText ok = text::read_bounded(file, 100);
+  EXPECT_EQ(ok.failure, text::ReadFailure::none);
+  EXPECT_EQ(ok.data, "t,v\n0,1\n");
+  const text::FileText big = text::read_bounded(file, 4);
+  EXPECT_EQ(big.failure, text::ReadFailure::too_large);
+  EXPECT_EQ(big.size, 8u);
+  EXPECT_EQ(text::read_bounded(dir.string(), 100).failure, text::ReadFailure::folder);
+  EXPECT_EQ(text::read_bounded("/dev/zero", 100).failure, text::ReadFailure::not_regular);
+  EXPECT_EQ(text::read_bounded((dir / "none").string(), 100).failure, text::ReadFailure::cannot_open);
+  fs::remove_all(dir);
+}
+
+TEST(Rng, BoxMullerFromAGeneratorPassedIn) {
+  // The first draw from std::mt19937_64 with its default seed 5489 is fixed by the standard
+  // (14514284786278117030); Box-Muller of the first two draws, computed here independently.
+  std::mt19937_64 g1(5489), g2(5489);
+  const double u1 = (static_cast<double>(g2() >> 11) + 0.5) * 0x1p-53;
+  const double u2 = static_cast<double>(g2() >> 11) * 0x1p-53;
+  EXPECT_EQ(rng::box_muller(g1), std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2));
+  // SplitMix64 from seed 0 (reference splitmix64.c).
+  rng::SplitMix64 sm(0);
+  EXPECT_EQ(sm.next(), 0xe220a8397b1dcdafULL);
+}
