@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.hpp"
+#include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
 #include "io/metrics_json.hpp"
 #include "plant/state_space.hpp"
@@ -227,59 +228,55 @@ std::string analysis_table(const analysis::AnalysisResult& r, const Scenario& sc
 }
 
 void write_bode_csv(const std::string& path, const analysis::AnalysisResult& r) {
-  write_atomically(path, [&](std::ostream& o) {
-    o << "f_hz,Gc_db,Gc_deg,G_db,G_deg,C_db,C_deg,L_db,L_deg,T_db,T_deg,S_db,S_deg\n";
-    // Phases are unwrapped along the grid, starting from the principal value at f_min.
-    std::array<double, 6> prev{}, off{};
-    for (std::size_t i = 0; i < r.bode.size(); ++i) {
-      const auto& b = r.bode[i];
-      const std::array<lti::Complex, 6> v{b.Gc, b.G, b.C, b.L, b.T, b.S};
-      std::string line = fmt::format("{:.8g}", b.f_hz);
-      for (std::size_t k = 0; k < 6; ++k) {
-        double ph = std::arg(v[k]) * 180.0 / M_PI;
-        if (i > 0) {
-          while (ph + off[k] - prev[k] > 180.0) off[k] -= 360.0;
-          while (ph + off[k] - prev[k] < -180.0) off[k] += 360.0;
-        }
-        ph += off[k];
-        prev[k] = ph;
-        line += fmt::format(",{:.8g},{:.8g}", db(v[k]), ph);
+  CsvTable t({"f_hz", "Gc_db", "Gc_deg", "G_db", "G_deg", "C_db", "C_deg", "L_db", "L_deg", "T_db", "T_deg", "S_db", "S_deg"});
+  // Phases are unwrapped along the grid, starting from the principal value at f_min.
+  std::array<double, 6> prev{}, off{};
+  for (std::size_t i = 0; i < r.bode.size(); ++i) {
+    const auto& b = r.bode[i];
+    const std::array<lti::Complex, 6> v{b.Gc, b.G, b.C, b.L, b.T, b.S};
+    CsvRow row{b.f_hz};
+    for (std::size_t k = 0; k < 6; ++k) {
+      double ph = std::arg(v[k]) * 180.0 / M_PI;
+      if (i > 0) {
+        while (ph + off[k] - prev[k] > 180.0) off[k] -= 360.0;
+        while (ph + off[k] - prev[k] < -180.0) off[k] += 360.0;
       }
-      o << line << '\n';
+      ph += off[k];
+      prev[k] = ph;
+      row.push_back(db(v[k]));
+      row.push_back(ph);
     }
-  });
+    t.add_row(std::move(row));
+  }
+  t.write(path);
 }
 
 void write_pz_csv(const std::string& path, const analysis::AnalysisResult& r) {
-  write_atomically(path, [&](std::ostream& o) {
-    o << "system,kind,re,im,radius,s_re,s_im,wn_hz,zeta\n";
-    auto rows = [&](const char* sys, const char* kind, const std::vector<analysis::Root>& v) {
-      for (const auto& q : v)
-        o << fmt::format("{},{},{:.12g},{:.12g},{:.12g},{:.10g},{:.10g},{:.10g},{:.10g}\n", sys, kind, q.v.real(),
-                         q.v.imag(), q.radius, q.s.real(), q.s.imag(), q.wn_hz, q.zeta);
-    };
-    rows("plant", "pole", r.plant_poles);
-    rows("plant", "zero", r.plant_zeros);
-    rows("controller", "pole", r.controller_poles);
-    rows("controller", "zero", r.controller_zeros);
-    rows("closed_loop", "pole", r.poles);
-    rows("closed_loop", "zero", r.zeros);
-  });
+  CsvTable t({"system", "kind", "re", "im", "radius", "s_re", "s_im", "wn_hz", "zeta"});
+  auto rows = [&](const char* sys, const char* kind, const std::vector<analysis::Root>& v) {
+    for (const auto& q : v)
+      t.add_row({std::string(sys), std::string(kind), q.v.real(), q.v.imag(), q.radius, q.s.real(), q.s.imag(), q.wn_hz, q.zeta});
+  };
+  rows("plant", "pole", r.plant_poles);
+  rows("plant", "zero", r.plant_zeros);
+  rows("controller", "pole", r.controller_poles);
+  rows("controller", "zero", r.controller_zeros);
+  rows("closed_loop", "pole", r.poles);
+  rows("closed_loop", "zero", r.zeros);
+  t.write(path);
 }
 
 void write_step_csv(const std::string& path, const analysis::AnalysisResult& r) {
-  write_atomically(path, [&](std::ostream& o) {
-    o << "t_s,y\n";
-    for (std::size_t i = 0; i < r.step.t.size(); ++i) o << fmt::format("{:.9g},{:.10g}\n", r.step.t[i], r.step.y[i]);
-  });
+  CsvTable t({"t_s", "y"});
+  for (std::size_t i = 0; i < r.step.t.size(); ++i) t.add_row({r.step.t[i], r.step.y[i]});
+  t.write(path);
 }
 
 void write_root_locus_csv(const std::string& path, const analysis::AnalysisResult& r) {
-  write_atomically(path, [&](std::ostream& o) {
-    o << "gain,re,im\n";
-    for (const auto& p : r.root_locus)
-      for (const auto& z : p.poles) o << fmt::format("{:.8g},{:.12g},{:.12g}\n", p.gain, z.real(), z.imag());
-  });
+  CsvTable t({"gain", "re", "im"});
+  for (const auto& p : r.root_locus)
+    for (const auto& z : p.poles) t.add_row({p.gain, z.real(), z.imag()});
+  t.write(path);
 }
 
 void plot_analysis(const std::string& dir, const std::string& bode, const std::string& pz, const std::string& step,

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.hpp"
+#include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
 #include "io/metrics_json.hpp"
 #include "units/quantity.hpp"
@@ -59,7 +60,7 @@ void write_trace_csv(const std::string& path, const sim::Trace& tr) {
       line.clear();
       for (size_t c = 0; c < cols.size(); ++c) {
         if (c) line += ',';
-        line += fmt::format("{:.9g}", (*cols[c])[r]);
+        line += format_number((*cols[c])[r]);  // as io::CsvTable writes numbers
       }
       line += '\n';
       o << line;

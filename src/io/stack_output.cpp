@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.hpp"
+#include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
 #include "io/metrics_json.hpp"
 #include "units/quantity.hpp"
@@ -74,11 +75,12 @@ void write_stack_trace_csv(const std::string& path, const stacks::StackTrace& tr
     for (std::size_t k = 1; k <= n; ++k) o << ",v" << k << "_V";
     for (std::size_t k = 1; k <= n; ++k) o << ",i" << k << "_A";
     o << '\n';
+    // Rows streamed (a trace may be large), each number as io::CsvTable writes it.
     std::string line;
     for (std::size_t r = 0; r < tr.size(); ++r) {
-      line = fmt::format("{:.9g}", tr.t[r]);
+      line = format_number(tr.t[r]);
       for (const auto* col : {&tr.d, &tr.v, &tr.i})
-        for (std::size_t k = 0; k < n; ++k) line += fmt::format(",{:.9g}", (*col)[k][r]);
+        for (std::size_t k = 0; k < n; ++k) line += ',' + format_number((*col)[k][r]);
       line += '\n';
       o << line;
     }
