@@ -57,6 +57,7 @@ json fit_json(const identify::Result& r) {
   const auto& s = r.summary;
   json j;
   j["converged"] = s.converged;
+  j["termination"] = solvers::termination_name(s.termination);
   j["message"] = s.message;
   j["params"] = json::object();
   for (const auto& p : r.params) j["params"][p.name] = param_json(p);

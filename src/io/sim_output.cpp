@@ -21,6 +21,7 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
   json j;
   j["scenario"] = sc.name;
   j["status"] = r.status == sim::Status::ok ? "ok" : r.status == sim::Status::refused ? "refused" : "diverged";
+  j["termination"] = solvers::termination_name(r.termination());
   j["message"] = r.message;
   j["warnings"] = r.warnings;
   j["moves"] = json::array();

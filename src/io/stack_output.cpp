@@ -36,6 +36,7 @@ json to_json(const stacks::StackResult& r, const Config& cfg) {
   json j;
   j["scenario"] = cfg.scenario.name;
   j["status"] = r.ok ? "ok" : "failed";
+  j["termination"] = solvers::termination_name(r.termination());
   j["message"] = r.message;
   json move = stack_move_json(r.top);
   move["x_top_undershoot_pct"] = r.top.undershoot_pct;

@@ -77,6 +77,7 @@ nlohmann::json tune_report_json(const Config& cfg, const Options& opt, const Res
   j["filter"] = to_string(w.family);
   j["stable"] = w.stable;
   j["feasible"] = res.feasible;
+  j["termination"] = solvers::termination_name(res.termination());
   j["statement"] = res.statement;
   j["objective"] = to_string(spec.objective);
   j["objective_value"] = num(w.objective);
