@@ -15,6 +15,7 @@
 
 #include <unistd.h>
 
+#include "fit/least_squares.hpp"
 #include "rng/random.hpp"
 #include "solvers/cvode.hpp"
 #include "solvers/nlopt_driver.hpp"
@@ -185,4 +186,28 @@ TEST(Rng, BoxMullerFromAGeneratorPassedIn) {
   // SplitMix64 from seed 0 (reference splitmix64.c).
   rng::SplitMix64 sm(0);
   EXPECT_EQ(sm.next(), 0xe220a8397b1dcdafULL);
+}
+
+TEST(Termination, FitSummaryReportsConvergedAndFailure) {
+  // y = a (1 - e^{-t / tau}) sampled exactly at 40 points: the fit must reach a = 2, tau = 0.3.
+  fit::Problem p;
+  p.parameters = {{"a", 1.0, 0.1, 10.0}, {"tau", 1.0, 0.01, 10.0}};
+  p.num_residuals = 40;
+  p.residuals = [](const double* th, double* r) {
+    for (int k = 0; k < 40; ++k) {
+      const double t = 0.05 * k;
+      r[k] = th[0] * (1 - std::exp(-t / th[1])) - 2.0 * (1 - std::exp(-t / 0.3));
+    }
+    return true;
+  };
+  const fit::Summary ok = fit::solve(p);
+  EXPECT_EQ(ok.termination, solvers::Termination::converged) << ok.message;
+  EXPECT_TRUE(ok.usable());
+  EXPECT_NEAR(ok.theta[0], 2.0, 1e-6);
+  EXPECT_NEAR(ok.theta[1], 0.3, 1e-6);
+  p.residuals = [](const double*, double*) { return false; };  // the model never evaluates
+  const fit::Summary bad = fit::solve(p);
+  EXPECT_EQ(bad.termination, solvers::Termination::failure);
+  EXPECT_FALSE(bad.usable());
+  EXPECT_EQ(bad.message, "the model could not be evaluated at any point tried");
 }
