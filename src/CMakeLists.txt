@@ -44,6 +44,8 @@ add_library(piezo
   analysis/loop_evaluator.cpp
   analysis/loop_analysis.cpp
   analysis/frd_analysis.cpp
+  solvers/cvode.cpp
+  solvers/nlopt_driver.cpp
   sim/plant.cpp
   sim/trace.cpp
   sim/cvode_integrator.cpp
@@ -83,6 +85,7 @@ add_library(piezo
   tune/rank.cpp
   tune/tune.cpp
   io/atomic_file.cpp
+  text/file.cpp
   io/input_file.cpp
   io/output_set.cpp
   io/sim_output.cpp

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "io/atomic_file.hpp"
+#include "io/csv_rows.hpp"
 #include "io/gnuplot.hpp"
 #include "io/metrics_json.hpp"
 #include "units/quantity.hpp"
@@ -20,6 +21,7 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
   json j;
   j["scenario"] = sc.name;
   j["status"] = r.status == sim::Status::ok ? "ok" : r.status == sim::Status::refused ? "refused" : "diverged";
+  j["termination"] = solvers::termination_name(r.termination());
   j["message"] = r.message;
   j["warnings"] = r.warnings;
   j["moves"] = json::array();
@@ -59,7 +61,7 @@ void write_trace_csv(const std::string& path, const sim::Trace& tr) {
       line.clear();
       for (size_t c = 0; c < cols.size(); ++c) {
         if (c) line += ',';
-        line += fmt::format("{:.9g}", (*cols[c])[r]);
+        line += format_number((*cols[c])[r]);  // as io::CsvTable writes numbers
       }
       line += '\n';
       o << line;

@@ -18,15 +18,14 @@ namespace piezo::io {
 /// figures (transit time, first mode, full stroke, capacitance) and stats (states, bandwidth,
 /// solver, steps).
 nlohmann::json to_json(const stacks::StackResult& r, const Config& cfg);
+/// The top's move of a stack run (io::to_json of the metrics, the loss as switch_loss_j in place
+/// of r_damp_loss_j, and x_top_overshoot_pct): the run's "moves" and each stack-delay point.
+nlohmann::json stack_move_json(const metrics::MoveMetrics& top);
 /// t_s, then per stack k = 1..N: d<k>_m (its top), v<k>_V, i<k>_A.
 void write_stack_trace_csv(const std::string& path, const stacks::StackTrace& tr);
 std::string stack_table(const stacks::StackResult& r, const Scenario& sc);
 /// Every stack top's displacement over time (Fig. 7.13(a)/(c)), through gnuplot.
 void plot_stacks(const std::string& trace_csv, const std::string& png, const std::string& title, int count);
-
-/// The top's move as a multi-stack run reports it: io::to_json(MoveMetrics) without the R_damp
-/// loss (there is none), with switch_loss_j and x_top_overshoot_pct.
-nlohmann::json stack_move_json(const metrics::MoveMetrics& top);
 
 /// The delay search's report: scenario, transit_time_s, best and simultaneous (delay_s, ok and
 /// the top's move), best_delay_in_transits, evaluations, message.
