@@ -41,6 +41,23 @@ namespace {
 
 double num(const json& o, const char* key, double def) { return o.contains(key) ? o[key].get<double>() : def; }
 
+// actuator.hysteresis: "none" or {"model": "maxwell", "elements": [...], "history": ...} (the
+// schema checked the keys, kinds and ranges).
+void read_hysteresis(const json& h, model::ActuatorParams& p) {
+  if (h.is_string()) {
+    if (h.get<std::string>() != "none")
+      throw ConfigError("actuator.hysteresis", fmt::format("expected \"none\" or an object with model \"maxwell\", got {}", h.dump()));
+    p.hysteresis = model::Hysteresis::none;
+    p.elements.clear();
+    return;
+  }
+  p.hysteresis = model::Hysteresis::maxwell;
+  p.elements.clear();
+  for (const auto& e : h["elements"]) p.elements.push_back({e["k"].get<double>(), e["v_break"].get<double>()});
+  const std::string hist = h.value("history", "virgin");
+  p.history = hist == "loaded_to_v_max" ? model::HysteresisHistory::loaded_to_v_max : model::HysteresisHistory::virgin;
+}
+
 reference::TriggerSignal trigger(const json& j) {
   using K = reference::TriggerSignal::Kind;
   reference::TriggerSignal s;
@@ -561,6 +578,7 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
     p.stroke = num(a, "stroke", p.stroke);
     p.v_min = num(a, "v_min", p.v_min);
     p.v_max = num(a, "v_max", p.v_max);
+    if (a.contains("hysteresis")) read_hysteresis(a["hysteresis"], p);
     try {
       p.validate();
     } catch (const std::invalid_argument& e) {

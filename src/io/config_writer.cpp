@@ -76,6 +76,11 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   const auto& a = sc.actuator;
   j["actuator"] = {{"R", a.R}, {"C", a.C}, {"T", a.T}, {"m", a.m}, {"k", a.k}, {"b", a.b},
                    {"stroke", a.stroke}, {"v_min", a.v_min}, {"v_max", a.v_max}};
+  if (a.hysteresis == model::Hysteresis::maxwell) {
+    json el = json::array();
+    for (const auto& e : a.elements) el.push_back({{"k", e.k}, {"v_break", e.v_break}});
+    j["actuator"]["hysteresis"] = {{"model", "maxwell"}, {"elements", el}, {"history", model::history_name(a.history)}};
+  }
   const auto& ch = sc.chain;
   json chain;
   chain["amplifier"] = {{"gain", ch.amp.gain}, {"bandwidth", ch.amp.bandwidth_hz}, {"v_out_min", ch.amp.v_out_min},

@@ -9,13 +9,31 @@
 /// Eq. 3.4 prints B = [1/C 0 0]; that is 1/(R C) with R = 1 Ohm, so 1/(R C) is used.
 
 #include <optional>
+#include <span>
 #include <string>
+#include <vector>
 
 namespace piezo::model {
 
-/// Hysteresis voltage slot H(q) of eq. 5.1. The dissertation sets H = 0 ("none"); other models
-/// (Bouc-Wen, Maxwell slip) plug in here.
-enum class Hysteresis { none };
+/// Hysteresis voltage H(q) of eq. 5.1. The dissertation's simulations set H = 0 ("none");
+/// "maxwell" is the Maxwell resistive-capacitor (MRC) model of Goldfarb & Celanovic that the
+/// dissertation builds on (§2.4.2, Fig. 2.18(c)): elasto-slip elements whose voltages add.
+enum class Hysteresis { none, maxwell };
+
+/// Where the MRC elements start (actuator.hysteresis.history).
+enum class HysteresisHistory {
+  virgin,           ///< every slip s_i = 0: H = 0 at q = 0 (the remnant erased, ch. 3.4.2)
+  loaded_to_v_max,  ///< a quasi-static loading 0 -> v_max -> 0 before the run: the remnant charge
+                    ///< and position it leaves are the initial state
+};
+
+/// One elasto-slip element of the MRC model: voltage k (q - s) while it sticks, clipped to
+/// +-v_break while it slips (the slip s then follows q).
+struct MaxwellElement {
+  double k = 0.0;        ///< [V/C] stiffness (elastance)
+  double v_break = 0.0;  ///< [V] break-away voltage
+  bool operator==(const MaxwellElement&) const = default;
+};
 
 /// Model parameters in SI units.
 struct ActuatorParams {
@@ -29,9 +47,13 @@ struct ActuatorParams {
   double v_min = -20.0;  ///< allowed actuator voltage range [V]
   double v_max = 150.0;
   Hysteresis hysteresis = Hysteresis::none;
+  std::vector<MaxwellElement> elements;  ///< MRC elements (Hysteresis::maxwell)
+  HysteresisHistory history = HysteresisHistory::virgin;
 
   /// Static gain x/V_in = T/k [m/V] (G(0) of eq. 4.2).
   double dc_gain() const { return T / k; }
+  /// Charge per volt on the capacitance at rest, C + T^2/k [F] (q = C Vc + T x, k x = T Vc).
+  double static_capacitance() const { return C + T * T / k; }
   /// Undamped mechanical resonance sqrt(k/m) [rad/s].
   double natural_frequency() const;
   /// Throws std::invalid_argument naming the first non-physical parameter.
@@ -44,12 +66,33 @@ struct ActuatorParams {
 /// loads need an explicit m. Throws std::invalid_argument for unknown names or loads.
 ActuatorParams preset(const std::string& name, std::optional<double> load_kg);
 
-/// H(q) [V] for the configured hysteresis model (0 for Hysteresis::none).
-inline double hysteresis_voltage(const ActuatorParams& p, double /*q*/) {
-  switch (p.hysteresis) {
-    case Hysteresis::none: return 0.0;
-  }
-  return 0.0;
-}
+/// "none", "maxwell".
+const char* hysteresis_name(Hysteresis h);
+/// "virgin", "loaded_to_v_max".
+const char* history_name(HysteresisHistory h);
+
+/// The quasi-static (rate-independent) MRC model, eq. 5.1's H(q) as the dissertation's
+/// piecewise-linear mrc() of §2.4.2: with slips s_i, element i's voltage is
+/// clamp(k_i (q - s_i), -v_i, v_i), and moving the charge to q drags each slip along,
+/// s_i <- clamp(s_i, q - v_i/k_i, q + v_i/k_i) (the play operator: a monotone move between two
+/// charges gives the same slips as one step).
+namespace maxwell {
+/// H(q) [V] for the slips s (not changed).
+double voltage(std::span<const MaxwellElement> el, std::span<const double> s, double q);
+/// Moves the charge to q: the slips follow (play operator).
+void follow(std::span<const MaxwellElement> el, std::span<double> s, double q);
+/// Small-signal stiffness of the sticking elements at q [V/C]: the sum of k_i over the elements
+/// strictly inside their break-away voltage (an element at +-v_i slips on).
+double sticking_stiffness(std::span<const MaxwellElement> el, std::span<const double> s, double q);
+/// The static charge at drive voltage V, reached by a monotone move from the slips s (updated):
+/// solves (q - q0)/c_static + H(q) = V, q0 = T F/k the charge of a static force F.
+double static_charge(std::span<const MaxwellElement> el, std::span<double> s, double c_static, double q0, double V);
+/// The slips the actuator's history leaves at 0 V (ActuatorParams::history), F = 0.
+std::vector<double> initial_slips(const ActuatorParams& p);
+/// Largest x difference between the falling and the rising branch at equal voltage of a
+/// quasi-static loop 0 -> v_top -> 0 from the slips s [m] (the loop width of ch. 3.4.2); n
+/// voltages per branch.
+double loop_width(const ActuatorParams& p, std::span<const double> s, double v_top, int n = 400);
+}  // namespace maxwell
 
 }  // namespace piezo::model

@@ -217,6 +217,7 @@ struct UserData {
   AmpMode mode = AmpMode::free;  ///< fixed between two limit crossings (root functions)
   Anchor* anchor = nullptr;      ///< set while CVODE integrates the remainder w = y - phi
   bool linear = false;           ///< the right-hand side is the linear description alone (Plant::linear)
+  HystState hs;                  ///< MRC element modes and slips, fixed between two root crossings
   /// The plant state y = w + phi(t) for CVODE's state w.
   State state(double t, const double* w) const {
     State y = load(w, n);
@@ -266,13 +267,18 @@ int jac(sunrealtype t, N_Vector w, N_Vector, SUNMatrix J, void* ud, N_Vector, N_
   return 0;
 }
 
-// The amplifier's current limits as root functions of y = w + phi: the mode switches exactly at
-// the crossing.
+// The amplifier's current limits (g[0], g[1]) and the MRC elements' stick/slip changes (g[2..])
+// as root functions of y = w + phi: the modes switch exactly at the crossing.
 int roots(sunrealtype t, N_Vector w, sunrealtype* g, void* ud) {
   auto* d = static_cast<UserData*>(ud);
-  d->plant->limit_roots(t, d->state(t, N_VGetArrayPointer(w)), d->held, d->mode, g);
+  const State y = d->state(t, N_VGetArrayPointer(w));
+  d->plant->limit_roots(t, y, d->held, d->mode, g);
+  d->plant->element_roots(t, y, d->held, d->mode, d->hs, g + 2);
   return 0;
 }
+
+constexpr int kMaxRoots = 2 + kMaxElements;
+using Roots = std::array<double, kMaxRoots>;
 
 void silent(int, const char*, const char*, char*, void*) {}
 
@@ -302,8 +308,10 @@ class Cvode final : public Integrator {
     check(CVodeSetMaxNumSteps(mem_, opt.max_steps), "CVodeSetMaxNumSteps");
     if (opt.max_step > 0.0) check(CVodeSetMaxStep(mem_, opt.max_step), "CVodeSetMaxStep");
     if (opt.max_order > 0) check(CVodeSetMaxOrd(mem_, opt.max_order), "CVodeSetMaxOrd");
-    roots_ = plant.has_current_limit();
-    if (roots_) check(CVodeRootInit(mem_, 2, roots), "CVodeRootInit");
+    data_.hs = plant.initial_hysteresis();
+    nr_ = 2 + plant.elements();
+    roots_ = plant.has_current_limit() || plant.has_hysteresis();
+    if (roots_) check(CVodeRootInit(mem_, nr_, roots), "CVodeRootInit");
     max_steps_ = opt.max_steps;
     init_step_ = opt.initial_step;
     if (init_step_ > 0.0) check(CVodeSetInitStep(mem_, init_step_), "CVodeSetInitStep");
@@ -322,16 +330,20 @@ class Cvode final : public Integrator {
     const Plant& plant = *data_.plant;
     if (pending_) apply_root();  // a corner at the end of the last interval
     data_.held = h;
+    data_.held.hyst = plant.has_hysteresis() ? &data_.hs : nullptr;
     // The anchor needs a held V (the digital loop, a held drive sample), not a ramp or an
     // interpolated drive.
     const bool anchored = anchor_.usable() && !h.drive && h.v_slope == 0.0;
-    const AmpMode mode = plant.mode_of(t, y_in, h);
+    const AmpMode mode = plant.mode_of(t, y_in, data_.held);
     // A mode change found here (not at a root): with an output inductance the current is put on
     // the limit.
     State y = y_in;
-    if (started_) plant.project(t, y, h, data_.mode, mode);
+    if (started_) plant.project(t, y, data_.held, data_.mode, mode);
+    // The element modes after a jump of the input (an element whose charge turned back sticks).
+    const bool slipped = plant.settle_elements(t, y, data_.held, mode, data_.hs);
+    slip_changes_ += slipped ? 1 : 0;
     const bool linear = anchored && plant.linear(h, mode);
-    bool restart = !started_ || jump == Jump::other || anchored != (data_.anchor != nullptr) || mode != data_.mode ||
+    bool restart = !started_ || jump == Jump::other || slipped || anchored != (data_.anchor != nullptr) || mode != data_.mode ||
                    std::fabs(t - tn_) > 1e-12 * std::max(std::fabs(t), 1e-6);  // CVODE is not at t
     // A new held target: phi is re-anchored at t and stays continuous. While the right-hand side
     // is the linear description alone, the remainder's is w' = A w + B (u - u0) on both sides of
@@ -414,8 +426,11 @@ class Cvode final : public Integrator {
     counters(s);
     s.restarts = restarts_;
     s.limit_corners = corners_;
+    s.slip_changes = slip_changes_;
     return s;
   }
+  const HystState* hysteresis() const override { return data_.plant->has_hysteresis() ? &data_.hs : nullptr; }
+  void set_hysteresis(const HystState& hs) override { data_.hs = hs; }
 
  private:
   /// Adds CVODE's counters since the last CVodeReInit (which zeroes them) to s.
@@ -445,10 +460,17 @@ class Cvode final : public Integrator {
     mark(t, load(N_VGetArrayPointer(w), n_));
   }
   /// Root functions at t for CVODE's state w.
-  std::array<double, 2> root_values(double t, const State& w) const {
-    std::array<double, 2> g{};
-    data_.plant->limit_roots(t, data_.state(t, w.data()), data_.held, data_.mode, g.data());
+  Roots root_values(double t, const State& w) const {
+    Roots g{};
+    const State y = data_.state(t, w.data());
+    data_.plant->limit_roots(t, y, data_.held, data_.mode, g.data());
+    data_.plant->element_roots(t, y, data_.held, data_.mode, data_.hs, g.data() + 2);
     return g;
+  }
+  bool any_crossed(const Roots& a, const Roots& b) const {
+    for (int i = 0; i < nr_; ++i)
+      if (crossed(a[i], b[i])) return true;
+    return false;
   }
   /// A new start of the root checks at CVODE's current time t (after a restart or a reset).
   void mark(double t, const State& w) {
@@ -494,22 +516,22 @@ class Cvode final : public Integrator {
   bool check_output(double t_out) {
     interpolate(t_out);
     if (!roots_ || t_out <= chk_t_) return false;
-    const std::array<double, 2> g = root_values(t_out, w_out_);
-    if (!crossed(chk_g_[0], g[0]) && !crossed(chk_g_[1], g[1])) {
+    const Roots g = root_values(t_out, w_out_);
+    if (!any_crossed(chk_g_, g)) {
       chk_t_ = t_out;
       chk_g_ = g;
       return false;
     }
     double lo = chk_t_, hi = t_out;
-    std::array<double, 2> g_hi = g;
+    Roots g_hi = g;
     State w_hi = w_out_;
     const double tol = 1e-13 * (std::fabs(hi) + (hi - lo));
     while (hi - lo > tol) {
       const double mid = 0.5 * (lo + hi);
       check(CVodeGetDky(mem_, mid, 0, tmp_), "CVodeGetDky");
       const State w = load(N_VGetArrayPointer(tmp_), n_);
-      const std::array<double, 2> gm = root_values(mid, w);
-      if (crossed(chk_g_[0], gm[0]) || crossed(chk_g_[1], gm[1])) {
+      const Roots gm = root_values(mid, w);
+      if (any_crossed(chk_g_, gm)) {
         hi = mid;
         g_hi = gm;
         w_hi = w;
@@ -517,7 +539,7 @@ class Cvode final : public Integrator {
         lo = mid;
       }
     }
-    for (int i = 0; i < 2; ++i) root_info_[i] = crossed(chk_g_[i], g_hi[i]) ? (g_hi[i] > chk_g_[i] ? 1 : -1) : 0;
+    for (int i = 0; i < nr_; ++i) root_info_[i] = crossed(chk_g_[i], g_hi[i]) ? (g_hi[i] > chk_g_[i] ? 1 : -1) : 0;
     root_t_ = hi;
     root_w_ = w_hi;
     pending_ = true;
@@ -533,10 +555,20 @@ class Cvode final : public Integrator {
     if (root_info_[1] < 0) m = AmpMode::sink;
     else if (root_info_[1] > 0 && m == AmpMode::sink) m = AmpMode::free;
     data_.linear = data_.anchor && data_.plant->linear(data_.held, m);
-    ++corners_;
     const double t = root_t_;
     // With an output inductance the current state is put on the limit (w carries the change).
     const State y = data_.state(t, root_w_.data());
+    if (root_info_[0] != 0 || root_info_[1] != 0) ++corners_;
+    // An element changes mode where its root function falls through zero while it sticks (the
+    // break-away), or where dq/dt turns against its slip.
+    for (int i = 0; i < data_.hs.n; ++i) {
+      const int dir = root_info_[2 + i];
+      const Slip sm = data_.hs.mode[static_cast<std::size_t>(i)];
+      if ((sm == Slip::stick && dir < 0) || (sm == Slip::up && dir < 0) || (sm == Slip::down && dir > 0)) {
+        data_.plant->switch_element(i, y, data_.hs);
+        ++slip_changes_;
+      }
+    }
     State yp = y;
     data_.plant->project(t, yp, data_.held, from, m);
     root_w_ += yp - y;
@@ -564,15 +596,16 @@ class Cvode final : public Integrator {
   bool roots_ = false;                     ///< the limits are root functions
   int n_ = kStates;                        ///< length of CVODE's vectors (see load)
   double chk_t_ = 0.0;                     ///< last root check, its values and those at tn_
-  std::array<double, 2> chk_g_{}, end_g_{};
+  Roots chk_g_{}, end_g_{};
+  int nr_ = 2;                             ///< root functions: 2 limits + one per MRC element
   double tn_ = 0.0;                        ///< how far CVODE has integrated (its y_ is there)
   double h_last_ = 0.0, init_step_ = 0.0, t_stop_ = 0.0;
   bool started_ = false;
   bool pending_ = false;  ///< a root found in the last step, not applied yet
   double root_t_ = 0.0;
   State root_w_ = State::Zero();
-  int root_info_[2] = {0, 0};
-  long restarts_ = 0, corners_ = 0;
+  int root_info_[kMaxRoots] = {};
+  long restarts_ = 0, corners_ = 0, slip_changes_ = 0;
   IntegratorStats total_;  ///< counters up to the last CVodeReInit
 };
 

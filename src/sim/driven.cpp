@@ -62,8 +62,14 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
   Held hout;  // CVODE on an interpolated drive reads the drive itself
   hout.drive = &drive;
   if (sc.disturbance.base && !sc.disturbance.base->start_at_release) hout.base_t0 = sc.disturbance.base->start;
+  // H(q): at rest at the drive's first value from the history's state; CVODE follows the modes.
+  HystState hs0;
+  State y = plant.equilibrium(drive.v.front(), plant.force(t0), &hs0);
+  if (plant.has_hysteresis()) {
+    integ.set_hysteresis(hs0);
+    hout.hyst = integ.hysteresis();
+  }
   Cursor cur(drive, hout);
-  State y = plant.equilibrium(drive.v.front(), plant.force(t0));
   // A segment boundary is needed at every drive sample for the exact path (new slope) and for a
   // held drive (the input jumps); CVODE on an interpolated drive reads V(t) continuously.
   const bool split = exact || drive.hold == DriveHold::zoh;
@@ -106,7 +112,15 @@ std::string drive_loop(const Scenario& sc, const Plant& plant, Integrator& integ
 }
 
 std::unique_ptr<Integrator> make_integrator(const Plant& plant, const Scenario& sc, const SimOptions& opt) {
-  // A drive imposes the voltage (no current limit): auto is the exact path.
+  // A drive imposes the voltage (no current limit): auto is the exact path, or CVODE where the
+  // hysteresis voltage H(q) is active (a drive moves the charge from its start: the whole run).
+  if (plant.has_hysteresis()) {
+    if (opt.integrator == IntegratorKind::exact)
+      throw std::invalid_argument(
+          "simulation.integrator: the exact path cannot follow the hysteresis voltage H(q) (actuator.hysteresis); use "
+          "'cvode' or 'auto'");
+    if (opt.integrator == IntegratorKind::auto_) return make_cvode(plant, opt);
+  }
   switch (opt.integrator) {
     case IntegratorKind::exact:
     case IntegratorKind::auto_: return make_exact(plant, sc);
@@ -145,7 +159,9 @@ void run_driven(const Scenario& sc, const Drive& drive, std::span<const double> 
   const double i_hi = sc.chain.amp.i_source_max > 0.0 ? sc.chain.amp.i_source_max : HUGE_VAL;
   const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
   const auto& d = plant.description();
-  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_, drive, t_out,
+  const bool exact = !plant.has_hysteresis() &&
+                     (opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_);
+  const std::string why = drive_loop(sc, plant, *integ, exact, drive, t_out,
                                      [&](std::size_t k, double t, const State& y, const Held& h) {
                                        const InputVector u = plant.input(t, h);
                                        res.x[k] = y[kPos];
@@ -215,7 +231,9 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
   const auto& d = plant.description();
   long over = 0;
-  const std::string why = drive_loop(sc, plant, *integ, opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_, drive, t_out,
+  const bool exact = !plant.has_hysteresis() &&
+                     (opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_);
+  const std::string why = drive_loop(sc, plant, *integ, exact, drive, t_out,
                                      [&](std::size_t, double t, const State& y, const Held& h) {
                                        const pl::InputVector u = plant.input(t, h);
                                        const pl::OutputVector o = d.outputs(y, u);

@@ -13,6 +13,9 @@ class FixedRk4 final : public Integrator {
  public:
   FixedRk4(const Plant& plant, double h) : plant_(plant), h_(h) {
     if (!(h > 0.0)) throw std::invalid_argument("simulation.max_step: the rk4 reference needs a step > 0");
+    if (plant.has_hysteresis())
+      throw std::invalid_argument(
+          "simulation.integrator: the rk4 reference does not follow the hysteresis elements' modes; use 'cvode'");
   }
   void reset(double t, const State& y, const Held& h, double, Jump) override {
     t_ = t;

@@ -16,6 +16,7 @@ struct IntegratorStats {
   long steps = 0, rhs_evals = 0, jac_evals = 0, error_test_fails = 0, restarts = 0;
   long lin_setups = 0;  ///< linear-solver setups (LU factorisations of I - gamma J)
   long limit_corners = 0;  ///< amplifier current-limit crossings located by root finding
+  long slip_changes = 0;   ///< MRC element stick/slip changes (hysteresis) located by root finding
 };
 
 /// What happened at t when the integrator is reset.
@@ -37,6 +38,11 @@ class Integrator {
   /// Integrate to t_out (<= t_stop) and write the state there. Throws std::runtime_error on failure.
   virtual void advance(double t_out, State& y) = 0;
   virtual IntegratorStats stats() const = 0;
+  /// The hysteresis state (MRC element modes and slips) at the last state advance() wrote, or
+  /// nullptr when the integrator does not follow H(q) (the plant has none, or the exact path).
+  virtual const HystState* hysteresis() const { return nullptr; }
+  /// Sets the hysteresis state before the first reset (a start from a stated history).
+  virtual void set_hysteresis(const HystState&) {}
 };
 
 /// CVODE BDF, dense direct linear solver, analytic Jacobian (SUNDIALS 6.4), the amplifier's

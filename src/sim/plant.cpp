@@ -4,6 +4,9 @@
 #include <cmath>
 #include <stdexcept>
 #include <tuple>
+#include <vector>
+
+#include <fmt/format.h>
 
 namespace piezo::sim {
 
@@ -35,31 +38,135 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
   const double dr = c.divider.enabled ? c.divider.ratio : 1.0;
   const double vs = sg * p_.stroke + (c.sensor.enabled ? std::fabs(c.sensor.offset) : 0.0);
   scale_ << v, v, p_.stroke * std::sqrt(p_.k / p_.m), p_.stroke, vs, dr * vs, v / d_.r_loop;
+  if (p_.hysteresis == model::Hysteresis::maxwell) {
+    if (at == pl::InputAt::terminals)
+      throw std::invalid_argument(
+          "actuator.hysteresis: a drive at the terminals imposes Vc, but H(q) lies between the terminals and the "
+          "capacitance (eq. 5.1); drive the amplifier output (drive.at) instead");
+    if (p_.elements.empty() || p_.elements.size() > static_cast<std::size_t>(kMaxElements))
+      throw std::invalid_argument(fmt::format("actuator.hysteresis.elements: expected 1 to {} elements", kMaxElements));
+    n_el_ = static_cast<int>(p_.elements.size());
+    hs0_.n = n_el_;
+    const std::vector<double> s0 = model::maxwell::initial_slips(p_);
+    for (int i = 0; i < n_el_; ++i) hs0_.s[static_cast<std::size_t>(i)] = s0[static_cast<std::size_t>(i)];
+  }
 }
 
-double Plant::raw_current(const State& y, const InputVector& u) const {
+double Plant::hysteresis_voltage(double q, const HystState* hs) const {
+  if (!hs) return 0.0;
+  double h = 0.0;
+  for (int i = 0; i < hs->n; ++i) {
+    const auto& e = p_.elements[static_cast<std::size_t>(i)];
+    const Slip m = hs->mode[static_cast<std::size_t>(i)];
+    h += m == Slip::stick ? e.k * (q - hs->s[static_cast<std::size_t>(i)]) : m == Slip::up ? e.v_break : -e.v_break;
+  }
+  return h;
+}
+
+double Plant::sticking_stiffness(const HystState* hs) const {
+  double k = 0.0;
+  if (hs)
+    for (int i = 0; i < hs->n; ++i)
+      if (hs->mode[static_cast<std::size_t>(i)] == Slip::stick) k += p_.elements[static_cast<std::size_t>(i)].k;
+  return k;
+}
+
+bool Plant::hysteresis_active(const State& y, const HystState& hs) const {
+  const double q = charge(y);
+  for (int i = 0; i < hs.n; ++i) {
+    const auto& e = p_.elements[static_cast<std::size_t>(i)];
+    if (hs.mode[static_cast<std::size_t>(i)] != Slip::stick ||
+        std::fabs(e.k * (q - hs.s[static_cast<std::size_t>(i)])) > 1e-9 * e.v_break)
+      return true;
+  }
+  return false;
+}
+
+double Plant::charge_rate(double t, const State& y, const Held& h, AmpMode mode) const {
+  State dy;
+  derivatives(t, y, h, mode, dy);
+  return p_.C * dy[kVc] + p_.T * y[kVel];
+}
+
+namespace {
+constexpr double kEdge = 1e-9;  // break-away root at v (1 + kEdge): a sticking element at +-v is strictly inside
+}
+
+void Plant::element_roots(double t, const State& y, const Held& h, AmpMode mode, const HystState& hs, double* g) const {
+  const double q = charge(y);
+  bool rate_known = false;
+  double rate = 0.0;
+  for (int i = 0; i < hs.n; ++i) {
+    const auto& e = p_.elements[static_cast<std::size_t>(i)];
+    if (hs.mode[static_cast<std::size_t>(i)] == Slip::stick) {
+      const double r = e.k * (q - hs.s[static_cast<std::size_t>(i)]) / (e.v_break * (1.0 + kEdge));
+      g[i] = 1.0 - r * r;
+    } else {
+      if (!rate_known) rate = charge_rate(t, y, h, mode) / scale_[pl::kIout], rate_known = true;
+      g[i] = rate;
+    }
+  }
+}
+
+void Plant::switch_element(int i, const State& y, HystState& hs) const {
+  const auto k = static_cast<std::size_t>(i);
+  const auto& e = p_.elements[k];
+  const double q = charge(y);
+  if (hs.mode[k] == Slip::stick) {
+    hs.mode[k] = e.k * (q - hs.s[k]) >= 0.0 ? Slip::up : Slip::down;
+  } else {
+    hs.s[k] = q - (hs.mode[k] == Slip::up ? 1.0 : -1.0) * e.v_break / e.k;
+    hs.mode[k] = Slip::stick;
+  }
+}
+
+bool Plant::settle_elements(double t, const State& y, const Held& h, AmpMode mode, HystState& hs) const {
+  if (hs.n == 0) return false;
+  const double q = charge(y);
+  // dq/dt with the modes as they are: the slipping elements' voltages are constant and the
+  // sticking ones' are continuous in q, so the sign of dq/dt does not depend on the modes here.
+  const double rate = charge_rate(t, y, h, mode);
+  bool changed = false;
+  for (int i = 0; i < hs.n; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    const auto& e = p_.elements[k];
+    if (hs.mode[k] == Slip::stick) {
+      const double v = e.k * (q - hs.s[k]);
+      if ((v >= e.v_break * (1.0 - kEdge) && rate > 0.0) || (v <= -e.v_break * (1.0 - kEdge) && rate < 0.0) ||
+          std::fabs(v) > e.v_break * (1.0 + kEdge)) {
+        hs.mode[k] = v > 0.0 ? Slip::up : Slip::down;
+        changed = true;
+      }
+    } else if ((hs.mode[k] == Slip::up && rate < 0.0) || (hs.mode[k] == Slip::down && rate > 0.0)) {
+      switch_element(i, y, hs);
+      changed = true;
+    }
+  }
+  return changed;
+}
+
+double Plant::raw_current(const State& y, const InputVector& u, const HystState* hs) const {
   // Eq. 5.1: I = (V_amp - H(q) - Vc)/R, q = C Vc + T x (H = 0 unless a hysteresis model is set),
   // R = R_damp + r_out. With an output inductance I is the state (H enters its derivative).
   if (inductor_) return y[pl::kIout];
-  const double q = p_.C * y[kVc] + p_.T * y[kPos];
-  return d_.output(pl::kOutCurrent, y, u) - model::hysteresis_voltage(p_, q) / d_.r_loop;
+  const double I = d_.output(pl::kOutCurrent, y, u);
+  return hs ? I - hysteresis_voltage(charge(y), hs) / d_.r_loop : I;
 }
 
-double Plant::static_current(const State& y, const InputVector& u) const {
-  const double q = p_.C * y[kVc] + p_.T * y[kPos];
-  return (d_.output(pl::kOutVamp, y, u) - model::hysteresis_voltage(p_, q) - y[kVc]) / d_.r_loop;
+double Plant::static_current(const State& y, const InputVector& u, const HystState* hs) const {
+  return (d_.output(pl::kOutVamp, y, u) - hysteresis_voltage(charge(y), hs) - y[kVc]) / d_.r_loop;
 }
 
-AmpMode Plant::mode_at(const State& y, const InputVector& u, double sink_cap) const {
+AmpMode Plant::mode_at(const State& y, const InputVector& u, double sink_cap, const HystState* hs) const {
   const auto [hi, lo] = limits(y, u, sink_cap);
   if (!inductor_) {
-    const double raw = raw_current(y, u);
+    const double raw = raw_current(y, u, hs);
     return raw > hi ? AmpMode::source : raw < lo ? AmpMode::sink : AmpMode::free;
   }
   // The inductor current reaches a limit continuously and stays there while the loop voltage
   // V_amp - H - R I_lim - Vc would drive it further out (its sign is that of static_current - I_lim).
   // The held current may drift from the limit by the integration error: a relative 1e-4 band.
-  const double I = y[pl::kIout], s = static_current(y, u);
+  const double I = y[pl::kIout], s = static_current(y, u, hs);
   if (std::isfinite(hi) && I >= hi - 1e-4 * std::fabs(hi) && s > hi) return AmpMode::source;
   if (std::isfinite(lo) && I <= lo + 1e-4 * std::fabs(lo) && s < lo) return AmpMode::sink;
   return AmpMode::free;
@@ -73,16 +180,17 @@ void Plant::project(double t, State& y, const Held& h, AmpMode from, AmpMode to)
 }
 
 double Plant::current(double t, const State& y, const Held& h) const {
-  return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h), nullptr, h.sink_cap);
+  return h.isolated ? 0.0 : current(y, input(t, h), voltage_slope(t, h), nullptr, h.sink_cap, h.hyst);
 }
 
-double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited, double sink_cap) const {
+double Plant::current(const State& y, const InputVector& u, double v_slope, bool* limited, double sink_cap,
+                      const HystState* hs) const {
   if (limited) *limited = false;
   if (d_.at == pl::InputAt::terminals) return d_.output(pl::kOutCurrent, y, u) + p_.C * v_slope;
-  const double raw = raw_current(y, u);
+  const double raw = raw_current(y, u, hs);
   const auto [hi, lo] = limits(y, u, sink_cap);
   if (inductor_) {
-    const AmpMode m = has_current_limit() ? mode_at(y, u, sink_cap) : AmpMode::free;
+    const AmpMode m = has_current_limit() ? mode_at(y, u, sink_cap, hs) : AmpMode::free;
     if (limited) *limited = m != AmpMode::free;
     return m == AmpMode::source ? hi : m == AmpMode::sink ? lo : raw;
   }
@@ -92,15 +200,15 @@ double Plant::current(const State& y, const InputVector& u, double v_slope, bool
 }
 
 bool Plant::current_limited(double t, const State& y, const Held& h) const {
-  return !h.isolated && current_limited(y, input(t, h), h.sink_cap);
+  return !h.isolated && current_limited(y, input(t, h), h.sink_cap, h.hyst);
 }
 
-bool Plant::current_limited(const State& y, const InputVector& u, double sink_cap) const {
+bool Plant::current_limited(const State& y, const InputVector& u, double sink_cap, const HystState* hs) const {
   if (!has_current_limit()) return false;
-  const double raw = raw_current(y, u);
+  const double raw = raw_current(y, u, hs);
   const auto [hi, lo] = limits(y, u, sink_cap);
   // With the inductor: beyond a limit (the exact path, which does not hold it) or held there.
-  return raw > hi || raw < lo || (inductor_ && mode_at(y, u, sink_cap) != AmpMode::free);
+  return raw > hi || raw < lo || (inductor_ && mode_at(y, u, sink_cap, hs) != AmpMode::free);
 }
 
 std::pair<double, double> Plant::limits(const State& y, const InputVector& u, double sink_cap) const {
@@ -116,7 +224,7 @@ double Plant::output(int which, double t, const State& y, const Held& h) const {
 
 AmpMode Plant::mode_of(double t, const State& y, const Held& h) const {
   if (!has_current_limit() || d_.at == pl::InputAt::terminals || h.isolated) return AmpMode::free;
-  return mode_at(y, input(t, h), h.sink_cap);
+  return mode_at(y, input(t, h), h.sink_cap, h.hyst);
 }
 
 void Plant::limit_roots(double t, const State& y, const Held& h, double g[2]) const {
@@ -130,7 +238,7 @@ void Plant::limit_roots(double t, const State& y, const Held& h, AmpMode mode, d
   // reaches a limit; held at the source (sink) limit, the mode ends where the loop voltage
   // V_amp - H - R I_lim - Vc changes sign, i.e. static_current - I_lim does; the other limit
   // cannot be reached from there.
-  const double raw = inductor_ && mode != AmpMode::free ? static_current(y, u) : raw_current(y, u);
+  const double raw = inductor_ && mode != AmpMode::free ? static_current(y, u, h.hyst) : raw_current(y, u, h.hyst);
   g[0] = std::isfinite(hi) && !(inductor_ && mode == AmpMode::sink) ? raw - hi : -1.0;
   g[1] = std::isfinite(lo) && !(inductor_ && mode == AmpMode::source) ? raw - lo : 1.0;
 }
@@ -147,8 +255,7 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
     // limit the amplifier holds the current (I' = 0) and C Vc' sees the limit. (No isolation with
     // an inductor: refused in the constructor.)
     if (mode == AmpMode::free) {
-      const double q = p_.C * y[kVc] + p_.T * y[kPos];
-      dy[pl::kIout] -= model::hysteresis_voltage(p_, q) / d_.l_out;
+      if (h.hyst) dy[pl::kIout] -= hysteresis_voltage(charge(y), h.hyst) / d_.l_out;
     } else {
       // I' = 0 on the limit. The state is pulled back onto it at the loop's own rate R/L: the
       // anchored integrator carries y_I = w + phi with phi on the free dynamics, and its error
@@ -166,7 +273,7 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
     double I = 0.0;
     if (!h.isolated) {
       const auto [hi, lo] = limits(y, u, h.sink_cap);  // on the envelope the limit follows V_amp
-      I = mode == AmpMode::source ? hi : mode == AmpMode::sink ? lo : raw_current(y, u);
+      I = mode == AmpMode::source ? hi : mode == AmpMode::sink ? lo : raw_current(y, u, h.hyst);
     }
     // Closed discharge branches across C (ch. 7.3.2): C Vc' loses g_branch Vc.
     dy[kVc] += (I - lin - h.g_branch * y[kVc]) / p_.C;
@@ -192,13 +299,39 @@ void Plant::jacobian(double t, const State& y, const Held& h, AmpMode mode, Stat
     }
   }
   if (d_.at != pl::InputAt::terminals) J(kVc, kVc) -= h.g_branch / p_.C;
-  // (A hysteresis model adds -dH/dq (C, T) / (R C) to the Vc row here; H = 0 has none.)
+  // H(q) with the sticking elements' stiffness K = dH/dq, q = C Vc + T x: the free current
+  // (V_amp - H - Vc)/R loses K (C, T)/R, the inductor's voltage K (C, T).
+  const double K = sticking_stiffness(h.hyst);
+  if (K > 0.0 && mode == AmpMode::free && !h.isolated) {
+    if (inductor_) {
+      J(pl::kIout, kVc) -= K * p_.C / d_.l_out;
+      J(pl::kIout, kPos) -= K * p_.T / d_.l_out;
+    } else {
+      J(kVc, kVc) -= K / d_.r_loop;
+      J(kVc, kPos) -= K * p_.T / (d_.r_loop * p_.C);
+    }
+  }
 }
 
 State Plant::scale() const { return scale_; }
 
 State Plant::initial_state() const { return equilibrium(0.0, 0.0); }
 
-State Plant::equilibrium(double v, double f) const { return d_.equilibrium(pl::input(v, f)); }
+State Plant::equilibrium(double v, double f, HystState* hs) const {
+  if (!has_hysteresis()) return d_.equilibrium(pl::input(v, f));
+  // Eq. 5.1 at rest: I = 0, so Vc = V - H(q) with q = c Vc + T F/k (k x = T Vc + F): the linear
+  // equilibrium at V - H, the amplifier's output at V.
+  std::vector<double> s(hs0_.s.begin(), hs0_.s.begin() + n_el_);
+  const double q0 = p_.T * f / p_.k;
+  const double q = model::maxwell::static_charge(p_.elements, s, p_.static_capacitance(), q0, v);
+  const double H = model::maxwell::voltage(p_.elements, s, q);
+  State y = d_.equilibrium(pl::input(v - H, f));
+  if (d_.active[kVamp]) y[kVamp] = v;
+  if (hs) {
+    *hs = hs0_;
+    for (int i = 0; i < n_el_; ++i) hs->s[static_cast<std::size_t>(i)] = s[static_cast<std::size_t>(i)];
+  }
+  return y;
+}
 
 }  // namespace piezo::sim

@@ -5,6 +5,7 @@
 /// external force F_ext(t) and the base vibration x_base(t). The ODE right-hand side and its
 /// analytic Jacobian (CVODE) and the exact propagation (exact_zoh.cpp) are derived from it.
 
+#include <array>
 #include <cmath>
 
 #include <Eigen/Core>
@@ -32,6 +33,23 @@ using piezo::plant::kVdiv;
 using piezo::plant::kVel;
 using piezo::plant::kVsen;
 
+/// Most MRC elements of a hysteresis model (actuator.hysteresis.elements).
+constexpr int kMaxElements = 16;
+
+/// What an MRC element does (H(q) of eq. 5.1, Fig. 2.18(c)): it sticks (voltage k (q - s), s
+/// constant) or slips at +v_break (`up`) or -v_break (`down`), its slip s following q.
+enum class Slip : signed char { down = -1, stick = 0, up = 1 };
+
+/// The hysteresis state: one mode and one slip per element. A slipping element's slip is
+/// q -+ v_break/k (it follows the charge), so it is not integrated: only the sticking elements'
+/// s are kept, and the mode changes are CVODE root functions (docs/model.md, "Hysteresis").
+struct HystState {
+  int n = 0;                                ///< elements
+  std::array<double, kMaxElements> s{};     ///< [C] slips of the sticking elements
+  std::array<Slip, kMaxElements> mode{};    ///< explicit mode of each element
+  bool operator==(const HystState&) const = default;
+};
+
 /// The driving voltage between two events and the disturbance state.
 /// V(t) = v + v_slope (t - t0), or drive->value(t) when `drive` is set (CVODE on an interpolated
 /// drive, which is continuous and needs no restart at its samples).
@@ -44,6 +62,7 @@ struct Held {
   double g_branch = 0.0;   ///< [S] total conductance of the closed discharge branches (across C)
   bool isolated = false;   ///< the driver's isolation switch is open (dc_supply after RELEASE)
   double sink_cap = HUGE_VAL;  ///< [A] sink-current magnitude the amplifier chopped to (ch. 7.3.1)
+  const HystState* hyst = nullptr;  ///< hysteresis state H(q) is evaluated with (nullptr: H = 0)
 };
 
 /// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
@@ -100,34 +119,68 @@ class Plant {
   /// The same with the input vector already evaluated (u = input(t, h)) and dV/dt given;
   /// `limited` (if given) says whether the clamp was active.
   /// `sink_cap`: the chopped sink limit (Held::sink_cap).
+  /// `hs`: the hysteresis state (Held::hyst).
   double current(const State& y, const InputVector& u, double v_slope, bool* limited = nullptr,
-                 double sink_cap = HUGE_VAL) const;
+                 double sink_cap = HUGE_VAL, const HystState* hs = nullptr) const;
   /// True when the unclipped current is beyond a limit.
   bool current_limited(double t, const State& y, const Held& h) const;
-  bool current_limited(const State& y, const InputVector& u, double sink_cap = HUGE_VAL) const;
+  bool current_limited(const State& y, const InputVector& u, double sink_cap = HUGE_VAL,
+                       const HystState* hs = nullptr) const;
   /// Any output of the description (plant::kOut...) at t.
   double output(int which, double t, const State& y, const Held& h) const;
   /// Typical magnitude of each state (absolute tolerances, divergence checks).
   State scale() const;
-  /// Rest state: 0 V, x = 0, sensor and divider filters at their equilibrium.
+  /// Rest state at 0 V: x = 0 (a virgin or absent hysteresis model; with the history
+  /// loaded_to_v_max the remnant position), sensor and divider filters at their equilibrium.
   State initial_state() const;
   /// Steady state at the constant voltage v and force f (a drive's start "at rest at 150 V").
-  State equilibrium(double v, double f) const;
+  /// With hysteresis: reached by a quasi-static monotone move from the initial hysteresis state,
+  /// whose slips it writes to `hs` (if given).
+  State equilibrium(double v, double f, HystState* hs = nullptr) const;
   /// True when the right-hand side in this mode is the linear description alone, dy = A y + B u:
   /// the amplifier free (or the voltage imposed), no closed branch, not isolated, H = 0.
   bool linear(const Held& h, AmpMode mode) const {
     if (d_.at == piezo::plant::InputAt::terminals) return true;
-    return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0 && p_.hysteresis == model::Hysteresis::none;
+    return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0 && !has_hysteresis();
   }
   /// True when the current clamp can be active (amplifier_target with finite limits).
   bool has_current_limit() const { return envelope_ || std::isfinite(i_hi_) || std::isfinite(i_lo_); }
 
+  // --- hysteresis H(q) of eq. 5.1 (MRC elements; none: every function below is trivial)
+  /// True when the actuator has a hysteresis model (actuator.hysteresis).
+  bool has_hysteresis() const { return n_el_ > 0; }
+  /// Number of MRC elements: the hysteresis states the scenario adds to the plant's.
+  int elements() const { return n_el_; }
+  /// The hysteresis state the history leaves (every element sticking).
+  const HystState& initial_hysteresis() const { return hs0_; }
+  /// Charge q = C Vc + T x [C] (eq. 5.1).
+  double charge(const State& y) const { return p_.C * y[kVc] + p_.T * y[kPos]; }
+  /// H(q) [V] in the elements' modes (a sticking element unclipped; nullptr: 0).
+  double hysteresis_voltage(double q, const HystState* hs) const;
+  /// Sum of k_i over the sticking elements [V/C] (the Jacobian's dH/dq).
+  double sticking_stiffness(const HystState* hs) const;
+  /// True when H(q) is not zero or an element slips: the exact path cannot follow it.
+  bool hysteresis_active(const State& y, const HystState& hs) const;
+  /// dq/dt [A] in the mode (the actuator current charging q).
+  double charge_rate(double t, const State& y, const Held& h, AmpMode mode) const;
+  /// Root functions of the element mode changes (one per element), for the modes in `hs`:
+  /// sticking, 1 - (e/(v (1 + 1e-9)))^2 with e = k (q - s) (break-away at +-v); slipping, dq/dt
+  /// scaled (the charge turns back).
+  void element_roots(double t, const State& y, const Held& h, AmpMode mode, const HystState& hs, double* g) const;
+  /// At a root of element i: a sticking element starts to slip in the direction of its voltage; a
+  /// slipping one sticks with s = q -+ v/k (its voltage exactly +-v).
+  void switch_element(int i, const State& y, HystState& hs) const;
+  /// Makes the modes consistent with the state at an interval's start (after a jump of the
+  /// input): a sticking element at or beyond its break-away voltage with q moving outwards slips;
+  /// a slipping element with q moving back sticks. Returns true if a mode changed.
+  bool settle_elements(double t, const State& y, const Held& h, AmpMode mode, HystState& hs) const;
+
  private:
-  double raw_current(const State& y, const InputVector& u) const;
+  double raw_current(const State& y, const InputVector& u, const HystState* hs) const;
   /// (V_amp - H - Vc)/R: the current the loop settles to with the inductor's voltage 0.
-  double static_current(const State& y, const InputVector& u) const;
+  double static_current(const State& y, const InputVector& u, const HystState* hs) const;
   /// The mode the state is in (has_current_limit() assumed).
-  AmpMode mode_at(const State& y, const InputVector& u, double sink_cap) const;
+  AmpMode mode_at(const State& y, const InputVector& u, double sink_cap, const HystState* hs) const;
   /// {+source, -sink} limits at the state's amplifier output voltage.
   std::pair<double, double> limits(const State& y, const InputVector& u, double sink_cap) const;
 
@@ -140,6 +193,8 @@ class Plant {
   chain::Amplifier amp_;
   bool envelope_ = false;
   bool inductor_ = false;  ///< the output inductance makes the drive-loop current a state
+  int n_el_ = 0;           ///< MRC elements (0: H = 0)
+  HystState hs0_;          ///< the history's hysteresis state
 };
 
 }  // namespace piezo::sim

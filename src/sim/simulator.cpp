@@ -276,7 +276,7 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
                                                                       : nullptr;
   const bool check_limits = (kind == IntegratorKind::exact || kind == IntegratorKind::auto_) &&
                             (plant.has_current_limit() || !sc.chain.branches.empty() ||
-                             sc.chain.driver == chain::DriverKind::dc_supply);
+                             sc.chain.driver == chain::DriverKind::dc_supply || plant.has_hysteresis());
   bool on_cvode = kind == IntegratorKind::cvode || kind == IntegratorKind::rk4, cvode_fresh = true;
   std::optional<LibraryController> library;
   if (!ctrl_in) library.emplace(sc.controller, sc.chain);
@@ -307,7 +307,7 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
   if (lean && exact && !sc.disturbance.base &&
       !(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()) && sc.chain.amp.envelope.empty() &&
       sc.chain.amp.chop_slew == 0.0 && !plant.description().active[piezo::plant::kIout] && sc.chain.branches.empty() &&
-      sc.chain.driver == chain::DriverKind::amplifier) {
+      sc.chain.driver == chain::DriverKind::amplifier && !plant.has_hysteresis()) {
     if (cache) {
       rows = &*cache->rows;
     } else {
@@ -325,6 +325,10 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
 
   State y = plant.initial_state();
   Held held;
+  // H(q): CVODE follows the element modes (the exact path runs only while H stays 0 and every
+  // element sticks, in the history's state).
+  if (plant.has_hysteresis()) held.hyst = cvode && cvode->hysteresis() ? cvode->hysteresis() : &plant.initial_hysteresis();
+  auto h_active = [&](const State& s) { return plant.has_hysteresis() && plant.hysteresis_active(s, *held.hyst); };
   const double x_lim = opt.divergence_factor * sc.actuator.stroke;
   const double v_lim = 1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min));
   const double u_lim = 1e6 * std::max(sc.chain.x_max, sc.actuator.stroke);
@@ -335,7 +339,7 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
     const auto& d = plant.description();
     const InputVector u = plant.input(t, held);
     bool limited = false;
-    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited, held.sink_cap);
+    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited, held.sink_cap, held.hyst);
     const double I_br = held.g_branch * s[kVc];
     const double va = d.output(pl::kOutVamp, s, u);
     if (limited) ++res.stats.current_limited;
@@ -495,7 +499,8 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
       // beyond that row), or a negative value.
       auto segment = [&](Integrator& in, Jump j, bool check) -> double {
         in.reset(t_seg, y, held, t_stop, j);
-        if (check && (plant.current_limited(t_seg, y, held) || held.g_branch > 0.0 || held.isolated)) return t_seg;
+        if (check && (plant.current_limited(t_seg, y, held) || held.g_branch > 0.0 || held.isolated || h_active(y)))
+          return t_seg;
         if (rows && &in == exact.get()) {  // metrics-only rows by projection
           const InputVector u0 = plant.input(t_seg, held);
           for (;;) {
@@ -536,10 +541,10 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
           in.advance(t_o, y);
           const bool limited = record(t_o, y);  // the caller drops the row if it hands over
           ++k_out;
-          if (check && limited) return t_o;
+          if (check && (limited || h_active(y))) return t_o;
         }
         in.advance(t_stop, y);
-        if (check && plant.current_limited(t_stop, y, held)) return t_stop;
+        if (check && (plant.current_limited(t_stop, y, held) || h_active(y))) return t_stop;
         return -1.0;
       };
       try {
@@ -560,6 +565,7 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
                 "{} at t = {}; the exact path cannot follow it (simulation.integrator: cvode or auto)",
                 held.g_branch > 0.0 ? "a discharge branch closes"
                 : held.isolated     ? "the driver's isolation switch opens"
+                : h_active(y)       ? "the hysteresis voltage H(q) becomes active"
                                     : "the amplifier current limit becomes active",
                 units::format(t_hit, "s"));
             failed = true;
@@ -576,7 +582,7 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
           ++res.stats.segments_cvode;
           // auto: back to the exact path once an interval ends with the limits inactive.
           if (kind == IntegratorKind::auto_ && plant.mode_of(t_stop, y, held) == AmpMode::free && held.g_branch == 0.0 &&
-              !held.isolated)
+              !held.isolated && !plant.has_hysteresis())
             on_cvode = false;
         }
       } catch (const std::runtime_error& e) {
@@ -613,6 +619,7 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
     t.steps += s.steps, t.rhs_evals += s.rhs_evals, t.jac_evals += s.jac_evals;
     t.error_test_fails += s.error_test_fails, t.restarts += s.restarts, t.lin_setups += s.lin_setups;
     t.limit_corners += s.limit_corners;
+    t.slip_changes += s.slip_changes;
   }
   if (res.stats.current_limited > 0)
     res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));

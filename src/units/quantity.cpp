@@ -204,6 +204,7 @@ const Kind& kind(std::string_view name) {
       {"current", "A", D(0, 0, 0, 1)},
       {"resistance", "Ohm", D(1, 2, -3, -2)},
       {"capacitance", "F", D(-1, -2, 4, 2)},
+      {"elastance", "V/C", D(1, 2, -4, -2)},
       {"inductance", "H", D(1, 2, -2, -2)},
       {"force", "N", D(1, 1, -2, 0)},
       {"force_per_voltage", "N/V", D(0, -1, 1, 1)},
