@@ -12,9 +12,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "analysis/loop_analysis.hpp"
+#include "fit/loading_curve.hpp"
 #include "io/config_loader.hpp"
 #include "io/config_writer.hpp"
+#include "lti/system.hpp"
 #include "model/actuator.hpp"
+#include "plant/state_space.hpp"
 #include "sim/simulator.hpp"
 
 using namespace piezo;
@@ -212,4 +216,70 @@ TEST(Maxwell, ConfigRoundTripAndHistory) {
   } catch (const std::exception& e) {
     EXPECT_NE(std::string(e.what()).find("actuator.hysteresis"), std::string::npos) << e.what();
   }
+}
+
+TEST(Maxwell, AnalysisLinearisesTheStickingElements) {
+  Config cfg = io::load_config(src("configs/default.json"));
+  Scenario& sc = cfg.scenario;
+  sc.actuator.hysteresis = model::Hysteresis::maxwell;
+  sc.actuator.elements = {{3.0e4, 2.0}, {1.2e4, 2.5}, {6.0e3, 2.5}, {3.0e3, 3.0}};
+  // The default trapezoid's last move is the release from x_high = 44 um: reached by a monotone
+  // rise from the virgin state, every element slipped at +v_break (break charges v/k <= 1 mC,
+  // q(44 um) = c k/T x = 2.6 mC); a falling move sticks them all: K = 51 kV/C.
+  const plant::HysteresisLinearisation h = plant::hysteresis_linearisation(sc);
+  ASSERT_TRUE(h.active);
+  EXPECT_EQ(h.sticking, 4);
+  EXPECT_DOUBLE_EQ(h.k_stick, 5.1e4);
+  EXPECT_NEAR(h.h_op, 10.0, 1e-9);
+  // The sticking elements are a series elastance K: the static gain x/V drops to
+  // (T/k) / (1 + K c), c = C + T^2/k (eq. 5.1 with H = K q at rest).
+  const double c = sc.actuator.static_capacitance();
+  const auto on = lti::to_rational(plant::plant_state_space(sc, true));
+  const auto off = lti::to_rational(plant::plant_state_space(sc, true, false));
+  EXPECT_NEAR(std::abs(on.at(0.0)) / std::abs(off.at(0.0)), 1.0 / (1.0 + h.k_stick * c), 1e-9);
+  // analyze() says so and reports the change of the margins against hysteresis off.
+  const analysis::AnalysisResult r = analysis::analyze(sc, cfg.analysis);
+  ASSERT_TRUE(r.hysteresis.lin.active);
+  bool noted = false;
+  for (const auto& n : r.notes) noted = noted || n.find("small-signal stiffness of the sticking") != std::string::npos;
+  EXPECT_TRUE(noted);
+  Scenario lin = sc;
+  lin.actuator.hysteresis = model::Hysteresis::none;
+  lin.actuator.elements.clear();
+  const analysis::AnalysisResult rl = analysis::analyze(lin, cfg.analysis);
+  EXPECT_DOUBLE_EQ(r.hysteresis.pm_off.value, rl.margins.pm.value);
+  EXPECT_DOUBLE_EQ(r.hysteresis.dpm_deg, r.margins.pm.value - rl.margins.pm.value);
+  EXPECT_DOUBLE_EQ(r.hysteresis.dgm_db, r.margins.gm.value - rl.margins.gm.value);
+  // The static gain drops by 1/(1 + K c) = 0.53, but near the phase crossover (the resonance)
+  // the mechanical branch dominates and the margins move little: they are not the DC figure.
+  EXPECT_LT(std::fabs(r.hysteresis.dgm_db), 20.0 * std::log10(1.0 + h.k_stick * c));
+  std::printf("analysis: GM %+.4f dB, PM %+.4f deg, DM %+.4g us vs hysteresis off (GM %.4f dB, PM %.4f deg)\n",
+              r.hysteresis.dgm_db, r.hysteresis.dpm_deg, r.hysteresis.ddm_s * 1e6, rl.margins.gm.value, rl.margins.pm.value);
+}
+
+TEST(Maxwell, LoadingCurveFitRecoversLoopWidthAndT) {
+  // Issue 19 criterion 2 on the generator's loop (0.2 mV rms sensor noise = 25 nm): the loop
+  // width within 10 % and T within 3 % with four elements.
+  const auto cols = read_csv(src("data/hysteresis/loading-curve.csv"));
+  std::ifstream f(src("data/hysteresis/loading-curve-truth.json"));
+  const auto truth = nlohmann::json::parse(f);
+  std::vector<double> x = cols[2];
+  for (double& v : x) v /= truth["sensor_gain_v_per_m"].get<double>();
+  fit::HysteresisFitOptions opt;
+  opt.elements = 4;
+  opt.capacitance = truth["C"];
+  const fit::HysteresisFitResult r = fit::loading_curve_hysteresis(cols[1], x, truth["k"], opt);
+  const double w_true = truth["loop_width_m"];
+  EXPECT_NEAR(r.loop_width_m / w_true, 1.0, 0.10) << r.loop_width_m;
+  EXPECT_NEAR(r.T_em / truth["T"].get<double>(), 1.0, 0.03) << r.T_em;
+  EXPECT_GT(r.T_em_std_error, 0.0);
+  EXPECT_LT(r.T_em_std_error, 0.03 * r.T_em);
+  // The data's own loop width agrees with the truth to the noise: the largest of ~1000
+  // differences of two 25 nm rms readings (35 nm rms) is ~3.3 sigma = 0.12 um; 0.2 um is 5.7 sigma.
+  EXPECT_NEAR(r.measured_loop_width_m, w_true, 0.2e-6);
+  // The residual is the sensor noise: 0.2 mV / 8 mV/um = 25 nm rms (within 20 %).
+  EXPECT_NEAR(r.residual_rms, 25e-9, 5e-9);
+  ASSERT_EQ(r.elements.size(), 4u);
+  std::printf("fit: T %.5g +- %.3g N/V, width %.5g um (true %.5g), rms %.3g nm, %ld evaluations, %.2f s\n", r.T_em,
+              r.T_em_std_error, r.loop_width_m * 1e6, w_true * 1e6, r.residual_rms * 1e9, r.evaluations, r.seconds);
 }

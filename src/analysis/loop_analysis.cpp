@@ -45,6 +45,38 @@ std::vector<Root> describe_roots(const Rational& r, const Poly& p) {
   return out;
 }
 
+namespace {
+/// The margins' change with H(q) linearised (plant::hysteresis_linearisation): the same loop
+/// evaluated with H = 0, and a note saying how H was linearised.
+void hysteresis_effect(const Scenario& sc, const AnalysisOptions& opt, AnalysisResult& res) {
+  HysteresisEffect& h = res.hysteresis;
+  h.lin = plant::hysteresis_linearisation(sc);
+  Scenario off = sc;
+  off.actuator.hysteresis = model::Hysteresis::none;
+  off.actuator.elements.clear();
+  LoopEvaluator ev(off, opt.loop, opt.report);
+  ev.evaluate(sc.controller);
+  const Margins m = all_margins(to_rational(ev.loop()));  // as res.margins
+  h.gm_off = m.gm;
+  h.pm_off = m.pm;
+  h.dm_off = m.dm;
+  auto diff = [](double a, double b) { return std::isfinite(a) && std::isfinite(b) ? a - b : NAN; };
+  h.dgm_db = diff(res.margins.gm.value, m.gm.value);
+  h.dpm_deg = diff(res.margins.pm.value, m.pm.value);
+  h.ddm_s = diff(res.margins.dm.value, m.dm.value);
+  const auto& l = h.lin;
+  const double elastance = 1.0 / sc.actuator.C;
+  res.notes.push_back(fmt::format(
+      "hysteresis: H(q) linearised about the operating point x = {:.4g} um (static V = {:.4g} V, H = {:.4g} V, the start "
+      "of the reference's last move, {}) as the small-signal stiffness of the sticking MRC elements: {} of {} stick, "
+      "K = {:.4g} V/C added to 1/C = {:.4g} V/C ({:+.2f} %); vs hysteresis off GM {:+.3g} dB, PM {:+.3g} deg, DM {:+.3g} us",
+      l.x_op * 1e6, l.v_op, l.h_op,
+      l.direction < 0 ? "falling: elements at +v_break stick" : l.direction > 0 ? "rising: elements at -v_break stick"
+                                                                : "no move: only the elements inside their break-away stick",
+      l.sticking, l.elements, l.k_stick, elastance, 100.0 * l.k_stick / elastance, h.dgm_db, h.dpm_deg, h.ddm_s * 1e6));
+}
+}  // namespace
+
 AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   opt.validate();
   AnalysisResult res;
@@ -141,6 +173,7 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
   }
   if (opt.loop.domain == Domain::discrete && ctl.delay_samples() > 0)
     res.notes.push_back(fmt::format("C(z) includes the controller's {} sample(s) of computation delay", ctl.delay_samples()));
+  if (!sc.linear_plant && sc.actuator.hysteresis != model::Hysteresis::none) hysteresis_effect(sc, opt, res);
   return res;
 }
 

@@ -15,6 +15,7 @@
 #include "lti/disk_margin.hpp"
 #include "lti/margins.hpp"
 #include "metrics/move_metrics.hpp"
+#include "plant/state_space.hpp"
 #include "scenario/scenario.hpp"
 
 namespace piezo::analysis {
@@ -35,8 +36,16 @@ struct RootLocusPoint {
   std::vector<Complex> poles;        ///< closed-loop poles (z or s)
 };
 
+/// H(q) in the analysis: the linearisation and the margins without it (actuator.hysteresis).
+struct HysteresisEffect {
+  plant::HysteresisLinearisation lin;  ///< lin.active false: no hysteresis model
+  lti::MarginPoint gm_off, pm_off, dm_off;  ///< nearest margins of the same loop with H = 0
+  double dgm_db = 0.0, dpm_deg = 0.0, ddm_s = 0.0;  ///< with H minus without (NaN where one is missing)
+};
+
 struct AnalysisResult {
   AnalysisOptions options;
+  HysteresisEffect hysteresis;
   Rational plant_continuous;  ///< normalised G(s) with the chain poles that were included
   Rational plant;             ///< G in the loop's domain (G_d(z) with plant delay, or G(s))
   Rational controller;        ///< C(z) (controller delay included) or the static gain

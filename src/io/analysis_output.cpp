@@ -151,6 +151,17 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
                              {"controller", tf_json(r.controller)},
                              {"loop", tf_json(r.loop)},
                              {"closed_loop", tf_json(r.closed)}});
+  if (r.hysteresis.lin.active) {
+    const auto& h = r.hysteresis;
+    j["hysteresis"] = {{"linearisation", "small-signal stiffness of the sticking MRC elements"},
+                       {"x_op_m", h.lin.x_op}, {"v_op", h.lin.v_op}, {"h_op_v", h.lin.h_op},
+                       {"direction", h.lin.direction}, {"sticking", h.lin.sticking}, {"elements", h.lin.elements},
+                       {"k_stick_v_per_c", h.lin.k_stick},
+                       {"off", {{"gm_db", num_or_null(h.gm_off.value)}, {"pm_deg", num_or_null(h.pm_off.value)},
+                                {"dm_s", num_or_null(h.dm_off.value)}}},
+                       {"delta", {{"gm_db", num_or_null(h.dgm_db)}, {"pm_deg", num_or_null(h.dpm_deg)},
+                                  {"dm_s", num_or_null(h.ddm_s)}}}};
+  }
   j["notes"] = r.notes;
   return j;
 }

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <variant>
+#include <vector>
 
 namespace piezo::plant {
 
@@ -22,12 +24,71 @@ void actuator_tf_s(const model::ActuatorParams& p, lti::Poly& num, lti::Poly& de
   den = {p.R * p.C * p.m, p.m + p.R * p.C * p.b, p.T * p.T * p.R + p.b + p.R * p.C * p.k, p.k};
 }
 
-lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics) {
+HysteresisLinearisation hysteresis_linearisation(const Scenario& sc) {
+  HysteresisLinearisation h;
+  const auto& p = sc.actuator;
+  if (p.hysteresis != model::Hysteresis::maxwell || p.elements.empty()) return h;
+  h.active = true;
+  h.elements = static_cast<int>(p.elements.size());
+  // The reference's levels up to the start of its last move, and that move's direction.
+  std::vector<double> path;
+  double x_end = 0.0;
+  if (const auto* tr = std::get_if<reference::Trapezoid>(&sc.reference)) {
+    path = {tr->x_start, tr->x_high};
+    x_end = tr->x_low;
+  } else if (const auto* st = std::get_if<reference::Step>(&sc.reference)) {
+    path = {st->x0};
+    x_end = st->x1;
+  } else if (const auto* pw = std::get_if<reference::Pwl>(&sc.reference)) {
+    path.assign(pw->x.begin(), pw->x.end());
+    x_end = path.empty() ? 0.0 : path.back();
+    if (!path.empty()) path.pop_back();
+  }
+  if (path.empty()) path = {0.0};
+  std::vector<double> s = model::maxwell::initial_slips(p);
+  const double c = p.static_capacitance();
+  double q = 0.0;
+  for (double x : path) {
+    q = c * p.k * x / p.T;  // static: k x = T Vc, q = c Vc
+    model::maxwell::follow(p.elements, s, q);
+  }
+  h.x_op = path.back();
+  h.direction = x_end > h.x_op ? 1.0 : x_end < h.x_op ? -1.0 : 0.0;
+  h.h_op = model::maxwell::voltage(p.elements, s, q);
+  h.v_op = q / c + h.h_op;
+  for (std::size_t i = 0; i < p.elements.size(); ++i) {
+    const auto& e = p.elements[i];
+    const double v = e.k * (q - s[i]);
+    const bool at_top = v >= e.v_break * (1.0 - 1e-9), at_bottom = v <= -e.v_break * (1.0 - 1e-9);
+    const bool sticks = (!at_top && !at_bottom) || (at_top && h.direction < 0.0) || (at_bottom && h.direction > 0.0);
+    if (sticks) {
+      h.k_stick += e.k;
+      ++h.sticking;
+    }
+  }
+  return h;
+}
+
+void add_hysteresis_stiffness(Description& d, const model::ActuatorParams& p, double K) {
+  if (K == 0.0 || d.at == InputAt::terminals) return;
+  if (d.l_out > 0.0) {
+    d.A(kIout, kVc) -= K * p.C / d.l_out;
+    d.A(kIout, kPos) -= K * p.T / d.l_out;
+  } else {
+    d.A(kVc, kVc) -= K / d.r_loop;
+    d.A(kVc, kPos) -= K * p.T / (d.r_loop * p.C);
+  }
+}
+
+lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics) { return plant_state_space(sc, chain_dynamics, true); }
+
+lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics, bool with_hysteresis) {
   const auto& p = sc.actuator;
   chain::SignalChain ch = sc.chain;
   if (!(ch.x_max > 0.0)) throw std::invalid_argument("chain.mapping.x_max must be > 0 for the linear analysis");
   if (!chain_dynamics) ch.amp.bandwidth_hz = ch.sensor.bandwidth_hz = ch.divider.bandwidth_hz = 0.0;
-  const Description d = describe(p, ch, InputAt::amplifier_target);
+  Description d = describe(p, ch, InputAt::amplifier_target);
+  if (with_hysteresis) add_hysteresis_stiffness(d, p, hysteresis_linearisation(sc).k_stick);
 
   const double w0 = std::sqrt(p.k / p.m);
   const double shift = ch.shift.enabled ? ch.shift.gain : 1.0;
