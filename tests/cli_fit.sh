@@ -61,6 +61,25 @@ if [ $rc -eq 0 ] && python3 -c "import json,sys; j=json.loads('''$out'''); sys.e
   echo "ok   loading-curve: T_em = 27 N/V from the slope"
 else echo "FAIL loading-curve: rc=$rc $out $(cat "$tmp/lc.err")"; fail=1; fi
 
+# --- loading curve with hysteresis: T_em and four MRC elements from the synthetic loop of
+# scripts/make_hysteresis_data.py (loop width 5.209 um, T 27 N/V); the fitted scenario runs as it is
+lc="$src/data/hysteresis/loading-curve.csv"
+out=$("$fit" loading-curve "$lc" --input CH1 --displacement CH2 --k 90N/um --hysteresis maxwell:4 --out "$tmp/hyst" --json 2>"$tmp/hy.err"); rc=$?
+echo "$out" >"$tmp/hy.json"
+if [ $rc -eq 0 ] && python3 -c "
+import json,sys
+j=json.load(open('$tmp/hy.json')); h=j['hysteresis']; t=json.load(open('$src/data/hysteresis/loading-curve-truth.json'))
+f=json.load(open('$tmp/hyst/fitted.json'))
+ok = abs(h['loop_width_m']/t['loop_width_m']-1) < 0.10 and abs(j['T_em']['value']/27-1) < 0.03 and len(h['elements']) == 4
+ok = ok and f['actuator']['hysteresis']['model'] == 'maxwell' and len(f['actuator']['hysteresis']['elements']) == 4
+sys.exit(0 if ok else 1)" && "$sim" run "$tmp/hyst/fitted.json" --out "$tmp/hyst-run" >/dev/null 2>"$tmp/hy-run.err"; then
+  echo "ok   loading-curve --hysteresis maxwell:4: loop width and T recovered, fitted.json runs"
+else echo "FAIL loading-curve --hysteresis: rc=$rc $out $(cat "$tmp/hy.err" "$tmp/hy-run.err" 2>/dev/null)"; fail=1; fi
+"$fit" loading-curve "$lc" --input CH1 --displacement CH2 --hysteresis maxwell:0 --out "$tmp/hyst-bad" >/dev/null 2>"$tmp/hb.err"; rc=$?
+if [ $rc -eq 1 ] && [ "$(wc -l <"$tmp/hb.err")" -eq 1 ] && grep -qF "expected maxwell:N" "$tmp/hb.err" && [ ! -e "$tmp/hyst-bad" ]; then
+  echo "ok   loading-curve --hysteresis maxwell:0: $(cat "$tmp/hb.err")"
+else echo "FAIL loading-curve --hysteresis maxwell:0: rc=$rc $(cat "$tmp/hb.err")"; fail=1; fi
+
 # --- bad input: exit 1, one line naming the problem, the output folder not created
 check() {  # name, expected substring, args...
   local name=$1 want=$2; shift 2
