@@ -16,6 +16,7 @@
 #include <Eigen/Dense>
 
 #include "config/parameters.hpp"
+#include "fit/loading_curve.hpp"
 #include "fit/least_squares.hpp"
 #include "identify/identify.hpp"
 #include "io/config_loader.hpp"
@@ -191,6 +192,26 @@ static void FitExampleCapture(benchmark::State& state) {
   state.counters["k_rel_error"] = std::fabs(k / 85e6 - 1);
 }
 
+// piezo-fit loading-curve --hysteresis maxwell:4 on the synthetic loop of
+// scripts/make_hysteresis_data.py (2001 samples, 0 -> 150 V -> 0): T_em and four MRC elements,
+// all fit stages and the standard errors; width_err: |loop width / true - 1| (aim <= 10 s).
+static void LoadingCurveHysteresis4(benchmark::State& state) {
+  const auto caps = piezo::scope::read_captures({std::string(PIEZO_SOURCE_DIR) + "/data/hysteresis/loading-curve.csv"}, {});
+  const auto& c = caps.front();
+  const std::vector<double>& v = c.channel("CH1").values;
+  std::vector<double> x = c.channel("CH2").values;
+  for (double& y : x) y /= 8e3;
+  piezo::fit::HysteresisFitResult r;
+  for (auto _ : state) {
+    r = piezo::fit::loading_curve_hysteresis(v, x, 90e6, {});
+    benchmark::DoNotOptimize(r.T_em);
+  }
+  state.counters["evaluations"] = static_cast<double>(r.evaluations);
+  state.counters["T_err"] = std::fabs(r.T_em / 27.0 - 1.0);
+  state.counters["width_err"] = std::fabs(r.loop_width_m / 5.2086221631374121e-06 - 1.0);
+}
+
+BENCHMARK(LoadingCurveHysteresis4)->Unit(benchmark::kSecond)->Iterations(3)->UseRealTime();
 BENCHMARK(FitExampleCapture)->Unit(benchmark::kSecond)->Iterations(3)->UseRealTime();
 BENCHMARK(FitSharedCapture)->Unit(benchmark::kSecond)->Iterations(3)->UseRealTime();
 BENCHMARK(DampedSinusoidFit)->Arg(25000)->Unit(benchmark::kMillisecond)->UseRealTime();

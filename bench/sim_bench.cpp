@@ -62,6 +62,28 @@ void run(benchmark::State& state, const std::vector<std::string>& sets) {
 }
 
 void Case2NotchCvode(benchmark::State& s) { run(s, {}); }
+// The same 40 ms run with H(q) as four MRC elements (the elements of data/hysteresis, docs/model.md
+// "Hysteresis") under CVODE: every stick/slip change a root function, a restart at every DAC
+// update. err_vs_linear: largest |x - x_without_H| over the run, as a fraction of the stroke.
+void Case2NotchHysteresis4Cvode(benchmark::State& state) {
+  auto cf = piezo::io::load_config(kConfig);
+  cf.sim.integrator = piezo::sim::IntegratorKind::cvode;
+  auto lin = cf;
+  auto& a = cf.scenario.actuator;
+  a.hysteresis = piezo::model::Hysteresis::maxwell;
+  a.elements = {{3.0e4, 2.0}, {1.2e4, 2.5}, {6.0e3, 2.5}, {3.0e3, 3.0}};
+  const auto r = time_runs(state, cf);
+  const auto& is = r.stats.integrator;
+  state.counters["steps"] = static_cast<double>(is.steps);
+  state.counters["restarts"] = static_cast<double>(is.restarts);
+  state.counters["rhs"] = static_cast<double>(is.rhs_evals);
+  state.counters["slip_changes"] = static_cast<double>(is.slip_changes);
+  state.counters["t_sw_us"] = r.metrics.at(1).t_sw * 1e6;
+  const auto l = piezo::sim::simulate(lin.scenario, lin.sim);
+  double e = 0.0;
+  for (std::size_t i = 0; i < std::min(l.trace.size(), r.trace.size()); ++i) e = std::max(e, std::fabs(l.trace.x[i] - r.trace.x[i]));
+  state.counters["err_vs_linear"] = e / a.stroke;
+}
 void Case2NotchExactZoh(benchmark::State& s) { run(s, {"simulation.integrator=exact"}); }
 void Case2NotchCvodeRtol1e4(benchmark::State& s) { run(s, {"simulation.rtol=1e-4", "simulation.atol=1e-6"}); }
 // The same loop with ideal converters: linear, so the exact path is the reference and
@@ -221,6 +243,7 @@ void Drive10ms25kSamplesCvode(benchmark::State& s) { driven(s, piezo::sim::Integ
 
 BENCHMARK(Case2NotchCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchCvodeRtol1e4)->Unit(benchmark::kMillisecond);
+BENCHMARK(Case2NotchHysteresis4Cvode)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchExactZoh)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchLinearCvode)->Unit(benchmark::kMillisecond);
 BENCHMARK(Case2NotchLinearCvodeRtol1e7)->Unit(benchmark::kMillisecond);
