@@ -204,9 +204,11 @@ static void LoadingCurveHysteresis4(benchmark::State& state) {
   piezo::fit::HysteresisFitResult r;
   for (auto _ : state) {
     r = piezo::fit::loading_curve_hysteresis(v, x, 90e6, {});
-    benchmark::DoNotOptimize(r.T_em);
+    double t_em = r.T_em;
+    benchmark::DoNotOptimize(t_em);
   }
   state.counters["evaluations"] = static_cast<double>(r.evaluations);
+  state.counters["T_em"] = r.T_em;
   state.counters["T_err"] = std::fabs(r.T_em / 27.0 - 1.0);
   state.counters["width_err"] = std::fabs(r.loop_width_m / 5.2086221631374121e-06 - 1.0);
 }

@@ -64,7 +64,7 @@ void run(benchmark::State& state, const std::vector<std::string>& sets) {
 void Case2NotchCvode(benchmark::State& s) { run(s, {}); }
 // The same 40 ms run with H(q) as four MRC elements (the elements of data/hysteresis, docs/model.md
 // "Hysteresis") under CVODE: every stick/slip change a root function, a restart at every DAC
-// update. err_vs_linear: largest |x - x_without_H| over the run, as a fraction of the stroke.
+// update. dx_vs_linear: largest |x - x_without_H| over the run, as a fraction of the stroke.
 void Case2NotchHysteresis4Cvode(benchmark::State& state) {
   auto cf = piezo::io::load_config(kConfig);
   cf.sim.integrator = piezo::sim::IntegratorKind::cvode;
@@ -82,7 +82,7 @@ void Case2NotchHysteresis4Cvode(benchmark::State& state) {
   const auto l = piezo::sim::simulate(lin.scenario, lin.sim);
   double e = 0.0;
   for (std::size_t i = 0; i < std::min(l.trace.size(), r.trace.size()); ++i) e = std::max(e, std::fabs(l.trace.x[i] - r.trace.x[i]));
-  state.counters["err_vs_linear"] = e / a.stroke;
+  state.counters["dx_vs_linear"] = e / a.stroke;
 }
 void Case2NotchExactZoh(benchmark::State& s) { run(s, {"simulation.integrator=exact"}); }
 void Case2NotchCvodeRtol1e4(benchmark::State& s) { run(s, {"simulation.rtol=1e-4", "simulation.atol=1e-6"}); }
