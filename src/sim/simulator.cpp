@@ -243,6 +243,475 @@ void simulate(const Scenario& sc, const SimOptions& opt, SimResult& res, const M
 }
 
 namespace {
+
+/// One closed-loop run of simulate(): the set-up (constructor), the per-sample step (sample(),
+/// the integration of one sample interval in segments, segment()), and the finish (finish()).
+/// The stages share the run's state as members.
+class ClosedLoopRun {
+ public:
+  ClosedLoopRun(const Scenario& sc, const SimOptions& opt, SampleController* ctrl_in, SimResult& res,
+                const MetricsRun* lean);
+  /// The event loop: one sample after another until t_end or a stop.
+  void run() {
+    for (long n = 0; sample(n); ++n) {
+    }
+  }
+  /// Moves, metrics, integrator statistics and warnings.
+  void finish();
+
+ private:
+  // Switch events (ch. 7.3.2): each discharge branch closes at RELEASE + its delay; a dc_supply
+  // driver's isolation switch opens at RELEASE. Scheduled once the release is known.
+  struct SwitchEvent {
+    double t;
+    double g;       // conductance added [S]
+    bool isolate;   // opens the driver's isolation switch
+  };
+
+  std::unique_ptr<Integrator> make_exact_path() const;
+  void reserve_trace();
+  void prepare_projector();
+  bool record(double t, const State& s);
+  bool diverged(double t, const State& s);
+  bool h_active(const State& s) const { return plant_.has_hysteresis() && plant_.hysteresis_active(s, *held_.hyst); }
+  void apply_switches(double t);
+  void schedule_switches();
+  void chop(double t_n);
+  /// Sample n: the digital loop, the output row, then the integration to the next sample.
+  /// Returns false when the run stops.
+  bool sample(long n);
+  /// Integrates [t_n, t_next] in segments; false when it failed.
+  bool integrate(double t_n, double t_next);
+  /// One segment [t_seg, t_stop] on `in`: outputs on the grid, then the stop. Returns the first
+  /// time at which the exact path finds a current limit, a switch or H(q) active (then nothing
+  /// of it is recorded beyond that row), or a negative value.
+  double segment(Integrator& in, Jump j, bool check, double t_seg, double t_stop);
+  /// The same for metrics-only rows by projection (RowProjector) on the exact path.
+  double segment_projected(Integrator& in, bool check, double t_seg, double t_stop);
+  /// The segment on the current integrator; the exact path hands over to CVODE (auto) or
+  /// refuses (exact). False when the run stops.
+  bool run_segment(Jump jump, double t_seg, double t_stop);
+
+  const Scenario& sc_;
+  const SimOptions& opt_;
+  SimResult& res_;
+  const MetricsRun* lean_;
+  const Plant plant_;
+  const IntegratorKind kind_;
+  // auto: both; the exact path while no current limit is active (checked at every output row and
+  // every stop), CVODE from the start of an interval in which one becomes active.
+  RunCache* cache_;
+  std::unique_ptr<Integrator> exact_, cvode_;
+  bool check_limits_;
+  bool on_cvode_, cvode_fresh_ = true;
+  std::optional<LibraryController> library_;
+  DigitalLoop loop_;
+  const double Ts_, tau_, dt_, t_end_;  // tau: DAC update after the ADC sample
+  long n_out_;
+  // A metrics-only run keeps the rows from lean->from on (reserved once per result buffer).
+  double keep_from_;
+  bool watch_missed_ = false;
+  double eps_keep_;
+  // Metrics-only rows on the exact path by projection (RowProjector), where a row depends on
+  // nothing but the segment's anchor: held inputs (no force ramp, no base vibration), constant
+  // current limits (no envelope, chopping or output inductance), no branches or supply switch.
+  std::optional<HoldCache> own_hold_;
+  std::optional<RowProjector> own_rows_;
+  RowProjector* rows_ = nullptr;
+  double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;  // constant where the projector runs
+  // Force breakpoints are extra events (the integrator restarts there too).
+  std::vector<double> breaks_;
+  std::size_t ib_ = 0;
+  State y_;
+  Held held_;
+  double x_lim_, v_lim_, u_lim_;
+  std::vector<SwitchEvent> sw_;
+  std::size_t isw_ = 0;
+  bool sw_scheduled_;
+  // Switches due at t act from t on (rows at t show the state after them, right-continuous).
+  double eps_sw_;
+  double t_neg_ = NAN;  // since when the amplifier sinks (chopping)
+  long k_out_ = 0;      // next output index
+  double eps_t_;
+  double pending_ = 0.0, t_pending_ = HUGE_VAL;  // DAC update waiting for t_n + tau
+  Held last_{NAN, 0.0, 0.0, NAN};                // held input of the last integrator reset
+  bool at_break_ = false;
+};
+
+std::unique_ptr<Integrator> ClosedLoopRun::make_exact_path() const {
+  if (kind_ == IntegratorKind::cvode) return nullptr;
+  return cache_ ? make_exact(plant_, sc_, *cache_->hold) : make_exact(plant_, sc_);
+}
+
+ClosedLoopRun::ClosedLoopRun(const Scenario& sc, const SimOptions& opt, SampleController* ctrl_in, SimResult& res,
+                             const MetricsRun* lean)
+    : sc_(sc),
+      opt_(opt),
+      res_(res),
+      lean_(lean),
+      plant_(sc),
+      kind_(opt.integrator),
+      cache_(lean && lean->cache ? lean->cache.get() : nullptr),
+      check_limits_((kind_ == IntegratorKind::exact || kind_ == IntegratorKind::auto_) &&
+                    (plant_.has_current_limit() || !sc.chain.branches.empty() ||
+                     sc.chain.driver == chain::DriverKind::dc_supply || plant_.has_hysteresis())),
+      on_cvode_(kind_ == IntegratorKind::cvode || kind_ == IntegratorKind::rk4),
+      library_(ctrl_in ? std::nullopt : std::optional<LibraryController>(std::in_place, sc.controller, sc.chain)),
+      loop_(sc, plant_, ctrl_in ? *ctrl_in : *library_),
+      Ts_(sc.controller.sample_time()),
+      tau_(sc.controller.computation_delay()),
+      dt_(opt.output_dt),
+      t_end_(opt.t_end),
+      n_out_(static_cast<long>(std::floor(t_end_ / dt_ * (1 + 1e-12))) + 1),
+      keep_from_(lean ? lean->from : -HUGE_VAL),
+      eps_keep_(1e-9 * std::min(dt_, Ts_)),
+      y_(plant_.initial_state()),
+      x_lim_(opt.divergence_factor * sc.actuator.stroke),
+      v_lim_(1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min))),
+      u_lim_(1e6 * std::max(sc.chain.x_max, sc.actuator.stroke)),
+      sw_scheduled_(sc.chain.branches.empty() && sc.chain.driver == chain::DriverKind::amplifier),
+      eps_sw_(1e-9 * std::min(opt.output_dt, sc.controller.sample_time())),
+      eps_t_(1e-9 * std::min(dt_, Ts_)) {
+  if (cache_) cache_->prepare(plant_.description(), opt.output_dt);
+  exact_ = make_exact_path();
+  cvode_ = kind_ == IntegratorKind::rk4       ? make_fixed_rk4(plant_, opt.max_step)
+           : kind_ != IntegratorKind::exact ? make_cvode(plant_, opt)
+                                            : nullptr;
+  reserve_trace();
+  prepare_projector();
+  breaks_ = sc.disturbance.force ? sc.disturbance.force->breakpoints() : std::vector<double>{};
+  std::sort(breaks_.begin(), breaks_.end());
+  // H(q): CVODE follows the element modes (the exact path runs only while H stays 0 and every
+  // element sticks, in the history's state).
+  if (plant_.has_hysteresis())
+    held_.hyst = cvode_ && cvode_->hysteresis() ? cvode_->hysteresis() : &plant_.initial_hysteresis();
+}
+
+void ClosedLoopRun::reserve_trace() {
+  if (!lean_) {
+    res_.trace.reserve(static_cast<size_t>(n_out_));
+    return;
+  }
+  const double kept = std::max(0.0, std::min(static_cast<double>(n_out_), (t_end_ - keep_from_) / dt_ + 2.0));
+  for (auto* c : {&res_.trace.t, &res_.trace.x_travel, &res_.trace.i, &res_.trace.v_amp, &res_.trace.vc,
+                  &res_.trace.i_amp, &res_.trace.i_branch})
+    c->reserve(static_cast<size_t>(kept));
+}
+
+void ClosedLoopRun::prepare_projector() {
+  const auto& sc = sc_;
+  if (lean_ && exact_ && !sc.disturbance.base &&
+      !(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()) && sc.chain.amp.envelope.empty() &&
+      sc.chain.amp.chop_slew == 0.0 && !plant_.description().active[piezo::plant::kIout] && sc.chain.branches.empty() &&
+      sc.chain.driver == chain::DriverKind::amplifier && !plant_.has_hysteresis()) {
+    if (cache_) {
+      rows_ = &*cache_->rows;
+    } else {
+      own_hold_.emplace(plant_.description().A, plant_.description().B, false);
+      rows_ = &own_rows_.emplace(plant_.description(), *own_hold_, opt_.output_dt);
+    }
+  }
+  const std::pair<double, double> limits0 = sc.chain.amp.limits_at(0.0);
+  i_hi_ = limits0.first;
+  i_lo_ = limits0.second;
+}
+
+bool ClosedLoopRun::record(double t, const State& s) {  // true: the current is at a limit
+  auto& tr = res_.trace;
+  namespace pl = piezo::plant;
+  const auto& d = plant_.description();
+  const InputVector u = plant_.input(t, held_);
+  bool limited = false;
+  const double I_amp = held_.isolated ? 0.0 : plant_.current(s, u, 0.0, &limited, held_.sink_cap, held_.hyst);
+  const double I_br = held_.g_branch * s[kVc];
+  const double va = d.output(pl::kOutVamp, s, u);
+  if (limited) ++res_.stats.current_limited;
+  if (lean_) {  // metrics-only: the columns metrics::evaluate reads, from keep_from on
+    if (t < keep_from_ - eps_keep_) return limited;
+    const double travel = d.output(pl::kOutTravel, s, u);
+    tr.t.push_back(t);
+    tr.x_travel.push_back(travel);
+    tr.v_amp.push_back(va);
+    tr.vc.push_back(s[kVc]);
+    tr.i.push_back(I_amp - I_br);
+    tr.i_amp.push_back(I_amp);
+    tr.i_branch.push_back(I_br);
+    if (lean_->watch && lean_->watch->feed(t, travel)) watch_missed_ = true;
+    return limited;
+  }
+  tr.t.push_back(t);
+  tr.x_ref.push_back(loop_.x_ref());
+  tr.x.push_back(s[kPos]);
+  tr.x_travel.push_back(d.output(pl::kOutTravel, s, u));
+  tr.v.push_back(s[kVel]);
+  tr.x_sensed.push_back(loop_.x_sensed());
+  tr.v_sensor.push_back(d.output(pl::kOutVsensor, s, u));
+  tr.v_adc.push_back(loop_.v_adc());
+  tr.u.push_back(loop_.u());
+  tr.v_dac.push_back(loop_.v_dac());
+  tr.v_amp.push_back(va);
+  tr.vc.push_back(s[kVc]);
+  tr.i.push_back(I_amp - I_br);
+  tr.p.push_back(va * I_amp);
+  tr.f_ext.push_back(u[pl::kInForce]);
+  tr.i_amp.push_back(I_amp);
+  tr.i_branch.push_back(I_br);
+  return limited;
+}
+
+bool ClosedLoopRun::diverged(double t, const State& s) {
+  std::string why;
+  if (!s.allFinite()) why = "the state is not finite";
+  else if (std::fabs(s[kPos]) > x_lim_)
+    why = fmt::format("|x| = {} exceeds {:g} x stroke", units::format(std::fabs(s[kPos]), "m"), opt_.divergence_factor);
+  else if (std::fabs(s[kVc]) > v_lim_) why = fmt::format("|Vc| = {}", units::format(std::fabs(s[kVc]), "V"));
+  else if (std::fabs(loop_.controller().raw_output()) > u_lim_) why = "the controller output grows without bound";
+  if (why.empty()) return false;
+  res_.status = Status::diverged;
+  res_.message = fmt::format("diverged at t = {}: {}", units::format(t, "s"), why);
+  return true;
+}
+
+void ClosedLoopRun::apply_switches(double t) {
+  while (isw_ < sw_.size() && sw_[isw_].t <= t + eps_sw_) {
+    held_.g_branch += sw_[isw_].g;
+    held_.isolated = held_.isolated || sw_[isw_].isolate;
+    ++isw_;
+  }
+}
+
+void ClosedLoopRun::schedule_switches() {
+  if (sw_scheduled_ || loop_.generator().release_time() < 0.0) return;
+  const double t_rel = loop_.generator().release_time();
+  for (const auto& b : sc_.chain.branches) sw_.push_back({t_rel + b.delay, 1.0 / b.resistance, false});
+  if (sc_.chain.driver == chain::DriverKind::dc_supply) sw_.push_back({t_rel, 0.0, true});
+  std::stable_sort(sw_.begin(), sw_.end(), [](const SwitchEvent& a, const SwitchEvent& b) { return a.t < b.t; });
+  sw_scheduled_ = true;
+}
+
+void ClosedLoopRun::chop(double t_n) {
+  if (!(sc_.chain.amp.chop_slew > 0.0) || held_.isolated) return;  // ch. 7.3.1 chopping, checked once per sample
+  // Linearised slew as in Fig. 7.4: |I| over the time since the current turned negative.
+  const double I = plant_.current(t_n, y_, held_);
+  const auto& a = sc_.chain.amp;
+  if (I >= 0.0) {
+    held_.sink_cap = HUGE_VAL;
+    t_neg_ = NAN;
+  } else {
+    if (std::isnan(t_neg_)) t_neg_ = t_n;
+    const double onset = a.chop_onset * (a.i_sink_max > 0.0 ? a.i_sink_max : HUGE_VAL);
+    if (!std::isfinite(held_.sink_cap) && t_n > t_neg_ && -I >= onset && -I / (t_n - t_neg_) > a.chop_slew) {
+      held_.sink_cap = a.chop_fraction * -I;
+      ++res_.stats.chops;
+    }
+  }
+}
+
+bool ClosedLoopRun::sample(long n) {
+  const double t_n = static_cast<double>(n) * Ts_;
+  if (t_n > t_end_ + eps_t_) return false;
+  if (t_pending_ <= t_n + eps_t_) {  // tau = Ts: the update of sample n-1 lands on t_n
+    held_.v = pending_;
+    t_pending_ = HUGE_VAL;
+  }
+  const double target = loop_.sample(t_n, y_, held_, res_.stats);
+  if (tau_ > 0.0) {
+    pending_ = target;
+    t_pending_ = t_n + tau_;
+  } else {
+    held_.v = target;
+  }
+  schedule_switches();
+  apply_switches(t_n);
+  chop(t_n);
+  // The output row at a sample instant shows the values after the sample (right-continuous).
+  if (std::fabs(static_cast<double>(k_out_) * dt_ - t_n) <= eps_t_) {
+    record(t_n, y_);
+    ++k_out_;
+  }
+  res_.t_end_reached = t_n;
+  if (diverged(t_n, y_)) return false;
+  const double t_next = std::min(static_cast<double>(n + 1) * Ts_, t_end_);
+  if (t_next <= t_n + eps_t_) return false;
+  if (!integrate(t_n, t_next)) return false;
+  res_.t_end_reached = t_next;
+  if (watch_missed_) {
+    res_.status = Status::stopped;
+    res_.message = fmt::format("stopped at t = {}: {} limit missed", units::format(t_next, "s"), lean_->watch->which());
+    return false;
+  }
+  if (t_next >= t_end_ - eps_t_ && t_next < static_cast<double>(n + 1) * Ts_ - eps_t_) {
+    // t_end is not a sample instant: close the trace there.
+    if (std::fabs(static_cast<double>(k_out_) * dt_ - t_next) <= eps_t_) record(t_next, y_);
+    return false;
+  }
+  return true;
+}
+
+bool ClosedLoopRun::integrate(double t_n, double t_next) {
+  // Integrate [t_n, t_next] in segments split at force breakpoints and at the DAC update;
+  // never past an event. A segment start is a discontinuity only if the plant's input jumps.
+  double t_seg = t_n;
+  at_break_ = false;
+  while (t_seg < t_next - eps_t_) {
+    if (t_pending_ <= t_seg + eps_t_) {
+      held_.v = pending_;
+      t_pending_ = HUGE_VAL;
+    }
+    apply_switches(t_seg);
+    const bool switched =
+        held_.g_branch != last_.g_branch || held_.isolated != last_.isolated || held_.sink_cap != last_.sink_cap;
+    const Jump jump = at_break_ || switched || held_.base_t0 != last_.base_t0 || std::isnan(last_.v) ? Jump::other
+                      : held_.v != last_.v                                                       ? Jump::target
+                                                                                                 : Jump::none;
+    last_ = held_;
+    while (ib_ < breaks_.size() && breaks_[ib_] <= t_seg + eps_t_) ++ib_;
+    double t_stop = t_next;
+    at_break_ = false;
+    if (ib_ < breaks_.size() && breaks_[ib_] < t_stop - eps_t_) {
+      t_stop = breaks_[ib_];
+      at_break_ = true;
+    }
+    if (t_pending_ < t_stop - eps_t_) {
+      t_stop = t_pending_;
+      at_break_ = false;
+    }
+    if (isw_ < sw_.size() && sw_[isw_].t < t_stop - eps_t_) {
+      t_stop = sw_[isw_].t;
+      at_break_ = false;
+    }
+    if (!run_segment(jump, t_seg, t_stop)) return false;
+    t_seg = t_stop;
+  }
+  return true;
+}
+
+bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
+  try {
+    if (!on_cvode_) {
+      const State y0 = y_;
+      const long k0 = k_out_, limited0 = res_.stats.current_limited;
+      const std::size_t rows0 = res_.trace.size();
+      const double t_hit = segment(*exact_, jump, check_limits_, t_seg, t_stop);
+      ++res_.stats.segments_exact;
+      if (t_hit >= 0.0) {  // nothing of this interval is kept from the exact path
+        k_out_ = k0;
+        res_.trace.truncate(rows0);
+        res_.stats.current_limited = limited0;
+      }
+      if (t_hit >= 0.0 && kind_ == IntegratorKind::exact) {
+        res_.status = Status::refused;
+        res_.message = fmt::format(
+            "{} at t = {}; the exact path cannot follow it (simulation.integrator: cvode or auto)",
+            held_.g_branch > 0.0 ? "a discharge branch closes"
+            : held_.isolated     ? "the driver's isolation switch opens"
+            : h_active(y_)       ? "the hysteresis voltage H(q) becomes active"
+                                 : "the amplifier current limit becomes active",
+            units::format(t_hit, "s"));
+        return false;
+      }
+      if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
+        y_ = y0;
+        on_cvode_ = true;
+        cvode_fresh_ = true;
+        ++res_.stats.handovers;
+      }
+    }
+    if (on_cvode_) {
+      segment(*cvode_, cvode_fresh_ ? Jump::other : jump, false, t_seg, t_stop);
+      cvode_fresh_ = false;
+      ++res_.stats.segments_cvode;
+      // auto: back to the exact path once an interval ends with the limits inactive.
+      if (kind_ == IntegratorKind::auto_ && plant_.mode_of(t_stop, y_, held_) == AmpMode::free && held_.g_branch == 0.0 &&
+          !held_.isolated && !plant_.has_hysteresis())
+        on_cvode_ = false;
+    }
+  } catch (const std::runtime_error& e) {
+    res_.status = Status::diverged;
+    res_.message = fmt::format("stopped at t = {}: {}", units::format(t_seg, "s"), e.what());
+    return false;
+  }
+  return true;
+}
+
+double ClosedLoopRun::segment(Integrator& in, Jump j, bool check, double t_seg, double t_stop) {
+  in.reset(t_seg, y_, held_, t_stop, j);
+  if (check && (plant_.current_limited(t_seg, y_, held_) || held_.g_branch > 0.0 || held_.isolated || h_active(y_)))
+    return t_seg;
+  if (rows_ && &in == exact_.get()) return segment_projected(in, check, t_seg, t_stop);
+  for (;;) {
+    const double t_o = static_cast<double>(k_out_) * dt_;
+    if (t_o >= t_stop - eps_t_ || t_o > t_end_ + eps_t_) break;
+    in.advance(t_o, y_);
+    const bool limited = record(t_o, y_);  // the caller drops the row if it hands over
+    ++k_out_;
+    if (check && (limited || h_active(y_))) return t_o;
+  }
+  in.advance(t_stop, y_);
+  if (check && (plant_.current_limited(t_stop, y_, held_) || h_active(y_))) return t_stop;
+  return -1.0;
+}
+
+double ClosedLoopRun::segment_projected(Integrator& in, bool check, double t_seg, double t_stop) {
+  const InputVector u0 = plant_.input(t_seg, held_);
+  for (;;) {
+    const double t_o = static_cast<double>(k_out_) * dt_;
+    if (t_o >= t_stop - eps_t_ || t_o > t_end_ + eps_t_) break;
+    const bool keep = t_o >= keep_from_ - eps_keep_;
+    if (!keep && check) {  // only the limit check: the current alone
+      const double I = rows_->current_at(t_o - t_seg, y_, u0);
+      const bool limited = I > i_hi_ || I < i_lo_;
+      if (limited) ++res_.stats.current_limited;
+      ++k_out_;
+      if (limited) return t_o;
+    } else if (keep) {
+      const RowProjector::Out o = rows_->at(t_o - t_seg, y_, u0);
+      const bool limited = o[1] > i_hi_ || o[1] < i_lo_;
+      if (limited) ++res_.stats.current_limited;
+      // No branches where the projector runs: i_amp = i and the branch columns (vc,
+      // i_branch) are not read by the metrics, so four columns suffice.
+      auto& tr = res_.trace;
+      tr.t.push_back(t_o);
+      tr.x_travel.push_back(o[0]);
+      tr.v_amp.push_back(o[2]);
+      tr.i.push_back(o[1]);
+      if (lean_->watch && lean_->watch->feed(t_o, o[0])) watch_missed_ = true;
+      ++k_out_;
+      if (check && limited) return t_o;
+    } else {
+      ++k_out_;
+    }
+  }
+  in.advance(t_stop, y_);
+  if (check && plant_.current_limited(t_stop, y_, held_)) return t_stop;
+  return -1.0;
+}
+
+void ClosedLoopRun::finish() {
+  res_.moves = loop_.generator().moves();
+  // Only moves that started within the run are reported.
+  std::erase_if(res_.moves, [&](const reference::Move& m) {
+    return m.t_start > res_.t_end_reached || (lean_ && m.t_start < keep_from_ - eps_keep_);
+  });
+  res_.metrics = evaluate_moves(res_.trace, res_.moves, sc_);
+  for (const auto* in : {exact_.get(), cvode_.get()}) {
+    if (!in) continue;
+    const IntegratorStats s = in->stats();
+    auto& t = res_.stats.integrator;
+    t.steps += s.steps, t.rhs_evals += s.rhs_evals, t.jac_evals += s.jac_evals;
+    t.error_test_fails += s.error_test_fails, t.restarts += s.restarts, t.lin_setups += s.lin_setups;
+    t.limit_corners += s.limit_corners;
+    t.slip_changes += s.slip_changes;
+  }
+  if (res_.stats.current_limited > 0)
+    res_.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res_.stats.current_limited));
+  if (res_.stats.amp_voltage_limited > 0)
+    res_.warnings.push_back(fmt::format("amplifier output clipped to its voltage range for {} samples",
+                                        res_.stats.amp_voltage_limited));
+  if (res_.stats.dac_clipped > 0)
+    res_.warnings.push_back(fmt::format("DAC command outside its range for {} samples", res_.stats.dac_clipped));
+}
+
 void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* ctrl_in, SimResult& res,
                    const MetricsRun* lean) {
   const auto wall0 = std::chrono::steady_clock::now();
@@ -259,375 +728,11 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
   res.trace.clear();
   if (sc.drive) {
     detail::simulate_drive(sc, opt, res);
-    res.stats.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-    return;
+  } else {
+    ClosedLoopRun run(sc, opt, ctrl_in, res, lean);
+    run.run();
+    run.finish();
   }
-  const Plant plant(sc);
-  const IntegratorKind kind = opt.integrator;
-  // auto: both; the exact path while no current limit is active (checked at every output row and
-  // every stop), CVODE from the start of an interval in which one becomes active.
-  RunCache* cache = lean && lean->cache ? lean->cache.get() : nullptr;
-  if (cache) cache->prepare(plant.description(), opt.output_dt);
-  std::unique_ptr<Integrator> exact = kind == IntegratorKind::cvode ? nullptr
-                                      : cache                       ? make_exact(plant, sc, *cache->hold)
-                                                                    : make_exact(plant, sc);
-  std::unique_ptr<Integrator> cvode = kind == IntegratorKind::rk4     ? make_fixed_rk4(plant, opt.max_step)
-                                      : kind != IntegratorKind::exact ? make_cvode(plant, opt)
-                                                                      : nullptr;
-  const bool check_limits = (kind == IntegratorKind::exact || kind == IntegratorKind::auto_) &&
-                            (plant.has_current_limit() || !sc.chain.branches.empty() ||
-                             sc.chain.driver == chain::DriverKind::dc_supply || plant.has_hysteresis());
-  bool on_cvode = kind == IntegratorKind::cvode || kind == IntegratorKind::rk4, cvode_fresh = true;
-  std::optional<LibraryController> library;
-  if (!ctrl_in) library.emplace(sc.controller, sc.chain);
-  DigitalLoop loop(sc, plant, ctrl_in ? *ctrl_in : *library);
-
-  const double Ts = sc.controller.sample_time();
-  const double tau = sc.controller.computation_delay();  // DAC update after the ADC sample
-  const double dt = opt.output_dt;
-  const double t_end = opt.t_end;
-  const auto n_out = static_cast<long>(std::floor(t_end / dt * (1 + 1e-12))) + 1;
-  // A metrics-only run keeps the rows from lean->from on (reserved once per result buffer).
-  const double keep_from = lean ? lean->from : -HUGE_VAL;
-  if (!lean) res.trace.reserve(static_cast<size_t>(n_out));
-  else {
-    const double kept = std::max(0.0, std::min(static_cast<double>(n_out), (t_end - keep_from) / dt + 2.0));
-    for (auto* c : {&res.trace.t, &res.trace.x_travel, &res.trace.i, &res.trace.v_amp, &res.trace.vc,
-                    &res.trace.i_amp, &res.trace.i_branch})
-      c->reserve(static_cast<size_t>(kept));
-  }
-  bool watch_missed = false;
-  const double eps_keep = 1e-9 * std::min(dt, Ts);
-  // Metrics-only rows on the exact path by projection (RowProjector), where a row depends on
-  // nothing but the segment's anchor: held inputs (no force ramp, no base vibration), constant
-  // current limits (no envelope, chopping or output inductance), no branches or supply switch.
-  std::optional<HoldCache> own_hold;
-  std::optional<RowProjector> own_rows;
-  RowProjector* rows = nullptr;
-  if (lean && exact && !sc.disturbance.base &&
-      !(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()) && sc.chain.amp.envelope.empty() &&
-      sc.chain.amp.chop_slew == 0.0 && !plant.description().active[piezo::plant::kIout] && sc.chain.branches.empty() &&
-      sc.chain.driver == chain::DriverKind::amplifier && !plant.has_hysteresis()) {
-    if (cache) {
-      rows = &*cache->rows;
-    } else {
-      own_hold.emplace(plant.description().A, plant.description().B, false);
-      rows = &own_rows.emplace(plant.description(), *own_hold, opt.output_dt);
-    }
-  }
-  const std::pair<double, double> limits0 = sc.chain.amp.limits_at(0.0);  // constant where the projector runs
-  const double i_hi = limits0.first, i_lo = limits0.second;
-
-  // Force breakpoints are extra events (the integrator restarts there too).
-  std::vector<double> breaks = sc.disturbance.force ? sc.disturbance.force->breakpoints() : std::vector<double>{};
-  std::sort(breaks.begin(), breaks.end());
-  size_t ib = 0;
-
-  State y = plant.initial_state();
-  Held held;
-  // H(q): CVODE follows the element modes (the exact path runs only while H stays 0 and every
-  // element sticks, in the history's state).
-  if (plant.has_hysteresis()) held.hyst = cvode && cvode->hysteresis() ? cvode->hysteresis() : &plant.initial_hysteresis();
-  auto h_active = [&](const State& s) { return plant.has_hysteresis() && plant.hysteresis_active(s, *held.hyst); };
-  const double x_lim = opt.divergence_factor * sc.actuator.stroke;
-  const double v_lim = 1e3 * std::max(std::fabs(sc.actuator.v_max), std::fabs(sc.actuator.v_min));
-  const double u_lim = 1e6 * std::max(sc.chain.x_max, sc.actuator.stroke);
-
-  auto record = [&](double t, const State& s) -> bool {  // true: the current is at a limit
-    auto& tr = res.trace;
-    namespace pl = piezo::plant;
-    const auto& d = plant.description();
-    const InputVector u = plant.input(t, held);
-    bool limited = false;
-    const double I_amp = held.isolated ? 0.0 : plant.current(s, u, 0.0, &limited, held.sink_cap, held.hyst);
-    const double I_br = held.g_branch * s[kVc];
-    const double va = d.output(pl::kOutVamp, s, u);
-    if (limited) ++res.stats.current_limited;
-    if (lean) {  // metrics-only: the columns metrics::evaluate reads, from keep_from on
-      if (t < keep_from - eps_keep) return limited;
-      const double travel = d.output(pl::kOutTravel, s, u);
-      tr.t.push_back(t);
-      tr.x_travel.push_back(travel);
-      tr.v_amp.push_back(va);
-      tr.vc.push_back(s[kVc]);
-      tr.i.push_back(I_amp - I_br);
-      tr.i_amp.push_back(I_amp);
-      tr.i_branch.push_back(I_br);
-      if (lean->watch && lean->watch->feed(t, travel)) watch_missed = true;
-      return limited;
-    }
-    tr.t.push_back(t);
-    tr.x_ref.push_back(loop.x_ref());
-    tr.x.push_back(s[kPos]);
-    tr.x_travel.push_back(d.output(pl::kOutTravel, s, u));
-    tr.v.push_back(s[kVel]);
-    tr.x_sensed.push_back(loop.x_sensed());
-    tr.v_sensor.push_back(d.output(pl::kOutVsensor, s, u));
-    tr.v_adc.push_back(loop.v_adc());
-    tr.u.push_back(loop.u());
-    tr.v_dac.push_back(loop.v_dac());
-    tr.v_amp.push_back(va);
-    tr.vc.push_back(s[kVc]);
-    tr.i.push_back(I_amp - I_br);
-    tr.p.push_back(va * I_amp);
-    tr.f_ext.push_back(u[pl::kInForce]);
-    tr.i_amp.push_back(I_amp);
-    tr.i_branch.push_back(I_br);
-    return limited;
-  };
-  auto diverged = [&](double t, const State& s) -> bool {
-    std::string why;
-    if (!s.allFinite()) why = "the state is not finite";
-    else if (std::fabs(s[kPos]) > x_lim)
-      why = fmt::format("|x| = {} exceeds {:g} x stroke", units::format(std::fabs(s[kPos]), "m"),
-                        opt.divergence_factor);
-    else if (std::fabs(s[kVc]) > v_lim) why = fmt::format("|Vc| = {}", units::format(std::fabs(s[kVc]), "V"));
-    else if (std::fabs(loop.controller().raw_output()) > u_lim) why = "the controller output grows without bound";
-    if (why.empty()) return false;
-    res.status = Status::diverged;
-    res.message = fmt::format("diverged at t = {}: {}", units::format(t, "s"), why);
-    return true;
-  };
-
-  // Switch events (ch. 7.3.2): each discharge branch closes at RELEASE + its delay; a dc_supply
-  // driver's isolation switch opens at RELEASE. Scheduled once the release is known.
-  struct SwitchEvent {
-    double t;
-    double g;       // conductance added [S]
-    bool isolate;   // opens the driver's isolation switch
-  };
-  std::vector<SwitchEvent> sw;
-  std::size_t isw = 0;
-  bool sw_scheduled = sc.chain.branches.empty() && sc.chain.driver == chain::DriverKind::amplifier;
-
-  // Switches due at t act from t on (rows at t show the state after them, right-continuous).
-  const double eps_sw = 1e-9 * std::min(opt.output_dt, sc.controller.sample_time());
-  auto apply_switches = [&](double t) {
-    while (isw < sw.size() && sw[isw].t <= t + eps_sw) {
-      held.g_branch += sw[isw].g;
-      held.isolated = held.isolated || sw[isw].isolate;
-      ++isw;
-    }
-  };
-
-  double t_neg = NAN;  // since when the amplifier sinks (chopping)
-  long k_out = 0;  // next output index
-  const double eps_t = 1e-9 * std::min(dt, Ts);
-  double pending = 0.0, t_pending = HUGE_VAL;  // DAC update waiting for t_n + tau
-  Held last{NAN, 0.0, 0.0, NAN};               // held input of the last integrator reset
-  for (long n = 0;; ++n) {
-    const double t_n = static_cast<double>(n) * Ts;
-    if (t_n > t_end + eps_t) break;
-    if (t_pending <= t_n + eps_t) {  // tau = Ts: the update of sample n-1 lands on t_n
-      held.v = pending;
-      t_pending = HUGE_VAL;
-    }
-    const double target = loop.sample(t_n, y, held, res.stats);
-    if (tau > 0.0) {
-      pending = target;
-      t_pending = t_n + tau;
-    } else {
-      held.v = target;
-    }
-    if (!sw_scheduled && loop.generator().release_time() >= 0.0) {
-      const double t_rel = loop.generator().release_time();
-      for (const auto& b : sc.chain.branches) sw.push_back({t_rel + b.delay, 1.0 / b.resistance, false});
-      if (sc.chain.driver == chain::DriverKind::dc_supply) sw.push_back({t_rel, 0.0, true});
-      std::stable_sort(sw.begin(), sw.end(), [](const SwitchEvent& a, const SwitchEvent& b) { return a.t < b.t; });
-      sw_scheduled = true;
-    }
-    apply_switches(t_n);
-    if (sc.chain.amp.chop_slew > 0.0 && !held.isolated) {  // ch. 7.3.1 chopping, checked once per sample
-      // Linearised slew as in Fig. 7.4: |I| over the time since the current turned negative.
-      const double I = plant.current(t_n, y, held);
-      const auto& a = sc.chain.amp;
-      if (I >= 0.0) {
-        held.sink_cap = HUGE_VAL;
-        t_neg = NAN;
-      } else {
-        if (std::isnan(t_neg)) t_neg = t_n;
-        const double onset = a.chop_onset * (a.i_sink_max > 0.0 ? a.i_sink_max : HUGE_VAL);
-        if (!std::isfinite(held.sink_cap) && t_n > t_neg && -I >= onset && -I / (t_n - t_neg) > a.chop_slew) {
-          held.sink_cap = a.chop_fraction * -I;
-          ++res.stats.chops;
-        }
-      }
-    }
-    // The output row at a sample instant shows the values after the sample (right-continuous).
-    if (std::fabs(static_cast<double>(k_out) * dt - t_n) <= eps_t) {
-      record(t_n, y);
-      ++k_out;
-    }
-    res.t_end_reached = t_n;
-    if (diverged(t_n, y)) break;
-    const double t_next = std::min(static_cast<double>(n + 1) * Ts, t_end);
-    if (t_next <= t_n + eps_t) break;
-
-    // Integrate [t_n, t_next] in segments split at force breakpoints and at the DAC update;
-    // never past an event. A segment start is a discontinuity only if the plant's input jumps.
-    double t_seg = t_n;
-    bool failed = false, at_break = false;
-    while (t_seg < t_next - eps_t && !failed) {
-      if (t_pending <= t_seg + eps_t) {
-        held.v = pending;
-        t_pending = HUGE_VAL;
-      }
-      apply_switches(t_seg);
-      const bool switched =
-          held.g_branch != last.g_branch || held.isolated != last.isolated || held.sink_cap != last.sink_cap;
-      const Jump jump = at_break || switched || held.base_t0 != last.base_t0 || std::isnan(last.v) ? Jump::other
-                        : held.v != last.v                                            ? Jump::target
-                                                                                      : Jump::none;
-      last = held;
-      while (ib < breaks.size() && breaks[ib] <= t_seg + eps_t) ++ib;
-      double t_stop = t_next;
-      at_break = false;
-      if (ib < breaks.size() && breaks[ib] < t_stop - eps_t) {
-        t_stop = breaks[ib];
-        at_break = true;
-      }
-      if (t_pending < t_stop - eps_t) {
-        t_stop = t_pending;
-        at_break = false;
-      }
-      if (isw < sw.size() && sw[isw].t < t_stop - eps_t) {
-        t_stop = sw[isw].t;
-        at_break = false;
-      }
-      // One segment [t_seg, t_stop]: outputs on the grid, then the stop. Returns the first time
-      // at which the exact path finds a current limit active (then nothing of it is recorded
-      // beyond that row), or a negative value.
-      auto segment = [&](Integrator& in, Jump j, bool check) -> double {
-        in.reset(t_seg, y, held, t_stop, j);
-        if (check && (plant.current_limited(t_seg, y, held) || held.g_branch > 0.0 || held.isolated || h_active(y)))
-          return t_seg;
-        if (rows && &in == exact.get()) {  // metrics-only rows by projection
-          const InputVector u0 = plant.input(t_seg, held);
-          for (;;) {
-            const double t_o = static_cast<double>(k_out) * dt;
-            if (t_o >= t_stop - eps_t || t_o > t_end + eps_t) break;
-            const bool keep = t_o >= keep_from - eps_keep;
-            if (!keep && check) {  // only the limit check: the current alone
-              const double I = rows->current_at(t_o - t_seg, y, u0);
-              const bool limited = I > i_hi || I < i_lo;
-              if (limited) ++res.stats.current_limited;
-              ++k_out;
-              if (limited) return t_o;
-            } else if (keep) {
-              const RowProjector::Out o = rows->at(t_o - t_seg, y, u0);
-              const bool limited = o[1] > i_hi || o[1] < i_lo;
-              if (limited) ++res.stats.current_limited;
-              // No branches where the projector runs: i_amp = i and the branch columns (vc,
-              // i_branch) are not read by the metrics, so four columns suffice.
-              auto& tr = res.trace;
-              tr.t.push_back(t_o);
-              tr.x_travel.push_back(o[0]);
-              tr.v_amp.push_back(o[2]);
-              tr.i.push_back(o[1]);
-              if (lean->watch && lean->watch->feed(t_o, o[0])) watch_missed = true;
-              ++k_out;
-              if (check && limited) return t_o;
-            } else {
-              ++k_out;
-            }
-          }
-          in.advance(t_stop, y);
-          if (check && plant.current_limited(t_stop, y, held)) return t_stop;
-          return -1.0;
-        }
-        for (;;) {
-          const double t_o = static_cast<double>(k_out) * dt;
-          if (t_o >= t_stop - eps_t || t_o > t_end + eps_t) break;
-          in.advance(t_o, y);
-          const bool limited = record(t_o, y);  // the caller drops the row if it hands over
-          ++k_out;
-          if (check && (limited || h_active(y))) return t_o;
-        }
-        in.advance(t_stop, y);
-        if (check && (plant.current_limited(t_stop, y, held) || h_active(y))) return t_stop;
-        return -1.0;
-      };
-      try {
-        if (!on_cvode) {
-          const State y0 = y;
-          const long k0 = k_out, limited0 = res.stats.current_limited;
-          const std::size_t rows0 = res.trace.size();
-          const double t_hit = segment(*exact, jump, check_limits);
-          ++res.stats.segments_exact;
-          if (t_hit >= 0.0) {  // nothing of this interval is kept from the exact path
-            k_out = k0;
-            res.trace.truncate(rows0);
-            res.stats.current_limited = limited0;
-          }
-          if (t_hit >= 0.0 && kind == IntegratorKind::exact) {
-            res.status = Status::refused;
-            res.message = fmt::format(
-                "{} at t = {}; the exact path cannot follow it (simulation.integrator: cvode or auto)",
-                held.g_branch > 0.0 ? "a discharge branch closes"
-                : held.isolated     ? "the driver's isolation switch opens"
-                : h_active(y)       ? "the hysteresis voltage H(q) becomes active"
-                                    : "the amplifier current limit becomes active",
-                units::format(t_hit, "s"));
-            failed = true;
-          } else if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
-            y = y0;
-            on_cvode = true;
-            cvode_fresh = true;
-            ++res.stats.handovers;
-          }
-        }
-        if (on_cvode && !failed) {
-          segment(*cvode, cvode_fresh ? Jump::other : jump, false);
-          cvode_fresh = false;
-          ++res.stats.segments_cvode;
-          // auto: back to the exact path once an interval ends with the limits inactive.
-          if (kind == IntegratorKind::auto_ && plant.mode_of(t_stop, y, held) == AmpMode::free && held.g_branch == 0.0 &&
-              !held.isolated && !plant.has_hysteresis())
-            on_cvode = false;
-        }
-      } catch (const std::runtime_error& e) {
-        res.status = Status::diverged;
-        res.message = fmt::format("stopped at t = {}: {}", units::format(t_seg, "s"), e.what());
-        failed = true;
-      }
-      t_seg = t_stop;
-    }
-    if (failed) break;
-    res.t_end_reached = t_next;
-    if (watch_missed) {
-      res.status = Status::stopped;
-      res.message = fmt::format("stopped at t = {}: {} limit missed", units::format(t_next, "s"), lean->watch->which());
-      break;
-    }
-    if (t_next >= t_end - eps_t && t_next < static_cast<double>(n + 1) * Ts - eps_t) {
-      // t_end is not a sample instant: close the trace there.
-      if (std::fabs(static_cast<double>(k_out) * dt - t_next) <= eps_t) record(t_next, y);
-      break;
-    }
-  }
-
-  res.moves = loop.generator().moves();
-  // Only moves that started within the run are reported.
-  std::erase_if(res.moves, [&](const reference::Move& m) {
-    return m.t_start > res.t_end_reached || (lean && m.t_start < keep_from - eps_keep);
-  });
-  res.metrics = evaluate_moves(res.trace, res.moves, sc);
-  for (const auto* in : {exact.get(), cvode.get()}) {
-    if (!in) continue;
-    const IntegratorStats s = in->stats();
-    auto& t = res.stats.integrator;
-    t.steps += s.steps, t.rhs_evals += s.rhs_evals, t.jac_evals += s.jac_evals;
-    t.error_test_fails += s.error_test_fails, t.restarts += s.restarts, t.lin_setups += s.lin_setups;
-    t.limit_corners += s.limit_corners;
-    t.slip_changes += s.slip_changes;
-  }
-  if (res.stats.current_limited > 0)
-    res.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res.stats.current_limited));
-  if (res.stats.amp_voltage_limited > 0)
-    res.warnings.push_back(fmt::format("amplifier output clipped to its voltage range for {} samples",
-                                       res.stats.amp_voltage_limited));
-  if (res.stats.dac_clipped > 0)
-    res.warnings.push_back(fmt::format("DAC command outside its range for {} samples", res.stats.dac_clipped));
   res.stats.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 }
 }  // namespace
