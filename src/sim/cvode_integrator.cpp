@@ -350,7 +350,10 @@ class Cvode final : public Integrator {
     // t, smooth, and CVODE keeps its history. Otherwise (a limit, a branch, isolated, or no
     // anchor) the kink of the input reaches the remainder (phi'' jumps); carrying the BDF history
     // across it was measured to fool the error estimate, so CVODE restarts there.
-    if (jump == Jump::target && !linear) restart = true;
+    // H(q) alone (amplifier free, no branch, not isolated, no mode change here): the remainder
+    // carries only the smooth hysteresis voltage, and CVODE keeps its history.
+    const bool smooth = anchored && plant.has_hysteresis() && !slipped && plant.linear_but_hysteresis(h, mode);
+    if (jump == Jump::target && !linear && !smooth) restart = true;
     if (anchored) {
       State phi0 = y;
       InputVector u0 = plant.input(t, h);

@@ -143,6 +143,12 @@ class Plant {
     if (d_.at == piezo::plant::InputAt::terminals) return true;
     return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0 && !has_hysteresis();
   }
+  /// The same apart from H(q): the right-hand side is the linear description plus the smooth
+  /// hysteresis voltage of the elements in their modes.
+  bool linear_but_hysteresis(const Held& h, AmpMode mode) const {
+    if (d_.at == piezo::plant::InputAt::terminals) return true;
+    return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0;
+  }
   /// True when the current clamp can be active (amplifier_target with finite limits).
   bool has_current_limit() const { return envelope_ || std::isfinite(i_hi_) || std::isfinite(i_lo_); }
 
