@@ -14,6 +14,7 @@ the step at a slip change; the step is 0.1 us; halving it moves x by 3e-13 m, 1e
 The library instead switches each element between explicit stick and slip modes at CVODE root
 functions: two different discretisations of one model.
 
+Usage: make_hysteresis_data.py [OUT] | --check DIR (regenerate and compare with DIR).
 Writes into OUT (default data/hysteresis next to this script's repository):
   elements.json      the actuator and the MRC elements (a scenario fragment, SI numbers)
   loading-curve.csv  a slow quasi-static loop 0 -> V_max -> 0 (time_s, v_piezo [V], v_sensor [V]
@@ -148,9 +149,32 @@ def release_run(out_dir, h=0.1e-6, dt_out=5e-6):
     return rows, s
 
 
+def check(committed):
+    """--check DIR: regenerate into a temporary folder and compare with DIR byte for byte."""
+    import filecmp
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        write_all(tmp)
+        bad = [f for f in FILES if not filecmp.cmp(os.path.join(tmp, f), os.path.join(committed, f), shallow=False)]
+    if bad:
+        print(f"make_hysteresis_data: {', '.join(bad)} in {committed} differ from what this script writes", file=sys.stderr)
+        return 1
+    print(f"make_hysteresis_data: {len(FILES)} files in {committed} are what this script writes")
+    return 0
+
+
+FILES = ["elements.json", "loading-curve.csv", "loading-curve-truth.json", "release.csv", "release-drive.csv"]
+
+
 def main():
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if len(sys.argv) > 2 and sys.argv[1] == "--check":
+        sys.exit(check(sys.argv[2]))
     out_dir = sys.argv[1] if len(sys.argv) > 1 else os.path.join(root, "data", "hysteresis")
+    write_all(out_dir)
+
+
+def write_all(out_dir):
     os.makedirs(out_dir, exist_ok=True)
     truth = loading_curve(out_dir)
     rows, s = release_run(out_dir)

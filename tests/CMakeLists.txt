@@ -29,6 +29,8 @@ add_test(NAME sweep_parallel COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sweep_para
 # The library's folders form a layered graph (docs/architecture.md): no folder includes back.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME include_cycles COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_includes.py ${PROJECT_SOURCE_DIR})
+# The hysteresis test data are what the independent generator writes (pure Python, no numpy).
+add_test(NAME hysteresis_data COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/make_hysteresis_data.py --check ${PROJECT_SOURCE_DIR}/data/hysteresis)
 # Install into a scratch prefix and build a consumer with find_package(piezo).
 set(_consumer_flags "")
 if(PIEZO_SANITIZE)
