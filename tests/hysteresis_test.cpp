@@ -107,6 +107,11 @@ TEST(Maxwell, DrivenReleaseFollowsTheIndependentImplementation) {
   double err = 0.0;
   for (std::size_t i = 0; i < ref[0].size(); ++i) err = std::max(err, std::fabs(r.x[i] - ref[2][i]));
   EXPECT_LT(err, 0.01 * sc.actuator.stroke) << "largest |x - x_ref| " << err;
+  // Both discretisations converge: the generator's step error is 3e-13 m and CVODE runs at rtol
+  // 1e-8 (measured: 1.6e-11 m); 1e-5 of the stroke (0.44 nm) guards the root-located mode changes.
+  EXPECT_LT(err, 1e-5 * sc.actuator.stroke);
+  std::printf("release: largest |x - x_ref| %.3g m (%.3g %% of the stroke), end %.6g um vs %.6g um, %ld slip changes\n",
+              err, 100.0 * err / sc.actuator.stroke, r.x.back() * 1e6, ref[2].back() * 1e6, r.stats.slip_changes);
   EXPECT_GT(r.stats.slip_changes, 4);  // every element broke away on the loading, at least
   // It comes to rest at the remnant position the hysteresis leaves (0.81 um here), not at the
   // linear model's T/k * 0 V = 0: the end positions agree to 0.05 um (both at rest; the
