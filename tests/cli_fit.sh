@@ -80,6 +80,14 @@ if [ $rc -eq 1 ] && [ "$(wc -l <"$tmp/hb.err")" -eq 1 ] && grep -qF "expected ma
   echo "ok   loading-curve --hysteresis maxwell:0: $(cat "$tmp/hb.err")"
 else echo "FAIL loading-curve --hysteresis maxwell:0: rc=$rc $(cat "$tmp/hb.err")"; fail=1; fi
 
+# --- the transient fit accepts a scenario with H(q) (fixed from the loading curve) and fits the
+# rest; the shared capture was made without H, so the fit says the model misses it (exit 2)
+"$fit" "$cap" --fix R=1ohm --config "$tmp/hyst/fitted.json" --json >"$tmp/hfit.json" 2>"$tmp/hfit.err"; rc=$?
+if { [ $rc -eq 0 ] || [ $rc -eq 2 ]; } && python3 -c "
+import json,sys; j=json.load(open('$tmp/hfit.json')); sys.exit(0 if j['params']['k']['value'] > 0 else 1)"; then
+  echo "ok   transient fit with hysteresis in the scenario: rc=$rc"
+else echo "FAIL transient fit with hysteresis: rc=$rc $(cat "$tmp/hfit.err")"; fail=1; fi
+
 # --- bad input: exit 1, one line naming the problem, the output folder not created
 check() {  # name, expected substring, args...
   local name=$1 want=$2; shift 2

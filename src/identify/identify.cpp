@@ -260,7 +260,10 @@ Result identify(const Config& base, const std::vector<Measurement>& data, const 
   }
   prob.num_residuals = n;
   sim::SimOptions so = base.sim;
-  so.integrator = sim::IntegratorKind::exact;
+  // The exact path; CVODE where the scenario has H(q) (fixed from a loading-curve fit: the
+  // hysteresis elements are not fitted here, the rest is).
+  so.integrator = base.scenario.actuator.hysteresis == model::Hysteresis::none ? sim::IntegratorKind::exact
+                                                                               : sim::IntegratorKind::auto_;
 
   long evaluations = 0;
   double best = HUGE_VAL;
