@@ -17,9 +17,7 @@ import sys
 
 LIMITS = {"src": 150, "apps": 80}
 # Known long functions, to be split (path relative to the root, function name).
-EXCEPTIONS = {
-    ("src/sim/simulator.cpp", "simulate_impl"),
-}
+EXCEPTIONS = set()
 
 KEYWORDS = {"if", "for", "while", "switch", "catch", "return", "sizeof", "decltype", "alignof", "noexcept",
             "static_assert", "requires", "throw", "new", "delete"}

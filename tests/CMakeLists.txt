@@ -3,7 +3,7 @@ set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
   sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test identify_shared_test
   batch_test io_test app_library_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test linear_plant_sim_test
-  solvers_test)
+  solvers_test hysteresis_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
@@ -45,6 +45,8 @@ add_test(NAME library_messages_name_values COMMAND ${Python3_EXECUTABLE} ${PROJE
 # No function in src/ longer than 150 lines, none in apps/ longer than 80 (named exceptions listed in the script).
 add_test(NAME function_length COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py ${PROJECT_SOURCE_DIR})
 add_test(NAME function_length_self_test COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/check_function_length.py --self-test)
+# The hysteresis test data are what the independent generator writes (pure Python, no numpy).
+add_test(NAME hysteresis_data COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/make_hysteresis_data.py --check ${PROJECT_SOURCE_DIR}/data/hysteresis)
 # Install into a scratch prefix and build a consumer with find_package(piezo).
 set(_consumer_flags "")
 if(PIEZO_SANITIZE)

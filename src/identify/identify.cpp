@@ -272,7 +272,10 @@ class CaptureModel {
                std::vector<Work> work, const Progress& progress)
       : data(data), slots(std::move(slots)), work(std::move(work)), progress(progress),
         vib(opt.nuisance == Nuisance::vibration), so(base.sim) {
-    so.integrator = sim::IntegratorKind::exact;
+    // The exact path; CVODE where the scenario has H(q) (fixed from a loading-curve fit: the
+    // hysteresis elements are not fitted here, the rest is).
+    so.integrator = base.scenario.actuator.hysteresis == model::Hysteresis::none ? sim::IntegratorKind::exact
+                                                                                 : sim::IntegratorKind::auto_;
   }
   /// Fills the residuals (when r != nullptr) and the curves (record); false when a run fails.
   bool operator()(const double* theta, double* r, Result* record);

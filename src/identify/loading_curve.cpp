@@ -23,20 +23,27 @@ void LoadingCurveSetup::validate() const {
                                             units::format(sensor_gain, "V/m")));
 }
 
-fit::LoadingCurveResult loading_curve(const scope::Capture& c, const LoadingCurveSetup& s) {
+LoadingCurveData loading_curve_data(const scope::Capture& c, const LoadingCurveSetup& s) {
   s.validate();
-  const double k = s.stiffness;
-  const std::string file = c.files.empty() ? std::string("capture") : c.files.front();
+  LoadingCurveData d;
+  d.file = c.files.empty() ? std::string("capture") : c.files.front();
   const scope::Channel& vch = c.channel(s.input);
   const scope::Channel& xch = c.channel(s.displacement);
   if (&vch == &xch)
-    throw std::invalid_argument(fmt::format("{}: the input and the displacement name the same channel '{}'", file, vch.name));
-  std::vector<double> x = xch.values;
+    throw std::invalid_argument(fmt::format("{}: the input and the displacement name the same channel '{}'", d.file, vch.name));
+  d.v = vch.values;
+  d.x = xch.values;
   const double g = s.invert ? -s.sensor_gain : s.sensor_gain;
-  for (double& y : x) y = (y - s.offset) / g;
+  for (double& y : d.x) y = (y - s.offset) / g;
+  return d;
+}
+
+fit::LoadingCurveResult loading_curve(const scope::Capture& c, const LoadingCurveSetup& s) {
+  const LoadingCurveData d = loading_curve_data(c, s);
+  const std::string& file = d.file;
   fit::LoadingCurveResult r;
   try {
-    r = fit::loading_curve(vch.values, x, k, s.fit);
+    r = fit::loading_curve(d.v, d.x, s.stiffness, s.fit);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("{}: {}", file, e.what()));
   }

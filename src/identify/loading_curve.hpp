@@ -22,7 +22,17 @@ struct LoadingCurveSetup {
   void validate() const;
 };
 
-/// x = (y - offset) / (+-gain) of the displacement channel, then fit::loading_curve. Throws
+/// A loading curve in SI: the drive voltage [V] and x = (y - offset) / (+-gain) [m] of the
+/// displacement channel, and the capture's file name (for messages).
+struct LoadingCurveData {
+  std::vector<double> v, x;
+  std::string file;
+};
+/// The capture's two channels in SI. Throws std::invalid_argument as validate() does, or naming
+/// the file when input and displacement are the same channel.
+LoadingCurveData loading_curve_data(const scope::Capture& c, const LoadingCurveSetup& s);
+
+/// loading_curve_data, then fit::loading_curve. Throws
 /// std::invalid_argument as validate() does, or naming the capture's file (the same channel twice, a displacement
 /// that does not rise with the voltage at the top of the ramp).
 fit::LoadingCurveResult loading_curve(const scope::Capture& c, const LoadingCurveSetup& s);
