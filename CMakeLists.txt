@@ -13,7 +13,7 @@ option(PIEZO_BUILD_TESTS "Build the unit tests" ON)
 option(PIEZO_BUILD_BENCH "Build the benchmarks" ON)
 option(PIEZO_BUILD_APPS "Build the command-line tools" ON)
 option(PIEZO_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
-option(PIEZO_FAST_BUILD "Unity build and precompiled headers: fewer, larger translation units (what CI builds)" OFF)
+option(PIEZO_FAST_BUILD "Precompiled headers and a unity build of the library: fewer, larger translation units (scripts/build.sh and CI)" OFF)
 set(PIEZO_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address,undefined (errors are fatal)")
 
 if(PIEZO_SANITIZE)
@@ -38,8 +38,9 @@ find_package(fmt REQUIRED)
 find_package(OpenMP REQUIRED)  # GCC's libgomp: batch runs over variants
 
 if(PIEZO_FAST_BUILD)
-  # Most of a translation unit's time is Eigen, nlohmann-json, fmt, CLI11 and gtest: parse them
-  # once per target (precompiled header) and compile the library in a few large units.
+  # Much of a translation unit's time is Eigen, nlohmann-json, fmt, CLI11 and gtest: parse them
+  # once per target (precompiled header); src/CMakeLists.txt also compiles the library in a few
+  # large units (the same templates instantiated once per unit instead of once per file).
   set(PIEZO_PCH_HEADERS <Eigen/Dense> <nlohmann/json.hpp> <fmt/format.h> <algorithm> <cmath> <functional>
       <map> <memory> <optional> <string> <string_view> <vector>)
 endif()

@@ -19,7 +19,6 @@ namespace piezo::io {
 using nlohmann::json;
 
 namespace {
-json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 json tf_json(const lti::Rational& r) {
   json j{{"num", r.num}, {"den", r.den}};
@@ -36,10 +35,10 @@ json tf_json(const lti::Rational& r) {
 json root_json(const analysis::Root& q, bool discrete) {
   json j;
   if (discrete) j = {{"z_re", q.v.real()}, {"z_im", q.v.imag()}, {"radius", q.radius}};
-  j["s_re"] = num_or_null(q.s.real());
-  j["s_im"] = num_or_null(q.s.imag());
-  j["wn_hz"] = num_or_null(q.wn_hz);
-  j["zeta"] = num_or_null(q.zeta);
+  j["s_re"] = finite_or_null(q.s.real());
+  j["s_im"] = finite_or_null(q.s.imag());
+  j["wn_hz"] = finite_or_null(q.wn_hz);
+  j["zeta"] = finite_or_null(q.zeta);
   return j;
 }
 
@@ -64,7 +63,7 @@ double db_shown(double mag) {
 static void put_margins(json& j, const lti::Margins& mg, bool disc, double Ts) {
   j["margins"] = json::array();
   for (const auto& m : mg.gain)
-    j["margins"].push_back({{"type", "gain"}, {"value", num_or_null(m.value)}, {"unit", "dB"}, {"freq_hz", m.freq_hz}});
+    j["margins"].push_back({{"type", "gain"}, {"value", finite_or_null(m.value)}, {"unit", "dB"}, {"freq_hz", m.freq_hz}});
   for (const auto& m : mg.phase)
     j["margins"].push_back({{"type", "phase"}, {"value", m.value}, {"unit", "deg"}, {"freq_hz", m.freq_hz}});
   for (const auto& m : mg.delay) {
@@ -72,20 +71,20 @@ static void put_margins(json& j, const lti::Margins& mg, bool disc, double Ts) {
     if (disc) d["samples"] = m.value / Ts;
     j["margins"].push_back(d);
   }
-  j["gm_db"] = num_or_null(mg.gm.value);
-  j["gm_freq_hz"] = num_or_null(mg.gm.freq_hz);
-  j["pm_deg"] = num_or_null(mg.pm.value);
-  j["pm_freq_hz"] = num_or_null(mg.pm.freq_hz);
-  j["dm_s"] = num_or_null(mg.dm.value);
-  j["dm_freq_hz"] = num_or_null(mg.dm.freq_hz);
+  j["gm_db"] = finite_or_null(mg.gm.value);
+  j["gm_freq_hz"] = finite_or_null(mg.gm.freq_hz);
+  j["pm_deg"] = finite_or_null(mg.pm.value);
+  j["pm_freq_hz"] = finite_or_null(mg.pm.freq_hz);
+  j["dm_s"] = finite_or_null(mg.dm.value);
+  j["dm_freq_hz"] = finite_or_null(mg.dm.freq_hz);
 }
 
 // Infinite ends of the gain interval (a disk reaching 0 or infinity) print as null.
 static json disk_json(const lti::DiskMargin& dm) {
-  return {{"alpha", num_or_null(dm.alpha)},
-          {"gm_db", {num_or_null(dm.gm_lo_db), num_or_null(dm.gm_hi_db)}},
-          {"pm_deg", num_or_null(dm.pm_deg)},
-          {"w_rad_s", num_or_null(dm.w_rad_s)},
+  return {{"alpha", finite_or_null(dm.alpha)},
+          {"gm_db", {finite_or_null(dm.gm_lo_db), finite_or_null(dm.gm_hi_db)}},
+          {"pm_deg", finite_or_null(dm.pm_deg)},
+          {"w_rad_s", finite_or_null(dm.w_rad_s)},
           {"skew", dm.skew}};
 }
 
@@ -103,20 +102,20 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
   }
   j["chain_dynamics"] = r.options.loop.chain_dynamics;
   put_margins(j, r.margins, disc, r.plant.Ts);
-  j["bandwidth_hz"] = num_or_null(r.bandwidth_hz);
-  j["sensitivity_peak"] = num_or_null(r.sensitivity_peak.value);
-  j["sensitivity_peak_hz"] = num_or_null(r.sensitivity_peak.freq_hz);
-  j["modulus_margin"] = num_or_null(1.0 / r.sensitivity_peak.value);
+  j["bandwidth_hz"] = finite_or_null(r.bandwidth_hz);
+  j["sensitivity_peak"] = finite_or_null(r.sensitivity_peak.value);
+  j["sensitivity_peak_hz"] = finite_or_null(r.sensitivity_peak.freq_hz);
+  j["modulus_margin"] = finite_or_null(1.0 / r.sensitivity_peak.value);
   j["disk_margin"] = disk_json(r.disk_margin);
-  j["closed_loop_peak"] = num_or_null(r.closed_loop_peak.value);
-  j["closed_loop_peak_hz"] = num_or_null(r.closed_loop_peak.freq_hz);
-  j["plant_peak"] = num_or_null(r.plant_peak.value);
-  j["plant_peak_hz"] = num_or_null(r.plant_peak.freq_hz);
-  j["plant_bandwidth_hz"] = num_or_null(r.plant_bandwidth_hz);
+  j["closed_loop_peak"] = finite_or_null(r.closed_loop_peak.value);
+  j["closed_loop_peak_hz"] = finite_or_null(r.closed_loop_peak.freq_hz);
+  j["plant_peak"] = finite_or_null(r.plant_peak.value);
+  j["plant_peak_hz"] = finite_or_null(r.plant_peak.freq_hz);
+  j["plant_bandwidth_hz"] = finite_or_null(r.plant_bandwidth_hz);
   j["stable"] = r.stable;
   j["feedback"] = r.feedback;
-  if (disc) j["max_pole_radius"] = num_or_null(r.max_pole_radius);
-  else j["max_pole_real_rad_s"] = num_or_null(r.max_pole_real);
+  if (disc) j["max_pole_radius"] = finite_or_null(r.max_pole_radius);
+  else j["max_pole_real_rad_s"] = finite_or_null(r.max_pole_real);
   j["poles"] = roots_json(r.poles, disc);
   j["zeros"] = roots_json(r.zeros, disc);
   j["dominant_pole"] = r.dominant >= 0 ? root_json(r.poles[static_cast<std::size_t>(r.dominant)], disc) : json(nullptr);
@@ -128,7 +127,7 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
   const json m = to_json(r.step.m);
   j["step"] = {{"duration_s", r.options.report.step_duration},
                {"bounded", r.step.bounded},
-               {"final_value", num_or_null(r.step.final_value)},
+               {"final_value", finite_or_null(r.step.final_value)},
                {"rise_s", m["rise_s"]},
                {"overshoot_pct", r.step.bounded ? m["overshoot_pct"] : json(nullptr)},
                {"undershoot_pct", r.step.bounded ? m["undershoot_pct"] : json(nullptr)},
@@ -166,10 +165,10 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
                        {"x_op_m", h.lin.x_op}, {"v_op", h.lin.v_op}, {"h_op_v", h.lin.h_op},
                        {"direction", h.lin.direction}, {"sticking", h.lin.sticking}, {"elements", h.lin.elements},
                        {"k_stick_v_per_c", h.lin.k_stick},
-                       {"off", {{"gm_db", num_or_null(h.gm_off.value)}, {"pm_deg", num_or_null(h.pm_off.value)},
-                                {"dm_s", num_or_null(h.dm_off.value)}}},
-                       {"delta", {{"gm_db", num_or_null(h.dgm_db)}, {"pm_deg", num_or_null(h.dpm_deg)},
-                                  {"dm_s", num_or_null(h.ddm_s)}}}};
+                       {"off", {{"gm_db", finite_or_null(h.gm_off.value)}, {"pm_deg", finite_or_null(h.pm_off.value)},
+                                {"dm_s", finite_or_null(h.dm_off.value)}}},
+                       {"delta", {{"gm_db", finite_or_null(h.dgm_db)}, {"pm_deg", finite_or_null(h.dpm_deg)},
+                                  {"dm_s", finite_or_null(h.ddm_s)}}}};
   }
   j["notes"] = r.notes;
   return j;
@@ -289,12 +288,12 @@ json to_json(const analysis::FrdAnalysis& r, const Scenario& sc) {
   j["data_f_max_hz"] = r.f_max_hz;
   j["margins_positive"] = r.margins_positive;
   put_margins(j, r.margins, disc, sc.controller.sample_time());
-  j["sensitivity_peak"] = num_or_null(r.sensitivity_peak.value);
-  j["sensitivity_peak_hz"] = num_or_null(r.sensitivity_peak.freq_hz);
-  j["modulus_margin"] = num_or_null(1.0 / r.sensitivity_peak.value);
+  j["sensitivity_peak"] = finite_or_null(r.sensitivity_peak.value);
+  j["sensitivity_peak_hz"] = finite_or_null(r.sensitivity_peak.freq_hz);
+  j["modulus_margin"] = finite_or_null(1.0 / r.sensitivity_peak.value);
   j["disk_margin"] = disk_json(r.disk_margin);
-  j["closed_loop_peak"] = num_or_null(r.closed_loop_peak.value);
-  j["closed_loop_peak_hz"] = num_or_null(r.closed_loop_peak.freq_hz);
+  j["closed_loop_peak"] = finite_or_null(r.closed_loop_peak.value);
+  j["closed_loop_peak_hz"] = finite_or_null(r.closed_loop_peak.freq_hz);
   j["notes"] = r.notes;
   return j;
 }

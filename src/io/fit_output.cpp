@@ -1,5 +1,6 @@
 // piezo-fit's report, residuals, summary table and plot.
 #include "io/fit_output.hpp"
+#include "io/metrics_json.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -19,18 +20,17 @@ namespace {
 using nlohmann::json;
 
 /// A number for JSON: non-finite values (a standard error the data cannot give) become null.
-json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 json param_json(const identify::ParameterEstimate& p) {
-  json j = {{"value", p.value}, {"stderr", num(p.std_error)}, {"unit", p.unit}, {"fixed", p.fixed}};
+  json j = {{"value", p.value}, {"stderr", finite_or_null(p.std_error)}, {"unit", p.unit}, {"fixed", p.fixed}};
   if (!p.fixed) {
     j["lower"] = p.lower;
     j["upper"] = p.upper;
     j["at_bound"] = p.at_bound;
-    j["rel_stderr_pct"] = num(100.0 * p.std_error / std::fabs(p.value));
+    j["rel_stderr_pct"] = finite_or_null(100.0 * p.std_error / std::fabs(p.value));
     if (p.prior) {
       j["prior"] = {{"mean", p.prior->mean}, {"sigma", p.prior->sigma}};
-      j["stderr_data"] = num(p.std_error_data);
+      j["stderr_data"] = finite_or_null(p.std_error_data);
     }
   }
   return j;
@@ -38,7 +38,7 @@ json param_json(const identify::ParameterEstimate& p) {
 
 json derived_json(const identify::DerivedQuantities& d) {
   auto one = [](const identify::Derived& x, const char* unit) {
-    return json{{"value", x.value}, {"stderr", num(x.std_error)}, {"unit", unit}};
+    return json{{"value", x.value}, {"stderr", finite_or_null(x.std_error)}, {"unit", unit}};
   };
   return {{"resonance_hz", one(d.resonance_hz, "Hz")},
           {"damping_ratio", one(d.damping_ratio, "")},
@@ -69,7 +69,7 @@ json fit_json(const identify::Result& r) {
   json m = json::array();
   for (Eigen::Index i = 0; i < s.correlation.rows(); ++i) {
     json row = json::array();
-    for (Eigen::Index k = 0; k < s.correlation.cols(); ++k) row.push_back(num(s.correlation(i, k)));
+    for (Eigen::Index k = 0; k < s.correlation.cols(); ++k) row.push_back(finite_or_null(s.correlation(i, k)));
     m.push_back(row);
   }
   j["correlation"] = {{"names", names}, {"matrix", m}};
@@ -79,7 +79,7 @@ json fit_json(const identify::Result& r) {
     json md = json::array();
     for (Eigen::Index i = 0; i < s.correlation_data.rows(); ++i) {
       json row = json::array();
-      for (Eigen::Index k = 0; k < s.correlation_data.cols(); ++k) row.push_back(num(s.correlation_data(i, k)));
+      for (Eigen::Index k = 0; k < s.correlation_data.cols(); ++k) row.push_back(finite_or_null(s.correlation_data(i, k)));
       md.push_back(row);
     }
     j["correlation_without_prior"] = {{"names", names}, {"matrix", md}};
@@ -120,10 +120,10 @@ json fit_json(const identify::Result& r) {
                                {"failed", s.evaluations.failed}};
   j["blocks"] = json::array();
   for (const auto& b : s.blocks)
-    j["blocks"].push_back({{"name", b.name}, {"samples", b.size}, {"nrmse_pct", num(b.nrmse_pct)}, {"rms", b.rms},
+    j["blocks"].push_back({{"name", b.name}, {"samples", b.size}, {"nrmse_pct", finite_or_null(b.nrmse_pct)}, {"rms", b.rms},
                            {"correlation_time_samples", b.correlation_time}});
-  j["residual_variance"] = num(s.residual_variance);
-  j["condition_number"] = num(s.condition_number);
+  j["residual_variance"] = finite_or_null(s.residual_variance);
+  j["condition_number"] = finite_or_null(s.condition_number);
   j["num_residuals"] = s.num_residuals;
   j["warnings"] = r.warnings;
   j["problems"] = r.problems;

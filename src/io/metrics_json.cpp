@@ -5,6 +5,9 @@
 
 namespace piezo::io {
 
+nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+
 using nlohmann::json;
 using metrics::MoveMetrics;
 
@@ -31,19 +34,18 @@ constexpr std::array<Field, 15> kFields{{{"t_start_s", &MoveMetrics::t_start},
                                          {"energy_j", &MoveMetrics::energy},
                                          {"r_damp_loss_j", &MoveMetrics::r_loss}}};
 
-json num_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 }  // namespace
 
 json to_json(const MoveMetrics& m) {
   json o = json::object();
-  for (const auto& f : kFields) o[f.key] = num_or_null(m.*f.member);
+  for (const auto& f : kFields) o[f.key] = finite_or_null(m.*f.member);
   if (m.hcb_i_peak) o["hcb"] = {{"i_peak_a", *m.hcb_i_peak}, {"energy_j", *m.hcb_energy}};
   // Ch. 7.3: the currents and the branch energy with discharge branches only; t_discharge_s with
   // branches and on every release of a simulated run (null when |Vc| never falls to 2 %).
-  if (m.i_amp_peak) o["i_amp_peak_a"] = num_or_null(*m.i_amp_peak);
-  if (m.i_branch_peak) o["i_branch_peak_a"] = num_or_null(*m.i_branch_peak);
-  if (m.energy_branch) o["energy_branch_j"] = num_or_null(*m.energy_branch);
-  if (m.t_discharge) o["t_discharge_s"] = num_or_null(*m.t_discharge);
+  if (m.i_amp_peak) o["i_amp_peak_a"] = finite_or_null(*m.i_amp_peak);
+  if (m.i_branch_peak) o["i_branch_peak_a"] = finite_or_null(*m.i_branch_peak);
+  if (m.energy_branch) o["energy_branch_j"] = finite_or_null(*m.energy_branch);
+  if (m.t_discharge) o["t_discharge_s"] = finite_or_null(*m.t_discharge);
   return o;
 }
 
@@ -51,7 +53,7 @@ json to_json(const MoveMetrics& m, std::initializer_list<std::string_view> keys)
   json o = json::object();
   for (const auto& f : kFields)
     for (const std::string_view k : keys)
-      if (k == f.key) o[f.key] = num_or_null(m.*f.member);
+      if (k == f.key) o[f.key] = finite_or_null(m.*f.member);
   return o;
 }
 

@@ -19,6 +19,9 @@ namespace piezo::io {
 
 /// Every scalar field under its key, plus "hcb": {i_peak_a, energy_j} when the HCB figures
 /// (eq. 2.1-2.2) were computed.
+/// A number as JSON, or null when it is not finite (JSON has no inf / nan).
+nlohmann::json finite_or_null(double v);
+
 nlohmann::json to_json(const metrics::MoveMetrics& m);
 /// Only the scalar fields named in `keys` (e.g. {"rise_s", "t_sw_s"}), as to_json() writes them.
 nlohmann::json to_json(const metrics::MoveMetrics& m, std::initializer_list<std::string_view> keys);

@@ -18,7 +18,6 @@ namespace piezo::io {
 using namespace piezo::tune;
 
 namespace {
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 nlohmann::json time_metrics(const metrics::MoveMetrics& m) {
   return to_json(m, {"rise_s", "t_sw_s", "overshoot_pct", "undershoot_pct", "settling_s"});
@@ -27,12 +26,12 @@ nlohmann::json time_metrics(const metrics::MoveMetrics& m) {
 nlohmann::json loop_json(const LoopNumbers& n, Response r) {
   nlohmann::json j = time_metrics(r == Response::step ? n.step : n.move);
   j["response"] = to_string(r);
-  j["gm_db"] = num(n.gm_db);
-  j["pm_deg"] = num(n.pm_deg);
-  j["bandwidth_hz"] = num(n.bandwidth_hz);
-  j["peak_s_db"] = num(n.peak_s_db);
-  j["disk_alpha"] = num(n.disk_alpha);
-  j["max_pole_radius"] = num(n.max_pole_radius);
+  j["gm_db"] = finite_or_null(n.gm_db);
+  j["pm_deg"] = finite_or_null(n.pm_deg);
+  j["bandwidth_hz"] = finite_or_null(n.bandwidth_hz);
+  j["peak_s_db"] = finite_or_null(n.peak_s_db);
+  j["disk_alpha"] = finite_or_null(n.disk_alpha);
+  j["max_pole_radius"] = finite_or_null(n.max_pole_radius);
   j["stable"] = n.stable;
   return j;
 }
@@ -44,8 +43,8 @@ nlohmann::json targets_json(const std::vector<TargetResult>& t) {
                  {"kind", r.target.upper() ? "max" : "min"},
                  {"limit", r.target.limit},
                  {"unit", unit_of(r.target.quantity)},
-                 {"value", num(r.value)},
-                 {"model", num(r.model)},
+                 {"value", finite_or_null(r.value)},
+                 {"model", finite_or_null(r.model)},
                  {"met", r.met},
                  {"floor", r.target.floor}});
   return a;
@@ -80,7 +79,7 @@ nlohmann::json tune_report_json(const Config& cfg, const Options& opt, const Res
   j["termination"] = solvers::termination_name(res.termination());
   j["statement"] = res.statement;
   j["objective"] = to_string(spec.objective);
-  j["objective_value"] = num(w.objective);
+  j["objective_value"] = finite_or_null(w.objective);
   j["response"] = to_string(spec.response);
   j["seed"] = opt.seed;
   j["limits_in_force"] = describe_limits(spec);
@@ -94,7 +93,7 @@ nlohmann::json tune_report_json(const Config& cfg, const Options& opt, const Res
   if (res.verification.done) {
     nlohmann::json c = time_metrics(res.verification.cosim);
     c["status"] = res.verification.status;
-    c["i_peak_a"] = num(res.verification.cosim.i_peak);
+    c["i_peak_a"] = finite_or_null(res.verification.cosim.i_peak);
     c["x_start_m"] = res.verification.cosim.x_start;
     c["x_end_m"] = res.verification.cosim.x_end;
     j["cosim"] = c;
@@ -127,7 +126,7 @@ nlohmann::json tune_report_json(const Config& cfg, const Options& opt, const Res
     fam.push_back({{"filter", to_string(f.family)},
                    {"stable", f.stable},
                    {"feasible", f.feasible},
-                   {"objective_value", num(f.objective)},
+                   {"objective_value", finite_or_null(f.objective)},
                    {"reason", f.reason},
                    {"targets", targets_json(f.targets)},
                    {"model", loop_json(f.nominal, spec.response)},
