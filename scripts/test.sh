@@ -43,8 +43,18 @@ cmake -S . -B build-san -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=cla
   -DPIEZO_SANITIZE=address,undefined -DPIEZO_BUILD_FUZZ=ON -DPIEZO_BUILD_BENCH=OFF -DPIEZO_FAST_BUILD=ON >/dev/null
 cmake --build build-san -j "$jobs"
 step "ASan + UBSan tests"
+# Not under the sanitizers (the Release job runs them): the tests labelled slow, and these, which
+# repeat code paths that shorter tests already take under the sanitizers, each 30 s to 2 min
+# there (the thread- and shard-independence of a thousand variants, a replayed full run, the
+# robust boxes and the every-family verdict of tune, the CLI scripts that run whole tunes and
+# fits; tune_test, tune_verdict_test's winner, fit_test, identify_test, codegen_test and
+# cli_bad_input keep those paths under the sanitizers).
+san_skip='^(Driven\.ReplayingCase2OpenAmplifierVoltageReproducesItsRun|Batch\.ThousandNoisyVariantsSameBytesForAnyThreadCountAndShards'
+san_skip+='|Tune\.RobustNotchIsStableOnTheWholeElevenByElevenGrid|TuneVerdict\.RobustBoxIsCoSimulatedOnEveryCornerAndIsThreadIndependent'
+san_skip+='|Tune\.AutoRanksTheFamiliesAndExplainsEachRejection|TuneVerdict\.EveryFamilyThatMeetsDoesSoInTheFullCoSimulation'
+san_skip+='|IdentifyEdge\.OneLsbFlickerFits|tune_cli|code_in_loop_cli|cli_fit)$'
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-  ctest --test-dir build-san --output-on-failure -j "$jobs" -LE slow
+  ctest --test-dir build-san --output-on-failure -j "$jobs" -LE slow -E "$san_skip"
 
 step fuzzing
 PIEZO_FUZZ_BUILD_DIR=build-san scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-10}"

@@ -53,3 +53,6 @@ if(PIEZO_SANITIZE)
   set(_consumer_flags "-fsanitize=${PIEZO_SANITIZE}")
 endif()
 add_test(NAME install_consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} "${_consumer_flags}" ${CMAKE_CXX_COMPILER})
+# The CLI scripts take 10 to 70 s each: started first, so that the short tests fill the other core
+# (a clean build has no timing data for ctest to order by).
+set_tests_properties(cli_fit tune_cli code_in_loop_cli cli_bad_input cli_hardening23 PROPERTIES COST 1000)
