@@ -10,6 +10,7 @@
 
 #include "config/schema.hpp"
 #include "units/quantity.hpp"
+#include "text/text.hpp"
 
 namespace piezo::config {
 namespace {
@@ -254,26 +255,11 @@ std::pair<std::string, std::size_t> normalise(const std::string& raw, std::strin
   return {pattern, index};
 }
 
-std::size_t edit_distance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> d(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t prev = d[0];
-    d[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t cur = d[j];
-      d[j] = std::min({d[j] + 1, d[j - 1] + 1, prev + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      prev = cur;
-    }
-  }
-  return d[b.size()];
-}
-
 std::string suggestion(const std::string& pattern) {
   std::string best;
   std::size_t best_d = 1000;
   auto consider = [&](const std::string& p) {
-    const std::size_t d = edit_distance(pattern, p);
+    const std::size_t d = text::edit_distance(pattern, p);
     if (d < best_d) best_d = d, best = p;
   };
   for (const Entry& e : kEntries) consider(e.pattern);

@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "units/quantity.hpp"
+#include "text/text.hpp"
 
 namespace piezo::config {
 
@@ -23,21 +24,6 @@ namespace {
 using nlohmann::json;
 
 std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
-
-size_t edit_distance(const std::string& a, const std::string& b) {
-  std::vector<size_t> d(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) d[j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    size_t prev = d[0];
-    d[0] = i;
-    for (size_t j = 1; j <= b.size(); ++j) {
-      size_t cur = d[j];
-      d[j] = std::min({d[j] + 1, d[j - 1] + 1, prev + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      prev = cur;
-    }
-  }
-  return d[b.size()];
-}
 
 std::string type_name(const json& v) {
   switch (v.type()) {
@@ -198,7 +184,7 @@ json walk(const json& v, const json& s, const std::string& path) {
         std::string best;
         size_t best_d = 3;
         for (const auto& [name, _] : props.items()) {
-          const size_t d = edit_distance(key, name);
+          const size_t d = text::edit_distance(key, name);
           if (d < best_d) best_d = d, best = name;
         }
         // Otherwise a key that starts with a known name ("mass" for "m") is a likely slip.

@@ -3,6 +3,7 @@
 /// The one text module: trimming, splitting and ASCII case-insensitive comparison of the
 /// library's small grammars (ranges, targets, quantities, CSV cells, scope headers).
 
+#include <algorithm>
 #include <cctype>
 #include <cstddef>
 #include <string>
@@ -15,6 +16,24 @@ namespace piezo::text {
 inline constexpr std::string_view kBlanks = " \t";
 /// Every C locale white-space character.
 inline constexpr std::string_view kWhiteSpace = " \t\n\r\v\f";
+
+/// The Levenshtein distance between a and b (insertions, deletions, substitutions): how close a
+/// misspelt key or parameter name is to a known one.
+inline std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::size_t> d(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) d[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t prev = d[0];
+    d[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t cur = d[j];
+      const std::size_t sub = prev + (a[i - 1] == b[j - 1] ? 0 : 1);
+      d[j] = std::min(std::min(d[j] + 1, d[j - 1] + 1), sub);
+      prev = cur;
+    }
+  }
+  return d[b.size()];
+}
 
 /// s without leading and trailing characters of `chars`.
 inline std::string_view trim(std::string_view s, std::string_view chars = kBlanks) noexcept {

@@ -13,8 +13,8 @@
 namespace piezo::tune::detail {
 
 namespace {
-constexpr double kInf = std::numeric_limits<double>::infinity();
-double or_inf(double v) { return std::isnan(v) ? kInf : v; }
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+double or_inf(double v) { return std::isnan(v) ? kInfinity : v; }
 
 LoopNumbers numbers_of(const analysis::LoopSummary& s) {
   LoopNumbers n;
@@ -60,13 +60,13 @@ void worst_into(LoopNumbers& w, const LoopNumbers& n) {
 double smooth_settling(std::span<const double> t, std::span<const double> y, double t0, double y0, double y1,
                        double band) {
   const double span = y1 - y0;
-  if (t.empty() || span == 0 || !std::isfinite(span)) return kInf;
+  if (t.empty() || span == 0 || !std::isfinite(span)) return kInfinity;
   double next = -1.0;
   for (std::size_t k = t.size(); k-- > 0;) {
     if (t[k] < t0) break;
     const double d = std::fabs((y[k] - y0) / span - 1.0) - band;
     if (d > 0) {
-      if (k + 1 == t.size()) return kInf;
+      if (k + 1 == t.size()) return kInfinity;
       return t[k] + (t[k + 1] - t[k]) * d / (d - next) - t0;
     }
     next = d;
@@ -181,8 +181,8 @@ Effort effort_of(const Scenario& sc, std::span<const double> u, double Ts) {
   const chain::SignalChain& ch = sc.chain;
   const double R = sc.actuator.R + ch.amp.r_out, C = sc.actuator.C;
   const double a = R > 0 && C > 0 ? std::exp(-Ts / (R * C)) : 0.0;
-  f.dac_lo = f.amp_lo = f.i_lo = kInf;
-  f.dac_hi = f.amp_hi = f.i_hi = -kInf;
+  f.dac_lo = f.amp_lo = f.i_lo = kInfinity;
+  f.dac_hi = f.amp_hi = f.i_hi = -kInfinity;
   double v_prev = NAN, i = 0.0;
   for (double uk : u) {
     const double cmd = ch.dac_command(uk);
@@ -196,7 +196,7 @@ Effort effort_of(const Scenario& sc, std::span<const double> u, double Ts) {
     f.i_lo = std::min(f.i_lo, i);
     f.i_hi = std::max(f.i_hi, i);
   }
-  f.excess = -kInf;
+  f.excess = -kInfinity;
   auto over = [&](double value, double limit, double range, const char* what) {
     if (!(range > 0) || !std::isfinite(limit)) return;
     const double x = (value - limit) / range;
@@ -302,7 +302,7 @@ const Eval& Problem::at(const double* u) {
 
 void Problem::loop_part(const control::Controller& C, Eval& e) {
   e.stable = true;
-  double smooth = kInf;
+  double smooth = kInfinity;
   for (std::size_t i = 0; i < samples_.size(); ++i) {
     ++evaluations;
     const analysis::LoopSummary* sp = nullptr;
@@ -375,7 +375,7 @@ void Problem::cosim_part(const control::Controller& C, Eval& e, bool early_stop)
     } else {
       e.cosim_complete = false;
       if (e.cosim_status == "ok") e.cosim_status = r.status();
-      m.overshoot_pct = m.undershoot_pct = kInf;  // unknown: counts as missed
+      m.overshoot_pct = m.undershoot_pct = kInfinity;  // unknown: counts as missed
       if (r.res.status == sim::Status::stopped && !r.res.metrics.empty()) {
         // A run stopped at a missed limit: what it reached is a lower bound of the miss.
         const metrics::MoveMetrics& p = r.res.metrics.back();
@@ -389,7 +389,7 @@ void Problem::cosim_part(const control::Controller& C, Eval& e, bool early_stop)
         if (w != "rise") m.rise = p.rise;
         if (w != "t_sw") m.t_sw = p.t_sw;
         if (w != "settling") m.settling = NAN;
-        m.undershoot_pct = std::isfinite(p.undershoot_pct) ? p.undershoot_pct : kInf;
+        m.undershoot_pct = std::isfinite(p.undershoot_pct) ? p.undershoot_pct : kInfinity;
       }
     }
     if (i == 0) e.cosim_move = e.cosim_worst = m;
