@@ -7,8 +7,9 @@
 #      those labelled slow, then every fuzz target for a bounded time.
 # Both builds use -DPIEZO_FAST_BUILD=ON (precompiled headers), the sanitizer build -O1 with line
 # tables only. Usage: scripts/test.sh
-#   PIEZO_FUZZ_SECONDS  seconds per fuzz target (default 10; two targets run at a time: eight
-#                       targets gave 2.9e6 executions in all at 10 s each on 2 cores, the aim being ≥ 1e6)
+#   PIEZO_FUZZ_SECONDS  seconds per fuzz target (default 15; two targets run at a time: the eight
+#                       targets gave 8.6e5 executions in all at 10 s each on 2 cores, so 15 s keeps
+#                       the total above 1e6)
 #   PIEZO_JOBS          parallel jobs (default: the number of cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -57,4 +58,4 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 UBSAN_OPTION
   ctest --test-dir build-san --output-on-failure -j "$jobs" -LE slow -E "$san_skip"
 
 step fuzzing
-PIEZO_FUZZ_BUILD_DIR=build-san scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-10}"
+PIEZO_FUZZ_BUILD_DIR=build-san scripts/fuzz.sh "${PIEZO_FUZZ_SECONDS:-15}"
