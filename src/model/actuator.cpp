@@ -8,7 +8,6 @@
 
 namespace piezo::model {
 
-double ActuatorParams::natural_frequency() const { return std::sqrt(k / m); }
 
 void ActuatorParams::validate() const {
   auto positive = [](double v, const char* name) {

@@ -54,8 +54,6 @@ struct ActuatorParams {
   double dc_gain() const { return T / k; }
   /// Charge per volt on the capacitance at rest, C + T^2/k [F] (q = C Vc + T x, k x = T Vc).
   double static_capacitance() const { return C + T * T / k; }
-  /// Undamped mechanical resonance sqrt(k/m) [rad/s].
-  double natural_frequency() const;
   /// Throws std::invalid_argument naming the first non-physical parameter.
   void validate() const;
   bool operator==(const ActuatorParams&) const = default;
