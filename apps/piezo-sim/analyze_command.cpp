@@ -80,6 +80,20 @@ analysis::AnalysisOptions options_from(const AnalyzeArgs& a, const Config& cfg) 
 
 // A measured plant (plant type frd): margins, disk margin and peaks from the data; what needs a
 // model is refused in one line.
+/// The JSON on --json, else the table and the files written.
+void print_result(bool as_json, const nlohmann::json& j, std::string table, const std::vector<std::string>& wrote) {
+  if (as_json) {
+    std::fputs((j.dump() + "\n").c_str(), stdout);
+    return;
+  }
+  if (!wrote.empty()) {
+    table += "wrote";
+    for (const auto& w : wrote) table += " " + w;
+    table += "\n";
+  }
+  std::fputs(table.c_str(), stdout);
+}
+
 int analyze_measured(const AnalyzeArgs& a, const Scenario& sc, const analysis::AnalysisOptions& opt) {
   for (const auto& [flag, given] : {std::pair{"--pz", !a.pz.empty()}, std::pair{"--step", !a.step.empty()},
                                     std::pair{"--rlocus", !a.rlocus.empty()}, std::pair{"--plot", a.plot}})
@@ -109,17 +123,7 @@ int analyze_measured(const AnalyzeArgs& a, const Scenario& sc, const analysis::A
     wrote.push_back(js);
   }
   outputs.commit();
-  if (a.json) {
-    std::fputs((j.dump() + "\n").c_str(), stdout);
-  } else {
-    std::string s = io::analysis_table(r, sc);
-    if (!wrote.empty()) {
-      s += "wrote";
-      for (const auto& w : wrote) s += " " + w;
-      s += "\n";
-    }
-    std::fputs(s.c_str(), stdout);
-  }
+  print_result(a.json, j, io::analysis_table(r, sc), wrote);
   return r.margins_positive ? 0 : 3;
 }
 
@@ -175,17 +179,7 @@ int analyze(const AnalyzeArgs& a) {
       io::plot_analysis(out, bode, pz, step, r, sc.name);
       for (const char* png : {"bode.png", "pz.png", "step.png"}) wrote.push_back((fs::path(out) / png).string());
     }
-    if (a.json) {
-      std::fputs((j.dump() + "\n").c_str(), stdout);
-    } else {
-      std::string s = io::analysis_table(r, sc);
-      if (!wrote.empty()) {
-        s += "wrote";
-        for (const auto& w : wrote) s += " " + w;
-        s += "\n";
-      }
-      std::fputs(s.c_str(), stdout);
-    }
+    print_result(a.json, j, io::analysis_table(r, sc), wrote);
     return r.stable ? 0 : 3;
   } catch (const std::bad_alloc&) {
     std::fprintf(stderr, "piezo-sim: out of memory while analysing %s (nothing was written)\n", a.config.c_str());

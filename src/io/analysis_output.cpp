@@ -88,6 +88,17 @@ static json disk_json(const lti::DiskMargin& dm) {
           {"skew", dm.skew}};
 }
 
+/// |S| and |T| peaks, the modulus margin and the disk margin of a model or a measured loop.
+template <class Result>
+static void put_peaks(json& j, const Result& r) {
+  j["sensitivity_peak"] = finite_or_null(r.sensitivity_peak.value);
+  j["sensitivity_peak_hz"] = finite_or_null(r.sensitivity_peak.freq_hz);
+  j["modulus_margin"] = finite_or_null(1.0 / r.sensitivity_peak.value);
+  j["disk_margin"] = disk_json(r.disk_margin);
+  j["closed_loop_peak"] = finite_or_null(r.closed_loop_peak.value);
+  j["closed_loop_peak_hz"] = finite_or_null(r.closed_loop_peak.freq_hz);
+}
+
 json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
   const bool disc = r.options.loop.domain == lti::Domain::discrete;
   json j;
@@ -103,12 +114,7 @@ json to_json(const analysis::AnalysisResult& r, const Scenario& sc) {
   j["chain_dynamics"] = r.options.loop.chain_dynamics;
   put_margins(j, r.margins, disc, r.plant.Ts);
   j["bandwidth_hz"] = finite_or_null(r.bandwidth_hz);
-  j["sensitivity_peak"] = finite_or_null(r.sensitivity_peak.value);
-  j["sensitivity_peak_hz"] = finite_or_null(r.sensitivity_peak.freq_hz);
-  j["modulus_margin"] = finite_or_null(1.0 / r.sensitivity_peak.value);
-  j["disk_margin"] = disk_json(r.disk_margin);
-  j["closed_loop_peak"] = finite_or_null(r.closed_loop_peak.value);
-  j["closed_loop_peak_hz"] = finite_or_null(r.closed_loop_peak.freq_hz);
+  put_peaks(j, r);
   j["plant_peak"] = finite_or_null(r.plant_peak.value);
   j["plant_peak_hz"] = finite_or_null(r.plant_peak.freq_hz);
   j["plant_bandwidth_hz"] = finite_or_null(r.plant_bandwidth_hz);
@@ -288,12 +294,7 @@ json to_json(const analysis::FrdAnalysis& r, const Scenario& sc) {
   j["data_f_max_hz"] = r.f_max_hz;
   j["margins_positive"] = r.margins_positive;
   put_margins(j, r.margins, disc, sc.controller.sample_time());
-  j["sensitivity_peak"] = finite_or_null(r.sensitivity_peak.value);
-  j["sensitivity_peak_hz"] = finite_or_null(r.sensitivity_peak.freq_hz);
-  j["modulus_margin"] = finite_or_null(1.0 / r.sensitivity_peak.value);
-  j["disk_margin"] = disk_json(r.disk_margin);
-  j["closed_loop_peak"] = finite_or_null(r.closed_loop_peak.value);
-  j["closed_loop_peak_hz"] = finite_or_null(r.closed_loop_peak.freq_hz);
+  put_peaks(j, r);
   j["notes"] = r.notes;
   return j;
 }
