@@ -8,6 +8,10 @@ sim=$1; sweep=$2; fit=$3; src=$4; tune=${5:-}; tmp=$(mktemp -d); fail=0
 trap 'rm -rf "$tmp"' EXIT
 notch=$src/configs/dissertation/table4.3-notch.json
 cap="$src/../shared/data/scope/ppa40l-415g-tail150us.keysight.csv"
+# The fits below check what is printed and which files are kept, not the estimate: one free
+# parameter over the first millisecond (0.05 s in Release, seconds under the sanitizers, where the
+# full four-parameter fit of the 25 000-row capture takes minutes; tests/cli_fit.sh checks that).
+quick=(--free m --nuisance none --window :1ms)
 refused() {  # name, expected substring, output folder that must not exist, command...
   local name=$1 want=$2 out=$3; shift 3
   "$@" >"$tmp/stdout" 2>"$tmp/stderr"; rc=$?
@@ -66,7 +70,7 @@ if "$sim" config "$src/configs/dissertation/ch7-stacks-sequential.json" --params
    && grep -q '^stacks.count  *7$' "$tmp/params"; then echo "ok   config --params of a stacks scenario"
 else echo "FAIL config --params stacks: $(cat "$tmp/stderr")"; fail=1; fi
 # Item 15: a fixed zero damping prints no relative error of zero.
-"$fit" "$cap" --fix R=1ohm --fix b=0 >"$tmp/fitb" 2>"$tmp/stderr"
+"$fit" "$cap" --fix R=1ohm --fix b=0 --free m,k --nuisance none --window :1ms >"$tmp/fitb" 2>"$tmp/stderr"
 if grep -qiE '(-nan|\(nan| nan)' "$tmp/fitb" || ! grep -q 'damping ratio' "$tmp/fitb"; then echo "FAIL fix-b0: $(grep -i 'damping' "$tmp/fitb") $(cat "$tmp/stderr")"; fail=1
 else echo "ok   fix b=0: $(grep -o 'damping ratio [^,]*' "$tmp/fitb")"; fi
 # Item 16: control bytes are escaped when echoed.
@@ -96,15 +100,15 @@ echo "ok   merge of verified shards = unsharded run"
 # Item 6: piezo-fit removes only files its own earlier run wrote (listed in its manifest).
 mkdir -p "$tmp/fo"
 echo mine >"$tmp/fo/fit.png"; echo mine >"$tmp/fo/fitted-capture2.json"
-"$fit" "$cap" --fix R=1ohm --out "$tmp/fo" >/dev/null 2>&1
+"$fit" "$cap" --fix R=1ohm "${quick[@]}" --out "$tmp/fo" >/dev/null 2>&1
 if [ "$(cat "$tmp/fo/fit.png")" != mine ] || [ "$(cat "$tmp/fo/fitted-capture2.json")" != mine ]; then
   echo "FAIL fit-keeps-user-files: $(ls -A "$tmp/fo" | tr '\n' ' ')"; fail=1
 else echo "ok   fit keeps the user's fit.png and fitted-capture2.json"; fi
 if command -v gnuplot >/dev/null; then
   rm "$tmp/fo/fit.png"
-  "$fit" "$cap" --fix R=1ohm --out "$tmp/fo" --plot >/dev/null 2>&1
+  "$fit" "$cap" --fix R=1ohm "${quick[@]}" --out "$tmp/fo" --plot >/dev/null 2>&1
   grep -q '"fit.png"' "$tmp/fo/manifest.json" || { echo "FAIL fit --plot: fit.png not in the manifest"; fail=1; }
-  "$fit" "$cap" --fix R=1ohm --out "$tmp/fo" >/dev/null 2>&1
+  "$fit" "$cap" --fix R=1ohm "${quick[@]}" --out "$tmp/fo" >/dev/null 2>&1
   if [ -e "$tmp/fo/fit.png" ] || [ "$(cat "$tmp/fo/fitted-capture2.json")" != mine ]; then
     echo "FAIL fit-removes-own-plot: $(ls -A "$tmp/fo" | tr '\n' ' ')"; fail=1
   else echo "ok   fit removes its own earlier fit.png, keeps the rest"; fi

@@ -24,7 +24,7 @@ namespace piezo::app {
 
 namespace {
 
-struct Args {
+struct FitArgs {
   std::vector<std::string> files;
   std::string format = "auto";
   std::string config = io::default_config_path();
@@ -43,7 +43,7 @@ struct Args {
 
 bool none(const std::string& s) { return s.empty() || s == "none" || s == "-"; }
 
-identify::ChannelMap channel_map(const Args& a) {
+identify::ChannelMap channel_map(const FitArgs& a) {
   identify::ChannelMap m;
   m.input = a.input;
   if (a.input_at == "amplifier") m.input_at = reference::DriveAt::amplifier_output;
@@ -92,7 +92,7 @@ identify::ChannelMap channel_map(const Args& a) {
 }
 
 /// The fit's options from the flags; the fixes are set in `base`.
-identify::Options options_of(const Args& a, Config& base) {
+identify::Options options_of(const FitArgs& a, Config& base) {
   identify::Request q;
   q.free = split_list(a.free);
   q.fixes = a.fixes;
@@ -107,7 +107,7 @@ identify::Options options_of(const Args& a, Config& base) {
                      [&] { return identify::make_options(base, q); });
 }
 
-int run(const Args& a) {
+int run_fit(const FitArgs& a) {
   try {
     if (a.files.empty()) throw std::invalid_argument("no capture file given (piezo-fit FILE... ; see --help)");
     if (a.plot && a.out.empty()) throw std::invalid_argument("--plot needs --out DIR");
@@ -161,7 +161,7 @@ int run(const Args& a) {
 }  // namespace
 
 void add_fit_command(CLI::App& app, int& exit_code) {
-  auto a = std::make_shared<Args>();
+  auto a = std::make_shared<FitArgs>();
   app.add_option("files", a->files, "capture files; single-channel files with one time base form one capture, "
                                     "each multi-channel file is a capture (several: a joint fit)");
   app.add_option("--format", a->format, "scope layout: auto, plain, tek, tds, keysight, rigol, lecroy, siglent, semicolon")
@@ -196,7 +196,7 @@ void add_fit_command(CLI::App& app, int& exit_code) {
   app.add_flag("--plot", a->plot, "draw measured and fitted curves into --out (gnuplot)");
   app.add_flag("--json", a->json, "print the report as one JSON object");
   app.callback([a, &exit_code, &app] {
-    if (app.get_subcommands().empty()) exit_code = run(*a);
+    if (app.get_subcommands().empty()) exit_code = run_fit(*a);
   });
 }
 

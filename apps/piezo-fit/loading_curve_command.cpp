@@ -22,7 +22,7 @@ namespace piezo::app {
 
 namespace {
 
-struct Args {
+struct CurveArgs {
   std::vector<std::string> files;
   std::string format = "auto", input = "CH2", displacement = "CH3", sensor_gain = "8mV/um", offset = "0V";
   std::string stiffness = "90N/um", stiffness_se = "0N/um", top = "10%";
@@ -55,7 +55,7 @@ nlohmann::json hysteresis_json(const fit::HysteresisFitResult& h) {
 
 /// The MRC fit (--hysteresis): T_em and the elements together; --out writes fitted.json (the
 /// --config scenario with actuator.T, k and hysteresis) and fit.json.
-int run_hysteresis(const Args& a, const std::vector<double>& v, const std::vector<double>& x, double k,
+int run_hysteresis(const CurveArgs& a, const std::vector<double>& v, const std::vector<double>& x, double k,
                    const std::string& file) {
   const int n = parse_hysteresis(a.hysteresis);
   Config base = io::load_config(a.config);
@@ -113,7 +113,7 @@ int run_hysteresis(const Args& a, const std::vector<double>& v, const std::vecto
   return 0;
 }
 
-int run(const Args& a) {
+int run_curve(const CurveArgs& a) {
   try {
     auto q = [](const std::string& opt, const std::string& s, const char* kind) {
       try {
@@ -161,7 +161,7 @@ int run(const Args& a) {
 }  // namespace
 
 void add_loading_curve_command(CLI::App& app, int& exit_code) {
-  auto a = std::make_shared<Args>();
+  auto a = std::make_shared<CurveArgs>();
   auto* cmd = app.add_subcommand("loading-curve", "T_em = (dx/dV) k from a slow-ramp capture (ch. 3.4.2, Table 3.1)");
   cmd->add_option("files", a->files, "capture file(s) of one slow ramp")->required();
   cmd->add_option("--format", a->format, "scope layout (see piezo-fit --help)")->capture_default_str();
@@ -181,7 +181,7 @@ void add_loading_curve_command(CLI::App& app, int& exit_code) {
   cmd->footer(
       "Examples:\n  piezo-fit loading-curve ramp.csv --input CH2 --displacement CH3 --sensor-gain 8mV/um --k 90N/um\n"
       "  piezo-fit loading-curve loop.csv --input CH1 --displacement CH2 --hysteresis maxwell:4 --out fit/");
-  cmd->callback([a, &exit_code] { exit_code = run(*a); });
+  cmd->callback([a, &exit_code] { exit_code = run_curve(*a); });
 }
 
 }  // namespace piezo::app
