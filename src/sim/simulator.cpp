@@ -13,6 +13,7 @@
 #include "batch/random.hpp"
 #include "sim/hold_cache.hpp"
 #include "sim/linear_plant_simulation.hpp"
+#include "sim/row_projector.hpp"
 #include "units/quantity.hpp"
 
 namespace piezo::sim {
@@ -82,101 +83,6 @@ class DigitalLoop {
   batch::Rng noise_;  ///< portable: the same seed gives the same noise with every standard library
   double cmd_;        ///< DAC command of the last active sample (u = 0 before the first)
   double x_ref_ = 0.0, x_sensed_ = 0.0, v_adc_ = 0.0, u_ = 0.0, v_dac_ = 0.0;
-};
-
-/// Metrics-only rows on the exact path (MetricsRun): travel, current, V_amp and Vc at an offset
-/// h from a segment's anchor as rows of the output matrix times the propagators,
-/// P(h) = C_sel Phi(h) and Q(h) = C_sel Gamma(h) + D_sel, cached per offset: four dot products a
-/// row instead of a state propagation and four outputs. The same numbers as the full run's rows
-/// to rounding (the state itself is propagated by the integrator, from the same anchor).
-class RowProjector {
- public:
-  static constexpr int kRows = 4;  // travel, current, v_amp, vc
-  using Rows = Eigen::Matrix<double, kRows, piezo::plant::kStates, Eigen::RowMajor>;
-  using Feed = Eigen::Matrix<double, kRows, piezo::plant::kInputs, Eigen::RowMajor>;
-  using Out = Eigen::Matrix<double, kRows, 1>;
-  struct Entry {
-    double h;
-    Rows p;
-    Feed q;
-  };
-
-  /// `cache` holds the plant's propagators (it outlives the projector).
-  RowProjector(const piezo::plant::Description& d, HoldCache& cache, double dt) : cache_(cache), dt_(dt) {
-    by_step_.fill(-1);
-    entries_.reserve(HoldCache::kSize);
-    namespace pl = piezo::plant;
-    const int which[kRows] = {pl::kOutTravel, pl::kOutCurrent, pl::kOutVamp, pl::kOutVc};
-    for (int r = 0; r < kRows; ++r) {
-      c_.row(r) = d.C.row(which[r]);
-      d_.row(r) = d.D.row(which[r]);
-    }
-  }
-
-  /// True when built for this description's outputs.
-  bool serves(const piezo::plant::Description& d, double dt) const {
-    if (dt != dt_) return false;
-    namespace pl = piezo::plant;
-    const int which[kRows] = {pl::kOutTravel, pl::kOutCurrent, pl::kOutVamp, pl::kOutVc};
-    for (int r = 0; r < kRows; ++r)
-      if (c_.row(r) != d.C.row(which[r]) || d_.row(r) != d.D.row(which[r])) return false;
-    return true;
-  }
-
-  /// The current alone at offset h (a row that is only checked against the current limits).
-  double current_at(double h, const State& y0, const InputVector& u0) {
-    if (h <= 0.0) return c_.row(1).dot(y0) + d_.row(1).dot(u0);
-    const Entry& e = get(h);
-    return e.p.row(1).dot(y0) + e.q.row(1).dot(u0);
-  }
-
-  /// The four outputs at offset h >= 0 from the anchor (y0, u0).
-  Out at(double h, const State& y0, const InputVector& u0) {
-    if (h <= 0.0) return c_ * y0 + d_ * u0;
-    const Entry& e = get(h);
-    return e.p * y0 + e.q * u0;
-  }
-
- private:
-  const Entry& get(double h) {
-    // Offsets that are whole output steps (the usual case: rows on the sample grid) are looked
-    // up by their index; others by value.
-    const double q = dt_ > 0 ? h / dt_ : -1.0;
-    if (q >= 0.0 && q < static_cast<double>(kIndexed)) {
-      const auto i = static_cast<std::size_t>(q + 0.5);
-      if (std::fabs(q - static_cast<double>(i)) <= 1e-9 * std::max(1.0, q)) {
-        if (by_step_[i] < 0) by_step_[i] = static_cast<long>(&find_or_add(h) - entries_.data());
-        const Entry& e = entries_[static_cast<std::size_t>(by_step_[i])];
-        if (HoldCache::same_step(e.h, h)) return e;
-      }
-    }
-    return find_or_add(h);
-  }
-
-  const Entry& find_or_add(double h) {
-    auto same = [h](const Entry& e) { return HoldCache::same_step(e.h, h); };
-    if (last_ + 1 < entries_.size() && same(entries_[last_ + 1])) return entries_[++last_];
-    if (last_ < entries_.size() && same(entries_[last_])) return entries_[last_];
-    for (std::size_t i = 0; i < entries_.size(); ++i)
-      if (same(entries_[i])) return entries_[last_ = i];
-    const HoldCache::Entry& z = cache_.get(h);
-    if (entries_.size() >= HoldCache::kSize) {  // evicting moves the entries: forget the index
-      entries_.erase(entries_.begin());
-      by_step_.fill(-1);
-    }
-    entries_.push_back({h, c_ * z.phi, c_ * z.gam + d_});
-    last_ = entries_.size() - 1;
-    return entries_.back();
-  }
-
-  static constexpr std::size_t kIndexed = 64;
-  HoldCache& cache_;
-  double dt_ = 0.0;  ///< the output grid step the index counts in
-  Rows c_;
-  Feed d_;
-  std::vector<Entry> entries_;
-  std::array<long, kIndexed> by_step_{};
-  std::size_t last_ = 0;
 };
 
 }  // namespace
@@ -289,6 +195,13 @@ class ClosedLoopRun {
   double segment(Integrator& in, Jump j, bool check, double t_seg, double t_stop);
   /// The same for metrics-only rows by projection (RowProjector) on the exact path.
   double segment_projected(Integrator& in, bool check, double t_seg, double t_stop);
+  /// One past the last output row before t_stop (and not after t_end), from k_out_.
+  long rows_end(double t_stop) const;
+  /// The rows k_out_ .. k1 - 1 of a segment anchored at t_seg (state y_, input u0) as one block
+  /// (the first row j0 output steps after the anchor) or row by row; the time of the first row
+  /// at a current limit when `check` (rows up to it recorded), else -1.
+  double block_rows(bool check, double t_seg, const InputVector& u0, long j0, long k1);
+  double rows_one_by_one(bool check, double t_seg, const InputVector& u0, long k1);
   /// The segment on the current integrator; the exact path hands over to CVODE (auto) or
   /// refuses (exact). False when the run stops.
   bool run_segment(Jump jump, double t_seg, double t_stop);
@@ -320,6 +233,7 @@ class ClosedLoopRun {
   std::optional<RowProjector> own_rows_;
   RowProjector* rows_ = nullptr;
   double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;  // constant where the projector runs
+  std::vector<double> scratch_;                // a block's currents
   // Force breakpoints are extra events (the integrator restarts there too).
   std::vector<double> breaks_;
   std::size_t ib_ = 0;
@@ -653,11 +567,87 @@ double ClosedLoopRun::segment(Integrator& in, Jump j, bool check, double t_seg, 
   return -1.0;
 }
 
+long ClosedLoopRun::rows_end(double t_stop) const {
+  // One past the last output row of the segment: rows t_o < t_stop and t_o <= t_end (both
+  // monotone in the index), from a guess corrected by at most a step or two.
+  auto inside = [&](long k) {
+    const double t_o = static_cast<double>(k) * dt_;
+    return t_o < t_stop - eps_t_ && t_o <= t_end_ + eps_t_;
+  };
+  long k1 = std::max(k_out_, static_cast<long>(std::min(t_stop, t_end_) / dt_));
+  while (k1 > k_out_ && !inside(k1 - 1)) --k1;
+  while (inside(k1)) ++k1;
+  return k1;
+}
+
 double ClosedLoopRun::segment_projected(Integrator& in, bool check, double t_seg, double t_stop) {
   const InputVector u0 = plant_.input(t_seg, held_);
-  for (;;) {
+  const long k1 = rows_end(t_stop);
+  if (k1 > k_out_) {
+    // Rows on the grid j0, j0 + 1, ... output steps after the anchor: one block; others row by row.
+    const double q = (static_cast<double>(k_out_) * dt_ - t_seg) / dt_;
+    const long j0 = std::lround(q);
+    const bool on_grid = std::fabs(q - static_cast<double>(j0)) <= 1e-9 * std::max(1.0, q) && j0 >= 0 &&
+                         k1 - k_out_ <= RowProjector::kMaxBlockRows;
+    const double t_hit = on_grid ? block_rows(check, t_seg, u0, j0, k1) : rows_one_by_one(check, t_seg, u0, k1);
+    if (t_hit >= 0.0) return t_hit;
+  }
+  in.advance(t_stop, y_);
+  if (check && plant_.current_limited(t_stop, y_, held_)) return t_stop;
+  return -1.0;
+}
+
+double ClosedLoopRun::block_rows(bool check, double t_seg, const InputVector& u0, long j0, long k1) {
+  const long k0 = k_out_, m = k1 - k0;
+  const RowProjector::Block& b = rows_->block(j0, m, k0, t_seg);
+  RowProjector::Z z;
+  for (int c = 0; c < kStates; ++c) z[static_cast<std::size_t>(c)] = y_[c];
+  for (int c = 0; c < kInputs; ++c) z[static_cast<std::size_t>(kStates + c)] = u0[c];
+  auto t_row = [&](long r) { return static_cast<double>(k0 + r) * dt_; };
+  long r_keep = 0;  // the first kept row (keep_from_ lies in one segment of the run)
+  if (t_row(m - 1) < keep_from_ - eps_keep_) r_keep = m;
+  else
+    while (t_row(r_keep) < keep_from_ - eps_keep_) ++r_keep;
+  // The current of every row that is checked or kept; the first row at a limit ends the segment
+  // when the limits are checked (the caller drops its rows and hands over).
+  if (scratch_.size() < static_cast<std::size_t>(m)) scratch_.resize(static_cast<std::size_t>(m));
+  double* I = scratch_.data();
+  const long r_cur = check ? 0 : r_keep;
+  b.eval(RowProjector::current, z, r_cur, m, I + r_cur);
+  long r_hit = m, n_limited = 0;
+  for (long r = r_cur; r < m; ++r)
+    if (I[r] > i_hi_ || I[r] < i_lo_) {
+      ++n_limited;
+      if (check) {
+        r_hit = r;
+        break;
+      }
+    }
+  res_.stats.current_limited += n_limited;
+  const long r_end = r_hit < m ? r_hit + 1 : m;
+  if (r_end > r_keep) {
+    // No branches where the projector runs: i_amp = i and the branch columns (vc, i_branch) are
+    // not read by the metrics, so four columns suffice.
+    auto& tr = res_.trace;
+    const std::size_t n0 = tr.size(), n = static_cast<std::size_t>(r_end - r_keep);
+    for (auto* c : {&tr.t, &tr.x_travel, &tr.v_amp, &tr.i}) c->resize(n0 + n);
+    double* x = tr.x_travel.data() + n0;
+    b.eval(RowProjector::travel, z, r_keep, r_end, x);
+    b.eval(RowProjector::v_amp, z, r_keep, r_end, tr.v_amp.data() + n0);
+    std::copy(I + r_keep, I + r_end, tr.i.data() + n0);
+    double* t = tr.t.data() + n0;
+    for (long r = r_keep; r < r_end; ++r) t[r - r_keep] = t_row(r);
+    if (lean_->watch)
+      for (std::size_t r = 0; r < n; ++r)
+        if (lean_->watch->feed(t[r], x[r])) watch_missed_ = true;
+  }
+  k_out_ = k0 + r_end;
+  return r_hit < m ? t_row(r_hit) : -1.0;
+}
+
+double ClosedLoopRun::rows_one_by_one(bool check, double t_seg, const InputVector& u0, long k1) {
+  for (; k_out_ < k1;) {
     const double t_o = static_cast<double>(k_out_) * dt_;
-    if (t_o >= t_stop - eps_t_ || t_o > t_end_ + eps_t_) break;
     const bool keep = t_o >= keep_from_ - eps_keep_;
     if (!keep && check) {  // only the limit check: the current alone
       const double I = rows_->current_at(t_o - t_seg, y_, u0);
@@ -669,8 +659,6 @@ double ClosedLoopRun::segment_projected(Integrator& in, bool check, double t_seg
       const RowProjector::Out o = rows_->at(t_o - t_seg, y_, u0);
       const bool limited = o[1] > i_hi_ || o[1] < i_lo_;
       if (limited) ++res_.stats.current_limited;
-      // No branches where the projector runs: i_amp = i and the branch columns (vc,
-      // i_branch) are not read by the metrics, so four columns suffice.
       auto& tr = res_.trace;
       tr.t.push_back(t_o);
       tr.x_travel.push_back(o[0]);
@@ -683,8 +671,6 @@ double ClosedLoopRun::segment_projected(Integrator& in, bool check, double t_seg
       ++k_out_;
     }
   }
-  in.advance(t_stop, y_);
-  if (check && plant_.current_limited(t_stop, y_, held_)) return t_stop;
   return -1.0;
 }
 
