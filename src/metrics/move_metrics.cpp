@@ -5,6 +5,65 @@
 
 namespace piezo::metrics {
 
+namespace {
+
+/// The samples' p(i) = (y_i - y0)/span as evaluate() defines them, with the scans over many
+/// samples done on y: p is a monotone function of y (non-decreasing for span > 0, non-increasing
+/// below), so a sample whose y lies clearly (by `margin`, far beyond the rounding of p) on one
+/// side of a level's y cannot change the scan's answer, and p is computed only for the others.
+/// Every answer is the one of the plain scan over p, to the bit (NaN samples included: they
+/// fail every comparison in both).
+struct Progress {
+  const double* y;
+  double y0, span, dir, margin;
+  Progress(const double* y_, double y0_, double span_)
+      : y(y_), y0(y0_), span(span_), dir(span_ > 0 ? 1.0 : -1.0),
+        margin(1e-9 * (std::fabs(y0_) + 2.0 * std::fabs(span_))) {}
+  double p(std::size_t i) const { return (y[i] - y0) / span; }
+  /// y of the level L (approximately; the margin covers its rounding).
+  double y_of(double L) const { return y0 + L * span; }
+  /// First i in [a, b) with p(i) >= L, or b.
+  std::size_t first_at_least(double L, std::size_t a, std::size_t b) const {
+    const double yl = y_of(L) - dir * margin;  // dir (y - yl) < 0: p < L for certain
+    for (std::size_t i = a; i < b; ++i)
+      if (!(dir * (y[i] - yl) < 0.0) && p(i) >= L) return i;
+    return b;
+  }
+  /// The first index of the largest p in [a, b) and that p (the plain scan: update on p > top).
+  std::pair<std::size_t, double> top(std::size_t a, std::size_t b) const {
+    std::size_t ipk = a;
+    double p_top = p(a), y_top = y[a];
+    for (std::size_t i = a; i < b; ++i) {
+      // p(i) <= p(y_top) <= p_top unless y[i] lies beyond y_top in the direction of the move.
+      if (!(dir * (y[i] - y_top) > 0.0)) continue;
+      y_top = y[i];
+      const double pv = p(i);
+      if (pv > p_top) ipk = i, p_top = pv;
+    }
+    return {ipk, p_top};
+  }
+  /// min(start, p(i) for i in [a, b)) (std::min in index order).
+  double bottom(double start, std::size_t a, std::size_t b) const {
+    double pmin = start, y_bot = y[a];
+    for (std::size_t i = a; i < b; ++i) {
+      if (!(dir * (y[i] - y_bot) < 0.0) && i != a) continue;
+      if (i != a) y_bot = y[i];
+      pmin = std::min(pmin, p(i));
+    }
+    return pmin;
+  }
+  /// The last i in [a, b) with |p(i) - 1| > band, or b.
+  std::size_t last_outside(double band, std::size_t a, std::size_t b) const {
+    const double lo = std::min(y_of(1.0 - band), y_of(1.0 + band)) + margin;
+    const double hi = std::max(y_of(1.0 - band), y_of(1.0 + band)) - margin;
+    for (std::size_t i = b; i-- > a;)
+      if (!(y[i] > lo && y[i] < hi) && std::fabs(p(i) - 1.0) > band) return i;
+    return b;
+  }
+};
+
+}  // namespace
+
 MoveMetrics evaluate(const CurveView& c, double t0, double t_end, double y0, double y1, const Options& opt,
                      const std::optional<Hcb>& hcb) {
   MoveMetrics m;
@@ -16,41 +75,28 @@ MoveMetrics evaluate(const CurveView& c, double t0, double t_end, double y0, dou
   const auto first = static_cast<std::size_t>(std::lower_bound(c.t, c.t + c.n, t0) - c.t);
   const auto last = static_cast<std::size_t>(std::upper_bound(c.t, c.t + c.n, t_end) - c.t);  // exclusive
   if (first >= last) return m;
-  auto p = [&](std::size_t i) { return (c.y[i] - y0) / span; };
+  const Progress pr(c.y, y0, span);
+  auto p = [&](std::size_t i) { return pr.p(i); };
   // First crossing of level L, interpolated; NaN if never.
   auto crossing = [&](double L) {
-    for (std::size_t i = first; i < last; ++i) {
-      if (p(i) >= L) {
-        if (i == first) return c.t[i];
-        const double a = (L - p(i - 1)) / (p(i) - p(i - 1));
-        return c.t[i - 1] + a * (c.t[i] - c.t[i - 1]);
-      }
-    }
-    return static_cast<double>(NAN);
+    const std::size_t i = pr.first_at_least(L, first, last);
+    if (i == last) return static_cast<double>(NAN);
+    if (i == first) return c.t[i];
+    const double a = (L - p(i - 1)) / (p(i) - p(i - 1));
+    return c.t[i - 1] + a * (c.t[i] - c.t[i - 1]);
   };
   const double t10 = crossing(0.1), t90 = crossing(0.9), t100 = crossing(1.0), t02 = crossing(0.02);
   m.rise = t90 - t10;
   m.t_sw = t100 - t02;
   m.t_sw_from_ref = t100 - t0;
 
-  std::size_t ipk = first;
-  double p_top = p(first);
-  for (std::size_t i = first; i < last; ++i) {
-    const double pv = p(i);
-    if (pv > p_top) ipk = i, p_top = pv;
-  }
+  const auto [ipk, p_top] = pr.top(first, last);
   m.overshoot_pct = std::max(0.0, p_top - 1.0) * 100.0;
   m.t_peak = c.t[ipk] - t0;
-  double pmin = p_top;
-  for (std::size_t i = ipk; i < last; ++i) pmin = std::min(pmin, p(i));
+  const double pmin = pr.bottom(p_top, ipk, last);
   m.undershoot_pct = std::max(0.0, 1.0 - pmin) * 100.0;
 
-  std::size_t ilast = last;  // last sample outside the band
-  for (std::size_t i = last; i-- > first;)
-    if (std::fabs(p(i) - 1.0) > opt.settling_band) {
-      ilast = i;
-      break;
-    }
+  const std::size_t ilast = pr.last_outside(opt.settling_band, first, last);  // last sample outside the band
   if (ilast == last) m.settling = 0.0;
   else if (ilast + 1 < last) m.settling = c.t[ilast] - t0;
 
