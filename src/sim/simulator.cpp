@@ -234,6 +234,12 @@ class ClosedLoopRun {
   RowProjector* rows_ = nullptr;
   double i_hi_ = HUGE_VAL, i_lo_ = -HUGE_VAL;  // constant where the projector runs
   std::vector<double> scratch_;                // a block's currents
+  // The current check of the last row recorded (at t with the held target v), for the segment
+  // that starts there (projector runs only; not valid when the current was NaN).
+  struct StartCheck {
+    double t = NAN, v = NAN;
+    bool limited = false, valid = false;
+  } start_check_;
   // Force breakpoints are extra events (the integrator restarts there too).
   std::vector<double> breaks_;
   std::size_t ib_ = 0;
@@ -289,9 +295,11 @@ ClosedLoopRun::ClosedLoopRun(const Scenario& sc, const SimOptions& opt, SampleCo
       eps_t_(1e-9 * std::min(dt_, Ts_)) {
   if (cache_) cache_->prepare(plant_.description(), opt.output_dt);
   exact_ = make_exact_path();
-  cvode_ = kind_ == IntegratorKind::rk4       ? make_fixed_rk4(plant_, opt.max_step)
-           : kind_ != IntegratorKind::exact ? make_cvode(plant_, opt)
-                                            : nullptr;
+  // auto without H(q): CVODE is made at the first hand-over (most runs of a tune never need it).
+  cvode_ = kind_ == IntegratorKind::rk4 ? make_fixed_rk4(plant_, opt.max_step)
+           : kind_ == IntegratorKind::cvode || (kind_ == IntegratorKind::auto_ && plant_.has_hysteresis())
+               ? make_cvode(plant_, opt)
+               : nullptr;
   reserve_trace();
   prepare_projector();
   breaks_ = sc.disturbance.force ? sc.disturbance.force->breakpoints() : std::vector<double>{};
@@ -339,10 +347,11 @@ bool ClosedLoopRun::record(double t, const State& s) {  // true: the current is 
   bool limited = false;
   const double I_amp = held_.isolated ? 0.0 : plant_.current(s, u, 0.0, &limited, held_.sink_cap, held_.hyst);
   const double I_br = held_.g_branch * s[kVc];
-  const double va = d.output(pl::kOutVamp, s, u);
   if (limited) ++res_.stats.current_limited;
+  if (rows_) start_check_ = {t, held_.v, limited, !std::isnan(I_amp)};
   if (lean_) {  // metrics-only: the columns metrics::evaluate reads, from keep_from on
     if (t < keep_from_ - eps_keep_) return limited;
+    const double va = d.output(pl::kOutVamp, s, u);
     const double travel = d.output(pl::kOutTravel, s, u);
     tr.t.push_back(t);
     tr.x_travel.push_back(travel);
@@ -354,6 +363,7 @@ bool ClosedLoopRun::record(double t, const State& s) {  // true: the current is 
     if (lean_->watch && lean_->watch->feed(t, travel)) watch_missed_ = true;
     return limited;
   }
+  const double va = d.output(pl::kOutVamp, s, u);
   tr.t.push_back(t);
   tr.x_ref.push_back(loop_.x_ref());
   tr.x.push_back(s[kPos]);
@@ -526,6 +536,7 @@ bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
         return false;
       }
       if (t_hit >= 0.0) {  // auto: hand the whole interval over to CVODE
+        if (!cvode_) cvode_ = make_cvode(plant_, opt_);
         y_ = y0;
         on_cvode_ = true;
         cvode_fresh_ = true;
@@ -551,9 +562,17 @@ bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
 
 double ClosedLoopRun::segment(Integrator& in, Jump j, bool check, double t_seg, double t_stop) {
   in.reset(t_seg, y_, held_, t_stop, j);
+  if (rows_ && &in == exact_.get()) {
+    // The row just recorded at t_seg computed this current check already (the same state and
+    // input: no branches, switches or H(q) where the projector runs).
+    const StartCheck c = start_check_;
+    start_check_.valid = false;
+    const bool same = c.valid && c.t == t_seg && c.v == held_.v;
+    if (check && (same ? c.limited : plant_.current_limited(t_seg, y_, held_))) return t_seg;
+    return segment_projected(in, check, t_seg, t_stop);
+  }
   if (check && (plant_.current_limited(t_seg, y_, held_) || held_.g_branch > 0.0 || held_.isolated || h_active(y_)))
     return t_seg;
-  if (rows_ && &in == exact_.get()) return segment_projected(in, check, t_seg, t_stop);
   for (;;) {
     const double t_o = static_cast<double>(k_out_) * dt_;
     if (t_o >= t_stop - eps_t_ || t_o > t_end_ + eps_t_) break;
