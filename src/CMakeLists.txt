@@ -55,6 +55,7 @@ add_library(piezo
   sim/options.cpp
   sim/driven.cpp
   sim/simulator.cpp
+  sim/row_projector.cpp
   sim/linear_plant_simulation.cpp
   sim/compiled_controller.cpp
   codegen/isr_code.cpp

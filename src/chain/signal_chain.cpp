@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 
 namespace piezo::chain {
 
@@ -30,7 +31,8 @@ std::pair<double, double> Amplifier::limit_slopes_at(double v) const {
 double Converter::convert(double v) const {
   if (bits <= 0) return v;
   const double c = std::clamp(v, v_min, v_max);
-  const double levels = std::ldexp(1.0, bits) - 1.0;
+  // 2^bits exactly (the shift for the usual widths saves a libm call per sample).
+  const double levels = (bits < 63 ? static_cast<double>(std::uint64_t{1} << bits) : std::ldexp(1.0, bits)) - 1.0;
   const double lsb = (v_max - v_min) / levels;
   return v_min + std::round((c - v_min) / lsb) * lsb;
 }

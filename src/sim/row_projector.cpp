@@ -17,7 +17,8 @@ void RowProjector::Block::eval(int o, const Z& z, long r0, long r1, double* out)
   int nz = 0;
   for (int c = 0; c < kZ; ++c) {
     const double zc = z[static_cast<std::size_t>(c)];
-    if (zc == 0.0) continue;
+    // A zero weight, or a column of zeros times a finite weight, adds exact zeros.
+    if (zc == 0.0 || (!used_[static_cast<std::size_t>(o * kZ + c)] && std::isfinite(zc))) continue;
     a[static_cast<std::size_t>(nz)] = col(o, c);
     w[static_cast<std::size_t>(nz++)] = zc;
   }
@@ -84,6 +85,11 @@ const RowProjector::Block& RowProjector::block(long j0, long m, long k0, double 
         b.a_[static_cast<std::size_t>((o * kZ + pl::kStates + c) * m + r)] = q(o, c);
     }
   }
+  for (int o = 0; o < 3; ++o)
+    for (int c = 0; c < kZ; ++c) {
+      const double* a = b.col(o, c);
+      b.used_[static_cast<std::size_t>(o * kZ + c)] = std::any_of(a, a + m, [](double v) { return v != 0.0; });
+    }
   if (blocks_.size() >= kBlocks) blocks_.erase(blocks_.begin());
   blocks_.push_back(std::move(b));
   last_block_ = blocks_.size() - 1;

@@ -50,6 +50,7 @@ class RowProjector {
    private:
     friend class RowProjector;
     std::vector<double> a_;  // [output][column of z][row]
+    std::array<bool, 3 * kZ> used_{};  // [output][column of z]: not all zero
   };
 
   /// `cache` holds the plant's propagators (it outlives the projector).

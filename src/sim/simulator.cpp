@@ -50,7 +50,6 @@ class DigitalLoop {
       v_in += r * sc_.chain.sensor.noise_rms * noise_.normal();
     }
     v_adc_ = sc_.chain.adc.convert(v_in);
-    x_sensed_ = sc_.chain.position_from_adc(v_adc_);
     if (gen_.controller_active()) {
       cmd_ = ctrl_.step(x_ref_, v_adc_);
       u_ = ctrl_.u();
@@ -68,7 +67,7 @@ class DigitalLoop {
   }
 
   double x_ref() const { return x_ref_; }
-  double x_sensed() const { return x_sensed_; }
+  double x_sensed() const { return sc_.chain.position_from_adc(v_adc_); }
   double v_adc() const { return v_adc_; }
   double u() const { return u_; }
   double v_dac() const { return v_dac_; }
@@ -82,7 +81,7 @@ class DigitalLoop {
   reference::Generator gen_;
   batch::Rng noise_;  ///< portable: the same seed gives the same noise with every standard library
   double cmd_;        ///< DAC command of the last active sample (u = 0 before the first)
-  double x_ref_ = 0.0, x_sensed_ = 0.0, v_adc_ = 0.0, u_ = 0.0, v_dac_ = 0.0;
+  double x_ref_ = 0.0, v_adc_ = 0.0, u_ = 0.0, v_dac_ = 0.0;
 };
 
 }  // namespace
