@@ -604,7 +604,7 @@ double ClosedLoopRun::segment_projected(Integrator& in, bool check, double t_seg
   if (k1 > k_out_) {
     // Rows on the grid j0, j0 + 1, ... output steps after the anchor: one block; others row by row.
     const double q = (static_cast<double>(k_out_) * dt_ - t_seg) / dt_;
-    const long j0 = std::lround(q);
+    const long j0 = q > -0.5 ? static_cast<long>(q + 0.5) : -1;  // the nearest index (no libm call)
     const bool on_grid = std::fabs(q - static_cast<double>(j0)) <= 1e-9 * std::max(1.0, q) && j0 >= 0 &&
                          k1 - k_out_ <= RowProjector::kMaxBlockRows;
     const double t_hit = on_grid ? block_rows(check, t_seg, u0, j0, k1) : rows_one_by_one(check, t_seg, u0, k1);
