@@ -1,6 +1,7 @@
 // Metrics on analytic curves: the underdamped second-order step y = 1 - e^{-zw t}(cos wd t +
 // zeta/sqrt(1-zeta^2) sin wd t), whose overshoot, peak time and rebound are known in closed form.
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <vector>
 
@@ -141,4 +142,68 @@ TEST(Metrics, MissWatchReportsACertainMissAtTheEarliestSample) {
   EXPECT_EQ(which, "settling");
   EXPECT_GT(ts, t0 + 1e-3);
   EXPECT_LE(ts, t0 + m.settling);
+}
+
+// evaluate() scans y and computes p = (y - y0)/span only near a level (p is monotone in y). Its
+// crossings, peak, rebound and settling must be those of the plain scans over p, to the bit, also
+// where samples tie in p or lie an ulp from a level, and with NaN and infinite samples (which
+// fail every comparison in both). The plain scans are written out here as evaluate() defined them.
+TEST(Metrics, ScansOnYGiveThePlainScansFiguresToTheBit) {
+  std::uint64_t s = 0x9e3779b97f4a7c15ULL;  // splitmix64: the same curves on every platform
+  auto next = [&] {
+    std::uint64_t z = (s += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  auto uniform = [&] { return static_cast<double>(next() >> 11) * 0x1.0p-53; };
+  auto same = [](double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); };
+  const double levels[] = {0.02, 0.1, 0.9, 1.0, 0.98, 1.02};
+  long compared = 0;
+  for (int curve = 0; curve < 4000; ++curve) {
+    const int n = 2 + static_cast<int>(next() % 300);
+    const double y0 = (uniform() - 0.5) * 1e-4, span = (uniform() - 0.5) * 1e-4;
+    std::vector<double> t(n), y(n);
+    for (int i = 0; i < n; ++i) {
+      t[i] = i * 1e-6;
+      const double ph = static_cast<double>(i) / n;
+      double p = 1.0 - std::exp(-6 * ph) * std::cos(25 * ph);
+      if (curve % 4 == 1) p = std::round(p * 16) / 16;                                   // ties
+      if (curve % 4 == 2) p = levels[next() % 6] + static_cast<double>(static_cast<int>(next() % 5) - 2) * 2e-16;
+      y[i] = y0 + p * span;
+      if (next() % 97 == 0) y[i] = std::nextafter(y[i], next() % 2 ? 1.0 : -1.0);
+      if (curve % 8 == 3 && next() % 61 == 0) y[i] = NAN;
+      if (curve % 8 == 7 && next() % 89 == 0) y[i] = (next() % 2 ? 1 : -1) * HUGE_VAL;
+    }
+    const piezo::metrics::CurveView c{t.data(), y.data(), nullptr, nullptr, t.size(), 0.0};
+    const double y1 = y0 + span;
+    const auto m = piezo::metrics::evaluate(c, 0.0, t.back(), y0, y1, {});
+    auto p = [&](int i) { return (y[i] - y0) / (y1 - y0); };  // evaluate()'s span is y1 - y0
+    auto crossing = [&](double L) {
+      for (int i = 0; i < n; ++i)
+        if (p(i) >= L) return i == 0 ? t[0] : t[i - 1] + (L - p(i - 1)) / (p(i) - p(i - 1)) * (t[i] - t[i - 1]);
+      return static_cast<double>(NAN);
+    };
+    int ipk = 0;
+    double top = p(0);
+    for (int i = 0; i < n; ++i)
+      if (p(i) > top) ipk = i, top = p(i);
+    double pmin = top;
+    for (int i = ipk; i < n; ++i) pmin = std::min(pmin, p(i));
+    int ilast = n;
+    for (int i = n; i-- > 0;)
+      if (std::fabs(p(i) - 1.0) > 0.02) {
+        ilast = i;
+        break;
+      }
+    const double settling = ilast == n ? 0.0 : ilast + 1 < n ? t[ilast] : NAN;
+    ASSERT_TRUE(same(m.rise, crossing(0.9) - crossing(0.1))) << curve;
+    ASSERT_TRUE(same(m.t_sw, crossing(1.0) - crossing(0.02))) << curve;
+    ASSERT_TRUE(same(m.t_peak, t[ipk])) << curve;
+    ASSERT_TRUE(same(m.overshoot_pct, std::max(0.0, top - 1.0) * 100.0)) << curve;
+    ASSERT_TRUE(same(m.undershoot_pct, std::max(0.0, 1.0 - pmin) * 100.0)) << curve;
+    ASSERT_TRUE(same(m.settling, settling)) << curve;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 4000);
 }

@@ -633,6 +633,43 @@ TEST(Sim, OutputInductanceHeldAtTheSinkLimitMatchesTheFixedStepReference) {
   EXPECT_LT(max_sample_diff(src.trace, src_rk.trace, 1), 1e-4 * src_cf.scenario.actuator.stroke);  // measured 2.0e-11 m
 }
 
+// The metrics-only run's other paths: with the MCU's 7.74 us computation delay the DAC update
+// splits every sample interval off the 1 us output grid (the rows after it are projected one by
+// one, not as a block), and with 8 A / 5.6 A current limits the amplifier saturates on both moves,
+// so auto hands intervals over to CVODE (before the kept rows, where only the limit check runs,
+// and after). The metrics, the hand-overs and the rows at a limit are the full run's.
+TEST(MetricsOnlyRun, OffGridSegmentsAndHandOversGiveTheFullRunsFigures) {
+  const std::vector<std::vector<std::string>> cases = {
+      {"simulation.integrator=auto", "controller.computation_delay=7.74us"},
+      {"simulation.integrator=auto", "chain.amplifier.i_source_max=8A", "chain.amplifier.i_sink_max=5.6A"}};
+  for (const auto& sets : cases) {
+    const auto c = load_config(cfg("dissertation/ch5-case2-notch.json"), sets);
+    const piezo::sim::SimResult full = piezo::sim::simulate(c.scenario, c.sim);
+    ASSERT_EQ(full.metrics.size(), 2u);
+    piezo::sim::MetricsRun lean;
+    lean.from = full.moves.back().t_start;
+    lean.cache = piezo::sim::make_run_cache();
+    piezo::sim::SimResult r;
+    piezo::sim::simulate(c.scenario, c.sim, r, lean);
+    ASSERT_EQ(r.status, piezo::sim::Status::ok) << sets.back();
+    ASSERT_EQ(r.metrics.size(), 1u);
+    const auto& a = full.metrics.back();
+    const auto& b = r.metrics.back();
+    EXPECT_NEAR(b.t_sw, a.t_sw, 1e-12) << sets.back();
+    EXPECT_NEAR(b.rise, a.rise, 1e-12) << sets.back();
+    EXPECT_NEAR(b.overshoot_pct, a.overshoot_pct, 1e-9) << sets.back();
+    EXPECT_NEAR(b.settling, a.settling, 1e-12) << sets.back();
+    EXPECT_NEAR(b.i_peak, a.i_peak, 1e-9 * std::fabs(a.i_peak)) << sets.back();
+    EXPECT_EQ(r.stats.handovers, full.stats.handovers) << sets.back();
+    EXPECT_EQ(r.stats.current_limited, full.stats.current_limited) << sets.back();
+  }
+  // The limited case does hand over and saturate (the second case is not the first again).
+  const auto lim = load_config(cfg("dissertation/ch5-case2-notch.json"), cases[1]);
+  const auto f = piezo::sim::simulate(lim.scenario, lim.sim);
+  EXPECT_GT(f.stats.handovers, 0);
+  EXPECT_GT(f.stats.current_limited, 100);
+}
+
 // A metrics-only run (the tune's co-simulation stage) gives the moves' metrics of the full run:
 // the same integrator, events and output grid; rows only from the last move on, seven columns.
 TEST(MetricsOnlyRun, SameMetricsAsTheFullRunAndStopsAtAMissedLimit) {
