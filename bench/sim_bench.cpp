@@ -116,7 +116,9 @@ void ch7(benchmark::State& state, const std::string& name) {
 void Ch7LimitedCvode(benchmark::State& s) { ch7(s, "ch7-branch-off.json"); }
 void Ch7BranchOnCvode(benchmark::State& s) { ch7(s, "ch7-branch-on.json"); }
 // The tune's co-simulation stage: the same run, metrics only (rows kept from the release move
-// on, seven columns), integrator auto as the tune runs it; beside Case2NotchAuto (full trace).
+// on, four columns, a segment's rows projected as one block), integrator auto as the tune runs
+// it; beside Case2NotchAuto (full trace). Goal <= 0.5 ms; measured 0.42 ms CPU (0.77 ms before
+// the block projection), see docs/tune.md "Cost".
 void Case2NotchMetricsOnly(benchmark::State& state) {
   const auto sc = piezo::io::load_config(kConfig, {"simulation.integrator=auto"});
   piezo::sim::SimResult full = piezo::sim::simulate(sc.scenario, sc.sim);
