@@ -4,9 +4,11 @@
 #include <cmath>
 
 namespace piezo::sim {
-namespace {
+
 namespace pl = piezo::plant;
-constexpr int kWhich[RowProjector::kRows] = {pl::kOutTravel, pl::kOutCurrent, pl::kOutVamp, pl::kOutVc};
+
+namespace {
+constexpr int kProjectedOutputs[RowProjector::kRows] = {pl::kOutTravel, pl::kOutCurrent, pl::kOutVamp, pl::kOutVc};
 }  // namespace
 
 void RowProjector::Block::eval(int o, const Z& z, long r0, long r1, double* out) const {
@@ -49,15 +51,15 @@ RowProjector::RowProjector(const pl::Description& d, HoldCache& cache, double dt
   by_step_.fill(-1);
   entries_.reserve(HoldCache::kSize);
   for (int r = 0; r < kRows; ++r) {
-    c_.row(r) = d.C.row(kWhich[r]);
-    d_.row(r) = d.D.row(kWhich[r]);
+    c_.row(r) = d.C.row(kProjectedOutputs[r]);
+    d_.row(r) = d.D.row(kProjectedOutputs[r]);
   }
 }
 
 bool RowProjector::serves(const pl::Description& d, double dt) const {
   if (dt != dt_) return false;
   for (int r = 0; r < kRows; ++r)
-    if (c_.row(r) != d.C.row(kWhich[r]) || d_.row(r) != d.D.row(kWhich[r])) return false;
+    if (c_.row(r) != d.C.row(kProjectedOutputs[r]) || d_.row(r) != d.D.row(kProjectedOutputs[r])) return false;
   return true;
 }
 
