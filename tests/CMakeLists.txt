@@ -1,33 +1,37 @@
 include(GoogleTest)
+# The unit tests form one program, piezo_tests, except two that need a process of their own:
+# evaluator_test replaces the global operator new to count allocations, and identify_shared_test
+# (fits of the shared captures, seconds each) is labelled slow. Each file of piezo_tests wraps its
+# cases in a namespace named after it, so that the fast build can join several files into one
+# translation unit (gtest's and Eigen's templates are then compiled once per batch, not per file).
 set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
-  sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test identify_shared_test
+  sim_test plant_test driven_test lti_test analysis_test sweep_test scope_test fit_test identify_test
   batch_test io_test app_library_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test linear_plant_sim_test
   solvers_test hysteresis_test)
-foreach(t ${PIEZO_TESTS})
-  add_executable(${t} ${t}.cpp)
+list(TRANSFORM PIEZO_TESTS APPEND .cpp OUTPUT_VARIABLE _test_sources)
+add_executable(piezo_tests ${_test_sources})
+add_executable(evaluator_test evaluator_test.cpp)
+add_executable(identify_shared_test identify_shared_test.cpp)
+foreach(t piezo_tests evaluator_test identify_shared_test)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
   target_compile_definitions(${t} PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   if(PIEZO_FAST_BUILD)
-    if(NOT _pch_owner)
-      set(_pch_owner ${t})
+    if(t STREQUAL "piezo_tests")
       target_precompile_headers(${t} PRIVATE <gtest/gtest.h> ${PIEZO_PCH_HEADERS})
+      set_target_properties(${t} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
     else()
-      target_precompile_headers(${t} REUSE_FROM ${_pch_owner})
+      target_precompile_headers(${t} REUSE_FROM piezo_tests)
     endif()
-  endif()
-  if(t STREQUAL "identify_shared_test")
-    # Fits of the shared captures take seconds each: Release job only (the sanitizer job runs
-    # ctest -LE slow; identify_test exercises the same code on a synthetic capture).
-    gtest_discover_tests(${t} DISCOVERY_TIMEOUT 30 PROPERTIES LABELS slow)
-  else()
-    gtest_discover_tests(${t} DISCOVERY_TIMEOUT 30)
   endif()
 endforeach()
 # The exported C code is compiled with the system C compiler and compared with Controller::step().
-target_compile_definitions(controller_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
-target_compile_definitions(tune_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
-target_compile_definitions(codegen_test PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
+target_compile_definitions(piezo_tests PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
+gtest_discover_tests(piezo_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(evaluator_test DISCOVERY_TIMEOUT 30)
+# Release job only (the sanitizer job runs ctest -LE slow; identify_test exercises the same code on
+# a synthetic capture).
+gtest_discover_tests(identify_shared_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS slow)
 
 add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune> $<TARGET_FILE:piezo-sweep>)
 add_test(NAME cli_fit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_fit.sh $<TARGET_FILE:piezo-fit> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune>)

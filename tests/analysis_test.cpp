@@ -16,6 +16,8 @@
 #include "plant/state_space.hpp"
 #include "sim/simulator.hpp"
 
+namespace analysis_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::io::load_config;
 using namespace piezo::lti;
 using namespace piezo::analysis;
@@ -385,3 +387,4 @@ TEST(Analysis, OpenLoopScenarioIsTheStablePlant) {
   EXPECT_LT(worst, 1e-9);
   EXPECT_LT(r.margins.gm.value, 0.0);
 }
+}  // namespace analysis_cases

@@ -19,6 +19,8 @@
 #include "io/stack_output.hpp"
 #include "units/quantity.hpp"
 
+namespace app_library_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 
 namespace {
@@ -235,3 +237,4 @@ TEST(ToolOutputs, ParameterTable) {
   EXPECT_NE(count.find(" 5"), std::string::npos) << s;  // Fig. 7.11: five stacks
   EXPECT_EQ(line("\n" + s, "actuator.m"), "");
 }
+}  // namespace app_library_cases

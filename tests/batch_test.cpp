@@ -28,6 +28,8 @@
 #include "analysis/loop_analysis.hpp"
 #include "sim/simulator.hpp"
 
+namespace batch_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 using batch::IndexRange;
 
@@ -385,3 +387,4 @@ TEST(Batch, ThousandNoisyVariantsSameBytesForAnyThreadCountAndShards) {
 
   fs::remove_all(dir);
 }
+}  // namespace batch_cases

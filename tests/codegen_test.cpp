@@ -22,6 +22,8 @@
 #include "io/config_loader.hpp"
 #include "sim/compiled_controller.hpp"
 
+namespace codegen_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace fs = std::filesystem;
 using piezo::codegen::CFormat;
 
@@ -333,3 +335,4 @@ TEST(CodeInLoop, QuantisedLoopSettlesAnywhereInTheAdcDeadBand) {
   EXPECT_GT(b.max_dx, 1e-4 * b.stroke);
   EXPECT_FALSE(b.differ) << b.reason;
 }
+}  // namespace codegen_cases

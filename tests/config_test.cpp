@@ -7,6 +7,8 @@
 
 #include "io/config_loader.hpp"
 
+namespace config_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::io::load_config;
 
 namespace {
@@ -164,3 +166,4 @@ TEST(Config, ChapterSevenBadInputNamesTheFileAndField) {
   EXPECT_EQ(sc.chain.driver, piezo::chain::DriverKind::dc_supply);
   EXPECT_DOUBLE_EQ(sc.chain.amp.envelope.at(1).i_sink, 20.0);
 }
+}  // namespace config_cases

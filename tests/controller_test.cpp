@@ -10,6 +10,8 @@
 
 #include "control/controller.hpp"
 
+namespace controller_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo::control;
 
 namespace {
@@ -188,3 +190,4 @@ TEST(Controller, ExportedCCodeComputesTheSameOutputs) {
   }
   pclose(out);
 }
+}  // namespace controller_cases

@@ -13,6 +13,8 @@
 #include "lti/margins.hpp"
 #include "lti/system.hpp"
 
+namespace disk_margin_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo::lti;
 
 namespace {
@@ -203,3 +205,4 @@ TEST(DiskMargin, DiscreteLoopByBothRoutes) {
     }
   }
 }
+}  // namespace disk_margin_cases

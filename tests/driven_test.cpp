@@ -14,6 +14,8 @@
 #include "io/config_loader.hpp"
 #include "sim/simulator.hpp"
 
+namespace driven_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::io::load_config;
 using piezo::sim::Drive;
 using piezo::sim::DriveAt;
@@ -218,3 +220,4 @@ TEST(Driven, TerminalCurrentIncludesTheChargingCurrent) {
     ASSERT_NEAR(r.trace.vc[n], t < 1e-3 ? 150.0 * t / 1e-3 : 150.0, 1e-9) << t;
   }
 }
+}  // namespace driven_cases

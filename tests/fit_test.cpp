@@ -15,6 +15,8 @@
 #include "fit/least_squares.hpp"
 #include "fit/loading_curve.hpp"
 
+namespace fit_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace fit = piezo::fit;
 
 namespace {
@@ -618,3 +620,4 @@ TEST(LeastSquares, GaussianPriorIsTheAugmentedClosedForm) {
   p.priors = {{1, mu, 0.0}};
   EXPECT_THROW(fit::solve(p, o), std::invalid_argument);
 }
+}  // namespace fit_cases

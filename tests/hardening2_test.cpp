@@ -28,6 +28,8 @@
 #include "sweep/sweep.hpp"
 #include "test_support.hpp"
 
+namespace hardening2_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace {
 using namespace piezo;
 namespace fs = std::filesystem;
@@ -372,3 +374,4 @@ TEST(Harden23Limits, ScopeFilesAreCappedAtTheDocumented64MiB) {
   EXPECT_TRUE(has(e, "h23_big.csv")) << e;
   fs::remove(path);
 }
+}  // namespace hardening2_cases

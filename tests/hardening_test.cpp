@@ -15,6 +15,8 @@
 #include "sim/simulator.hpp"
 #include "units/quantity.hpp"
 
+namespace hardening_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace {
 using namespace piezo;
 const std::string kDefault = std::string(PIEZO_SOURCE_DIR) + "/configs/default.json";
@@ -291,3 +293,4 @@ TEST(HardenInput, NonRegularAndOversizedFilesAreRefusedBeforeReading) {
   const auto e = error_of("/dev/zero");
   EXPECT_EQ(e, "/dev/zero: not a regular file");
 }
+}  // namespace hardening_cases

@@ -21,6 +21,8 @@
 #include "plant/state_space.hpp"
 #include "sim/simulator.hpp"
 
+namespace hysteresis_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 
 namespace {
@@ -288,3 +290,4 @@ TEST(Maxwell, LoadingCurveFitRecoversLoopWidthAndT) {
   std::printf("fit: T %.5g +- %.3g N/V, width %.5g um (true %.5g), rms %.3g nm, %ld evaluations, %.2f s\n", r.T_em,
               r.T_em_std_error, r.loop_width_m * 1e6, w_true * 1e6, r.residual_rms * 1e9, r.evaluations, r.seconds);
 }
+}  // namespace hysteresis_cases

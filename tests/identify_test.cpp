@@ -22,6 +22,8 @@
 #include "identify_support.hpp"
 #include "test_support.hpp"
 
+namespace identify_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace fs = std::filesystem;
 using namespace piezo;
 
@@ -339,3 +341,4 @@ TEST(IdentifyTimeBase, ShortGapsAndJitterAreWarnings) {
   EXPECT_GT(tb.jitter, scope::kMaxJitter);
   EXPECT_LT(tb.jitter, 0.1);
 }
+}  // namespace identify_cases

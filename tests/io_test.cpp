@@ -25,6 +25,8 @@
 #include "io/output_set.hpp"
 #include "io/sim_output.hpp"
 
+namespace io_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 namespace fs = std::filesystem;
 
@@ -257,3 +259,4 @@ TEST(OutputSet, ManifestListsEveryFileWhenTwoSetsShareAFolder) {
   EXPECT_EQ(j["files"][4]["bytes"], 1);  // the later set's tune.json replaced the earlier entry
   fs::remove_all(d);
 }
+}  // namespace io_cases

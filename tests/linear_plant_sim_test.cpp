@@ -24,6 +24,8 @@
 #include "sweep/plan.hpp"
 #include "sweep/sweep.hpp"
 
+namespace linear_plant_sim_cases {  // one namespace per file: the unity build of the test program joins files
+
 using nlohmann::json;
 using namespace piezo;
 
@@ -352,3 +354,4 @@ TEST(LinearPlantFrd, DiscreteLoopAndRefusals) {
     }
   }
 }
+}  // namespace linear_plant_sim_cases

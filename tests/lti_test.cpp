@@ -14,6 +14,8 @@
 #include "lti/polynomial.hpp"
 #include "lti/system.hpp"
 
+namespace lti_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo::lti;
 using nlohmann::json;
 
@@ -280,3 +282,4 @@ TEST(Fixture, GridMarginsAndBandwidthEqualTheRootBasedOnes) {
   }
   EXPECT_GE(bandwidths, 10);
 }
+}  // namespace lti_cases

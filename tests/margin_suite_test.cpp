@@ -21,6 +21,8 @@
 #include "lti/margins.hpp"
 #include "sweep/plan.hpp"
 
+namespace margin_suite_cases {  // one namespace per file: the unity build of the test program joins files
+
 using nlohmann::json;
 using namespace piezo;
 
@@ -314,3 +316,4 @@ TEST(PlantConfig, RefusesBadPlantsNamingTheKey) {
   EXPECT_THROW(sweep::sensitivity_plan(lin, {"m"}, "50%:150%", 3), std::invalid_argument);
   EXPECT_NO_THROW(sweep::sensitivity_plan(lin, {"controller.gain"}, "50%:150%", 3));
 }
+}  // namespace margin_suite_cases

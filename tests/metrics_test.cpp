@@ -9,6 +9,8 @@
 
 #include "metrics/move_metrics.hpp"
 
+namespace metrics_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace {
 struct SecondOrder {
   double zeta, wn;
@@ -207,3 +209,4 @@ TEST(Metrics, ScansOnYGiveThePlainScansFiguresToTheBit) {
   }
   EXPECT_EQ(compared, 4000);
 }
+}  // namespace metrics_cases

@@ -16,6 +16,8 @@
 #include "io/config_writer.hpp"
 #include "analysis/loop_analysis.hpp"
 
+namespace parameters_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::Config;
 using piezo::io::load_config;
 namespace config = piezo::config;
@@ -265,3 +267,4 @@ TEST(Scenario, ChapterSevenProblemsNameTheField) {
   };
   EXPECT_EQ(p, want);
 }
+}  // namespace parameters_cases

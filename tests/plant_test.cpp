@@ -18,6 +18,8 @@
 #include "sim/plant.hpp"
 #include "sim/options.hpp"
 
+namespace plant_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace pl = piezo::plant;
 using piezo::io::load_config;
 
@@ -319,3 +321,4 @@ TEST(Plant, OutputInductanceGivesTheSeriesRlcStepResponse) {
     EXPECT_LT(err_i, 1e-6 * V / R) << (which == 0 ? "cvode" : "exact");
   }
 }
+}  // namespace plant_cases

@@ -17,6 +17,8 @@
 #include "scope/time_base.hpp"
 #include "test_support.hpp"
 
+namespace scope_cases {  // one namespace per file: the unity build of the test program joins files
+
 namespace fs = std::filesystem;
 using namespace piezo::scope;
 
@@ -690,3 +692,4 @@ TEST(ScopeTimeBase, GapsJitterAndStretches) {
   std::vector<double> rep = {0, 1, 1, 2};
   EXPECT_EQ(analyse_time_base(rep).non_increasing, 2u);
 }
+}  // namespace scope_cases

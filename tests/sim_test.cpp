@@ -15,6 +15,8 @@
 #include "io/metrics_json.hpp"
 #include "sim/simulator.hpp"
 
+namespace sim_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::io::load_config;
 using piezo::sim::simulate;
 
@@ -709,3 +711,4 @@ TEST(MetricsOnlyRun, SameMetricsAsTheFullRunAndStopsAtAMissedLimit) {
     EXPECT_NE(r.message.find("rise limit missed"), std::string::npos) << r.message;
   }
 }
+}  // namespace sim_cases

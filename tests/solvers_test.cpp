@@ -23,6 +23,8 @@
 #include "text/file.hpp"
 #include "text/text.hpp"
 
+namespace solvers_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 
 namespace {
@@ -211,3 +213,4 @@ TEST(Termination, FitSummaryReportsConvergedAndFailure) {
   EXPECT_FALSE(bad.usable());
   EXPECT_EQ(bad.message, "the model could not be evaluated at any point tried");
 }
+}  // namespace solvers_cases

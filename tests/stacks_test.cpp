@@ -11,6 +11,8 @@
 #include "stacks/delay_search.hpp"
 #include "stacks/stack_simulation.hpp"
 
+namespace stacks_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 using namespace piezo::stacks;
 
@@ -209,3 +211,4 @@ TEST(Stacks, ImpossibleSettingsAreRefusedNamingTheField) {
   a.count = 8, a.elements = 400;
   EXPECT_THROW(simulate(a, o), std::invalid_argument);
 }
+}  // namespace stacks_cases

@@ -16,6 +16,8 @@
 #include "io/sweep_output.hpp"
 #include "sweep/sweep.hpp"
 
+namespace sweep_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::Config;
 using piezo::io::load_config;
 namespace sweep = piezo::sweep;
@@ -256,3 +258,4 @@ TEST(Sweep, ChapterSevenValuesOutOfRangeAreRefusedBeforeAnyWork) {
     }
   EXPECT_EQ(refused, 1);
 }
+}  // namespace sweep_cases

@@ -23,6 +23,8 @@
 #include "io/tune_output.hpp"
 #include "tune/tune.hpp"
 
+namespace tune_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 
 namespace {
@@ -473,3 +475,4 @@ TEST(TuneCCode, FloatCodeCompilesStrictlyAndMatchesTheLibrary) {
   EXPECT_THROW(sat.c_code_float("1bad"), std::invalid_argument);
 }
 #endif
+}  // namespace tune_cases

@@ -21,6 +21,8 @@
 #include "sim/simulator.hpp"
 #include "tune/tune.hpp"
 
+namespace tune_verdict_cases {  // one namespace per file: the unity build of the test program joins files
+
 using namespace piezo;
 
 namespace {
@@ -281,3 +283,4 @@ TEST(TuneVerdict, ModelVerdictIsNamedInTheStatement) {
   EXPECT_NE(r.statement.find("verdict model"), std::string::npos) << r.statement;
   for (const auto& t : r.families.front().targets) EXPECT_EQ(t.value, t.model);
 }
+}  // namespace tune_verdict_cases

@@ -2,6 +2,8 @@
 
 #include "units/quantity.hpp"
 
+namespace units_cases {  // one namespace per file: the unity build of the test program joins files
+
 using piezo::units::kind;
 using piezo::units::parse_as;
 
@@ -47,3 +49,4 @@ TEST(Units, FormatsWithEngineeringPrefixes) {
   EXPECT_EQ(piezo::units::format(-21.3, "A"), "-21.3 A");
   EXPECT_EQ(piezo::units::format(0.0, "m"), "0 m");
 }
+}  // namespace units_cases
