@@ -185,6 +185,15 @@ AnalysisResult analyze(const Scenario& sc, const AnalysisOptions& opt) {
     res.notes.push_back(fmt::format("C(z) includes the controller's {} sample(s) of computation delay", ctl.delay_samples()));
   if (!sc.linear_plant) add_linearisation_notes(sc.chain, res.notes);
   if (!sc.linear_plant && sc.actuator.hysteresis != model::Hysteresis::none) hysteresis_effect(sc, opt, res);
+  if (!sc.linear_plant && sc.actuator.asymmetric()) {
+    const plant::StiffnessLinearisation s = plant::stiffness_linearisation(sc);
+    res.notes.push_back(fmt::format(
+        "two-slope spring: linearised about the operating point x = {:.4g} um (the start of the reference's last move) "
+        "on its {} side, k = {:.4g} N/um; the {} side's k = {:.4g} N/um (actuator.k_compression = {:.3g} k) acts only "
+        "beyond x = 0 and is not part of this linearisation (piezo-sim run simulates it)",
+        s.x_op * 1e6, s.compression ? "compression" : "elongation", s.k * 1e-6, s.compression ? "elongation" : "compression",
+        (s.compression ? sc.actuator.k : sc.actuator.k_comp()) * 1e-6, sc.actuator.k_comp() / sc.actuator.k));
+  }
   return res;
 }
 

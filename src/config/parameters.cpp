@@ -63,6 +63,7 @@ const Entry kEntries[] = {
     {"actuator.T", S(c.scenario.actuator.T), nullptr, true},
     {"actuator.m", S(c.scenario.actuator.m), nullptr, true},
     {"actuator.k", S(c.scenario.actuator.k), nullptr, true},
+    {"actuator.k_compression", S(c.scenario.actuator.k_compression), nullptr, true},
     {"actuator.b", S(c.scenario.actuator.b), nullptr, true},
     {"actuator.stroke", S(c.scenario.actuator.stroke), nullptr, true},
     {"actuator.v_min", S(c.scenario.actuator.v_min), nullptr, true},

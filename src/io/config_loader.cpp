@@ -604,6 +604,7 @@ void read_actuator(const json& a, Scenario& sc) {
   p.T = num(a, "T", p.T);
   p.m = num(a, "m", p.m);
   p.k = num(a, "k", p.k);
+  p.k_compression = num(a, "k_compression", p.k_compression);
   p.b = num(a, "b", p.b);
   p.stroke = num(a, "stroke", p.stroke);
   p.v_min = num(a, "v_min", p.v_min);

@@ -81,6 +81,7 @@ json config_to_json(const Config& c, const std::string& target_dir) {
   const auto& a = sc.actuator;
   j["actuator"] = {{"R", a.R}, {"C", a.C}, {"T", a.T}, {"m", a.m}, {"k", a.k}, {"b", a.b},
                    {"stroke", a.stroke}, {"v_min", a.v_min}, {"v_max", a.v_max}};
+  if (a.k_compression > 0.0) j["actuator"]["k_compression"] = a.k_compression;
   if (a.hysteresis == model::Hysteresis::maxwell) {
     json el = json::array();
     for (const auto& e : a.elements) el.push_back({{"k", e.k}, {"v_break", e.v_break}});

@@ -22,6 +22,9 @@ void ActuatorParams::validate() const {
   positive(stroke, "stroke");
   if (!(std::isfinite(b) && b >= 0.0))
     throw std::invalid_argument(fmt::format("actuator.b: expected a finite value >= 0, got {}", b));
+  if (!(std::isfinite(k_compression) && k_compression >= 0.0))
+    throw std::invalid_argument(
+        fmt::format("actuator.k_compression: expected a positive finite value (0: the same as k), got {}", k_compression));
   if (!(v_max > v_min)) throw std::invalid_argument("actuator.v_max: must exceed actuator.v_min");
   if (hysteresis == Hysteresis::maxwell) {
     if (elements.empty() || elements.size() > 16)

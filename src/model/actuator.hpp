@@ -5,6 +5,8 @@
 ///
 ///   Vc' = (V_in - H(q) - Vc)/(R C) - (T/C) v        (eq. 5.1 with q = C Vc + T x)
 ///   m v' = T Vc - b v - k x + F_ext                  (eq. 5.2, F_ext > 0 pushes towards +x)
+///   (with k_compression set: k x becomes k_compression x for x < 0, the prestressed stack's
+///   compression side, §3.4.3-3.4.4)
 ///   I_in = (V_in - H(q) - Vc)/R
 /// Eq. 3.4 prints B = [1/C 0 0]; that is 1/(R C) with R = 1 Ohm, so 1/(R C) is used.
 
@@ -41,7 +43,12 @@ struct ActuatorParams {
   double C = 9.6e-6;     ///< piezo capacitance [F]
   double T = 27.0;       ///< electromechanical transformation ratio [N/V]
   double m = 0.8;        ///< total moving mass m_total [kg] (not the load mass)
-  double k = 90e6;       ///< stiffness [N/m]
+  double k = 90e6;       ///< stiffness [N/m] (in elongation, x >= 0, when k_compression is set)
+  /// Stiffness on the compression side x < 0 of the prestress equilibrium x = 0 [N/m]
+  /// (actuator.k_compression; §3.4.3-3.4.4: the prestress spring constrains the compression
+  /// region): the spring force is k x for x >= 0 and k_compression x for x < 0. 0 (the default)
+  /// or equal to k: one k on both sides, the linear model.
+  double k_compression = 0.0;
   double b = 550.0;      ///< damping coefficient [N s/m]
   double stroke = 44e-6; ///< nominal stroke [m] at v_max
   double v_min = -20.0;  ///< allowed actuator voltage range [V]
@@ -50,6 +57,10 @@ struct ActuatorParams {
   std::vector<MaxwellElement> elements;  ///< MRC elements (Hysteresis::maxwell)
   HysteresisHistory history = HysteresisHistory::virgin;
 
+  /// True when the spring has a second slope (k_compression set and different from k).
+  bool asymmetric() const { return k_compression > 0.0 && k_compression != k; }
+  /// The stiffness on the compression side [N/m]: k_compression, or k when it is not set.
+  double k_comp() const { return k_compression > 0.0 ? k_compression : k; }
   /// Static gain x/V_in = T/k [m/V] (G(0) of eq. 4.2).
   double dc_gain() const { return T / k; }
   /// Charge per volt on the capacitance at rest, C + T^2/k [F] (q = C Vc + T x, k x = T Vc).

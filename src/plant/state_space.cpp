@@ -31,15 +31,12 @@ lti::Rational actuator_tf(const model::ActuatorParams& p) {
   return g;
 }
 
-HysteresisLinearisation hysteresis_linearisation(const Scenario& sc) {
-  HysteresisLinearisation h;
-  const auto& p = sc.actuator;
-  if (p.hysteresis != model::Hysteresis::maxwell || p.elements.empty()) return h;
-  h.active = true;
-  h.elements = static_cast<int>(p.elements.size());
-  // The reference's levels up to the start of its last move, and that move's direction.
-  std::vector<double> path;
-  double x_end = 0.0;
+namespace {
+/// The reference's levels up to the start of its last move (`path`, never empty) and where that
+/// move ends (`x_end`): the operating point of the linearisations.
+void reference_path(const Scenario& sc, std::vector<double>& path, double& x_end) {
+  path.clear();
+  x_end = 0.0;
   if (const auto* tr = std::get_if<reference::Trapezoid>(&sc.reference)) {
     path = {tr->x_start, tr->x_high};
     x_end = tr->x_low;
@@ -52,6 +49,35 @@ HysteresisLinearisation hysteresis_linearisation(const Scenario& sc) {
     if (!path.empty()) path.pop_back();
   }
   if (path.empty()) path = {0.0};
+}
+}  // namespace
+
+StiffnessLinearisation stiffness_linearisation(const Scenario& sc) {
+  StiffnessLinearisation s;
+  const auto& p = sc.actuator;
+  s.k = p.k;
+  if (!p.asymmetric()) return s;
+  s.active = true;
+  std::vector<double> path;
+  double x_end = 0.0;
+  reference_path(sc, path, x_end);
+  s.x_op = path.back();
+  s.direction = x_end > s.x_op ? 1.0 : x_end < s.x_op ? -1.0 : 0.0;
+  // Below x = 0, or at it with the move going into compression: the compression side's slope.
+  s.compression = s.x_op < 0.0 || (s.x_op == 0.0 && s.direction < 0.0);
+  if (s.compression) s.k = p.k_comp();
+  return s;
+}
+
+HysteresisLinearisation hysteresis_linearisation(const Scenario& sc) {
+  HysteresisLinearisation h;
+  const auto& p = sc.actuator;
+  if (p.hysteresis != model::Hysteresis::maxwell || p.elements.empty()) return h;
+  h.active = true;
+  h.elements = static_cast<int>(p.elements.size());
+  std::vector<double> path;
+  double x_end = 0.0;
+  reference_path(sc, path, x_end);
   std::vector<double> s = model::maxwell::initial_slips(p);
   const double c = p.static_capacitance();
   double q = 0.0;
@@ -96,6 +122,8 @@ lti::StateSpace plant_state_space(const Scenario& sc, bool chain_dynamics, bool 
   if (!chain_dynamics) ch.amp.bandwidth_hz = ch.sensor.bandwidth_hz = ch.divider.bandwidth_hz = 0.0;
   Description d = describe(p, ch, InputAt::amplifier_target);
   if (with_hysteresis) add_hysteresis_stiffness(d, p, hysteresis_linearisation(sc).k_stick);
+  // The two-slope spring: the slope of the side the operating point is on (eq. 5.2).
+  if (p.asymmetric()) d.A(kVel, kPos) = -stiffness_linearisation(sc).k / p.m;
 
   const double w0 = std::sqrt(p.k / p.m);
   const double shift = ch.shift.enabled ? ch.shift.gain : 1.0;

@@ -46,6 +46,18 @@ struct HysteresisLinearisation {
   int sticking = 0, elements = 0;
 };
 HysteresisLinearisation hysteresis_linearisation(const Scenario& sc);
+/// The two-slope spring (actuator.k_compression) linearised for the analysis: the slope of the
+/// side the operating point (the start of the reference's last move, as for H(q)) is on, k for
+/// x > 0, k_compression for x < 0 (at x = 0 the side the move goes to). The other slope is
+/// outside a small-signal model.
+struct StiffnessLinearisation {
+  bool active = false;       ///< the actuator's spring has two slopes
+  double x_op = 0.0;         ///< [m] operating position
+  double direction = 0.0;    ///< sign of the last move (0: none)
+  bool compression = false;  ///< the operating point is on the compression side
+  double k = 0.0;            ///< [N/m] the stiffness in the linear model
+};
+StiffnessLinearisation stiffness_linearisation(const Scenario& sc);
 /// Adds H = K q (q = C Vc + T x) to a description's loop: the free current (V_amp - H - Vc)/R
 /// loses K (C, T)/R, or the inductor's voltage K (C, T).
 void add_hysteresis_stiffness(Description& d, const model::ActuatorParams& p, double K);

@@ -261,17 +261,22 @@ int jac(sunrealtype t, N_Vector w, N_Vector, SUNMatrix J, void* ud, N_Vector, N_
   return 0;
 }
 
-// The amplifier's current limits (g[0], g[1]) and the MRC elements' stick/slip changes (g[2..])
-// as root functions of y = w + phi: the modes switch exactly at the crossing.
+// The amplifier's current limits (g[0], g[1]), the MRC elements' stick/slip changes (g[2..]) and
+// the two-slope spring's side (g[2 + elements], x = 0) as root functions of y = w + phi: the
+// modes switch exactly at the crossing.
+void root_functions(const UserData& d, double t, const State& y, double* g) {
+  d.plant->limit_roots(t, y, d.held, d.mode, g);
+  d.plant->element_roots(t, y, d.held, d.mode, d.hs, g + 2);
+  if (d.plant->has_asymmetry()) g[2 + d.plant->elements()] = d.plant->spring_root(y);
+}
+
 int roots(sunrealtype t, N_Vector w, sunrealtype* g, void* ud) {
   auto* d = static_cast<UserData*>(ud);
-  const State y = d->state(t, N_VGetArrayPointer(w));
-  d->plant->limit_roots(t, y, d->held, d->mode, g);
-  d->plant->element_roots(t, y, d->held, d->mode, d->hs, g + 2);
+  root_functions(*d, t, d->state(t, N_VGetArrayPointer(w)), g);
   return 0;
 }
 
-constexpr int kMaxRoots = 2 + kMaxElements;
+constexpr int kMaxRoots = 2 + kMaxElements + 1;
 using Roots = std::array<double, kMaxRoots>;
 
 class Cvode final : public Integrator {
@@ -291,8 +296,8 @@ class Cvode final : public Integrator {
     setup.max_step = opt.max_step;
     setup.max_order = opt.max_order;
     data_.hs = plant.initial_hysteresis();
-    nr_ = 2 + plant.elements();
-    roots_ = plant.has_current_limit() || plant.has_hysteresis();
+    nr_ = 2 + plant.elements() + (plant.has_asymmetry() ? 1 : 0);
+    roots_ = plant.has_current_limit() || plant.has_hysteresis() || plant.has_asymmetry();
     if (roots_) setup.roots = nr_, setup.root_fn = roots;
     setup.initial_step = opt.initial_step;
     setup.fused_ops = true;  // fused linear combinations in the Nordsieck updates
@@ -309,6 +314,10 @@ class Cvode final : public Integrator {
     if (pending_) apply_root();  // a corner at the end of the last interval
     data_.held = h;
     data_.held.hyst = plant.has_hysteresis() ? &data_.hs : nullptr;
+    // The spring's side from the state (a restart where it changed; the root at x = 0 sets it
+    // between two resets).
+    const bool was_compressed = compressed_;
+    compressed_ = data_.held.compressed = plant.compressed(y_in);
     // The anchor needs a held V (the digital loop, a held drive sample), not a ramp or an
     // interpolated drive.
     const bool anchored = anchor_.usable() && !h.drive && h.v_slope == 0.0;
@@ -320,8 +329,8 @@ class Cvode final : public Integrator {
     // The element modes after a jump of the input (an element whose charge turned back sticks).
     const bool slipped = plant.settle_elements(t, y, data_.held, mode, data_.hs);
     slip_changes_ += slipped ? 1 : 0;
-    const bool linear = anchored && plant.linear(h, mode);
-    bool restart = !started_ || jump == Jump::other || slipped || anchored != (data_.anchor != nullptr) || mode != data_.mode ||
+    const bool linear = anchored && plant.linear(data_.held, mode);
+    bool restart = !started_ || jump == Jump::other || slipped || compressed_ != was_compressed || anchored != (data_.anchor != nullptr) || mode != data_.mode ||
                    std::fabs(t - tn_) > 1e-12 * std::max(std::fabs(t), 1e-6);  // CVODE is not at t
     // A new held target: phi is re-anchored at t and stays continuous. While the right-hand side
     // is the linear description alone, the remainder's is w' = A w + B (u - u0) on both sides of
@@ -330,7 +339,7 @@ class Cvode final : public Integrator {
     // across it was measured to fool the error estimate, so CVODE restarts there.
     // H(q) alone (amplifier free, no branch, not isolated, no mode change here): the remainder
     // carries only the smooth hysteresis voltage, and CVODE keeps its history.
-    const bool smooth = anchored && plant.has_hysteresis() && !slipped && plant.linear_but_hysteresis(h, mode);
+    const bool smooth = anchored && plant.has_hysteresis() && !slipped && plant.linear_but_hysteresis(data_.held, mode);
     if (jump == Jump::target && !linear && !smooth) restart = true;
     if (anchored) {
       State phi0 = y;
@@ -408,6 +417,7 @@ class Cvode final : public Integrator {
     s.restarts = restarts_;
     s.limit_corners = corners_;
     s.slip_changes = slip_changes_;
+    s.spring_changes = spring_changes_;
     return s;
   }
   const HystState* hysteresis() const override { return data_.plant->has_hysteresis() ? &data_.hs : nullptr; }
@@ -433,9 +443,7 @@ class Cvode final : public Integrator {
   /// Root functions at t for CVODE's state w.
   Roots root_values(double t, const State& w) const {
     Roots g{};
-    const State y = data_.state(t, w.data());
-    data_.plant->limit_roots(t, y, data_.held, data_.mode, g.data());
-    data_.plant->element_roots(t, y, data_.held, data_.mode, data_.hs, g.data() + 2);
+    root_functions(data_, t, data_.state(t, w.data()), g.data());
     return g;
   }
   bool any_crossed(const Roots& a, const Roots& b) const {
@@ -525,6 +533,11 @@ class Cvode final : public Integrator {
     else if (root_info_[0] < 0 && m == AmpMode::source) m = AmpMode::free;
     if (root_info_[1] < 0) m = AmpMode::sink;
     else if (root_info_[1] > 0 && m == AmpMode::sink) m = AmpMode::free;
+    // The spring's side: x falling through 0 compresses it, rising through 0 elongates it.
+    if (const int dir = data_.plant->has_asymmetry() ? root_info_[2 + data_.plant->elements()] : 0; dir != 0) {
+      compressed_ = data_.held.compressed = dir < 0;
+      ++spring_changes_;
+    }
     data_.linear = data_.anchor && data_.plant->linear(data_.held, m);
     const double t = root_t_;
     // With an output inductance the current state is put on the limit (w carries the change).
@@ -564,7 +577,7 @@ class Cvode final : public Integrator {
   int n_ = kStates;                        ///< length of CVODE's vectors (see load)
   double chk_t_ = 0.0;                     ///< last root check, its values and those at tn_
   Roots chk_g_{}, end_g_{};
-  int nr_ = 2;                             ///< root functions: 2 limits + one per MRC element
+  int nr_ = 2;                             ///< root functions: 2 limits + one per MRC element + the spring's
   double tn_ = 0.0;                        ///< how far CVODE has integrated (its y_ is there)
   double h_last_ = 0.0, init_step_ = 0.0, t_stop_ = 0.0;
   bool started_ = false;
@@ -572,7 +585,8 @@ class Cvode final : public Integrator {
   double root_t_ = 0.0;
   State root_w_ = State::Zero();
   int root_info_[kMaxRoots] = {};
-  long restarts_ = 0, corners_ = 0, slip_changes_ = 0;
+  long restarts_ = 0, corners_ = 0, slip_changes_ = 0, spring_changes_ = 0;
+  bool compressed_ = false;  ///< the two-slope spring's side (Held::compressed)
   IntegratorStats total_;  ///< counters up to the last CVodeReInit
 };
 

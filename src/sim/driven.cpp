@@ -121,6 +121,15 @@ std::unique_ptr<Integrator> make_integrator(const Plant& plant, const Scenario& 
           "'cvode' or 'auto'");
     if (opt.integrator == IntegratorKind::auto_) return make_cvode(plant, opt);
   }
+  // The two-slope spring: the exact path is the linear description alone (one k); a drive is
+  // not checked row by row, so auto runs CVODE with the side change x = 0 as a root function.
+  if (plant.has_asymmetry()) {
+    if (opt.integrator == IntegratorKind::exact)
+      throw std::invalid_argument(
+          "simulation.integrator: the exact path cannot follow the two-slope spring (actuator.k_compression); use "
+          "'cvode' or 'auto'");
+    if (opt.integrator == IntegratorKind::auto_) return make_cvode(plant, opt);
+  }
   switch (opt.integrator) {
     case IntegratorKind::exact:
     case IntegratorKind::auto_: return make_exact(plant, sc);
@@ -159,7 +168,7 @@ void run_driven(const Scenario& sc, const Drive& drive, std::span<const double> 
   const double i_hi = sc.chain.amp.i_source_max > 0.0 ? sc.chain.amp.i_source_max : HUGE_VAL;
   const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
   const auto& d = plant.description();
-  const bool exact = !plant.has_hysteresis() &&
+  const bool exact = !plant.has_hysteresis() && !plant.has_asymmetry() &&
                      (opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_);
   const std::string why = drive_loop(sc, plant, *integ, exact, drive, t_out,
                                      [&](std::size_t k, double t, const State& y, const Held& h) {
@@ -231,7 +240,7 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   const double i_lo = sc.chain.amp.i_sink_max > 0.0 ? -sc.chain.amp.i_sink_max : -HUGE_VAL;
   const auto& d = plant.description();
   long over = 0;
-  const bool exact = !plant.has_hysteresis() &&
+  const bool exact = !plant.has_hysteresis() && !plant.has_asymmetry() &&
                      (opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_);
   const std::string why = drive_loop(sc, plant, *integ, exact, drive, t_out,
                                      [&](std::size_t, double t, const State& y, const Held& h) {

@@ -17,6 +17,7 @@ struct IntegratorStats {
   long lin_setups = 0;  ///< linear-solver setups (LU factorisations of I - gamma J)
   long limit_corners = 0;  ///< amplifier current-limit crossings located by root finding
   long slip_changes = 0;   ///< MRC element stick/slip changes (hysteresis) located by root finding
+  long spring_changes = 0; ///< two-slope spring side changes (x = 0, actuator.k_compression) located by root finding
 };
 
 /// What happened at t when the integrator is reset.

@@ -38,6 +38,13 @@ Plant::Plant(const Scenario& sc, pl::InputAt at)
   const double dr = c.divider.enabled ? c.divider.ratio : 1.0;
   const double vs = sg * p_.stroke + (c.sensor.enabled ? std::fabs(c.sensor.offset) : 0.0);
   scale_ << v, v, p_.stroke * std::sqrt(p_.k / p_.m), p_.stroke, vs, dr * vs, v / d_.r_loop;
+  if (p_.asymmetric()) {
+    // The compression side's description: the same with k_compression in the v row (eq. 5.2),
+    // for its static equilibria.
+    dk_ = p_.k_compression - p_.k;
+    d_comp_ = d_;
+    d_comp_.A(kVel, kPos) -= dk_ / p_.m;
+  }
   if (p_.hysteresis == model::Hysteresis::maxwell) {
     if (at == pl::InputAt::terminals)
       throw std::invalid_argument(
@@ -244,6 +251,12 @@ void Plant::limit_roots(double t, const State& y, const Held& h, AmpMode mode, d
 }
 
 void Plant::derivatives(double t, const State& y, const Held& h, State& dy) const {
+  if (dk_ != 0.0 && h.compressed != compressed(y)) {  // the spring's side from x
+    Held hs = h;
+    hs.compressed = !h.compressed;
+    derivatives(t, y, hs, mode_of(t, y, hs), dy);
+    return;
+  }
   derivatives(t, y, h, mode_of(t, y, h), dy);
 }
 
@@ -278,14 +291,23 @@ void Plant::derivatives(double t, const State& y, const Held& h, AmpMode mode, S
     // Closed discharge branches across C (ch. 7.3.2): C Vc' loses g_branch Vc.
     dy[kVc] += (I - lin - h.g_branch * y[kVc]) / p_.C;
   }
+  // The two-slope spring (eq. 5.2 with k_compression below x = 0): m v' loses (k_c - k) x.
+  if (h.compressed && dk_ != 0.0) dy[kVel] -= dk_ / p_.m * y[kPos];
 }
 
 void Plant::jacobian(double t, const State& y, const Held& h, StateMatrix& J) const {
+  if (dk_ != 0.0 && h.compressed != compressed(y)) {
+    Held hs = h;
+    hs.compressed = !h.compressed;
+    jacobian(t, y, hs, mode_of(t, y, hs), J);
+    return;
+  }
   jacobian(t, y, h, mode_of(t, y, h), J);
 }
 
 void Plant::jacobian(double t, const State& y, const Held& h, AmpMode mode, StateMatrix& J) const {
   J = d_.A;
+  if (h.compressed && dk_ != 0.0) J(kVel, kPos) -= dk_ / p_.m;
   if (inductor_ && mode != AmpMode::free) {  // I held at a constant limit (pulled back at R/L)
     J.row(pl::kIout).setZero();
     J(pl::kIout, pl::kIout) = -d_.r_loop / d_.l_out;
@@ -318,15 +340,24 @@ State Plant::scale() const { return scale_; }
 State Plant::initial_state() const { return equilibrium(0.0, 0.0); }
 
 State Plant::equilibrium(double v, double f, HystState* hs) const {
-  if (!has_hysteresis()) return d_.equilibrium(pl::input(v, f));
+  State y = equilibrium_on(false, v, f, hs);
+  // The two-slope spring: a static position below x = 0 is that of k_compression.
+  if (dk_ != 0.0 && y[kPos] < 0.0) y = equilibrium_on(true, v, f, hs);
+  return y;
+}
+
+State Plant::equilibrium_on(bool compression, double v, double f, HystState* hs) const {
+  const pl::Description& d = compression ? d_comp_ : d_;
+  if (!has_hysteresis()) return d.equilibrium(pl::input(v, f));
   // Eq. 5.1 at rest: I = 0, so Vc = V - H(q) with q = c Vc + T F/k (k x = T Vc + F): the linear
   // equilibrium at V - H, the amplifier's output at V.
+  const double k = compression ? p_.k_comp() : p_.k;
   std::vector<double> s(hs0_.s.begin(), hs0_.s.begin() + n_el_);
-  const double q0 = p_.T * f / p_.k;
-  const double q = model::maxwell::static_charge(p_.elements, s, p_.static_capacitance(), q0, v);
+  const double q0 = p_.T * f / k;
+  const double q = model::maxwell::static_charge(p_.elements, s, p_.C + p_.T * p_.T / k, q0, v);
   const double H = model::maxwell::voltage(p_.elements, s, q);
-  State y = d_.equilibrium(pl::input(v - H, f));
-  if (d_.active[kVamp]) y[kVamp] = v;
+  State y = d.equilibrium(pl::input(v - H, f));
+  if (d.active[kVamp]) y[kVamp] = v;
   if (hs) {
     *hs = hs0_;
     for (int i = 0; i < n_el_; ++i) hs->s[static_cast<std::size_t>(i)] = s[static_cast<std::size_t>(i)];

@@ -63,6 +63,9 @@ struct Held {
   bool isolated = false;   ///< the driver's isolation switch is open (dc_supply after RELEASE)
   double sink_cap = HUGE_VAL;  ///< [A] sink-current magnitude the amplifier chopped to (ch. 7.3.1)
   const HystState* hyst = nullptr;  ///< hysteresis state H(q) is evaluated with (nullptr: H = 0)
+  /// The spring is on its compression side (x < 0, actuator.k_compression): the mode of the
+  /// two-slope spring, explicit in the integrators that locate x = 0 with a root function.
+  bool compressed = false;
 };
 
 /// Which side of the amplifier's current limits the plant is on (ch. 7.3.1: source limit
@@ -89,10 +92,11 @@ class Plant {
   InputVector input(double t, const Held& h) const { return piezo::plant::input(voltage(t, h), force(t), base(t, h)); }
 
   /// dy/dt = A y + B u(t) + current-clamp correction (eq. 3.4 / 5.1-5.2); the mode is the one
-  /// the state is in (mode_of).
+  /// the state is in (mode_of), the spring's side that of x (x < 0: compressed).
   void derivatives(double t, const State& y, const Held& h, State& dy) const;
   /// The same in a given mode (integrators that locate the limit crossings with root functions
-  /// keep the mode fixed between two crossings, so the right-hand side is smooth in each).
+  /// keep the mode fixed between two crossings, so the right-hand side is smooth in each); the
+  /// spring's side is h.compressed.
   void derivatives(double t, const State& y, const Held& h, AmpMode mode, State& dy) const;
   /// Analytic Jacobian d(dy/dt)/dy: A, with the Vc row's current terms removed while clamped.
   void jacobian(double t, const State& y, const Held& h, StateMatrix& J) const;
@@ -132,6 +136,7 @@ class Plant {
   State scale() const;
   /// Rest state at 0 V: x = 0 (a virgin or absent hysteresis model; with the history
   /// loaded_to_v_max the remnant position), sensor and divider filters at their equilibrium.
+  /// With the two-slope spring a static position x < 0 is that of k_compression.
   State initial_state() const;
   /// Steady state at the constant voltage v and force f (a drive's start "at rest at 150 V").
   /// With hysteresis: reached by a quasi-static monotone move from the initial hysteresis state,
@@ -140,17 +145,30 @@ class Plant {
   /// True when the right-hand side in this mode is the linear description alone, dy = A y + B u:
   /// the amplifier free (or the voltage imposed), no closed branch, not isolated, H = 0.
   bool linear(const Held& h, AmpMode mode) const {
+    if (h.compressed && dk_ != 0.0) return false;
     if (d_.at == piezo::plant::InputAt::terminals) return true;
     return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0 && !has_hysteresis();
   }
   /// The same apart from H(q): the right-hand side is the linear description plus the smooth
   /// hysteresis voltage of the elements in their modes.
   bool linear_but_hysteresis(const Held& h, AmpMode mode) const {
+    if (h.compressed && dk_ != 0.0) return false;
     if (d_.at == piezo::plant::InputAt::terminals) return true;
     return mode == AmpMode::free && !h.isolated && h.g_branch == 0.0;
   }
   /// True when the current clamp can be active (amplifier_target with finite limits).
   bool has_current_limit() const { return envelope_ || std::isfinite(i_hi_) || std::isfinite(i_lo_); }
+
+  // --- the two-slope spring (actuator.k_compression; symmetric: every function below is trivial)
+  /// True when the spring is stiffer or softer in compression (x < 0) than in elongation.
+  bool has_asymmetry() const { return dk_ != 0.0; }
+  /// k_compression - k [N/m]: the compression side's extra stiffness (0: symmetric).
+  double compression_stiffness_step() const { return dk_; }
+  /// The side the state is on: x < 0, or x = 0 moving into compression (v < 0).
+  bool compressed(const State& y) const { return dk_ != 0.0 && (y[kPos] < 0.0 || (y[kPos] == 0.0 && y[kVel] < 0.0)); }
+  /// Root function of the spring's side change: x / stroke (zero where the spring force changes
+  /// its slope, the prestress equilibrium x = 0).
+  double spring_root(const State& y) const { return y[kPos] / p_.stroke; }
 
   // --- hysteresis H(q) of eq. 5.1 (MRC elements; none: every function below is trivial)
   /// True when the actuator has a hysteresis model (actuator.hysteresis).
@@ -189,8 +207,11 @@ class Plant {
   AmpMode mode_at(const State& y, const InputVector& u, double sink_cap, const HystState* hs) const;
   /// {+source, -sink} limits at the state's amplifier output voltage.
   std::pair<double, double> limits(const State& y, const InputVector& u, double sink_cap) const;
+  /// equilibrium() on one side of the two-slope spring.
+  State equilibrium_on(bool compression, double v, double f, HystState* hs) const;
 
   piezo::plant::Description d_;
+  piezo::plant::Description d_comp_;  ///< d_ with k_compression (has_asymmetry() only)
   model::ActuatorParams p_;
   std::optional<disturbance::Force> d_force_;
   std::optional<disturbance::BaseVibration> d_base_;
@@ -200,6 +221,7 @@ class Plant {
   bool envelope_ = false;
   bool inductor_ = false;  ///< the output inductance makes the drive-loop current a state
   int n_el_ = 0;           ///< MRC elements (0: H = 0)
+  double dk_ = 0.0;        ///< k_compression - k [N/m] (0: one k on both sides)
   HystState hs0_;          ///< the history's hysteresis state
 };
 

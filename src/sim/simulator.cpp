@@ -275,6 +275,8 @@ class ClosedLoopRun {
   bool record(double t, const State& s);
   bool diverged(double t, const State& s);
   bool h_active(const State& s) const { return plant_.has_hysteresis() && plant_.hysteresis_active(s, *held_.hyst); }
+  /// A correction the exact path cannot follow: H(q) active or the spring compressed (x < 0).
+  bool nonlinear_active(const State& s) const { return h_active(s) || plant_.compressed(s); }
   void apply_switches(double t);
   void schedule_switches();
   void chop(double t_n);
@@ -355,7 +357,8 @@ ClosedLoopRun::ClosedLoopRun(const Scenario& sc, const SimOptions& opt, SampleCo
       cache_(lean && lean->cache ? lean->cache.get() : nullptr),
       check_limits_((kind_ == IntegratorKind::exact || kind_ == IntegratorKind::auto_) &&
                     (plant_.has_current_limit() || !sc.chain.branches.empty() ||
-                     sc.chain.driver == chain::DriverKind::dc_supply || plant_.has_hysteresis())),
+                     sc.chain.driver == chain::DriverKind::dc_supply || plant_.has_hysteresis() ||
+                     plant_.has_asymmetry())),
       on_cvode_(kind_ == IntegratorKind::cvode || kind_ == IntegratorKind::rk4),
       library_(ctrl_in ? std::nullopt : std::optional<LibraryController>(std::in_place, sc.controller, sc.chain)),
       loop_(sc, plant_, ctrl_in ? *ctrl_in : *library_),
@@ -404,7 +407,7 @@ void ClosedLoopRun::prepare_projector() {
   if (lean_ && exact_ && !sc.disturbance.base &&
       !(sc.disturbance.force && !sc.disturbance.force->piecewise_constant()) && sc.chain.amp.envelope.empty() &&
       sc.chain.amp.chop_slew == 0.0 && !plant_.description().active[piezo::plant::kIout] && sc.chain.branches.empty() &&
-      sc.chain.driver == chain::DriverKind::amplifier && !plant_.has_hysteresis()) {
+      sc.chain.driver == chain::DriverKind::amplifier && !plant_.has_hysteresis() && !plant_.has_asymmetry()) {
     if (cache_) {
       rows_ = &*cache_->rows;
     } else {
@@ -607,6 +610,7 @@ bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
             held_.g_branch > 0.0 ? "a discharge branch closes"
             : held_.isolated     ? "the driver's isolation switch opens"
             : h_active(y_)       ? "the hysteresis voltage H(q) becomes active"
+            : plant_.compressed(y_) ? "the spring enters its compression side x < 0 (actuator.k_compression)"
                                  : "the amplifier current limit becomes active",
             units::format(t_hit, "s"));
         return false;
@@ -624,7 +628,7 @@ bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
       ++res_.stats.segments_cvode;
       // auto: back to the exact path once an interval ends with the limits inactive.
       if (kind_ == IntegratorKind::auto_ && plant_.mode_of(t_stop, y_, held_) == AmpMode::free && held_.g_branch == 0.0 &&
-          !held_.isolated && !plant_.has_hysteresis())
+          !held_.isolated && !plant_.has_hysteresis() && !plant_.compressed(y_))
         on_cvode_ = false;
     }
   } catch (const std::runtime_error& e) {
@@ -637,7 +641,8 @@ bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
 
 double ClosedLoopRun::segment(Integrator& in, Jump j, bool check, double t_seg, double t_stop) {
   in.reset(t_seg, y_, held_, t_stop, j);
-  if (check && (plant_.current_limited(t_seg, y_, held_) || held_.g_branch > 0.0 || held_.isolated || h_active(y_)))
+  if (check && (plant_.current_limited(t_seg, y_, held_) || held_.g_branch > 0.0 || held_.isolated ||
+                nonlinear_active(y_)))
     return t_seg;
   if (rows_ && &in == exact_.get()) return segment_projected(in, check, t_seg, t_stop);
   for (;;) {
@@ -646,10 +651,10 @@ double ClosedLoopRun::segment(Integrator& in, Jump j, bool check, double t_seg, 
     in.advance(t_o, y_);
     const bool limited = record(t_o, y_);  // the caller drops the row if it hands over
     ++k_out_;
-    if (check && (limited || h_active(y_))) return t_o;
+    if (check && (limited || nonlinear_active(y_))) return t_o;
   }
   in.advance(t_stop, y_);
-  if (check && (plant_.current_limited(t_stop, y_, held_) || h_active(y_))) return t_stop;
+  if (check && (plant_.current_limited(t_stop, y_, held_) || nonlinear_active(y_))) return t_stop;
   return -1.0;
 }
 
