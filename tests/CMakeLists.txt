@@ -3,7 +3,7 @@ set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
   sim_test plant_test driven_test lti_test analysis_test evaluator_test sweep_test scope_test fit_test identify_test identify_shared_test
   batch_test io_test app_library_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test linear_plant_sim_test
-  solvers_test hysteresis_test)
+  solvers_test hysteresis_test asymmetry_test)
 foreach(t ${PIEZO_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)

@@ -43,6 +43,8 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
                 {"current_limited_rows", s.current_limited},
                 {"t_end_s", r.t_end_reached},
                 {"wall_s", s.wall_s}};
+  // The two-slope spring's side changes x = 0 located by CVODE (actuator.k_compression only).
+  if (sc.actuator.asymmetric()) j["stats"]["spring_side_changes"] = s.integrator.spring_changes;
   j["settings"] = {{"sample_rate_hz", 1.0 / sc.controller.sample_time()},
                    {"x_max_m", sc.chain.x_max},
                    {"settling_band", sc.metrics.settling_band},

@@ -708,6 +708,7 @@ void ClosedLoopRun::finish() {
     t.error_test_fails += s.error_test_fails, t.restarts += s.restarts, t.lin_setups += s.lin_setups;
     t.limit_corners += s.limit_corners;
     t.slip_changes += s.slip_changes;
+    t.spring_changes += s.spring_changes;
   }
   if (res_.stats.current_limited > 0)
     res_.warnings.push_back(fmt::format("amplifier at its current limit for {} output rows", res_.stats.current_limited));
