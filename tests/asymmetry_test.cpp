@@ -255,3 +255,19 @@ TEST(MeasuredFigures, Fig313ThreeGramsWithHysteresis) {
   EXPECT_NEAR(m.overshoot_pct, 25.2, 0.05);
   EXPECT_NEAR(m.undershoot_pct, 20.9, 0.05);
 }
+
+TEST(MeasuredFigures, Ch3ReleaseWithTheTwoSlopeSpring) {
+  // docs/reproduction.md, the ch. 3 415 g row: configs/dissertation/ch3-415g-open-two-slope.json
+  // (k_compression = 5 k, b = 2200 N s/m) gives t_sw 190.8 us, overshoot 32.80 %, undershoot
+  // 36.72 % (measured: ~250 us, > 30 %, 35 %). Tolerance: half a unit of the last printed digit.
+  // t_sw is the one-k model's with b = 2200: the target 4 um is reached before x = 0.
+  const Config cfg = io::load_config(src("configs/dissertation/ch3-415g-open-two-slope.json"));
+  ASSERT_TRUE(cfg.scenario.actuator.asymmetric());
+  const sim::SimResult r = sim::simulate(cfg.scenario, cfg.sim);
+  ASSERT_EQ(r.status, sim::Status::ok) << r.message;
+  const auto& m = last_move(r);
+  EXPECT_NEAR(m.t_sw, 190.8e-6, 0.05e-6);
+  EXPECT_NEAR(m.overshoot_pct, 32.80, 0.005);
+  EXPECT_NEAR(m.undershoot_pct, 36.72, 0.005);
+  EXPECT_GE(r.stats.integrator.spring_changes, 2);
+}

@@ -273,9 +273,11 @@ class CaptureModel {
       : data(data), slots(std::move(slots)), work(std::move(work)), progress(progress),
         vib(opt.nuisance == Nuisance::vibration), so(base.sim) {
     // The exact path; CVODE where the scenario has H(q) (fixed from a loading-curve fit: the
-    // hysteresis elements are not fitted here, the rest is).
-    so.integrator = base.scenario.actuator.hysteresis == model::Hysteresis::none ? sim::IntegratorKind::exact
-                                                                                 : sim::IntegratorKind::auto_;
+    // hysteresis elements are not fitted here, the rest is) or a two-slope spring (its
+    // k_compression fixed at the base's value).
+    const auto& a = base.scenario.actuator;
+    so.integrator = a.hysteresis == model::Hysteresis::none && !a.asymmetric() ? sim::IntegratorKind::exact
+                                                                               : sim::IntegratorKind::auto_;
   }
   /// Fills the residuals (when r != nullptr) and the curves (record); false when a run fails.
   bool operator()(const double* theta, double* r, Result* record);
