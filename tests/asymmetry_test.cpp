@@ -271,3 +271,32 @@ TEST(MeasuredFigures, Ch3ReleaseWithTheTwoSlopeSpring) {
   EXPECT_NEAR(m.undershoot_pct, 36.72, 0.005);
   EXPECT_GE(r.stats.integrator.spring_changes, 2);
 }
+
+TEST(MeasuredFigures, Ch3ReleaseWithHysteresisAndTheTwoSlopeSpring) {
+  // docs/reproduction.md, the ch. 3 415 g row, command 12: the MRC set of
+  // ch3-3g-open-hysteresis.json at 415 g (m_total 0.8 kg) gives t_sw 284.0 us, 53.4 % / 42.0 %;
+  // with k_compression = 3 k and b = 1100 N s/m 288.9 us, 35.8 % / 39.8 %. Both root sets at once
+  // (the elements' and the spring's, which follows them). Tolerance: half a unit of the last
+  // printed digit. k_compression = k is the hysteresis-only run bit for bit.
+  Config cfg = io::load_config(src("configs/dissertation/ch3-3g-open-hysteresis.json"));
+  cfg.scenario.actuator.m = 0.8;
+  const sim::SimResult h = sim::simulate(cfg.scenario, cfg.sim);
+  ASSERT_EQ(h.status, sim::Status::ok) << h.message;
+  EXPECT_NEAR(last_move(h).t_sw, 284.0e-6, 0.05e-6);
+  EXPECT_NEAR(last_move(h).overshoot_pct, 53.4, 0.05);
+  EXPECT_NEAR(last_move(h).undershoot_pct, 42.0, 0.05);
+  Config same = cfg;
+  same.scenario.actuator.k_compression = same.scenario.actuator.k;
+  const sim::SimResult s = sim::simulate(same.scenario, same.sim);
+  ASSERT_EQ(h.trace.size(), s.trace.size());
+  for (std::size_t i = 0; i < h.trace.size(); ++i) ASSERT_EQ(h.trace.x_travel[i], s.trace.x_travel[i]) << i;
+  cfg.scenario.actuator.k_compression = 3.0 * cfg.scenario.actuator.k;
+  cfg.scenario.actuator.b = 1100.0;
+  const sim::SimResult r = sim::simulate(cfg.scenario, cfg.sim);
+  ASSERT_EQ(r.status, sim::Status::ok) << r.message;
+  EXPECT_NEAR(last_move(r).t_sw, 288.9e-6, 0.05e-6);
+  EXPECT_NEAR(last_move(r).overshoot_pct, 35.8, 0.05);
+  EXPECT_NEAR(last_move(r).undershoot_pct, 39.8, 0.05);
+  EXPECT_GE(r.stats.integrator.spring_changes, 2);
+  EXPECT_GT(r.stats.integrator.slip_changes, 0);
+}
