@@ -8,7 +8,7 @@ set(PIEZO_TESTS
   units_test controller_test metrics_test config_test parameters_test
   sim_test plant_test driven_test lti_test analysis_test sweep_test scope_test fit_test identify_test
   batch_test io_test app_library_test hardening_test hardening2_test tune_test tune_verdict_test stacks_test codegen_test disk_margin_test margin_suite_test linear_plant_sim_test
-  solvers_test hysteresis_test)
+  solvers_test hysteresis_test asymmetry_test)
 list(TRANSFORM PIEZO_TESTS APPEND .cpp OUTPUT_VARIABLE _test_sources)
 add_executable(piezo_tests ${_test_sources})
 add_executable(evaluator_test evaluator_test.cpp)
