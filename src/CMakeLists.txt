@@ -86,6 +86,7 @@ add_library(piezo
   tune/tune.cpp
   io/atomic_file.cpp
   text/file.cpp
+  text/csv_reader.cpp
   io/input_file.cpp
   io/output_set.cpp
   io/sim_output.cpp

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <functional>
 #include <random>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +21,7 @@
 #include "solvers/cvode.hpp"
 #include "solvers/nlopt_driver.hpp"
 #include "solvers/termination.hpp"
+#include "text/csv_reader.hpp"
 #include "text/file.hpp"
 #include "text/text.hpp"
 
@@ -174,6 +176,63 @@ TEST(Text, BoundedRead) {
   EXPECT_EQ(text::read_bounded("/dev/zero", 100).failure, text::ReadFailure::not_regular);
   EXPECT_EQ(text::read_bounded((dir / "none").string(), 100).failure, text::ReadFailure::cannot_open);
   fs::remove_all(dir);
+}
+
+TEST(Text, CsvReaderRowsCellsAndPolicies) {
+  // BOM skipped, CRLF stripped, '#' comments and blank lines skipped (rows still counted).
+  text::CsvOptions o;
+  o.delimiters = ",;";
+  o.comment = '#';
+  o.skip_blank = true;
+  const std::string t = "\xEF\xBB\xBFt;v\r\n# note\n\n 0 , 1 ,\n2,3";
+  text::CsvReader r(t, o);
+  text::CsvLine l;
+  ASSERT_TRUE(r.next(l));
+  EXPECT_EQ(l.text, "t;v");
+  EXPECT_EQ(l.row, 1u);
+  ASSERT_TRUE(r.next(l));
+  EXPECT_EQ(l.row, 4u);  // rows 2 (comment) and 3 (blank) skipped
+  const auto c = r.cells(l.text);
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_EQ(c[0].text, "0");
+  EXPECT_EQ(c[1].text, "1");
+  EXPECT_EQ(c[1].column, 2u);
+  EXPECT_EQ(r.fields(l.text).size(), 2u);  // the trailing empty cell dropped
+  ASSERT_TRUE(r.next(l));
+  EXPECT_EQ(l.row, 5u);
+  EXPECT_FALSE(l.terminated);  // no newline after the last line
+  EXPECT_FALSE(r.next(l));
+  // Column and row limits, and the CR refusal, with their positions.
+  o.max_columns = 2;
+  o.max_rows = 1;
+  text::CsvReader lim("a,b,c\nd\n", o);
+  ASSERT_TRUE(lim.next(l));
+  try {
+    (void)lim.cells(l.text);
+    ADD_FAILURE() << "three cells past max_columns 2";
+  } catch (const text::CsvError& e) {
+    EXPECT_EQ(e.problem, text::CsvProblem::too_many_columns);
+    EXPECT_EQ(e.row, 1u);
+    EXPECT_EQ(e.column, 3u);
+    EXPECT_STREQ(e.what(), "row 1: 3 columns, expected at most 2");
+  }
+  EXPECT_THROW(lim.next(l), text::CsvError);  // row 2 past max_rows 1
+  text::CsvOptions strict;
+  strict.cr = text::CrPolicy::refuse;
+  std::istringstream in("h\nx,1\r\n");  // streamed, as a merge reads a shard
+  text::CsvReader s(in, strict);
+  ASSERT_TRUE(s.next(l));
+  EXPECT_TRUE(l.terminated);
+  try {
+    s.next(l);
+    ADD_FAILURE() << "CRLF accepted";
+  } catch (const text::CsvError& e) {
+    EXPECT_EQ(e.problem, text::CsvProblem::crlf);
+    EXPECT_EQ(e.row, 2u);
+  }
+  o = {};
+  o.max_bytes = 3;
+  EXPECT_THROW(text::CsvReader("a,b\n", o), text::CsvError);
 }
 
 TEST(Rng, BoxMullerFromAGeneratorPassedIn) {

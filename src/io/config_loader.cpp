@@ -17,6 +17,7 @@
 #include "io/input_file.hpp"
 #include "lti/expression.hpp"
 #include "lti/system.hpp"
+#include "text/csv_reader.hpp"
 #include "text/text.hpp"
 #include "units/quantity.hpp"
 #include "piezo_build_info.hpp"
@@ -139,42 +140,39 @@ void parse_columns(const std::string& text, const std::string& path, const std::
     c = text::trim(c, " ");
     return !c.empty() && units::scan_number(c, v) == c.size();
   };
-  auto shown = [](const std::string& l) { return l.size() <= 60 ? l : l.substr(0, 60) + "..."; };
+  auto shown = [](std::string_view l) { return l.size() <= 60 ? std::string(l) : std::string(l.substr(0, 60)) + "..."; };
   const std::size_t n = cols.size();
   const char* expected = n == 2 ? "two" : n == 3 ? "three" : "more";
   std::vector<double>& a = *cols.front();
   std::vector<double> v(n);
-  size_t row = 0, begin = 0;
-  while (begin < text.size()) {
-    size_t end = text.find('\n', begin);
-    if (end == std::string::npos) end = text.size();
-    std::string line = text.substr(begin, end - begin);
-    begin = end + 1;
-    ++row;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty() || line[0] == '#') continue;
-    if (line.find('\0') != std::string::npos) throw std::runtime_error(fmt::format("{}: row {}: contains a NUL byte", path, row));
-    for (char& c : line)
-      if (c == ';' || c == '\t') c = ',';
-    if (line.find(',') == std::string::npos)
-      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns", path, row, expected));
-    std::size_t cells = 0, at = 0, ok = 0;
-    bool finite = true;
-    for (;;) {
-      const std::size_t comma = line.find(',', at);
-      const std::string_view c = std::string_view(line).substr(at, comma == std::string::npos ? std::string::npos : comma - at);
-      if (cells < n) {
-        if (cell(c, v[cells])) ++ok, finite = finite && std::isfinite(v[cells]);
-      }
-      ++cells;
-      if (comma == std::string::npos) break;
-      at = comma + 1;
+  text::CsvOptions opt;  // ',', ';' or tab between cells, '#' comments, empty lines skipped
+  opt.delimiters = ",;\t";
+  opt.trim = " ";
+  opt.comment = '#';
+  opt.skip_blank = false;
+  opt.skip_bom = false;
+  opt.refuse_nul = true;
+  text::CsvReader reader(text, opt);
+  text::CsvLine l;
+  for (;;) {
+    try {
+      if (!reader.next(l)) break;
+    } catch (const text::CsvError& e) {
+      throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
     }
+    if (l.text.empty()) continue;
+    const std::size_t row = l.row;
+    const auto cells = reader.cells(l.text);
+    if (cells.size() == 1) throw std::runtime_error(fmt::format("{}: row {}: expected {} columns", path, row, expected));
+    std::size_t ok = 0;
+    bool finite = true;
+    for (std::size_t k = 0; k < std::min(n, cells.size()); ++k)
+      if (cell(cells[k].text, v[k])) ++ok, finite = finite && std::isfinite(v[k]);
     if (ok == 0 && a.empty()) continue;  // header
-    if (cells != n && n > 2)
-      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", path, row, expected, cells));
-    if (ok != n || !finite || (n == 2 && cells != 2))
-      throw std::runtime_error(fmt::format("{}: row {}: expected {} finite numbers, got '{}'", path, row, expected, shown(line)));
+    if (cells.size() != n && n > 2)
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", path, row, expected, cells.size()));
+    if (ok != n || !finite || (n == 2 && cells.size() != 2))
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} finite numbers, got '{}'", path, row, expected, shown(l.text)));
     if (!a.empty() && !(v[0] > a.back())) throw std::runtime_error(fmt::format("{}: row {}: {} must increase", path, row, first));
     for (std::size_t k = 0; k < n; ++k) cols[k]->push_back(v[k]);
   }

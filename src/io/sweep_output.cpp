@@ -18,6 +18,7 @@
 #include "io/input_file.hpp"
 #include "io/output_set.hpp"
 #include "config/range.hpp"
+#include "text/csv_reader.hpp"
 #include "text/text.hpp"
 
 namespace piezo::io {
@@ -173,10 +174,22 @@ double parse_num(const std::string& t) {
   return v;
 }
 
+/// How a shard's results.csv is read: as piezo-sweep wrote it (',' cells, nothing trimmed, LF
+/// line ends: a CR is refused, since the rows' content hash is over the bytes written).
+text::CsvOptions shard_csv() {
+  text::CsvOptions o;
+  o.delimiters = ",";
+  o.trim = {};
+  o.skip_bom = false;
+  o.cr = text::CrPolicy::refuse;
+  return o;
+}
+
 /// A row back from a results.csv line written by row_line (numbers round-trip at 17 digits).
 Row parse_row(const RunInfo& info, const std::vector<std::string>& cols, const std::string& file, std::size_t lineno,
-              const std::string& line) {
-  const auto f = text::split_copy(line, ',');
+              std::string_view line) {
+  std::vector<std::string> f;
+  for (const auto& c : text::split_cells(line, shard_csv())) f.emplace_back(c.text);
   if (f.size() != cols.size())
     throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", file, lineno, cols.size(), f.size()));
   try {
@@ -473,18 +486,24 @@ void merge_piece(const Piece& p, const RunInfo& info, SweepWriter& w) {
   const auto cols = columns(info);
   std::string want = header(info);
   want.pop_back();
-  std::string line;
   std::size_t lineno = 0, index = p.first;
   RowsHash hash;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r')
-      throw std::runtime_error(fmt::format("{}: row {}: CRLF line ending; expected the file as piezo-sweep wrote it (LF)", csv, lineno));
+  text::CsvReader reader(in, shard_csv());
+  text::CsvLine l;
+  for (;;) {
+    try {
+      if (!reader.next(l)) break;
+    } catch (const text::CsvError& e) {
+      if (e.problem != text::CsvProblem::crlf) throw std::runtime_error(fmt::format("{}: {}", csv, e.what()));
+      throw std::runtime_error(fmt::format("{}: row {}: CRLF line ending; expected the file as piezo-sweep wrote it (LF)", csv, e.row));
+    }
+    lineno = l.row;
+    const std::string_view line = l.text;
     if (lineno == 1) {
       if (line != want) throw std::runtime_error(fmt::format("{}: row 1: not the header of this run's results", csv));
       continue;
     }
-    if (in.eof()) throw std::runtime_error(fmt::format("{}: row {}: the last row does not end in a newline (truncated?)", csv, lineno));
+    if (!l.terminated) throw std::runtime_error(fmt::format("{}: row {}: the last row does not end in a newline (truncated?)", csv, lineno));
     if (index == p.last) throw std::runtime_error(fmt::format("{}: row {}: more rows than the shard's {}", csv, lineno, p.last - p.first));
     Row r = parse_row(info, cols, csv, lineno, line);
     if (r.index != index)

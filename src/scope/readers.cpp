@@ -1,4 +1,5 @@
 #include "scope/readers.hpp"
+#include "text/csv_reader.hpp"
 #include "text/file.hpp"
 #include "text/text.hpp"
 
@@ -42,44 +43,39 @@ std::string excerpt(std::string_view s) {
   return out;
 }
 
-// Line iterator over the whole buffer: '\n' or "\r\n" terminated, UTF-8 BOM skipped, 1-based rows.
+// The export's lines, read by the one CSV reader: '\n' or "\r\n" terminated, UTF-8 BOM skipped,
+// 1-based rows; its cells are trimmed of blanks and quotes.
+text::CsvOptions csv_options(char delim) {
+  text::CsvOptions o;
+  o.delimiters = delim == ';' ? ";" : delim == '\t' ? "\t" : ",";
+  o.trim = kCell;
+  return o;
+}
+
 class Lines {
  public:
-  explicit Lines(std::string_view text) : text_(text) {
-    if (text_.substr(0, 3) == "\xEF\xBB\xBF") pos_ = 3;
-  }
-  bool next(std::string_view& line) noexcept {
-    if (pos_ >= text_.size()) return false;
-    const char* b = text_.data() + pos_;
-    const std::size_t left = text_.size() - pos_;
-    const auto* nl = static_cast<const char*>(std::memchr(b, '\n', left));
-    const std::size_t len = nl ? static_cast<std::size_t>(nl - b) : left;
-    line = std::string_view(b, len);
-    pos_ += len + (nl ? 1 : 0);
-    ++row_;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  explicit Lines(std::string_view text) : reader_(text, csv_options(',')) {}
+  bool next(std::string_view& line) {
+    text::CsvLine l;
+    if (!reader_.next(l)) return false;
+    line = l.text;
     return true;
   }
   // Next line that is not blank; false at the end.
-  bool next_nonblank(std::string_view& line) noexcept {
+  bool next_nonblank(std::string_view& line) {
     while (next(line))
       if (!cell_text(line).empty()) return true;
     return false;
   }
-  std::size_t row() const noexcept { return row_; }
-  std::size_t remaining() const noexcept { return text_.size() - pos_; }
+  std::size_t row() const noexcept { return reader_.row(); }
 
  private:
-  std::string_view text_;
-  std::size_t pos_ = 0;
-  std::size_t row_ = 0;
+  text::CsvReader reader_;
 };
 
 // Cells of a header or metadata line, trimmed, trailing empty cells dropped.
 std::vector<std::string_view> cells_of(std::string_view line, char delim) {
-  auto out = text::split(line, delim, kCell);
-  while (!out.empty() && out.back().empty()) out.pop_back();
-  return out;
+  return text::split_fields(line, csv_options(delim));
 }
 
 std::string join_from(const std::vector<std::string_view>& cells, std::size_t first) {
@@ -729,8 +725,8 @@ Format detect(std::string_view text, const std::string& file) {
   throw ReadError(file, r1, fmt::format("unknown layout (tried {}): {}", kTried, why));
 }
 
-Capture parse(std::string_view text, const std::string& file, Format format) {
-  if (format == Format::automatic) format = detect(text, file);
+namespace {
+Capture parse_as(std::string_view text, const std::string& file, Format format) {
   switch (format) {
     case Format::plain:
       return read_plain(text, file);
@@ -752,6 +748,14 @@ Capture parse(std::string_view text, const std::string& file, Format format) {
       break;
   }
   throw std::invalid_argument("scope::parse: no layout");
+}
+}  // namespace
+
+Capture parse(std::string_view text, const std::string& file, Format format) {
+  const bool detected = format == Format::automatic;
+  Capture c = parse_as(text, file, detected ? detect(text, file) : format);
+  c.format_detected = detected;
+  return c;
 }
 
 Capture read_file(const std::string& path, const ReadOptions& options) {
