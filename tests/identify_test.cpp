@@ -108,6 +108,18 @@ TEST(Identify, BadInputIsOneLineNamingTheProblem) {
   map.window_end = 30e-3;
   one_line(error_of([&] { identify::prepare(cap, map); }), "lies outside the capture");
   const auto m = identify::prepare(cap, {});
+  // The options "auto" named, given and used: the layout detected, the smoothing measured.
+  EXPECT_EQ(m.format, (solvers::Resolved{"auto", "keysight"}));
+  EXPECT_EQ(m.smoothing.given, "auto");
+  // The drive's staircase period on the edge as an odd number of the export's 0.4 us samples:
+  // 5 x 0.4 us (and the measurement says the same width in seconds).
+  EXPECT_EQ(m.smoothing.used, "2 us");
+  EXPECT_NEAR(m.input_smoothing, 5 * 0.4e-6, 1e-12);
+  auto asked = identify::ChannelMap{};
+  asked.input_smoothing = 0.0;
+  EXPECT_EQ(identify::prepare(scope::read_file(kShared + "ppa40l-415g-tail150us.keysight.csv", {scope::Format::keysight}), asked).format,
+            (solvers::Resolved{"keysight", "keysight"}));
+  EXPECT_EQ(identify::prepare(cap, asked).smoothing, (solvers::Resolved{"0 s", "none"}));
   auto opt = fit_options();
   opt.bounds["m"] = {1.0, 2.0};  // the start (0.8 kg) is outside
   one_line(error_of([&] { identify::identify(base_with_r1(), {m}, opt); }), "bounds m: the start value");

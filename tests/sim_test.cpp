@@ -296,6 +296,16 @@ TEST(Sim, ExactPathRefusesWhereALimitBecomesActiveAndAutoHandsOver) {
   EXPECT_GE(au.stats.handovers, 1);
   EXPECT_GT(au.stats.segments_exact, 10 * au.stats.segments_cvode);
   EXPECT_GT(au.stats.segments_cvode, 0);
+  // Given and used (Ceres' *_given / *_used): auto took both paths, cvode only CVODE, exact
+  // only the exact path (until its refusal).
+  EXPECT_EQ(au.integrator, (piezo::solvers::Resolved{"auto", "exact+cvode"}));
+  EXPECT_EQ(cv.integrator, (piezo::solvers::Resolved{"cvode", "cvode"}));
+  EXPECT_EQ(ex.integrator, (piezo::solvers::Resolved{"exact", "exact"}));
+  // Without the current limit nothing hands over: auto is the exact path throughout.
+  const auto free_run = run_config(load_config(cfg("dissertation/ch5-case2-open.json"), {"simulation.integrator=auto"}));
+  ASSERT_EQ(free_run.status, piezo::sim::Status::ok) << free_run.message;
+  EXPECT_EQ(free_run.stats.segments_cvode, 0);
+  EXPECT_EQ(free_run.integrator.used, "exact");
   EXPECT_LT(max_sample_diff(au.trace, cv.trace, 1), 1e-5 * au_cf.scenario.actuator.stroke);
   EXPECT_EQ(au.stats.current_limited, cv.stats.current_limited);
   // Without a limit, auto is the exact path, bit for bit.

@@ -288,6 +288,15 @@ TEST(Tune, AutoRanksTheFamiliesAndExplainsEachRejection) {
                                  [](const tune::FamilyResult& f) { return f.family == tune::Family::none; });
   ASSERT_NE(none, r.families.end());
   EXPECT_FALSE(none->feasible);
+  // --filter auto as given and used (Ceres' *_given / *_used), in the result and in tune.json.
+  EXPECT_EQ(r.filter.given, "auto");
+  EXPECT_EQ(r.filter.used, tune::to_string(w.family));
+  // The notch wins on the default plant (the 415 g PPA40L, whose resonance the notch cancels,
+  // ch. 4.2.1; PI alone is refused above): the family the default scenario itself carries.
+  EXPECT_EQ(r.filter.used, "notch");
+  const auto j = io::tune_report_json(cfg, o, r);
+  EXPECT_EQ(j.at("filter").at("given"), "auto");
+  EXPECT_EQ(j.at("filter").at("used"), r.filter.used);
 }
 
 // --- criterion 3: robust over m, k = 50..150 % -----------------------------------------------

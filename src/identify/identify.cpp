@@ -405,6 +405,8 @@ void derive_quantities(const std::vector<Measurement>& data, const std::vector<S
   for (std::size_t c = 0; c < nc; ++c) {
     CaptureResult& cr = res.captures[c];
     cr.files = data[c].files;
+    cr.format = data[c].format;
+    cr.smoothing = data[c].smoothing;
     if (data[c].displacement) cr.x_channel = data[c].displacement->name;
     if (data[c].current) cr.i_channel = data[c].current->name;
     auto coord = [&](const std::string& name) -> int {

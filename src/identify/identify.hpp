@@ -96,6 +96,7 @@ struct VibrationEstimate {
 /// One capture's share of the result.
 struct CaptureResult {
   std::vector<std::string> files;
+  solvers::Resolved format, smoothing;          ///< the scope layout and drive smoothing, given and used (Measurement)
   std::string x_channel, i_channel;             ///< names of the measured channels (empty: not measured)
   std::vector<ParameterEstimate> params;        ///< the per-capture parameters (their plain names: "m")
   model::ActuatorParams actuator;               ///< every actuator value this capture was fitted with

@@ -304,6 +304,8 @@ void smooth_drive(const scope::Capture& cap, const std::vector<double>& v, const
                                             "erase the edge",
                                             where, units::format(width, "s"), units::format(m.window_end - m.window_start, "s")));
   const auto half = static_cast<std::size_t>(std::llround(0.5 * width / dt));
+  m.smoothing.given = map.input_smoothing ? units::format(*map.input_smoothing, "s") : "auto";
+  m.smoothing.used = half > 0 ? units::format(static_cast<double>(2 * half + 1) * dt, "s") : "none";
   if (half > 0) {
     m.input_smoothing = static_cast<double>(2 * half + 1) * dt;
     const std::vector<double> raw = m.drive.v;
@@ -367,6 +369,8 @@ Measurement prepare(const scope::Capture& whole, const ChannelMap& map) {
 
   Measurement m;
   m.files = cap.files;
+  const std::string layout(scope::format_name(whole.format));
+  m.format = {whole.format_detected ? "auto" : layout, layout};
   m.input = map.input;
   m.warnings = std::move(time_warnings);
   const auto& v = roles.vin->values;

@@ -10,6 +10,7 @@
 
 #include "reference/drive.hpp"
 #include "scope/capture.hpp"
+#include "solvers/resolved.hpp"
 
 namespace piezo::identify {
 
@@ -62,6 +63,10 @@ struct Measurement {
   double v_high = 0, v_low = 0;      ///< [V] drive level before the edge and its lowest value
   double input_lsb = 0;              ///< [V] smallest step of the drive between consecutive samples
   double input_smoothing = 0;        ///< [s] width of the moving average applied to the drive (0: none)
+  /// The options "auto" can name, as given and used: the scope layout ("auto" or the layout
+  /// asked for; the one read) and the drive's smoothing ("auto" or the width asked for; the
+  /// width applied, "none" for 0).
+  solvers::Resolved format, smoothing;
   double window_start = 0, window_end = 0;  ///< [s]
   std::vector<std::string> warnings;
 };

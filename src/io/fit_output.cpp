@@ -95,6 +95,8 @@ json fit_json(const identify::Result& r) {
   for (const auto& c : r.captures) {
     json cj;
     cj["files"] = c.files;
+    cj["format"] = to_json(c.format);
+    cj["input_smoothing"] = to_json(c.smoothing);
     cj["params"] = json::object();
     for (const auto& p : c.params) cj["params"][p.name] = param_json(p);
     cj["nrmse_pct"] = c.nrmse_pct;

@@ -75,4 +75,6 @@ std::vector<double> move_metrics_values(const MoveMetrics& m) {
   return v;
 }
 
+nlohmann::json to_json(const solvers::Resolved& r) { return {{"given", r.given}, {"used", r.used}}; }
+
 }  // namespace piezo::io

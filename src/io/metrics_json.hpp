@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "metrics/move_metrics.hpp"
+#include "solvers/resolved.hpp"
 
 namespace piezo::io {
 
@@ -25,6 +26,10 @@ nlohmann::json finite_or_null(double v);
 nlohmann::json to_json(const metrics::MoveMetrics& m);
 /// Only the scalar fields named in `keys` (e.g. {"rise_s", "t_sw_s"}), as to_json() writes them.
 nlohmann::json to_json(const metrics::MoveMetrics& m, std::initializer_list<std::string_view> keys);
+
+/// An option resolved from "auto" as {"given": ..., "used": ...} (the one convention of every
+/// tool's JSON: metrics.json's "integrator", tune.json's "filter", fit.json's "format").
+nlohmann::json to_json(const solvers::Resolved& r);
 
 /// Column names of the flat form, each prefixed by `prefix`: the scalar keys above, then
 /// hcb_i_peak_a and hcb_energy_j.

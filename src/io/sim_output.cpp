@@ -24,11 +24,11 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
   j["termination"] = solvers::termination_name(r.termination());
   j["message"] = r.message;
   j["warnings"] = r.warnings;
+  j["integrator"] = to_json(r.integrator);
   j["moves"] = json::array();
   for (const auto& m : r.metrics) j["moves"].push_back(to_json(m));
   const auto& s = r.stats;
   j["stats"] = {{"samples", s.samples},
-                {"integrator", sim::integrator_name(cfg.sim.integrator)},
                 {"segments_exact", s.segments_exact},
                 {"segments_cvode", s.segments_cvode},
                 {"handovers", s.handovers},

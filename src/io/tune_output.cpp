@@ -73,7 +73,7 @@ nlohmann::json tune_report_json(const Config& cfg, const Options& opt, const Res
   const FamilyResult& w = res.families.front();
   nlohmann::json j;
   j["verdict"] = to_string(res.verdict);
-  j["filter"] = to_string(w.family);
+  j["filter"] = to_json(res.filter);
   j["stable"] = w.stable;
   j["feasible"] = res.feasible;
   j["termination"] = solvers::termination_name(res.termination());

@@ -50,6 +50,7 @@ struct Channel {
 struct Capture {
   std::vector<std::string> files;     ///< source files, in the order given
   Format format = Format::automatic;  ///< layout of the (first) source file
+  bool format_detected = false;       ///< the layout was detected (asked for as "auto"), not given
   std::string model;                  ///< scope model if the export states it, else empty
   std::vector<double> time;           ///< [s], strictly increasing
   std::vector<Channel> channels;

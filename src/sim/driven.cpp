@@ -130,6 +130,11 @@ std::unique_ptr<Integrator> make_integrator(const Plant& plant, const Scenario& 
   return make_cvode(plant, opt);
 }
 
+// What a driven run integrates with: the exact path, or CVODE for auto where H(q) is active.
+std::string used_integrator(const SimOptions& opt, bool exact) {
+  return exact ? "exact" : opt.integrator == IntegratorKind::auto_ ? "cvode" : integrator_name(opt.integrator);
+}
+
 void check_times(std::span<const double> t_out) {
   for (std::size_t i = 0; i < t_out.size(); ++i) {
     if (!std::isfinite(t_out[i])) throw std::invalid_argument(fmt::format("driven run: t_out[{}] is not finite", i));
@@ -161,6 +166,7 @@ void run_driven(const Scenario& sc, const Drive& drive, std::span<const double> 
   const auto& d = plant.description();
   const bool exact = !plant.has_hysteresis() &&
                      (opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_);
+  res.integrator = {integrator_name(opt.integrator), used_integrator(opt, exact)};
   const std::string why = drive_loop(sc, plant, *integ, exact, drive, t_out,
                                      [&](std::size_t k, double t, const State& y, const Held& h) {
                                        const InputVector u = plant.input(t, h);
@@ -233,6 +239,7 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   long over = 0;
   const bool exact = !plant.has_hysteresis() &&
                      (opt.integrator == IntegratorKind::exact || opt.integrator == IntegratorKind::auto_);
+  res.integrator.used = used_integrator(opt, exact);
   const std::string why = drive_loop(sc, plant, *integ, exact, drive, t_out,
                                      [&](std::size_t, double t, const State& y, const Held& h) {
                                        const pl::InputVector u = plant.input(t, h);

@@ -723,7 +723,9 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
   res.stats = {};
   res.t_end_reached = 0.0;
   res.trace.clear();
+  res.integrator = {integrator_name(opt.integrator), integrator_name(opt.integrator)};
   if (sc.linear_plant) {  // a tf / zpk / ss / expr plant: its own engine (linear_plant_simulation.cpp)
+    res.integrator.used = "exact";  // exact ZOH between events whatever the option says
     simulate_linear_plant(sc, opt, ctrl_in, res, lean);
     return;
   }
@@ -733,6 +735,8 @@ void simulate_impl(const Scenario& sc, const SimOptions& opt, SampleController* 
     ClosedLoopRun run(sc, opt, ctrl_in, res, lean);
     run.run();
     run.finish();
+    if (opt.integrator == IntegratorKind::auto_)
+      res.integrator.used = res.stats.segments_cvode == 0 ? "exact" : res.stats.segments_exact == 0 ? "cvode" : "exact+cvode";
   }
   res.stats.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
 }

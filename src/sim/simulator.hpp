@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "solvers/resolved.hpp"
 #include "solvers/termination.hpp"
 #include "metrics/move_metrics.hpp"
 #include "reference/trajectory.hpp"
@@ -62,6 +63,9 @@ struct SimResult {
   std::vector<metrics::MoveMetrics> metrics;  ///< one per move
   SimStats stats;
   double t_end_reached = 0.0;
+  /// simulation.integrator as given and the path the run took: "exact", "cvode", "rk4", or for
+  /// auto "exact", "cvode" or "exact+cvode" (CVODE where a limit, branch or H(q) was active).
+  solvers::Resolved integrator;
 };
 
 /// Runs the scenario with the given options: the digital loop, or the scenario's drive when it
@@ -114,6 +118,7 @@ struct DrivenRun {
   std::vector<double> vc;         ///< [V] piezo capacitance voltage
   long current_over_limit = 0;    ///< outputs with the current beyond the amplifier's limits (not clipped)
   IntegratorStats stats;
+  solvers::Resolved integrator;   ///< as given and used ("exact", or "cvode" where H(q) is active)
 };
 
 /// Replays a sampled voltage through the plant: from the equilibrium at the drive's first value

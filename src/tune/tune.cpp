@@ -492,6 +492,12 @@ Result tune(const Config& cfg, const Spec& given, const Options& asked) {
   const FamilyResult& w = res.families.front();
   res.winner = w.design;
   res.feasible = w.feasible;
+  res.filter.used = to_string(w.family);
+  if (opt.families == parse_families("auto")) {
+    res.filter.given = "auto";
+  } else {
+    for (const Family f : opt.families) res.filter.given += (res.filter.given.empty() ? "" : ",") + to_string(f);
+  }
   winner_curves(cfg, spec, opt, res, plan);
   res.statement = statement(res, opt, !plan.box.params.empty());
   if (opt.verify && w.stable) verify(cfg, spec, res);

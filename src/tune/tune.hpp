@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "solvers/resolved.hpp"
 #include "solvers/termination.hpp"
 #include "config/config.hpp"
 #include "control/design.hpp"
@@ -126,6 +127,8 @@ struct Result {
   /// co-simulate, so the co-simulation stage is skipped and the verdict is the linear loop.
   bool linear_plant = false;
   std::vector<FamilyResult> families;  ///< ranked: the winner first
+  /// The filter family as given ("auto": all four; one family: itself) and the winner's.
+  solvers::Resolved filter;
   bool feasible = false;               ///< the winner meets every target
   control::ControllerDesign winner;    ///< families.front().design
   Verification verification;
