@@ -208,12 +208,14 @@ TEST(ToolOutputs, FitSetAndDelayReport) {
   stacks::DelaySearchResult r;
   r.transit_time = 8.05e-6;  // 36 mm at 4472 m/s (eq. 7.6-7.7)
   r.best.delay = 16.1e-6;
-  r.best.ok = true;
+  r.best.termination = solvers::Termination::converged;
   Scenario sc;
   sc.name = "s";
   const auto d = io::delay_json(r, sc);
   EXPECT_NEAR(d["best_delay_in_transits"].get<double>(), 2.0, 1e-12);
   EXPECT_EQ(d["best"]["delay_s"].get<double>(), 16.1e-6);
+  EXPECT_EQ(d["best"]["termination"], "converged");
+  EXPECT_EQ(d["simultaneous"]["termination"], "failure");  // a point that did not run
   EXPECT_NE(io::delay_table(r, sc).find("(2.00 transits)"), std::string::npos) << io::delay_table(r, sc);
 }
 

@@ -16,6 +16,7 @@
 #include "fit/loading_curve.hpp"
 
 namespace fit = piezo::fit;
+namespace solvers = piezo::solvers;
 
 namespace {
 
@@ -143,7 +144,7 @@ TEST(LeastSquares, DampedSinusoidFromPoorStartWithHonestStandardErrors) {
   for (int k = 0; k < runs; ++k) {
     const auto d = sinusoid_data(2000, 0.05, 1000 + static_cast<std::uint64_t>(k));
     const auto sum = fit::solve(sinusoid_problem(d));
-    ASSERT_TRUE(sum.converged) << sum.full_report();
+    ASSERT_EQ(sum.termination, solvers::Termination::converged) << sum.full_report();
     ASSERT_EQ(sum.parameters.size(), 4u);
     for (int j = 0; j < 4; ++j) {
       const auto& e = sum.parameters[static_cast<std::size_t>(j)];
@@ -198,7 +199,7 @@ TEST(LeastSquares, LinearModelCovarianceEqualsClosedForm) {
   fit::Options o;
   o.correlated_residuals = false;  // the closed form is the one for independent residuals
   const auto sum = fit::solve(p, o);
-  ASSERT_TRUE(sum.converged) << sum.full_report();
+  ASSERT_EQ(sum.termination, solvers::Termination::converged) << sum.full_report();
   EXPECT_TRUE(sum.parameters[1].log_scale);
   EXPECT_FALSE(sum.parameters[0].log_scale);
 
@@ -276,7 +277,7 @@ TEST(LeastSquares, FailingRegionOfTheBoxIsSurvived) {
     return inner(th, r);
   };
   const auto sum = fit::solve(p);
-  EXPECT_TRUE(sum.converged) << sum.full_report();
+  EXPECT_EQ(sum.termination, solvers::Termination::converged) << sum.full_report();
   EXPECT_GT(sum.evaluations.failed, 0);
   for (std::size_t j = 0; j < 4; ++j)
     EXPECT_NEAR(sum.theta[j], ref.theta[j], 1e-6 * ref.parameters[j].std_error) << sum.parameters[j].name;
@@ -579,7 +580,7 @@ TEST(LeastSquares, GaussianPriorIsTheAugmentedClosedForm) {
   fit::Options o;
   o.correlated_residuals = false;
   const auto sum = fit::solve(p, o);
-  ASSERT_TRUE(sum.converged) << sum.full_report();
+  ASSERT_EQ(sum.termination, solvers::Termination::converged) << sum.full_report();
   Eigen::MatrixXd X(n + 1, 3);
   Eigen::VectorXd yw(n + 1);
   for (std::size_t i = 0; i < n; ++i) {

@@ -68,7 +68,7 @@ TEST(Identify, SharedFineCapturesWithinTheirTolerances) {
       {"ppa40l-415g-tail1ms.csv", "ppa40l-415g-tail1ms"}};
   for (const auto& [file, stem] : cases) {
     const auto r = identify::identify(base, {measure(file)}, fit_options());
-    EXPECT_TRUE(r.summary.converged) << file << ": " << r.summary.message;
+    EXPECT_EQ(r.summary.termination, solvers::Termination::converged) << file << ": " << r.summary.message;
     const auto t = truth(stem);
     expect_within_tolerances(r, t, file);
     // The fit is honest about its precision too: the truth lies within 3 standard errors.
@@ -98,7 +98,7 @@ TEST(Identify, CoarseRigolCaptureHasHonestStandardErrors) {
   const auto m = measure("ppa40l-3g-tail500us.rigol.csv", map);
   EXPECT_GT(m.input_smoothing, 0.0);  // the staircase drive is de-quantised
   const auto r = identify::identify(base_with_r1(), {m}, fit_options());
-  ASSERT_TRUE(r.summary.converged) << r.summary.message;
+  ASSERT_EQ(r.summary.termination, solvers::Termination::converged) << r.summary.message;
   const auto t = truth("ppa40l-3g-tail500us");
   for (const char* name : {"C", "T", "m", "k", "b"}) {
     const auto& p = param(r, name);
@@ -119,7 +119,7 @@ TEST(Identify, JointFitSharesTheActuatorAndSeparatesTheMasses) {
                                     {measure("ppa40l-415g-tail150us.keysight.csv"), measure("ppa40l-230g-tail150us.tek.csv"),
                                      measure("ppa40l-415g-tail1ms.csv")},
                                     opt);
-  ASSERT_TRUE(r.summary.converged) << r.summary.message;
+  ASSERT_EQ(r.summary.termination, solvers::Termination::converged) << r.summary.message;
   const auto t = truth("ppa40l-415g-tail150us");
   for (const char* name : {"C", "T", "k", "b"}) {
     const double rel = std::string(name) == "b" ? 0.10 : std::string(name) == "C" ? 0.03 : 0.02;
@@ -145,7 +145,7 @@ TEST(Identify, PoorStartFindsTheSameOptimum) {
   const std::map<std::string, double> factor{{"C", 0.5}, {"T", 2.0}, {"m", 2.0}, {"k", 0.5}, {"b", 2.0}};
   for (const auto& [name, f] : factor) config::set(poor, name, f * t.at(name));
   const auto r = identify::identify(poor, {m}, fit_options());
-  ASSERT_TRUE(r.summary.converged) << r.summary.message;
+  ASSERT_EQ(r.summary.termination, solvers::Termination::converged) << r.summary.message;
   for (const char* name : {"C", "T", "m", "k", "b"})
     EXPECT_NEAR(param(r, name).value, param(good, name).value, 1e-6 * param(good, name).value) << name;
 }
@@ -189,7 +189,7 @@ TEST(Identify, PriorOnTheStiffness) {
   auto opt = fit_options();
   opt.priors["k"] = {90e6, 0.05 * 90e6};
   const auto r1 = identify::identify(base, {m}, opt);
-  ASSERT_TRUE(r1.summary.converged);
+  ASSERT_EQ(r1.summary.termination, solvers::Termination::converged);
   const double r_mk0 = corr(r0.summary, r0.summary.correlation, "m", "k");
   const double r_mk1 = corr(r1.summary, r1.summary.correlation, "m", "k");
   const double r_mk1_data = corr(r1.summary, r1.summary.correlation_data, "m", "k");

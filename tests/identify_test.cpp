@@ -54,7 +54,7 @@ TEST(Identify, SyntheticCaptureRoundTrip) {
   auto opt = fit_options();
   opt.nuisance = identify::Nuisance::none;
   const auto r = identify::identify(base_with_r1(), {m}, opt);
-  ASSERT_TRUE(r.summary.converged) << r.summary.message;
+  ASSERT_EQ(r.summary.termination, solvers::Termination::converged) << r.summary.message;
   for (const auto& [name, value] : tv) {
     const auto& p = param(r, name);
     EXPECT_LT(std::fabs(p.value - value), 3 * p.std_error) << name << " = " << p.value << " +- " << p.std_error;
@@ -194,7 +194,7 @@ TEST(IdentifyEdge, OneLsbFlickerFits) {
   auto opt = fit_options();
   opt.nuisance = identify::Nuisance::none;
   const auto r = identify::identify(base_with_r1(), {m}, opt);
-  ASSERT_TRUE(r.summary.converged) << r.summary.message;
+  ASSERT_EQ(r.summary.termination, solvers::Termination::converged) << r.summary.message;
   for (const auto& [name, value] : kTruth) EXPECT_NEAR(param(r, name).value, value, 0.02 * value) << name;
 }
 
@@ -284,7 +284,7 @@ TEST(IdentifyTimeBase, GapsAreRefusedOrCutAway) {
   auto opt = fit_options();
   opt.nuisance = identify::Nuisance::none;
   const auto r = identify::identify(base_with_r1(), {m}, opt);
-  ASSERT_TRUE(r.summary.converged);
+  ASSERT_EQ(r.summary.termination, solvers::Termination::converged);
   for (const auto& [name, value] : kTruth) EXPECT_NEAR(param(r, name).value, value, 0.03 * value) << name;
 
   // An outlier stamp at t = 1000 s after the last sample.

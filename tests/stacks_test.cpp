@@ -48,7 +48,7 @@ TEST(Stacks, TheTopMovesWhenTheWaveFromTheBottomStackArrives) {
   a.r_switch = 1e-3;
   a.trigger.times = {10e-6, 0.9e-3, 0.9e-3, 0.9e-3, 0.9e-3};
   const auto r = simulate(a, quick());
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_EQ(r.termination, piezo::solvers::Termination::converged) << r.message;
   const double tau = a.transit_time(), arrival = 10e-6 + 4 * tau;
   const auto& top = r.trace.d.back();
   auto at = [&](double t) { return top[static_cast<std::size_t>(std::lround(t / 0.25e-6))]; };
@@ -81,7 +81,7 @@ TEST(Stacks, SettlesAtTheStaticStroke) {
   a.quality_factor = 2;  // heavily damped: settled well within 1 ms
   a.trigger.delay = 16e-6;
   const auto r = simulate(a, quick());
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_EQ(r.termination, piezo::solvers::Termination::converged) << r.message;
   EXPECT_NEAR(r.trace.d.back().back(), a.full_stroke(), 1e-3 * a.full_stroke());
   for (int i = 0; i < a.count; ++i)  // every stack top at (i + 1) strokes, every stack at V_supply
     EXPECT_NEAR(r.trace.d[static_cast<std::size_t>(i)].back(), (i + 1) * a.stroke, 1e-3 * a.full_stroke());
@@ -99,7 +99,7 @@ TEST(Stacks, BandSparseAndDenseSolversGiveTheSameTrajectory) {
   const auto sparse = simulate(a, o);
   o.solver = LinearSolver::dense;
   const auto dense = simulate(a, o);
-  ASSERT_TRUE(band.ok && dense.ok && sparse.ok);
+  ASSERT_TRUE(band.usable() && dense.usable() && sparse.usable());
   // The voltage sits mid-stack: it reaches its stack's top node E + 1 rows away.
   EXPECT_EQ(band.stats.mu, a.elements + 1);
   EXPECT_EQ(band.stats.ml, a.elements + 1);
@@ -139,7 +139,7 @@ TEST(Stacks, SimultaneousTriggeringOvershootsAndTheDelaySearchRemovesMostOfIt) {
   DelaySearchOptions opt;
   opt.steps = 25;  // 2 us grid over 0..48 us
   const auto r = search_delay(a, sim, opt);
-  ASSERT_TRUE(r.best.ok) << r.message;
+  ASSERT_EQ(r.best.termination, piezo::solvers::Termination::converged) << r.message;
   // Fig. 7.13(a): 48 % overshoot and 27 % undershoot when all five stacks switch at once; this
   // model (stiff 0.1 Ohm drive, Q = 80) gives 61 % / 45 %: "large" in both.
   EXPECT_GT(r.simultaneous.top.overshoot_pct, 40.0);
@@ -148,7 +148,7 @@ TEST(Stacks, SimultaneousTriggeringOvershootsAndTheDelaySearchRemovesMostOfIt) {
   EXPECT_LT(r.best.top.overshoot_pct, 0.15 * r.simultaneous.top.overshoot_pct);
   // ... and the refined minimum is no worse than any grid point.
   for (const auto& p : r.grid)
-    if (p.ok) {
+    if (p.usable()) {
       EXPECT_LE(r.best.top.overshoot_pct, p.top.overshoot_pct + 1e-9);
     }
   // Where: 4 to 5 transits in this model, not the 2 transits (16 us) of the dissertation's
@@ -180,7 +180,7 @@ TEST(Stacks, AClosingAfterTheLastGridRowStillTakesEffect) {
   auto o = quick();
   o.output_dt = 0.3e-3;
   const auto r = simulate(a, o);
-  ASSERT_TRUE(r.ok) << r.message;
+  ASSERT_EQ(r.termination, piezo::solvers::Termination::converged) << r.message;
   EXPECT_DOUBLE_EQ(r.t_end_reached, 1e-3);
   EXPECT_EQ(r.trace.size(), 5u);
   EXPECT_GT(r.trace.v.front().back(), 60.0);  // charged by the end (RC = 4.8 us; the motion draws some back)

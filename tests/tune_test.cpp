@@ -167,7 +167,7 @@ TEST(Tune, NotchMeetsRiseAndUndershootAndSettlesFasterThanTheDissertation) {
   EXPECT_NEAR(dissertation_settling, 0.88e-3, 0.02e-3);  // one sample of 20 us
 
   const tune::Result& r = notch_table43();
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   const tune::FamilyResult& w = r.families.front();
   EXPECT_EQ(w.family, tune::Family::notch);
   EXPECT_TRUE(w.nominal.stable);
@@ -191,7 +191,7 @@ TEST(Tune, DiskMarginTargetIsMetAndIsTheEvaluatorsValue) {
   o.verdict = tune::Verdict::model;
   o.verify = false;
   const tune::Result r = tune::tune(cfg, spec_of({"rise=300us", "disk_alpha=0.95"}), o);
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   const tune::FamilyResult& w = r.families.front();
   EXPECT_GE(w.nominal.disk_alpha, 0.95);
   analysis::LoopEvaluator ev(cfg.scenario, cfg.analysis.loop, cfg.analysis.report);
@@ -257,7 +257,7 @@ TEST(Tune, AutoRanksTheFamiliesAndExplainsEachRejection) {
   o.verify = false;
   const tune::Result r = tune::tune(cfg, spec_of({"rise=250us"}), o);
   ASSERT_EQ(r.families.size(), 4u);
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   const tune::FamilyResult& w = r.families.front();
   EXPECT_LE(w.nominal.step.rise, 250e-6);
   for (std::size_t i = 1; i < r.families.size(); ++i) {
@@ -352,7 +352,7 @@ TEST(Tune, HardwareScenarioTunesAndCoSimulates) {
   tune::Spec s = spec_of({"t_sw=400us", "undershoot=10%"});
   s.response = tune::Response::reference;
   const tune::Result r = tune::tune(cfg, s, options(tune::Family::notch));
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   const tune::FamilyResult& w = r.families.front();
   // Met on the co-simulated move of the full chain (the verdict), and in the winner's full run
   // with the config's own integrator.
@@ -377,7 +377,7 @@ TEST(Tune, InfeasibleSpecSaysWhichTargetsAndKeepsTheCompromise) {
   tune::Options o = options(tune::Family::notch);
   o.verify = false;
   const tune::Result r = tune::tune(cfg, spec_of({"rise=50us", "undershoot=10%"}), o);
-  EXPECT_FALSE(r.feasible);
+  EXPECT_NE(r.termination(), piezo::solvers::Termination::converged);
   EXPECT_NE(r.statement.find("cannot be met"), std::string::npos) << r.statement;
   EXPECT_NE(r.statement.find("nothing was relaxed"), std::string::npos) << r.statement;
   const tune::FamilyResult& w = r.families.front();

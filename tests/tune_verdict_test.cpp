@@ -126,7 +126,7 @@ Reference exact_zoh(const Config& cfg, const std::vector<double>& x_ref_at_sampl
 TEST(TuneVerdict, EveryFamilyThatMeetsDoesSoInTheFullCoSimulation) {
   const Config cfg = io::load_config(kDir + "default.json");
   const tune::Result& r = default_rise250();
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   ASSERT_EQ(r.families.size(), 4u);
   // The default floors are in force and listed.
   ASSERT_EQ(r.spec.targets.size(), 3u);
@@ -161,7 +161,7 @@ TEST(TuneVerdict, EveryFamilyThatMeetsDoesSoInTheFullCoSimulation) {
 TEST(TuneVerdict, WinnerSwitchingTimeAgreesWithAnIndependentExactZohModel) {
   const Config cfg = io::load_config(kDir + "default.json");
   const tune::Result& r = default_rise250();
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   const Config tc = tune::tuned_config(cfg, r.winner);
   const sim::SimResult s = sim::simulate(tc.scenario, tc.sim);
   ASSERT_EQ(s.status, sim::Status::ok);
@@ -196,7 +196,7 @@ TEST(TuneVerdict, FiftyMicrosecondRiseIsRefusedWithItsCoSimulatedValue) {
   o.families = {tune::Family::notch};
   o.verify = false;
   const tune::Result r = tune::tune(cfg, spec_of({"rise=50us"}), o);
-  EXPECT_FALSE(r.feasible);
+  EXPECT_NE(r.termination(), piezo::solvers::Termination::converged);
   EXPECT_NE(r.statement.find("rise <= 50 us (co-simulated "), std::string::npos) << r.statement;
   EXPECT_NE(r.statement.find("nothing was relaxed"), std::string::npos) << r.statement;
   EXPECT_NE(r.statement.find("the reference itself takes 120 us"), std::string::npos) << r.statement;
@@ -211,7 +211,7 @@ TEST(TuneVerdict, Table43NotchMeetsBothTargetsOnTheCoSimulatedMove) {
   tune::Options o;
   o.families = {tune::Family::notch};
   const tune::Result r = tune::tune(cfg, spec_of({"rise=250us", "undershoot=10%"}), o);
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   const tune::FamilyResult& w = r.families.front();
   const Config tc = tune::tuned_config(cfg, r.winner);
   const sim::SimResult s = sim::simulate(tc.scenario, tc.sim);
@@ -263,7 +263,7 @@ TEST(TuneVerdict, RobustBoxIsCoSimulatedOnEveryCornerAndIsThreadIndependent) {
               worst_rise * 1e6, worst_under, w.cosim.worst.rise * 1e6, w.cosim.worst.undershoot_pct);
   EXPECT_NEAR(worst_under, w.cosim.worst.undershoot_pct, 0.01);
   EXPECT_NEAR(worst_rise, w.cosim.worst.rise, 1e-7);
-  if (r1.feasible) {
+  if (r1.termination() == piezo::solvers::Termination::converged) {
     EXPECT_LE(worst_under, 10.0);
     EXPECT_LE(worst_rise, 1e-3);
   }
@@ -277,7 +277,7 @@ TEST(TuneVerdict, ModelVerdictIsNamedInTheStatement) {
   o.verdict = tune::Verdict::model;
   o.verify = false;
   const tune::Result r = tune::tune(cfg, spec_of({"rise=250us", "undershoot=10%"}), o);
-  ASSERT_TRUE(r.feasible) << r.statement;
+  ASSERT_EQ(r.termination(), piezo::solvers::Termination::converged) << r.statement;
   EXPECT_NE(r.statement.find("verdict model"), std::string::npos) << r.statement;
   for (const auto& t : r.families.front().targets) EXPECT_EQ(t.value, t.model);
 }

@@ -50,7 +50,7 @@ nlohmann::json hysteresis_json(const fit::HysteresisFitResult& h) {
                   {"v_break_stderr", h.v_break_std_error[i]}, {"unit_k", "V/C"}, {"unit_v_break", "V"}});
   return {{"model", "maxwell"}, {"elements", el}, {"loop_width_m", h.loop_width_m}, {"loop_width_pct", h.loop_width_pct},
           {"measured_loop_width_m", h.measured_loop_width_m}, {"residual_rms_m", h.residual_rms},
-          {"converged", h.converged}, {"evaluations", h.evaluations}, {"warnings", h.warnings}};
+          {"termination", solvers::termination_name(h.termination)}, {"evaluations", h.evaluations}, {"warnings", h.warnings}};
 }
 
 /// The MRC fit (--hysteresis): T_em and the elements together; --out writes fitted.json (the

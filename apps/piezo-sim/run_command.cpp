@@ -174,7 +174,7 @@ int run_stacks(const RunArgs& a, const Config& cfg) {
         io::plot_stacks(trace, png, sc.name, st.count);
         return png;
       },
-      [](const stacks::StackResult& r) { return r.ok; }, {},
+      [](const stacks::StackResult& r) { return r.usable(); }, {},
       [](const stacks::StackResult&, std::string&) { return std::vector<scope::ExportFile>{}; });
 }
 

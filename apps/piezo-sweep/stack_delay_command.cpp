@@ -76,7 +76,7 @@ int run_delay(const DelayArgs& a) {
     io::write_delay_outputs(outputs, a.out, r, sc);
     if (a.json) std::fputs((io::delay_json(r, sc).dump() + "\n").c_str(), stdout);
     else std::fputs((io::delay_table(r, sc) + fmt::format("wrote {}, {}\n", csv, js)).c_str(), stdout);
-    if (!r.best.ok) {
+    if (!r.best.usable()) {
       std::fprintf(stderr, "piezo-sweep: %s: %s\n", a.config.c_str(), r.message.c_str());
       return 2;
     }

@@ -175,7 +175,7 @@ int run(const Args& a) {
     std::fflush(stdout);
     std::fprintf(stderr, "piezo-tune: %zu loop evaluations and %zu co-simulations in %.2f s\n", res.evaluations,
                  res.cosim_runs, secs);
-    if (!res.feasible) {
+    if (!res.families.front().feasible) {  // the winner misses a target: the compromise
       std::fprintf(stderr, "piezo-tune: %s\n", res.statement.c_str());
       return kInfeasible;
     }

@@ -538,9 +538,10 @@ void refine_stage(Evaluator& ev, const Options& options, Summary& S, std::vector
     c_best = ref.cost;
     z_best = ref.z;
   }
-  S.converged = (ref.code == nlopt::XTOL_REACHED || ref.code == nlopt::FTOL_REACHED || ref.code == nlopt::SUCCESS ||
-                 ref.code == nlopt::ROUNDOFF_LIMITED) &&
-                c_best < options.failure_cost;
+  const bool met = (ref.code == nlopt::XTOL_REACHED || ref.code == nlopt::FTOL_REACHED || ref.code == nlopt::SUCCESS ||
+                    ref.code == nlopt::ROUNDOFF_LIMITED) &&
+                   c_best < options.failure_cost;
+  S.termination = met ? solvers::Termination::converged : solvers::Termination::no_convergence;
   S.message = "refine (BOBYQA): " + nlopt_result_text(ref.code) + (ref.error.empty() ? "" : " (" + ref.error + ")");
 }
 
@@ -556,7 +557,8 @@ void polish_stage(Evaluator& ev, const Options& options, Summary& S, std::vector
     z_best = pol.z;
   }
   // A polish the model could not support leaves the refinement's verdict standing.
-  if (!pol.evaluation_failed) S.converged = pol.converged;
+  if (!pol.evaluation_failed)
+    S.termination = pol.converged ? solvers::Termination::converged : solvers::Termination::no_convergence;
   S.message += fmt::format("; {} after {} iterations", pol.message, pol.iterations);
 }
 
@@ -810,18 +812,15 @@ Summary solve(const Problem& problem, const Options& options) {
   if (options.global_starts > 0) global_stage(ev, options, z_start, S.initial_cost, E, z_best, c_best);
   refine_stage(ev, options, S, z_best, c_best);
   polish_stage(ev, options, S, z_best, c_best);
-  if (!(c_best < options.failure_cost)) {
-    S.converged = false;
-    S.message = "the model could not be evaluated at any point tried";
-  }
+  if (!(c_best < options.failure_cost)) S.message = "the model could not be evaluated at any point tried";
 
   const bool ok_final = residuals_at(ev, options, z_best, n, S);
-  S.termination = !ok_final || !(c_best < options.failure_cost) ? solvers::Termination::failure
-                  : S.converged                                  ? solvers::Termination::converged
-                                                                 : solvers::Termination::no_convergence;
+  // The stages' verdict stands unless the optimum itself cannot be used.
+  const bool met = S.termination == solvers::Termination::converged;
+  if (!ok_final || !(c_best < options.failure_cost)) S.termination = solvers::Termination::failure;
   const Covariance cov = covariance_stage(ev, problem, options, ok_final, S);
   report_estimates(ev, problem, options, z_best, cov, S);
-  if (!S.converged) S.warnings.push_back("not converged: " + S.message);
+  if (!met || !(c_best < options.failure_cost)) S.warnings.push_back("not converged: " + S.message);
   block_fits(problem, cov, S);
   E.failed = ev.failed;
   S.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -830,7 +829,7 @@ Summary solve(const Problem& problem, const Options& options) {
 
 std::string Summary::brief_report() const {
   return fmt::format("least squares: cost {:.6g} (start {:.6g}), {} evaluations ({} failed), {}, {:.3f} s", cost, initial_cost,
-                     evaluations.total(), evaluations.failed, converged ? "converged" : "NOT converged", seconds);
+                     evaluations.total(), evaluations.failed, solvers::termination_name(termination), seconds);
 }
 
 std::string Summary::full_report() const {

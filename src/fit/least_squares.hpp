@@ -175,8 +175,8 @@ struct Covariance {
 
 /// What solve() found.
 struct Summary {
-  bool converged = false;      ///< the refinement/polish met its tolerance at a finite cost
-  /// converged; no_convergence (a finite cost, a tolerance not met); failure (the model could not
+  /// converged (the refinement/polish met its tolerance at a finite cost and the residuals could
+  /// be evaluated there); no_convergence (a finite cost, a tolerance not met); failure (the model could not
   /// be evaluated at the optimum or anywhere tried).
   solvers::Termination termination = solvers::Termination::failure;
   std::string message;         ///< why the last stage stopped, in words
@@ -200,7 +200,7 @@ struct Summary {
   std::vector<std::string> warnings;
   Evaluations evaluations;
   double seconds = 0;          ///< wall clock; the only non-deterministic field
-  /// One line: cost, evaluations, converged.
+  /// One line: cost, evaluations, termination.
   std::string brief_report() const;
   /// Several lines: parameters +- stderr, correlations, blocks, warnings.
   std::string full_report() const;

@@ -186,7 +186,7 @@ HysteresisFitResult loading_curve_hysteresis(std::span<const double> voltage, st
   r.measured_loop_width_m = measured_loop_width(voltage, displacement);
   r.residual_rms = std::sqrt(sm.ssr / static_cast<double>(voltage.size()));
   r.points = voltage.size();
-  r.converged = sm.converged;
+  r.termination = sm.termination;
   r.message = sm.message;
   r.evaluations = sm.evaluations.total();
   r.warnings = sm.warnings;

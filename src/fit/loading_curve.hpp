@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "model/actuator.hpp"
+#include "solvers/termination.hpp"
 
 namespace piezo::fit {
 
@@ -65,7 +66,7 @@ struct HysteresisFitResult {
   double measured_loop_width_m = 0;  ///< the same read from the data (falling branch interpolated)
   double residual_rms = 0;        ///< [m]
   std::size_t points = 0;
-  bool converged = false;
+  solvers::Termination termination = solvers::Termination::failure;  ///< fit::Summary's
   std::string message;
   long evaluations = 0;
   double seconds = 0;

@@ -473,7 +473,7 @@ void assess(const std::vector<Measurement>& data, const Options& opt, Result& re
         "level; the standard errors include that misfit",
         std::sqrt(s.residual_variance), s.residual_variance));
   // When the result should not be used, in words (piezo-fit exits 2).
-  if (!s.converged) res.problems.push_back("the estimator did not converge: " + s.message);
+  if (s.termination != solvers::Termination::converged) res.problems.push_back("the estimator did not converge: " + s.message);
   for (const auto& p : res.params)
     if (!p.fixed && p.at_bound)
       res.problems.push_back(fmt::format("{} ended at its {} bound ({}): the box, not the data, sets it", p.name,

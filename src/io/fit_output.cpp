@@ -59,7 +59,6 @@ std::string with_se(double v, double se, const std::string& unit) {
 json fit_json(const identify::Result& r) {
   const auto& s = r.summary;
   json j;
-  j["converged"] = s.converged;
   j["termination"] = solvers::termination_name(s.termination);
   j["message"] = s.message;
   j["params"] = json::object();
@@ -152,7 +151,7 @@ std::string residuals_csv(const identify::Result& r) {
 std::string fit_table(const identify::Result& r) {
   const auto& s = r.summary;
   std::string o = fmt::format("fit: {} ({} model evaluations, cost {:.6g}, s^2 = {:.3g})\n",
-                              s.converged ? "converged" : "NOT converged: " + s.message, r.evaluations, s.cost,
+                              s.termination == solvers::Termination::converged ? "converged" : "NOT converged: " + s.message, r.evaluations, s.cost,
                               s.residual_variance);
   bool priors = false;
   for (const auto& p : r.params) priors |= p.prior.has_value();

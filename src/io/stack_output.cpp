@@ -27,8 +27,7 @@ json to_json(const stacks::StackResult& r, const Config& cfg) {
   const auto& a = *cfg.scenario.stacks;
   json j;
   j["scenario"] = cfg.scenario.name;
-  j["status"] = r.ok ? "ok" : "failed";
-  j["termination"] = solvers::termination_name(r.termination());
+  j["termination"] = solvers::termination_name(r.termination);
   j["message"] = r.message;
   json move = stack_move_json(r.top);
   move["x_top_undershoot_pct"] = r.top.undershoot_pct;
@@ -100,7 +99,7 @@ std::string stack_table(const stacks::StackResult& r, const Scenario& sc) {
                    f(m.rise, "s"), f(m.t_sw, "s"), m.overshoot_pct, m.undershoot_pct, f(m.settling, "s"));
   s += fmt::format("  supply: peak current {}, energy {} (both directions), switch loss {}\n", f(m.i_peak, "A"),
                    f(m.energy, "J"), f(m.r_loss, "J"));
-  if (!r.ok) s += "  stopped: " + r.message + "\n";
+  if (!r.usable()) s += "  stopped: " + r.message + "\n";
   return s;
 }
 
@@ -118,7 +117,7 @@ namespace {
 json point_json(const stacks::DelayPoint& p) {
   json j = stack_move_json(p.top);
   j["delay_s"] = p.delay;
-  j["ok"] = p.ok;
+  j["termination"] = solvers::termination_name(p.termination);
   return j;
 }
 }  // namespace
@@ -151,7 +150,7 @@ void write_delay_outputs(OutputSet& outs, const std::string& dir, const stacks::
     for (const auto& c : move_metrics_columns("top_")) o << ',' << c;
     o << '\n';
     for (const auto& p : r.grid) {
-      o << fmt::format("{:.9g},{}", p.delay, p.ok ? 1 : 0);
+      o << fmt::format("{:.9g},{}", p.delay, p.usable() ? 1 : 0);  // the column "ok": the point ran to its end
       for (double v : move_metrics_values(p.top)) o << fmt::format(",{:.9g}", v);
       o << '\n';
     }

@@ -75,7 +75,7 @@ nlohmann::json tune_report_json(const Config& cfg, const Options& opt, const Res
   j["verdict"] = to_string(res.verdict);
   j["filter"] = to_json(res.filter);
   j["stable"] = w.stable;
-  j["feasible"] = res.feasible;
+  j["feasible"] = w.feasible;  // the winner's own verdict (a family's fact; "termination" is the result's)
   j["termination"] = solvers::termination_name(res.termination());
   j["statement"] = res.statement;
   j["objective"] = to_string(spec.objective);

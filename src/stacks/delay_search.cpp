@@ -29,14 +29,14 @@ DelayPoint evaluate(StackActuator a, const StackSimOptions& sim, double delay) {
   p.delay = delay;
   try {  // nothing may escape the parallel loop: a failure is a point that did not run
     const auto r = simulate_metrics(a, sim);
-    p.ok = r.ok;
+    p.termination = r.termination;
     p.top = r.top;
   } catch (const std::exception&) {
-    p.ok = false;
+    p.termination = solvers::Termination::failure;
   }
   return p;
 }
-double score(const DelayPoint& p) { return p.ok ? p.top.overshoot_pct : HUGE_VAL; }
+double score(const DelayPoint& p) { return p.usable() ? p.top.overshoot_pct : HUGE_VAL; }
 }  // namespace
 
 DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& sim, const DelaySearchOptions& opt) {
@@ -59,12 +59,12 @@ DelaySearchResult search_delay(const StackActuator& a, const StackSimOptions& si
     res.grid[static_cast<std::size_t>(i)] = evaluate(a, sim, d);
   }
   res.evaluations = opt.steps;
-  const auto failed = std::count_if(res.grid.begin(), res.grid.end(), [](const DelayPoint& p) { return !p.ok; });
+  const auto failed = std::count_if(res.grid.begin(), res.grid.end(), [](const DelayPoint& p) { return !p.usable(); });
   res.simultaneous = opt.d_min == 0.0 ? res.grid.front() : evaluate(a, sim, 0.0);
   const auto it = std::min_element(res.grid.begin(), res.grid.end(),
                                    [](const DelayPoint& x, const DelayPoint& y) { return score(x) < score(y); });
   res.best = *it;
-  if (!it->ok) {
+  if (!it->usable()) {
     res.message = "no delay of the grid ran to the end";
     return res;
   }

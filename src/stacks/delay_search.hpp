@@ -24,7 +24,8 @@ struct DelaySearchOptions {
 
 struct DelayPoint {
   double delay = 0.0;  ///< [s]
-  bool ok = false;
+  solvers::Termination termination = solvers::Termination::failure;  ///< of its run (failure: it did not run)
+  bool usable() const { return solvers::usable(termination); }
   metrics::MoveMetrics top;
 };
 

@@ -363,10 +363,10 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
   };
   close_due(0.0);
   record(0.0);
-  r.ok = true;
-  for (long k = 1; k < rows && r.ok; ++k) {
+  bool ok = true;
+  for (long k = 1; k < rows && ok; ++k) {
     const double t_out = row_time(k);
-    while (r.ok) {
+    while (ok) {
       // An event within a hair of the output time is taken at the output time (no 1e-21 s step).
       const bool event_first = next_event < events.size() && events[next_event] < t_out - 1e-9 * opt.output_dt;
       const double t_stop = event_first ? events[next_event] : t_out;
@@ -374,7 +374,7 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
       const double horizon = next_event < events.size() ? events[next_event] : opt.t_end;
       const int flag = s.advance(t_stop, std::max(horizon, t_stop), t);
       if (flag < 0) {
-        r.ok = false;
+        ok = false;
         r.message = fmt::format("CVODE stopped at t = {}: {}", units::format(t, "s"), solvers::cvode_flag_name(flag));
         break;
       }
@@ -385,8 +385,9 @@ StackResult run(const StackActuator& a, const StackSimOptions& opt, bool keep_tr
       close_due(t_out);  // a closing on the output time takes effect from this row on
       break;
     }
-    if (r.ok) record(t_out);
+    if (ok) record(t_out);
   }
+  r.termination = ok ? solvers::Termination::converged : solvers::Termination::failure;
   r.t_end_reached = tr.t.back();
   s.stats(r.stats);
 

@@ -52,11 +52,10 @@ struct StackStats {
 };
 
 struct StackResult {
-  bool ok = false;
-  std::string message;  ///< why the run stopped early (empty when ok)
   /// converged when the run reached t_end, else failure (the one status vocabulary).
-  solvers::Termination termination() const { return ok ? solvers::Termination::converged : solvers::Termination::failure; }
-  bool usable() const { return ok; }
+  solvers::Termination termination = solvers::Termination::failure;
+  std::string message;  ///< why the run stopped early (empty when it reached t_end)
+  bool usable() const { return solvers::usable(termination); }
   StackTrace trace;
   /// Metrics of the top displacement d_N from 0 to the full stroke, from the first switch closing
   /// (overshoot_pct is x_top_overshoot_pct); current is the supply's total, voltage its V_supply.

@@ -491,7 +491,6 @@ Result tune(const Config& cfg, const Spec& given, const Options& asked) {
   rank_and_explain(res, spec, opt);
   const FamilyResult& w = res.families.front();
   res.winner = w.design;
-  res.feasible = w.feasible;
   res.filter.used = to_string(w.family);
   if (opt.families == parse_families("auto")) {
     res.filter.given = "auto";

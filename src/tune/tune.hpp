@@ -129,7 +129,6 @@ struct Result {
   std::vector<FamilyResult> families;  ///< ranked: the winner first
   /// The filter family as given ("auto": all four; one family: itself) and the winner's.
   solvers::Resolved filter;
-  bool feasible = false;               ///< the winner meets every target
   control::ControllerDesign winner;    ///< families.front().design
   Verification verification;
   std::vector<RobustReport> robust;
@@ -144,7 +143,7 @@ struct Result {
   /// missed; failure: no family tuned, or the winner's own co-simulation did not run to its end.
   solvers::Termination termination() const {
     if (families.empty() || (verification.done && verification.status != "ok")) return solvers::Termination::failure;
-    return feasible ? solvers::Termination::converged : solvers::Termination::no_convergence;
+    return families.front().feasible ? solvers::Termination::converged : solvers::Termination::no_convergence;
   }
   bool usable() const { return solvers::usable(termination()); }
   const std::string& message() const { return statement; }
