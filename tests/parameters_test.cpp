@@ -14,6 +14,7 @@
 #include "control/controller.hpp"
 #include "io/config_loader.hpp"
 #include "io/config_writer.hpp"
+#include "io/sim_output.hpp"
 #include "analysis/loop_analysis.hpp"
 
 using piezo::Config;
@@ -99,6 +100,15 @@ TEST(Parameters, PlantDriftKeepsTheControllersMapUntilRemapped) {
   // Remapping for the new plant: x_max doubles (T/k halves... k halves, so T/k doubles).
   config::set_text(c, "chain.mapping.x_max", "auto");
   EXPECT_NEAR(c.scenario.chain.x_max, 90e-6, 1e-12);
+  // Given and used: "auto" at load and after the remap; a value given by hand is not auto.
+  EXPECT_TRUE(load_config(kSrc + "/configs/dissertation/table4.3-notch.json").x_max_auto);
+  EXPECT_TRUE(c.x_max_auto);
+  EXPECT_FALSE(by_hand.x_max_auto);
+  config::set_text(c, "chain.mapping.x_max", "60um");
+  EXPECT_FALSE(c.x_max_auto);
+  const auto j = piezo::io::to_json(piezo::sim::SimResult{}, load_config(kSrc + "/configs/dissertation/table4.3-notch.json"));
+  EXPECT_EQ(j["settings"]["x_max"]["given"], "auto");
+  EXPECT_EQ(j["settings"]["x_max"]["used"], "45 um");  // T/k x 150 V = 0.3 um/V x 150 V (Table 4.3 plant)
 }
 
 TEST(Parameters, SectionDesignParametersRebuildTheController) {

@@ -197,7 +197,7 @@ TEST(Text, CsvReaderRowsCellsAndPolicies) {
   EXPECT_EQ(c[0].text, "0");
   EXPECT_EQ(c[1].text, "1");
   EXPECT_EQ(c[1].column, 2u);
-  EXPECT_EQ(r.fields(l.text).size(), 2u);  // the trailing empty cell dropped
+  EXPECT_EQ(text::split_fields(l.text, o).size(), 2u);  // the trailing empty cell dropped
   ASSERT_TRUE(r.next(l));
   EXPECT_EQ(l.row, 5u);
   EXPECT_FALSE(l.terminated);  // no newline after the last line

@@ -17,6 +17,9 @@ struct Config {
   Scenario scenario;
   sim::SimOptions sim;              ///< "simulation" section
   analysis::AnalysisOptions analysis;  ///< "analysis" section: defaults of piezo-sim analyze
+  /// chain.mapping.x_max was given as "auto" (resolved when it was given: scenario.chain.x_max);
+  /// reported as given / used, not part of same_as().
+  bool x_max_auto = false;
 
   /// Every problem of the scenario and the options, one line each; empty when all tools can run.
   std::vector<std::string> problems() const;

@@ -518,7 +518,11 @@ std::vector<std::string> parameter_names(const Config& c) {
 
 double get(const Config& c, const std::string& path) { return param(c, path).get(c); }
 
-void set(Config& c, const std::string& path, double si) { param(c, path).set(c, si); }
+void set(Config& c, const std::string& path, double si) {
+  const Param p = param(c, path);
+  p.set(c, si);
+  if (p.path() == "chain.mapping.x_max") c.x_max_auto = false;  // a value given: no longer "auto"
+}
 
 void set_text(Config& c, const std::string& path, const std::string& text) {
   std::string canonical;
@@ -581,6 +585,7 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
     const double x = c.scenario.chain.span_displacement(c.scenario.actuator.dc_gain());
     if (!(x > 0.0)) throw std::invalid_argument("chain.mapping.x_max: 'auto' needs a positive span, amplifier gain and level-shift gain");
     p.set(c, x);
+    c.x_max_auto = true;
     return;
   }
   if (text == "true" || text == "false") {
@@ -609,6 +614,7 @@ void set_text(Config& c, const std::string& path, const std::string& text) {
     }
   }
   p.set_json(c, value);
+  if (p.path() == "chain.mapping.x_max") c.x_max_auto = false;
 }
 
 std::pair<std::string, std::string> split_assignment(const std::string& a) {

@@ -162,16 +162,17 @@ void parse_columns(const std::string& text, const std::string& path, const std::
     }
     if (l.text.empty()) continue;
     const std::size_t row = l.row;
-    const auto cells = reader.cells(l.text);
-    if (cells.size() == 1) throw std::runtime_error(fmt::format("{}: row {}: expected {} columns", path, row, expected));
-    std::size_t ok = 0;
+    std::size_t cells = 0, ok = 0;  // counted, not stored: a row of any width costs no memory
     bool finite = true;
-    for (std::size_t k = 0; k < std::min(n, cells.size()); ++k)
-      if (cell(cells[k].text, v[k])) ++ok, finite = finite && std::isfinite(v[k]);
+    text::for_each_cell(l.text, opt, [&](const text::CsvCell& c) {
+      if (cells < n && cell(c.text, v[cells])) ++ok, finite = finite && std::isfinite(v[cells]);
+      ++cells;
+    });
+    if (cells == 1) throw std::runtime_error(fmt::format("{}: row {}: expected {} columns", path, row, expected));
     if (ok == 0 && a.empty()) continue;  // header
-    if (cells.size() != n && n > 2)
-      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", path, row, expected, cells.size()));
-    if (ok != n || !finite || (n == 2 && cells.size() != 2))
+    if (cells != n && n > 2)
+      throw std::runtime_error(fmt::format("{}: row {}: expected {} columns, got {}", path, row, expected, cells));
+    if (ok != n || !finite || (n == 2 && cells != 2))
       throw std::runtime_error(fmt::format("{}: row {}: expected {} finite numbers, got '{}'", path, row, expected, shown(l.text)));
     if (!a.empty() && !(v[0] > a.back())) throw std::runtime_error(fmt::format("{}: row {}: {} must increase", path, row, first));
     for (std::size_t k = 0; k < n; ++k) cols[k]->push_back(v[k]);
@@ -934,6 +935,10 @@ Config config_from_json(const json& raw, const std::string& base_dir, const std:
   const bool plant_discrete = d.contains("plant") && d["plant"].contains("dt");
   read_actuator(d["actuator"], sc);
   read_chain(d, sc);
+  {
+    const json mp = d.value("chain", json::object()).value("mapping", json::object());
+    cfg.x_max_auto = !(mp.contains("x_max") && mp["x_max"].is_number());
+  }
   read_controller(d, sc, plant_discrete);
   if (d.contains("plant")) read_plant(d, sc, plant_discrete, base_dir);
   read_reference(d, sc, base_dir);

@@ -43,8 +43,10 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
                 {"current_limited_rows", s.current_limited},
                 {"t_end_s", r.t_end_reached},
                 {"wall_s", s.wall_s}};
+  const std::string x_max = units::format(sc.chain.x_max, "m", 6);
   j["settings"] = {{"sample_rate_hz", 1.0 / sc.controller.sample_time()},
                    {"x_max_m", sc.chain.x_max},
+                   {"x_max", to_json(solvers::Resolved{cfg.x_max_auto ? "auto" : x_max, x_max})},
                    {"settling_band", sc.metrics.settling_band},
                    {"t_sw_definition", "from departure (2 % travel) to the first 100 % travel (Fig. 3.8); t_sw_from_ref_s counts from the start of the reference move"}};
   return j;

@@ -69,14 +69,7 @@ bool CsvReader::next(CsvLine& out) {
 
 std::vector<CsvCell> split_cells(std::string_view line, const CsvOptions& opt) {
   std::vector<CsvCell> out;
-  std::size_t i = 0;
-  while (true) {
-    const auto j = line.find_first_of(opt.delimiters, i);
-    const auto field = line.substr(i, j == std::string_view::npos ? std::string_view::npos : j - i);
-    out.push_back({opt.trim.empty() ? field : trim(field, opt.trim), out.size() + 1});
-    if (j == std::string_view::npos) break;
-    i = j + 1;
-  }
+  for_each_cell(line, opt, [&](const CsvCell& c) { out.push_back(c); });
   return out;
 }
 
@@ -92,14 +85,6 @@ std::vector<CsvCell> CsvReader::cells(std::string_view line) const {
   if (opt_.max_columns && out.size() > opt_.max_columns)
     throw CsvError(CsvProblem::too_many_columns, row_, opt_.max_columns + 1,
                    at_row(row_, std::to_string(out.size()) + " columns, expected at most " + std::to_string(opt_.max_columns)));
-  return out;
-}
-
-std::vector<std::string_view> CsvReader::fields(std::string_view line, bool drop_trailing_empty) const {
-  std::vector<std::string_view> out;
-  for (const auto& c : cells(line)) out.push_back(c.text);
-  if (drop_trailing_empty)
-    while (!out.empty() && out.back().empty()) out.pop_back();
   return out;
 }
 

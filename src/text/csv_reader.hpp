@@ -65,6 +65,20 @@ struct CsvCell {
   std::size_t column = 0;   ///< 1-based
 };
 
+/// Calls f(cell) for every cell of `line` in order, without storing them (a row of any width
+/// costs no memory); the cells as split_cells() gives them.
+template <class F>
+void for_each_cell(std::string_view line, const CsvOptions& options, F&& f) {
+  std::size_t i = 0, column = 0;
+  while (true) {
+    const auto j = line.find_first_of(options.delimiters, i);
+    const auto field = line.substr(i, j == std::string_view::npos ? std::string_view::npos : j - i);
+    f(CsvCell{options.trim.empty() ? field : trim(field, options.trim), ++column});
+    if (j == std::string_view::npos) break;
+    i = j + 1;
+  }
+}
+
 /// The cells of `line` split at options.delimiters and trimmed of options.trim (n delimiters
 /// give n + 1 cells), numbered from 1; no limit checked.
 std::vector<CsvCell> split_cells(std::string_view line, const CsvOptions& options);
@@ -84,8 +98,6 @@ class CsvReader {
   /// The cells of `line` split at the delimiters, trimmed; n delimiters give n + 1 cells.
   /// Throws CsvError (too_many_columns) past max_columns, naming the row of the last line read.
   std::vector<CsvCell> cells(std::string_view line) const;
-  /// cells() as views only, with the empty cells at the end of the line dropped.
-  std::vector<std::string_view> fields(std::string_view line, bool drop_trailing_empty = true) const;
 
   std::size_t row() const noexcept { return row_; }  ///< the row of the last line read (0 before)
   const CsvOptions& options() const noexcept { return opt_; }
