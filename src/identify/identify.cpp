@@ -407,6 +407,8 @@ void derive_quantities(const std::vector<Measurement>& data, const std::vector<S
   for (std::size_t c = 0; c < nc; ++c) {
     CaptureResult& cr = res.captures[c];
     cr.files = data[c].files;
+    cr.format = data[c].format;
+    cr.smoothing = data[c].smoothing;
     if (data[c].displacement) cr.x_channel = data[c].displacement->name;
     if (data[c].current) cr.i_channel = data[c].current->name;
     auto coord = [&](const std::string& name) -> int {
@@ -473,7 +475,7 @@ void assess(const std::vector<Measurement>& data, const Options& opt, Result& re
         "level; the standard errors include that misfit",
         std::sqrt(s.residual_variance), s.residual_variance));
   // When the result should not be used, in words (piezo-fit exits 2).
-  if (!s.converged) res.problems.push_back("the estimator did not converge: " + s.message);
+  if (s.termination != solvers::Termination::converged) res.problems.push_back("the estimator did not converge: " + s.message);
   for (const auto& p : res.params)
     if (!p.fixed && p.at_bound)
       res.problems.push_back(fmt::format("{} ended at its {} bound ({}): the box, not the data, sets it", p.name,

@@ -24,11 +24,11 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
   j["termination"] = solvers::termination_name(r.termination());
   j["message"] = r.message;
   j["warnings"] = r.warnings;
+  j["integrator"] = to_json(r.integrator);
   j["moves"] = json::array();
   for (const auto& m : r.metrics) j["moves"].push_back(to_json(m));
   const auto& s = r.stats;
   j["stats"] = {{"samples", s.samples},
-                {"integrator", sim::integrator_name(cfg.sim.integrator)},
                 {"segments_exact", s.segments_exact},
                 {"segments_cvode", s.segments_cvode},
                 {"handovers", s.handovers},
@@ -45,8 +45,10 @@ json to_json(const sim::SimResult& r, const Config& cfg) {
                 {"wall_s", s.wall_s}};
   // The two-slope spring's side changes x = 0 located by CVODE (actuator.k_compression only).
   if (sc.actuator.asymmetric()) j["stats"]["spring_side_changes"] = s.integrator.spring_changes;
+  const std::string x_max = units::format(sc.chain.x_max, "m", 6);
   j["settings"] = {{"sample_rate_hz", 1.0 / sc.controller.sample_time()},
                    {"x_max_m", sc.chain.x_max},
+                   {"x_max", to_json(solvers::Resolved{cfg.x_max_auto ? "auto" : x_max, x_max})},
                    {"settling_band", sc.metrics.settling_band},
                    {"t_sw_definition", "from departure (2 % travel) to the first 100 % travel (Fig. 3.8); t_sw_from_ref_s counts from the start of the reference move"}};
   return j;

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "solvers/resolved.hpp"
 #include "solvers/termination.hpp"
 #include "config/config.hpp"
 #include "control/design.hpp"
@@ -126,7 +127,8 @@ struct Result {
   /// co-simulate, so the co-simulation stage is skipped and the verdict is the linear loop.
   bool linear_plant = false;
   std::vector<FamilyResult> families;  ///< ranked: the winner first
-  bool feasible = false;               ///< the winner meets every target
+  /// The filter family as given ("auto": all four; one family: itself) and the winner's.
+  solvers::Resolved filter;
   control::ControllerDesign winner;    ///< families.front().design
   Verification verification;
   std::vector<RobustReport> robust;
@@ -141,7 +143,7 @@ struct Result {
   /// missed; failure: no family tuned, or the winner's own co-simulation did not run to its end.
   solvers::Termination termination() const {
     if (families.empty() || (verification.done && verification.status != "ok")) return solvers::Termination::failure;
-    return feasible ? solvers::Termination::converged : solvers::Termination::no_convergence;
+    return families.front().feasible ? solvers::Termination::converged : solvers::Termination::no_convergence;
   }
   bool usable() const { return solvers::usable(termination()); }
   const std::string& message() const { return statement; }
