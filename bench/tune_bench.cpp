@@ -26,7 +26,7 @@ void run(benchmark::State& state, const std::string& config, const std::vector<s
     const auto res = piezo::tune::tune(cfg, spec, opt);
     evals += res.evaluations;
     cosims += res.cosim_runs;
-    feasible = feasible && res.feasible;
+    feasible = feasible && res.termination() == piezo::solvers::Termination::converged;
     ++tunes;
   }
   state.counters["evaluations"] = static_cast<double>(evals) / static_cast<double>(tunes);
