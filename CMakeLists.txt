@@ -24,8 +24,10 @@ if(PIEZO_BUILD_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "PIEZO_BUILD_FUZZ needs clang (scripts/fuzz.sh uses clang++-14)")
   endif()
-  # Library code gets coverage instrumentation; the fuzz executables link the libFuzzer driver.
-  add_compile_options(-fsanitize=fuzzer-no-link)
+  # The library and the fuzz targets get coverage instrumentation (src/CMakeLists.txt,
+  # tests/fuzz/CMakeLists.txt); the fuzz executables link the libFuzzer driver. The tests and the
+  # tools do not need it (it costs a tenth of their compile time).
+  set(PIEZO_FUZZ_COVERAGE -fsanitize=fuzzer-no-link)
 endif()
 
 # All dependencies come from Debian packages (scripts/setup.sh installs them).

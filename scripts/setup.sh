@@ -6,6 +6,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config git ca-certificates   # toolchain
+  ninja-build                                            # build tool (scripts/build.sh, scripts/test.sh)
   libsundials-dev                                        # CVODE: integrates the actuator model
   libsuitesparse-dev                                     # KLU: CVODE's sparse direct solver (multi-stack model)
   libeigen3-dev                                          # fixed-size linear algebra, matrix exponential
@@ -19,7 +20,7 @@ packages=(
   parallel                                               # sharded sweeps on several machines (test)
   python3                                                # tests: include-layer check, JSON checks in the CLI tests
 )
-# Only for fuzzing (scripts/fuzz.sh); the sanitizer build of the tests uses gcc. Packages are
+# Only for the clang build (scripts/test.sh's sanitizer job, scripts/fuzz.sh). Packages are
 # installed without their Recommends, so everything the clang build links is named here:
 #   clang-14            the compiler (libFuzzer instrumentation needs clang)
 #   libclang-rt-14-dev  clang's runtimes: libFuzzer's driver for -fsanitize=fuzzer, ASan, UBSan and

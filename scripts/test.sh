@@ -39,7 +39,9 @@ ctest --test-dir build --output-on-failure -j "$jobs"
 
 step "ASan + UBSan build (clang-14)"
 san_flags="-O1 -gline-tables-only"
-cmake -S . -B build-san -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+source scripts/generator.sh
+# shellcheck disable=SC2046
+cmake -S . -B build-san $(cmake_generator build-san) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$san_flags" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$san_flags" \
   -DPIEZO_SANITIZE=address,undefined -DPIEZO_BUILD_FUZZ=ON -DPIEZO_BUILD_BENCH=OFF -DPIEZO_FAST_BUILD=ON >/dev/null
 cmake --build build-san -j "$jobs"

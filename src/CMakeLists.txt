@@ -134,3 +134,6 @@ add_library(piezo::piezo ALIAS piezo)
 install(TARGETS piezo EXPORT piezoTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/piezo
         FILES_MATCHING PATTERN "*.hpp")
+if(PIEZO_BUILD_FUZZ)
+  target_compile_options(piezo PRIVATE ${PIEZO_FUZZ_COVERAGE})
+endif()
