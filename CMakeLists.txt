@@ -10,6 +10,7 @@ endif()
 add_compile_options(-Wall -Wextra -Wpedantic)
 
 option(PIEZO_BUILD_TESTS "Build the unit tests" ON)
+option(PIEZO_BUILD_SLOW_TESTS "Build the tests labelled slow (the fits of the shared captures)" ON)
 option(PIEZO_BUILD_BENCH "Build the benchmarks" ON)
 option(PIEZO_BUILD_APPS "Build the command-line tools" ON)
 option(PIEZO_BUILD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)

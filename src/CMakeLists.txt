@@ -114,7 +114,7 @@ if(PIEZO_FAST_BUILD)
   # Precompiled heavy headers, and the library's sources compiled eight to a unit (the apps and
   # tests are one file per target or define the same names per command, so they stay apart).
   target_precompile_headers(piezo PRIVATE ${PIEZO_PCH_HEADERS})
-  set_target_properties(piezo PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  set_target_properties(piezo PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 16)
 endif()
 find_package(OpenMP REQUIRED)
 target_link_libraries(piezo PUBLIC

@@ -12,8 +12,12 @@ set(PIEZO_TESTS
 list(TRANSFORM PIEZO_TESTS APPEND .cpp OUTPUT_VARIABLE _test_sources)
 add_executable(piezo_tests ${_test_sources})
 add_executable(evaluator_test evaluator_test.cpp)
-add_executable(identify_shared_test identify_shared_test.cpp)
-foreach(t piezo_tests evaluator_test identify_shared_test)
+set(_test_programs piezo_tests evaluator_test)
+if(PIEZO_BUILD_SLOW_TESTS)
+  add_executable(identify_shared_test identify_shared_test.cpp)
+  list(APPEND _test_programs identify_shared_test)
+endif()
+foreach(t ${_test_programs})
   target_link_libraries(${t} PRIVATE piezo GTest::gtest_main)
   target_compile_definitions(${t} PRIVATE PIEZO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   if(PIEZO_FAST_BUILD)
@@ -29,9 +33,11 @@ endforeach()
 target_compile_definitions(piezo_tests PRIVATE PIEZO_C_COMPILER="${CMAKE_C_COMPILER}")
 gtest_discover_tests(piezo_tests DISCOVERY_TIMEOUT 60)
 gtest_discover_tests(evaluator_test DISCOVERY_TIMEOUT 30)
-# Release job only (the sanitizer job runs ctest -LE slow; identify_test exercises the same code on
-# a synthetic capture).
-gtest_discover_tests(identify_shared_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS slow)
+# Release job only (the sanitizer job builds without them; identify_test exercises the same code
+# on a synthetic capture).
+if(PIEZO_BUILD_SLOW_TESTS)
+  gtest_discover_tests(identify_shared_test DISCOVERY_TIMEOUT 30 PROPERTIES LABELS slow)
+endif()
 
 add_test(NAME cli_bad_input COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_bad_input.sh $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune> $<TARGET_FILE:piezo-sweep>)
 add_test(NAME cli_fit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_fit.sh $<TARGET_FILE:piezo-fit> $<TARGET_FILE:piezo-sim> ${PROJECT_SOURCE_DIR} $<TARGET_FILE:piezo-tune>)
