@@ -6,5 +6,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/generator.sh
 # shellcheck disable=SC2046
-cmake -S . -B build $(cmake_generator build) -DCMAKE_BUILD_TYPE=Release -DPIEZO_FAST_BUILD=ON "$@" >/dev/null
+cmake -S . -B build $(cmake_generator build "$@") -DCMAKE_BUILD_TYPE=Release -DPIEZO_FAST_BUILD=ON "$@" >/dev/null
 cmake --build build -j "$(nproc)"

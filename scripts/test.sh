@@ -2,9 +2,10 @@
 # The whole check, as CI runs it, each suite timed:
 #   1. set-up (scripts/setup.sh --fuzz);
 #   2. Release build (gcc) + every test;
-#   3. one clang-14 build with AddressSanitizer + UndefinedBehaviorSanitizer (and libFuzzer's
-#      coverage instrumentation) for the tests, the tools and the fuzz targets: every test but
-#      those labelled slow, then every fuzz target for a bounded time.
+#   3. one clang-14 build with AddressSanitizer + UndefinedBehaviorSanitizer for the tests, the
+#      tools and the fuzz targets (libFuzzer's coverage instrumentation on the library and the fuzz
+#      targets only): every test but those labelled slow and those listed below, then every fuzz
+#      target for a bounded time.
 # Both builds use -DPIEZO_FAST_BUILD=ON (precompiled headers; unity builds of the library, of each
 # tool and of the test program) and Ninja when installed, the sanitizer build -O1 with line
 # tables only. Usage: scripts/test.sh

@@ -111,8 +111,8 @@ target_include_directories(piezo PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE
                                         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/piezo>)
 target_include_directories(piezo PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 if(PIEZO_FAST_BUILD)
-  # Precompiled heavy headers, and the library's sources compiled eight to a unit (the apps and
-  # tests are one file per target or define the same names per command, so they stay apart).
+  # Precompiled heavy headers, and the library's sources compiled sixteen to a unit (each tool is
+  # one unit, apps/CMakeLists.txt; the test program five files to a unit, tests/CMakeLists.txt).
   target_precompile_headers(piezo PRIVATE ${PIEZO_PCH_HEADERS})
   set_target_properties(piezo PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 16)
 endif()

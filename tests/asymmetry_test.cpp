@@ -160,6 +160,50 @@ TEST(TwoSlopeSpring, DrivenReleaseFollowsAnIndependentRk4) {
   EXPECT_NEAR(ra.x[800], xr[800], 1e-3 * p.stroke);
 }
 
+TEST(TwoSlopeSpring, ARunFromRestExactlyOnZeroFindsItsFirstCrossing) {
+  // From rest at 0 V the state is exactly x = 0, v = 0, so x / stroke is zero where the run
+  // starts and CVODE would not report the first crossing: the spring's root is moved 1e-14 strokes
+  // off zero. A drive 0 -> -20 V (after 0.1 ms at rest) into compression, k_compression = 3 k:
+  // it heads for T V / k_c = -2 um, not T V / k = -6 um. Against the RK4 above with the same
+  // budget as the release (bound 1e-9 m).
+  Scenario sc = ppa40l_415g();
+  const auto& p = sc.actuator;
+  sc.actuator.k_compression = 3.0 * p.k;
+  reference::Drive d;
+  d.t = {0.0, 0.1e-3, 0.2e-3, 2e-3};
+  d.v = {0.0, 0.0, -20.0, -20.0};
+  d.at = reference::DriveAt::amplifier_output;
+  std::vector<double> t;
+  for (int i = 0; i <= 2000; ++i) t.push_back(1e-6 * i);
+  SimOptions opt;
+  opt.integrator = IntegratorKind::cvode;
+  opt.rtol = 1e-9;
+  const sim::DrivenRun r = sim::run_driven(sc, d, t, opt);
+  ASSERT_EQ(r.status, sim::Status::ok) << r.message;
+  const TwoSlopeRk4 ref{p.R, p.C, p.T, p.m, p.k, p.k_compression, p.b};
+  const std::vector<double> xr = ref.run(d, t, 2e-9);
+  double err = 0.0;
+  for (std::size_t i = 0; i < t.size(); ++i) err = std::max(err, std::fabs(r.x[i] - xr[i]));
+  EXPECT_LT(err, 1e-9) << "largest |x - x_rk4| " << err;
+  EXPECT_GE(r.stats.spring_changes, 1);
+  // With one k the same drive goes three times as deep (-6 um static): the bound separates them.
+  const TwoSlopeRk4 sym{p.R, p.C, p.T, p.m, p.k, p.k, p.b};
+  const std::vector<double> xs = sym.run(d, t, 2e-9);
+  double apart = 0.0;
+  for (std::size_t i = 0; i < t.size(); ++i) apart = std::max(apart, std::fabs(xs[i] - xr[i]));
+  EXPECT_GT(apart, 1e-6) << apart;
+  // The same drive as a scenario (reference.type "drive"): the move's levels are the static
+  // positions on their sides, 0 -> T V / k_compression, not T V / k.
+  sc.drive = d;
+  SimOptions so = opt;
+  so.t_end = 2e-3;
+  const sim::SimResult s = sim::simulate(sc, so);
+  ASSERT_EQ(s.status, sim::Status::ok) << s.message;
+  ASSERT_EQ(s.moves.size(), 1u);
+  EXPECT_DOUBLE_EQ(s.moves[0].x_start, 0.0);
+  EXPECT_NEAR(s.moves[0].x_end, p.T * -20.0 / p.k_compression, 1e-12 * p.stroke);
+}
+
 TEST(TwoSlopeSpring, ClosedLoopExactRefusesAutoHandsOver) {
   Config cfg = io::load_config(src("configs/dissertation/ch5-case2-open.json"));
   cfg.scenario.actuator.k_compression = 3.0 * cfg.scenario.actuator.k;

@@ -267,7 +267,7 @@ int jac(sunrealtype t, N_Vector w, N_Vector, SUNMatrix J, void* ud, N_Vector, N_
 void root_functions(const UserData& d, double t, const State& y, double* g) {
   d.plant->limit_roots(t, y, d.held, d.mode, g);
   d.plant->element_roots(t, y, d.held, d.mode, d.hs, g + 2);
-  if (d.plant->has_asymmetry()) g[2 + d.plant->elements()] = d.plant->spring_root(y);
+  if (d.plant->has_asymmetry()) g[2 + d.plant->elements()] = d.plant->spring_root(y, d.held.compressed);
 }
 
 int roots(sunrealtype t, N_Vector w, sunrealtype* g, void* ud) {

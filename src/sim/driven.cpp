@@ -280,6 +280,14 @@ void simulate_drive(const Scenario& sc, const SimOptions& opt, SimResult& res) {
   res.t_end_reached = tr.t.empty() ? 0.0 : tr.t.back();
   res.stats.integrator = integ->stats();
   res.moves = drive_moves(drive, sc.actuator.dc_gain(), plant.force(t_out.front()) / sc.actuator.k);
+  if (sc.actuator.asymmetric()) {
+    // A level below x = 0 rests on the compression side: (T V + F) / k_compression (eq. 5.2 at rest).
+    const double to_compression = sc.actuator.k / sc.actuator.k_compression;
+    for (auto& m : res.moves) {
+      if (m.x_start < 0.0) m.x_start *= to_compression;
+      if (m.x_end < 0.0) m.x_end *= to_compression;
+    }
+  }
   std::erase_if(res.moves, [&](const reference::Move& m) { return m.t_start > res.t_end_reached; });
   res.metrics = evaluate_moves(res.trace, res.moves, sc);
   if (over > 0)

@@ -167,8 +167,13 @@ class Plant {
   /// The side the state is on: x < 0, or x = 0 moving into compression (v < 0).
   bool compressed(const State& y) const { return dk_ != 0.0 && (y[kPos] < 0.0 || (y[kPos] == 0.0 && y[kVel] < 0.0)); }
   /// Root function of the spring's side change: x / stroke (zero where the spring force changes
-  /// its slope, the prestress equilibrium x = 0).
-  double spring_root(const State& y) const { return y[kPos] / p_.stroke; }
+  /// its slope, the prestress equilibrium x = 0), moved by 1e-14 towards the other side of the
+  /// current one (a band of 1e-14 strokes, about 4e-19 m). A run at rest exactly on x = 0 then
+  /// starts off zero, where CVODE would not report the first crossing.
+  double spring_root(const State& y, bool compressed) const {
+    return y[kPos] / p_.stroke + (compressed ? -kSpringBand : kSpringBand);
+  }
+  static constexpr double kSpringBand = 1e-14;
 
   // --- hysteresis H(q) of eq. 5.1 (MRC elements; none: every function below is trivial)
   /// True when the actuator has a hysteresis model (actuator.hysteresis).

@@ -520,7 +520,7 @@ bool ClosedLoopRun::run_segment(Jump jump, double t_seg, double t_stop) {
       const long k0 = k_out_, limited0 = res_.stats.current_limited;
       const std::size_t rows0 = res_.trace.size();
       const double t_hit = segment(*exact_, jump, check_limits_, t_seg, t_stop);
-      ++res_.stats.segments_exact;
+      if (t_hit < 0.0) ++res_.stats.segments_exact;  // counted where its rows are kept
       if (t_hit >= 0.0) {  // nothing of this interval is kept from the exact path
         k_out_ = k0;
         res_.trace.truncate(rows0);

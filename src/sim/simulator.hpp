@@ -38,8 +38,8 @@ struct SimStats {
   long current_limited = 0;   ///< output rows with the amplifier at a current limit
   long amp_voltage_limited = 0;  ///< samples with the amplifier target clipped
   IntegratorStats integrator;  ///< summed over the integrators used
-  long segments_exact = 0;    ///< integration segments (between events) on the exact path
-  long segments_cvode = 0;    ///< ... and on CVODE (integrator auto: where a limit was active)
+  long segments_exact = 0;    ///< integration segments (between events) whose rows the exact path gave
+  long segments_cvode = 0;    ///< ... and CVODE (integrator auto: where a limit, branch, H(q) or the compression side was active)
   long handovers = 0;         ///< integrator auto: exact -> CVODE switches
   long chops = 0;             ///< times the amplifier chopped its sink current (chain.amplifier.chop_slew)
   double wall_s = 0.0;
@@ -64,7 +64,8 @@ struct SimResult {
   SimStats stats;
   double t_end_reached = 0.0;
   /// simulation.integrator as given and the path the run took: "exact", "cvode", "rk4", or for
-  /// auto "exact", "cvode" or "exact+cvode" (CVODE where a limit, branch or H(q) was active).
+  /// auto "exact", "cvode" or "exact+cvode" (CVODE where a limit, branch, H(q) or the spring's
+  /// compression side was active).
   solvers::Resolved integrator;
 };
 
