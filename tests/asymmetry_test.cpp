@@ -5,6 +5,7 @@
 // measured-figures rows of docs/reproduction.md that the option and H(q) give (Fig. 3.13).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <string>
@@ -17,6 +18,7 @@
 #include "io/config_writer.hpp"
 #include "model/actuator.hpp"
 #include "sim/simulator.hpp"
+#include "test_support.hpp"
 
 namespace asymmetry_cases {  // one namespace per file: the unity build of the test program joins files
 
@@ -92,6 +94,30 @@ reference::Drive release_drive() {
   return d;
 }
 
+/// A driven run of sc on CVODE (rtol 1e-9) at every microsecond up to n_us, beside the RK4 above
+/// at h = 2 ns with the same k_compression and with one k (k_c = k).
+struct AgainstRk4 {
+  sim::DrivenRun run;
+  std::vector<double> t, x_ref, x_one_k;
+  SimOptions opt;
+  double largest_error() const {
+    double err = 0.0;
+    for (std::size_t i = 0; i < t.size(); ++i) err = std::max(err, std::fabs(run.x[i] - x_ref[i]));
+    return err;
+  }
+};
+AgainstRk4 against_rk4(const Scenario& sc, const reference::Drive& d, int n_us) {
+  AgainstRk4 a;
+  for (int i = 0; i <= n_us; ++i) a.t.push_back(1e-6 * i);
+  a.opt.integrator = IntegratorKind::cvode;
+  a.opt.rtol = 1e-9;
+  a.run = sim::run_driven(sc, d, a.t, a.opt);
+  const auto& p = sc.actuator;
+  a.x_ref = TwoSlopeRk4{p.R, p.C, p.T, p.m, p.k, p.k_compression, p.b}.run(d, a.t, 2e-9);
+  a.x_one_k = TwoSlopeRk4{p.R, p.C, p.T, p.m, p.k, p.k, p.b}.run(d, a.t, 2e-9);
+  return a;
+}
+
 }  // namespace
 
 TEST(TwoSlopeSpring, SymmetricOptionLeavesTheFiguresBitForBit) {
@@ -126,32 +152,23 @@ TEST(TwoSlopeSpring, DrivenReleaseFollowsAnIndependentRk4) {
   const auto& p = sc.actuator;
   sc.actuator.k_compression = 3.0 * p.k;
   const reference::Drive d = release_drive();
-  std::vector<double> t;
-  for (int i = 0; i <= 3000; ++i) t.push_back(1e-6 * i);
-  SimOptions opt;
-  opt.integrator = IntegratorKind::cvode;
-  opt.rtol = 1e-9;
-  const sim::DrivenRun r = sim::run_driven(sc, d, t, opt);
+  AgainstRk4 a = against_rk4(sc, d, 3000);
+  const sim::DrivenRun& r = a.run;
   ASSERT_EQ(r.status, sim::Status::ok) << r.message;
-  const TwoSlopeRk4 ref{p.R, p.C, p.T, p.m, p.k, p.k_compression, p.b};
-  const std::vector<double> xr = ref.run(d, t, 2e-9);
-  double err = 0.0, x_min = 0.0;
-  for (std::size_t i = 0; i < t.size(); ++i) {
-    err = std::max(err, std::fabs(r.x[i] - xr[i]));
-    x_min = std::min(x_min, xr[i]);
-  }
+  const std::vector<double>& t = a.t;
+  const std::vector<double>& xr = a.x_ref;
+  const double err = a.largest_error();
+  const double x_min = std::min(0.0, *std::min_element(xr.begin(), xr.end()));
   EXPECT_LT(err, 1e-9) << "largest |x - x_rk4| " << err;
   EXPECT_GE(r.stats.spring_changes, 2);  // into compression and out again, at least
   // One k: the same reference with k_c = k reaches lower; the stiffer side cuts the overshoot by
   // more than 5 um (measured 31.7 -> 19.2 um below 0).
-  const TwoSlopeRk4 sym{p.R, p.C, p.T, p.m, p.k, p.k, p.b};
-  const std::vector<double> xs = sym.run(d, t, 2e-9);
-  double xs_min = 0.0;
-  for (double x : xs) xs_min = std::min(xs_min, x);
+  const double xs_min = std::min(0.0, *std::min_element(a.x_one_k.begin(), a.x_one_k.end()));
   EXPECT_GT(x_min - xs_min, 5e-6) << x_min << " vs " << xs_min;
   std::printf("two-slope release: largest |x - x_rk4| %.3g m, lowest x %.4g um (one k: %.4g um), %ld side changes\n", err,
               x_min * 1e6, xs_min * 1e6, r.stats.spring_changes);
   // The exact path is the linear description alone: refused; auto runs CVODE.
+  SimOptions opt = a.opt;
   opt.integrator = IntegratorKind::exact;
   EXPECT_THROW(sim::run_driven(sc, d, t, opt), std::invalid_argument);
   opt.integrator = IntegratorKind::auto_;
@@ -173,29 +190,19 @@ TEST(TwoSlopeSpring, ARunFromRestExactlyOnZeroFindsItsFirstCrossing) {
   d.t = {0.0, 0.1e-3, 0.2e-3, 2e-3};
   d.v = {0.0, 0.0, -20.0, -20.0};
   d.at = reference::DriveAt::amplifier_output;
-  std::vector<double> t;
-  for (int i = 0; i <= 2000; ++i) t.push_back(1e-6 * i);
-  SimOptions opt;
-  opt.integrator = IntegratorKind::cvode;
-  opt.rtol = 1e-9;
-  const sim::DrivenRun r = sim::run_driven(sc, d, t, opt);
-  ASSERT_EQ(r.status, sim::Status::ok) << r.message;
-  const TwoSlopeRk4 ref{p.R, p.C, p.T, p.m, p.k, p.k_compression, p.b};
-  const std::vector<double> xr = ref.run(d, t, 2e-9);
-  double err = 0.0;
-  for (std::size_t i = 0; i < t.size(); ++i) err = std::max(err, std::fabs(r.x[i] - xr[i]));
+  const AgainstRk4 a = against_rk4(sc, d, 2000);
+  ASSERT_EQ(a.run.status, sim::Status::ok) << a.run.message;
+  const double err = a.largest_error();
   EXPECT_LT(err, 1e-9) << "largest |x - x_rk4| " << err;
-  EXPECT_GE(r.stats.spring_changes, 1);
+  EXPECT_GE(a.run.stats.spring_changes, 1);
   // With one k the same drive goes three times as deep (-6 um static): the bound separates them.
-  const TwoSlopeRk4 sym{p.R, p.C, p.T, p.m, p.k, p.k, p.b};
-  const std::vector<double> xs = sym.run(d, t, 2e-9);
   double apart = 0.0;
-  for (std::size_t i = 0; i < t.size(); ++i) apart = std::max(apart, std::fabs(xs[i] - xr[i]));
+  for (std::size_t i = 0; i < a.t.size(); ++i) apart = std::max(apart, std::fabs(a.x_one_k[i] - a.x_ref[i]));
   EXPECT_GT(apart, 1e-6) << apart;
   // The same drive as a scenario (reference.type "drive"): the move's levels are the static
   // positions on their sides, 0 -> T V / k_compression, not T V / k.
   sc.drive = d;
-  SimOptions so = opt;
+  SimOptions so = a.opt;
   so.t_end = 2e-3;
   const sim::SimResult s = sim::simulate(sc, so);
   ASSERT_EQ(s.status, sim::Status::ok) << s.message;
@@ -256,12 +263,8 @@ TEST(TwoSlopeSpring, ConfigRoundTripAndBadValue) {
   EXPECT_FALSE(nlohmann::json::parse(back)["actuator"].contains("k_compression"));
   doc["actuator"]["k_compression"] = "-5N/um";
   std::ofstream(path) << doc.dump();
-  try {
-    io::load_config(path);
-    FAIL() << "accepted";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("actuator.k_compression"), std::string::npos) << e.what();
-  }
+  const std::string e = error_of([&] { io::load_config(path); });
+  EXPECT_NE(e.find("actuator.k_compression"), std::string::npos) << (e.empty() ? "accepted" : e);
 }
 
 TEST(TwoSlopeSpring, AnalysisLinearisesOnTheOperatingPointsSide) {

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "control/controller.hpp"
 
 namespace controller_cases {  // one namespace per file: the unity build of the test program joins files
@@ -50,22 +52,6 @@ TEST(TfExpression, OtherFormsAndErrors) {
   EXPECT_THROW(parse_tf("0x10 (z-1)/(z-0.5)"), std::invalid_argument);  // the one number grammar
 }
 
-namespace {
-// H(z) of parsed sections, evaluated section by section.
-std::complex<double> eval_sections(const ParsedTf& p, std::complex<double> z) {
-  std::complex<double> h = p.gain;
-  for (const auto& s : p.sections) {
-    std::complex<double> b = 0.0, a = 0.0;
-    for (int j = 0; j <= s.order; ++j) {
-      b = b * z + s.b[j];
-      a = a * z + s.a[j];
-    }
-    h *= b / a;
-  }
-  return h;
-}
-}  // namespace
-
 // The controller's tf is read by the one transfer-function parser (lti), of any degree: a factor
 // of degree > 2 is split into sections of degree <= 2 at its roots; powers and sums are accepted.
 TEST(TfExpression, AnyDegreeIsSplitIntoSections) {
@@ -77,14 +63,14 @@ TEST(TfExpression, AnyDegreeIsSplitIntoSections) {
   EXPECT_EQ(cubic.sections[0].order + cubic.sections[1].order, 3);
   for (const C z : points) {
     const C want = (z * z * z - 1.0) / (z * z * z - 0.5);
-    EXPECT_LT(std::abs(eval_sections(cubic, z) - want), 1e-12 * std::abs(want)) << z;
+    EXPECT_LT(std::abs(sections_at(cubic, z) - want), 1e-12 * std::abs(want)) << z;
   }
   // A sixth-order denominator with roots clustered near z = 1 (fast sampling), and a power.
   const auto lag = parse_tf("0.02 (z-0.9)^2 (z+1) / ((z-1)(z-0.99)(z-0.98)(z^3-2.4z^2+1.91z-0.5))");
   for (const C z : points) {
     const C want = 0.02 * (z - 0.9) * (z - 0.9) * (z + 1.0) /
                    ((z - 1.0) * (z - 0.99) * (z - 0.98) * (z * z * z - 2.4 * z * z + 1.91 * z - 0.5));
-    EXPECT_LT(std::abs(eval_sections(lag, z) - want), 1e-10 * std::abs(want)) << z;
+    EXPECT_LT(std::abs(sections_at(lag, z) - want), 1e-10 * std::abs(want)) << z;
   }
   int order = 0;
   for (const auto& s : lag.sections) order += s.order;
@@ -93,7 +79,7 @@ TEST(TfExpression, AnyDegreeIsSplitIntoSections) {
   const auto sum = parse_tf("0.3 (z-0.7)/(z-1)^2 + 1");
   for (const C z : points) {
     const C want = 0.3 * (z - 0.7) / ((z - 1.0) * (z - 1.0)) + 1.0;
-    EXPECT_LT(std::abs(eval_sections(sum, z) - want), 1e-13 * std::abs(want)) << z;
+    EXPECT_LT(std::abs(sections_at(sum, z) - want), 1e-13 * std::abs(want)) << z;
   }
   // A written first-order factor stays one section with its coefficients exactly.
   const auto pow3 = parse_tf("(z-0.5)^3/(z-0.25)^3");

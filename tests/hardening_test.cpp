@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "control/controller.hpp"
 #include "io/config_loader.hpp"
 #include "io/input_file.hpp"
@@ -56,19 +58,6 @@ std::string units_error(const std::string& text) {
   return "";
 }
 
-// H(z) of a parsed transfer function, evaluated from its sections.
-std::complex<double> eval(const control::ParsedTf& p, std::complex<double> z) {
-  std::complex<double> h = p.gain;
-  for (const auto& s : p.sections) {
-    std::complex<double> b = 0.0, a = 0.0;
-    for (int j = 0; j <= s.order; ++j) {
-      b = b * z + s.b[j];
-      a = a * z + s.a[j];
-    }
-    h *= b / a;
-  }
-  return h;
-}
 }  // namespace
 
 // --- unit parser: linear, bounded, strict numbers
@@ -148,7 +137,7 @@ TEST(HardenTf, HugeExponentsAreRefusedNotCast) {
   const auto p = control::parse_tf("(z^-1)/(z-1)");
   for (const std::complex<double> z : {std::complex<double>(2.0, 0.0), std::polar(1.0, 0.3)}) {
     const auto want = 1.0 / (z * (z - 1.0));
-    EXPECT_LT(std::abs(eval(p, z) - want), 1e-14 * std::abs(want));
+    EXPECT_LT(std::abs(sections_at(p, z) - want), 1e-14 * std::abs(want));
   }
 }
 
@@ -159,7 +148,7 @@ TEST(HardenTf, ProperFunctionWithUnpairedFactorsIsRegrouped) {
   EXPECT_EQ(p.sections[0].order, 2);
   for (const std::complex<double> z : {std::complex<double>(2.0, 0.0), std::polar(1.0, 0.3), std::polar(0.9, 2.0)}) {
     const auto want = (z - 0.5) * (z - 0.6) / (z * z - 1.5 * z + 0.5);
-    EXPECT_LT(std::abs(eval(p, z) - want), 1e-12 * std::abs(want));
+    EXPECT_LT(std::abs(sections_at(p, z) - want), 1e-12 * std::abs(want));
   }
   // The printed pairing is kept when it is proper: two first-order sections.
   const auto q = control::parse_tf("0.034 (z+1)/(z-1) * (z-0.75)/(z-0.25)");

@@ -20,6 +20,7 @@
 #include "model/actuator.hpp"
 #include "plant/state_space.hpp"
 #include "sim/simulator.hpp"
+#include "test_support.hpp"
 
 namespace hysteresis_cases {  // one namespace per file: the unity build of the test program joins files
 
@@ -217,12 +218,8 @@ TEST(Maxwell, ConfigRoundTripAndHistory) {
   // A bad model name is one clear error naming the field.
   doc["actuator"]["hysteresis"] = "bouc";
   std::ofstream(path) << doc.dump();
-  try {
-    io::load_config(path);
-    FAIL() << "accepted";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("actuator.hysteresis"), std::string::npos) << e.what();
-  }
+  const std::string e = error_of([&] { io::load_config(path); });
+  EXPECT_NE(e.find("actuator.hysteresis"), std::string::npos) << (e.empty() ? "accepted" : e);
 }
 
 TEST(Maxwell, AnalysisLinearisesTheStickingElements) {

@@ -645,6 +645,14 @@ TEST(Sim, OutputInductanceHeldAtTheSinkLimitMatchesTheFixedStepReference) {
   EXPECT_LT(max_sample_diff(src.trace, src_rk.trace, 1), 1e-4 * src_cf.scenario.actuator.stroke);  // measured 2.0e-11 m
 }
 
+// A metrics-only run from the last move of a full run, with its own cache of propagators.
+piezo::sim::MetricsRun from_last_move(const piezo::sim::SimResult& full) {
+  piezo::sim::MetricsRun lean;
+  lean.from = full.moves.back().t_start;
+  lean.cache = piezo::sim::make_run_cache();
+  return lean;
+}
+
 // The metrics-only run's other paths: with the MCU's 7.74 us computation delay the DAC update
 // splits every sample interval off the 1 us output grid (the rows after it are projected one by
 // one, not as a block), and with 8 A / 5.6 A current limits the amplifier saturates on both moves,
@@ -658,9 +666,7 @@ TEST(MetricsOnlyRun, OffGridSegmentsAndHandOversGiveTheFullRunsFigures) {
     const auto c = load_config(cfg("dissertation/ch5-case2-notch.json"), sets);
     const piezo::sim::SimResult full = piezo::sim::simulate(c.scenario, c.sim);
     ASSERT_EQ(full.metrics.size(), 2u);
-    piezo::sim::MetricsRun lean;
-    lean.from = full.moves.back().t_start;
-    lean.cache = piezo::sim::make_run_cache();
+    const piezo::sim::MetricsRun lean = from_last_move(full);
     piezo::sim::SimResult r;
     piezo::sim::simulate(c.scenario, c.sim, r, lean);
     ASSERT_EQ(r.status, piezo::sim::Status::ok) << sets.back();
@@ -689,9 +695,7 @@ TEST(MetricsOnlyRun, SameMetricsAsTheFullRunAndStopsAtAMissedLimit) {
     const auto c = load_config(cfg("dissertation/ch5-case2-notch.json"), {integrator});
     const piezo::sim::SimResult full = piezo::sim::simulate(c.scenario, c.sim);
     ASSERT_EQ(full.metrics.size(), 2u);
-    piezo::sim::MetricsRun lean;
-    lean.from = full.moves.back().t_start;
-    lean.cache = piezo::sim::make_run_cache();
+    piezo::sim::MetricsRun lean = from_last_move(full);
     piezo::sim::SimResult r;
     for (int rep = 0; rep < 2; ++rep) {  // the second run reuses the cached propagators
       piezo::sim::simulate(c.scenario, c.sim, r, lean);

@@ -278,10 +278,11 @@ TEST(Tune, AutoRanksTheFamiliesAndExplainsEachRejection) {
         if (t.met) continue;
         const std::string head = tune::to_string(t.target.quantity) + (t.target.upper() ? " <= " : " >= ");
         EXPECT_NE(f.reason.find(head), std::string::npos) << f.reason;
-        if (tune::time_domain(t.target.quantity))
+        if (tune::time_domain(t.target.quantity)) {
           EXPECT_NE(f.reason.find(head + tune::format_value(t.target.quantity, t.target.limit) + " (co-simulated "),
                     std::string::npos)
               << f.reason;
+        }
       }
     }
   }
